@@ -1,0 +1,2 @@
+//! Benchmarks: envs. TODO.
+fn main() {}

@@ -1,0 +1,2 @@
+//! Benchmarks: knownness. TODO.
+fn main() {}

@@ -1,0 +1,2 @@
+//! Benchmarks: nn. TODO.
+fn main() {}

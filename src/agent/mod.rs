@@ -1,0 +1,51 @@
+//! Agents: the [`Agent`] trait and its implementations (RBFDQN, random).
+//!
+//! An agent owns its networks and optimisers. It sees exploration only through the
+//! [`Explorer`] hooks passed into [`Agent::act`] and [`Agent::update`]; the training
+//! loop owns the environment, the replay buffer and the policy noise (e-greedy or
+//! Gaussian, see [`crate::experiment`]).
+
+pub mod random;
+pub mod rbfdqn;
+
+use crate::explore::Explorer;
+use crate::replay::Batch;
+
+/// What one update reports.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct UpdateStats {
+    /// Training loss of the update (MSE of the TD error).
+    pub loss: f64,
+    /// Mean Q(s, a) over the batch.
+    pub mean_q: f64,
+    /// Seconds spent inside the explorer's optimistic-value hook.
+    pub explore_seconds: f64,
+}
+
+/// A learning agent acting in a continuous action space.
+pub trait Agent: Send {
+    /// Agent name (for logs).
+    fn name(&self) -> &str;
+
+    /// Writes the greedy action for `obs` into `action` (length = action dimension,
+    /// within the task's bounds). With `explorer`, the action maximises the explorer's
+    /// optimistic values (phase [`crate::explore::Phase::Act`]); without it, plain Q
+    /// (evaluation).
+    fn act(&mut self, obs: &[f32], explorer: Option<&mut dyn Explorer>, action: &mut [f32]);
+
+    /// One gradient update on `batch`. The agent calls the explorer's hooks
+    /// (value bias, reward shaping, bootstrap bonus, optimistic bootstrap values,
+    /// explorer training).
+    fn update(&mut self, batch: &Batch, explorer: &mut dyn Explorer) -> UpdateStats;
+
+    /// Whether [`Agent::update`] does anything (the random agent does not learn).
+    fn learns(&self) -> bool {
+        true
+    }
+
+    /// Serialises the agent's parameters (a checkpoint).
+    fn save(&self, w: &mut dyn std::io::Write) -> std::io::Result<()>;
+
+    /// Restores parameters written by [`Agent::save`].
+    fn load(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<()>;
+}

@@ -1,0 +1,201 @@
+//! Environments with Gymnasium's semantics.
+//!
+//! An [`Env`] is reset with an optional seed and stepped with an action; a step reports
+//! `terminated` (the task ended: goal reached, failure) separately from `truncated` (the
+//! time limit cut the episode). The terminal flag used in bootstrapping is `terminated`
+//! only. Tasks do not count steps themselves: the [`wrappers::TimeLimit`] wrapper does.
+//! [`make_env`] builds a task with its wrappers from [`TaskOptions`].
+
+pub mod mountain_car;
+pub mod point_maze;
+pub mod wrappers;
+
+#[cfg(feature = "mujoco")]
+pub mod dmc;
+
+/// Static description of a task: dimensions, bounds, episode limit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvSpec {
+    /// Task name as used on the command line (`pointmaze`, `mountaincar`, ...).
+    pub name: String,
+    /// Observation dimension.
+    pub obs_dim: usize,
+    /// Action dimension.
+    pub act_dim: usize,
+    /// Lower action bound per dimension.
+    pub action_low: Vec<f64>,
+    /// Upper action bound per dimension.
+    pub action_high: Vec<f64>,
+    /// Known lower observation bound per dimension (None when unknown).
+    pub obs_low: Option<Vec<f64>>,
+    /// Known upper observation bound per dimension (None when unknown).
+    pub obs_high: Option<Vec<f64>>,
+    /// Episode limit in (agent) steps, after frame skip.
+    pub max_episode_steps: usize,
+    /// Whether the task has a goal whose reaching is reported as `success`.
+    pub goal_directed: bool,
+    /// Names of the state coordinates accepted by [`Env::set_state`] (for messages).
+    pub state_names: Vec<String>,
+}
+
+/// Result of one environment step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepResult {
+    /// Observation after the step.
+    pub obs: Vec<f64>,
+    /// Reward of the step.
+    pub reward: f64,
+    /// The episode ended for a reason other than the time limit.
+    pub terminated: bool,
+    /// The time limit ended the episode.
+    pub truncated: bool,
+    /// The goal was reached on this step (goal-directed tasks).
+    pub success: bool,
+}
+
+/// Errors from building or driving an environment.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// No task of that name.
+    #[error("unknown task '{name}'; available tasks: {available}")]
+    UnknownTask {
+        /// The name asked for.
+        name: String,
+        /// Comma-separated list of valid names.
+        available: String,
+    },
+    /// The task exists but is not compiled in or not set up.
+    #[error("task '{name}' is not available: {how}")]
+    Unavailable {
+        /// Task name.
+        name: String,
+        /// How to enable it.
+        how: String,
+    },
+    /// A state given to [`Env::set_state`] is invalid.
+    #[error("invalid state for task '{task}': {reason}")]
+    InvalidState {
+        /// Task name.
+        task: String,
+        /// What is wrong and what is allowed.
+        reason: String,
+    },
+    /// An action of the wrong size.
+    #[error("action has {got} components, task '{task}' expects {expected}")]
+    ActionDim {
+        /// Task name.
+        task: String,
+        /// Given length.
+        got: usize,
+        /// Expected length.
+        expected: usize,
+    },
+    /// Anything else (simulator errors, missing files).
+    #[error("{0}")]
+    Other(String),
+}
+
+/// A reinforcement-learning environment.
+pub trait Env: Send {
+    /// The task's static description.
+    fn spec(&self) -> &EnvSpec;
+    /// Starts a new episode. A seed reseeds the environment's generator (as in
+    /// Gymnasium); `None` continues the current stream.
+    fn reset(&mut self, seed: Option<u64>) -> Vec<f64>;
+    /// Advances one step. Actions outside the bounds are clipped by the task.
+    /// The action must have `spec().act_dim` components (tasks may panic otherwise:
+    /// callers validate user-provided actions with [`check_action`]).
+    fn step(&mut self, action: &[f64]) -> StepResult;
+    /// Places the environment exactly at `state` (PointMaze: x, y; MountainCar:
+    /// position, speed; MuJoCo: qpos then qvel) as the start of a new episode, and
+    /// returns the observation there.
+    fn set_state(&mut self, state: &[f64]) -> Result<Vec<f64>, EnvError>;
+}
+
+impl<E: Env + ?Sized> Env for Box<E> {
+    fn spec(&self) -> &EnvSpec {
+        (**self).spec()
+    }
+    fn reset(&mut self, seed: Option<u64>) -> Vec<f64> {
+        (**self).reset(seed)
+    }
+    fn step(&mut self, action: &[f64]) -> StepResult {
+        (**self).step(action)
+    }
+    fn set_state(&mut self, state: &[f64]) -> Result<Vec<f64>, EnvError> {
+        (**self).set_state(state)
+    }
+}
+
+/// Checks that a user-provided action has the task's dimension.
+pub fn check_action(spec: &EnvSpec, action: &[f64]) -> Result<(), EnvError> {
+    if action.len() != spec.act_dim {
+        return Err(EnvError::ActionDim {
+            task: spec.name.clone(),
+            got: action.len(),
+            expected: spec.act_dim,
+        });
+    }
+    Ok(())
+}
+
+/// Options that shape how a task is built (the `task.*` settings of a run).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskOptions {
+    /// Episode limit in agent steps (after frame skip).
+    pub max_episode_steps: usize,
+    /// Repeat each action this many times, summing rewards (1 = off).
+    pub frame_skip: usize,
+    /// No-op settling steps at reset (MuJoCo tasks; 0 = off).
+    pub settle_steps: usize,
+}
+
+/// Names of all tasks, whether or not compiled in.
+pub const TASKS: &[&str] = &[
+    "pointmaze",
+    "mountaincar",
+    "pendulum",
+    "acrobot",
+    "ball_in_cup",
+    "hopper",
+];
+
+/// Builds a task with its wrappers (frame skip, then time limit; MuJoCo tasks also
+/// settle).
+pub fn make_env(task: &str, opts: &TaskOptions) -> Result<Box<dyn Env>, EnvError> {
+    let base: Box<dyn Env> = match task {
+        "pointmaze" => Box::new(point_maze::PointMaze::new()),
+        "mountaincar" => Box::new(mountain_car::MountainCar::new()),
+        "pendulum" | "acrobot" | "ball_in_cup" | "hopper" => make_dmc(task, opts)?,
+        _ => {
+            return Err(EnvError::UnknownTask {
+                name: task.to_string(),
+                available: TASKS.join(", "),
+            })
+        }
+    };
+    let skipped: Box<dyn Env> = if opts.frame_skip > 1 {
+        Box::new(wrappers::FrameSkip::new(base, opts.frame_skip))
+    } else {
+        base
+    };
+    Ok(Box::new(wrappers::TimeLimit::new(
+        skipped,
+        opts.max_episode_steps,
+    )))
+}
+
+#[cfg(feature = "mujoco")]
+fn make_dmc(task: &str, opts: &TaskOptions) -> Result<Box<dyn Env>, EnvError> {
+    dmc::make(task, opts)
+}
+
+#[cfg(not(feature = "mujoco"))]
+fn make_dmc(task: &str, _opts: &TaskOptions) -> Result<Box<dyn Env>, EnvError> {
+    Err(EnvError::Unavailable {
+        name: task.to_string(),
+        how: "MuJoCo tasks need the `mujoco` cargo feature: run `scripts/setup-mujoco`, then \
+              build with `cargo run --release --features mujoco -- ...`"
+            .to_string(),
+    })
+}

@@ -1,0 +1,1 @@
+//! Knownness over an epsilon-covering set. TODO(knownness helper).

@@ -1,0 +1,105 @@
+//! Exploration methods behind one trait, [`Explorer`].
+//!
+//! The agent never knows which method it runs: it calls the explorer's hooks at fixed
+//! points of its update and action selection, and each method overrides only the hooks
+//! where it differs:
+//!
+//! | hook | who uses it |
+//! |---|---|
+//! | [`Explorer::observe_episode`] | DOIE (covering set, scaling), OPIQ (counts) |
+//! | [`Explorer::value_bias`] | OptBias (`Q_max` added to the value outputs) |
+//! | [`Explorer::shape_rewards`] | reward shaping, OPIQ's count bonus |
+//! | [`Explorer::bootstrap_bonus`] | RND, MPE |
+//! | [`Explorer::optimistic_values`] | DOIE (`Q+`), OPIQ (`Q + C (N+1)^-M`) |
+//! | [`Explorer::train`] | RND, MPE (their predictors) |
+//!
+//! Evaluation episodes act without any of them.
+
+pub mod knownness;
+pub mod none;
+pub mod q_max;
+
+use crate::replay::{Batch, Episode};
+
+/// Where optimistic values are asked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// In the TD target, at the target network's candidate actions of each next state.
+    Bootstrap,
+    /// In action selection, at the online network's candidate actions.
+    Act,
+}
+
+/// Candidate actions of a batch of states and their Q-values, in the layout every
+/// agent passes to [`Explorer::optimistic_values`].
+#[derive(Debug)]
+pub struct Candidates<'a> {
+    /// Number of states `n`.
+    pub n: usize,
+    /// Candidates per state `k` (RBFDQN: the centroids; TD3: 1).
+    pub k: usize,
+    /// State dimension.
+    pub obs_dim: usize,
+    /// Action dimension.
+    pub act_dim: usize,
+    /// `n * obs_dim` states.
+    pub states: &'a [f32],
+    /// `n * k * act_dim` actions, candidate `j` of state `i` at row `i * k + j`.
+    pub actions: &'a [f32],
+}
+
+/// One exploration method. All hooks but [`Explorer::name`] have neutral defaults.
+pub trait Explorer: Send {
+    /// Method name (for logs).
+    fn name(&self) -> &str;
+
+    /// Learns from a finished training episode (called once per episode, after it ends,
+    /// with every transition of it).
+    fn observe_episode(&mut self, _episode: &Episode) {}
+
+    /// A constant added to every value-network output (OptBias). Default 0.
+    fn value_bias(&self) -> f32 {
+        0.0
+    }
+
+    /// Modifies the batch's training rewards in place (after the agent's reward
+    /// clipping): reward shaping, count bonuses.
+    fn shape_rewards(&mut self, _batch: &Batch, _rewards: &mut [f32]) {}
+
+    /// Writes a bonus per transition that the agent adds to the bootstrap value of the
+    /// next state, inside `gamma * (1 - terminal) * (...)`. `bonus` starts zeroed.
+    /// Return false (the default) when the method adds none, so the agent can skip it.
+    fn bootstrap_bonus(&mut self, _batch: &Batch, _bonus: &mut [f32]) -> bool {
+        false
+    }
+
+    /// Whether [`Explorer::optimistic_values`] changes anything in this phase (lets
+    /// the agent skip the call).
+    fn is_optimistic(&self, _phase: Phase) -> bool {
+        false
+    }
+
+    /// Turns the candidates' Q-values (`n * k`, row-major) into optimistic values in
+    /// place.
+    fn optimistic_values(&mut self, _phase: Phase, _cands: &Candidates<'_>, _q: &mut [f32]) {}
+
+    /// Trains the method's own models on the agent's batch (once per agent update).
+    fn train(&mut self, _batch: &Batch) {}
+
+    /// Numbers to log after an episode (name, value), e.g. the covering-set size.
+    fn episode_stats(&self) -> Vec<(String, f64)> {
+        Vec::new()
+    }
+
+    /// Column names of [`Explorer::episode_stats`], fixed for the whole run (so the
+    /// metrics header is known before the first episode).
+    fn stat_names(&self) -> Vec<String> {
+        Vec::new()
+    }
+
+    /// Saves whatever a later inspection needs (e.g. the covering set and its scaling)
+    /// into the run folder at the end of a run.
+    fn save(&self, _dir: &std::path::Path) -> std::io::Result<()> {
+        Ok(())
+    }
+}

@@ -1,0 +1,1 @@
+//! `Q_max` providers. TODO(knownness helper).

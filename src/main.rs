@@ -1,0 +1,2 @@
+//! The `doie` command-line tool.
+fn main() {}

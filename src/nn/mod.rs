@@ -1,0 +1,1 @@
+//! Neural-network pieces written out over `gemm`. TODO(nn helper).
