@@ -1,2 +1,436 @@
-//! The `doie` command-line tool.
-fn main() {}
+//! The `doie` command-line tool: a thin layer that parses arguments, calls the
+//! library and prints. Logs go to stderr, data to files (or stdout for `rollout`).
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use doie::env::{check_action, make_env, Env as _, TaskOptions};
+use doie::experiment::config::{self, SCHEMA};
+use doie::experiment::presets::{self, Profile, METHODS, METHOD_DOCS};
+use doie::experiment::run_dir::{run_path, RunDir};
+use doie::experiment::train::{MetricsRow, Sink, Tee};
+use doie::experiment::{settings_for, Trainer};
+use doie::replay::Episode;
+
+/// Deep Optimistic Initialization for Exploration (DOIE) in sparse-reward continuous
+/// control.
+#[derive(Parser)]
+#[command(name = "doie", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train one (task, method, seed) run into a run folder.
+    Train(TrainArgs),
+    /// List tasks, methods and every setting with its preset values.
+    Presets {
+        /// Show the resolved settings of one task (and method).
+        #[arg(long)]
+        task: Option<String>,
+        /// Method for --task (default doie).
+        #[arg(long, default_value = "doie")]
+        method: String,
+        /// Numbers from the paper's tables or the authors' release files.
+        #[arg(long, default_value = "paper")]
+        profile: Profile,
+    },
+    /// Step a task with actions from a CSV file and print the trajectory as CSV.
+    Rollout(RolloutArgs),
+}
+
+#[derive(clap::Args)]
+struct TrainArgs {
+    /// Task (pointmaze, mountaincar, pendulum, acrobot, ball_in_cup, hopper).
+    #[arg(long)]
+    task: Option<String>,
+    /// Method preset (see `doie presets`).
+    #[arg(long)]
+    method: Option<String>,
+    /// Seed.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Training episodes (overrides the preset's run.episodes).
+    #[arg(long)]
+    episodes: Option<u64>,
+    /// Output root; the run goes to OUT/TASK/METHOD/seedN.
+    #[arg(long, default_value = "runs")]
+    out: PathBuf,
+    /// TOML config file applied over the presets (e.g. a run's config.toml).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override a setting: --set section.key=value (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Presets from the paper's tables (default) or the authors' release files.
+    #[arg(long, default_value = "paper")]
+    profile: Profile,
+    /// Start again if the run folder exists (the old one is renamed aside, not deleted).
+    #[arg(long)]
+    force: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(clap::Args)]
+struct RolloutArgs {
+    /// Task.
+    #[arg(long)]
+    task: String,
+    /// CSV of actions: one row per step, one column per action dimension, header optional.
+    #[arg(long)]
+    actions: PathBuf,
+    /// Start state (PointMaze: x,y; MountainCar: position,speed; MuJoCo: qpos then qvel).
+    #[arg(long, allow_hyphen_values = true)]
+    start: Option<String>,
+    /// Seed of the reset (when no --start is given).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Task settings, e.g. --set env.max_episode_steps=100.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Train(a) => train(a),
+        Command::Presets {
+            task,
+            method,
+            profile,
+        } => show_presets(task.as_deref(), &method, profile),
+        Command::Rollout(a) => rollout(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(2);
+    }
+}
+
+fn train(a: TrainArgs) -> Result<()> {
+    // Task and method come from the flags, else from the config file.
+    let file_table = match &a.config {
+        Some(p) => Some(config::read_file(p)?),
+        None => None,
+    };
+    let from_file = |key: &str| {
+        file_table
+            .as_ref()
+            .and_then(|t| config::get_key(t, key))
+            .and_then(|v| v.as_str().map(str::to_string))
+    };
+    let task = match a.task.clone().or_else(|| from_file("run.task")) {
+        Some(t) => t,
+        None => bail!(
+            "--task is required (or a --config file with run.task); tasks: {}",
+            doie::env::TASKS.join(", ")
+        ),
+    };
+    let method = match a.method.clone().or_else(|| from_file("run.method")) {
+        Some(m) => m,
+        None => bail!(
+            "--method is required (or a --config file with run.method); methods: {}",
+            METHODS.join(", ")
+        ),
+    };
+    let mut overrides = Vec::new();
+    if let Some(s) = a.seed {
+        overrides.push(format!("run.seed={s}"));
+    }
+    if let Some(e) = a.episodes {
+        overrides.push(format!("run.episodes={e}"));
+    }
+    overrides.extend(a.set.iter().cloned());
+    let settings = settings_for(&task, &method, a.profile, a.config.as_deref(), &overrides)?;
+    let path = run_path(&a.out, &task, &method, settings.run.seed);
+    // Build everything before touching the disk, so bad settings leave no folder.
+    let mut trainer = Trainer::new(settings.clone())?;
+    let mut dir = RunDir::create(
+        &path,
+        &settings.to_toml(),
+        a.force,
+        settings.run.save_visited,
+    )?;
+    let mut bar = Progress::new(settings.run.episodes as u64, a.quiet);
+    eprintln!(
+        "doie: training {task} / {method} / seed {} for {} episodes -> {}",
+        settings.run.seed,
+        settings.run.episodes,
+        path.display()
+    );
+    let summary = {
+        let mut tee = Tee(vec![&mut dir, &mut bar]);
+        trainer.run(&mut tee)?
+    };
+    bar.done();
+    if settings.run.checkpoint {
+        let p = path.join("checkpoint.bin");
+        let mut f = std::io::BufWriter::new(
+            std::fs::File::create(&p).with_context(|| format!("creating {}", p.display()))?,
+        );
+        trainer.agent.save(&mut f)?;
+        f.flush()?;
+    }
+    trainer
+        .explorer
+        .save(&path)
+        .with_context(|| format!("saving explorer state into {}", path.display()))?;
+    dir.finish(&summary)?;
+    eprintln!(
+        "doie: done in {:.1} s ({:.0} steps/s); final eval return {}, coverage {}, first success {}",
+        summary.wall_seconds,
+        summary.steps_per_second,
+        summary
+            .final_eval_return
+            .map(|x| format!("{x:.3}"))
+            .unwrap_or_else(|| "-".into()),
+        summary
+            .final_coverage
+            .map(|c| format!("{c}/1600"))
+            .unwrap_or_else(|| "-".into()),
+        summary
+            .first_eval_success
+            .map(|e| format!("episode {e}"))
+            .unwrap_or_else(|| "none".into()),
+    );
+    println!("{}", path.display());
+    Ok(())
+}
+
+/// Progress bar sink: episode, evaluation score, coverage, steps per second, ETA.
+struct Progress {
+    bar: Option<ProgressBar>,
+    start: std::time::Instant,
+}
+
+impl Progress {
+    fn new(total: u64, quiet: bool) -> Self {
+        let bar = (!quiet).then(|| {
+            let b = ProgressBar::new(total);
+            b.set_style(
+                ProgressStyle::with_template("{bar:30} ep {pos}/{len} {msg} eta {eta}")
+                    .expect("valid template"),
+            );
+            b
+        });
+        Progress {
+            bar,
+            start: std::time::Instant::now(),
+        }
+    }
+    fn done(&self) {
+        if let Some(b) = &self.bar {
+            b.finish();
+        }
+    }
+}
+
+impl Sink for Progress {
+    fn episode(&mut self, row: &MetricsRow, _t: &Episode) -> std::io::Result<()> {
+        if let Some(b) = &self.bar {
+            let sps = row.env_steps as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+            let cov = row
+                .coverage
+                .map(|c| format!(" cov {c}"))
+                .unwrap_or_default();
+            b.set_message(format!(
+                "eval {:.3} succ {:.2} expl {}{cov} {:.0} steps/s",
+                row.eval_return, row.eval_success, row.exploration, sps
+            ));
+            b.set_position(row.episode as u64);
+        }
+        Ok(())
+    }
+}
+
+fn show_presets(task: Option<&str>, method: &str, profile: Profile) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    if let Some(task) = task {
+        let s = settings_for(task, method, profile, None, &[])?;
+        writeln!(out, "# {task} / {method} ({profile:?} profile)")?;
+        write!(out, "{}", s.to_toml())?;
+        return Ok(());
+    }
+    writeln!(out, "Tasks:")?;
+    for t in doie::env::TASKS {
+        let avail = if matches!(*t, "pointmaze" | "mountaincar") || cfg!(feature = "mujoco") {
+            ""
+        } else {
+            "  (needs the mujoco feature)"
+        };
+        writeln!(out, "  {t}{avail}")?;
+    }
+    writeln!(out, "\nMethods:")?;
+    for (m, d) in METHODS.iter().zip(METHOD_DOCS) {
+        writeln!(out, "  {m:<16} {d}")?;
+    }
+    writeln!(
+        out,
+        "\nSettings (--set key=value; defaults before task presets):"
+    )?;
+    let defaults = presets::defaults();
+    for k in SCHEMA {
+        let d = config::get_key(&defaults, k.key)
+            .map(|v| v.to_string())
+            .unwrap_or_else(|| "(from task)".into());
+        writeln!(out, "  {:<28} {:<14} {} [{}]", k.key, d, k.doc, k.kind)?;
+    }
+    writeln!(out, "\nPer-task presets (paper profile):")?;
+    let show = [
+        "run.episodes",
+        "run.updates_per_episode",
+        "env.max_episode_steps",
+        "env.frame_skip",
+        "agent.centroids",
+        "agent.temperature",
+        "agent.lr_value",
+        "agent.lr_location",
+        "agent.reward_clip",
+        "agent.policy",
+        "explore.q_max",
+        "explore.d0",
+        "explore.epsilon",
+        "explore.alpha",
+        "explore.scaling",
+        "explore.bound_scale",
+    ];
+    write!(out, "  {:<26}", "")?;
+    for t in doie::env::TASKS {
+        write!(out, "{t:>13}")?;
+    }
+    writeln!(out)?;
+    let tables: Vec<_> = doie::env::TASKS
+        .iter()
+        .map(|t| presets::resolve(t, "doie", Profile::Paper))
+        .collect::<Result<_, _>>()?;
+    for k in show {
+        write!(out, "  {k:<26}")?;
+        for t in &tables {
+            let v = config::get_key(t, k)
+                .map(|v| v.to_string())
+                .unwrap_or_default();
+            write!(out, "{v:>13}")?;
+        }
+        writeln!(out)?;
+    }
+    writeln!(out, "\n`doie presets --task T --method M [--profile release]` prints a run's resolved settings.")?;
+    Ok(())
+}
+
+/// Parses a CSV of numbers: one row per line, comma-separated, optional header row.
+fn read_number_rows(path: &Path, width: usize, what: &str) -> Result<Vec<Vec<f64>>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut rows = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() {
+            continue;
+        }
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        let parsed: Result<Vec<f64>, _> = cells.iter().map(|c| c.parse::<f64>()).collect();
+        match parsed {
+            Ok(v) => {
+                if v.len() != width {
+                    bail!(
+                        "{}: line {} has {} values, expected {width} ({what})",
+                        path.display(),
+                        i + 1,
+                        v.len()
+                    );
+                }
+                if let Some(x) = v.iter().find(|x| !x.is_finite()) {
+                    bail!(
+                        "{}: line {} has a non-finite value {x}",
+                        path.display(),
+                        i + 1
+                    );
+                }
+                rows.push(v);
+            }
+            Err(_) if i == 0 && rows.is_empty() => {} // header row
+            Err(_) => {
+                let bad = cells
+                    .iter()
+                    .find(|c| c.parse::<f64>().is_err())
+                    .unwrap_or(&"");
+                bail!(
+                    "{}: line {}: '{bad}' is not a number (one row per step, {width} comma-separated numbers; only the first line may be a header)",
+                    path.display(),
+                    i + 1
+                );
+            }
+        }
+    }
+    Ok(rows)
+}
+
+fn rollout(a: RolloutArgs) -> Result<()> {
+    // Task options from the task preset and --set (env.* keys only).
+    let mut table = presets::resolve(&a.task, "rbfdqn", Profile::Paper)?;
+    for o in &a.set {
+        let (k, v) = config::parse_override(o)?;
+        if !k.starts_with("env.") {
+            bail!("rollout takes env.* settings only (got '{k}'); e.g. --set env.max_episode_steps=100");
+        }
+        let mut one = toml::Table::new();
+        config::set_key(&mut one, &k, v)?;
+        config::check_table(&one)?;
+        config::merge(&mut table, &one)?;
+    }
+    let s = doie::experiment::Settings::from_table(table)?;
+    let opts: TaskOptions = s.task_options();
+    let mut env = make_env(&a.task, &opts)?;
+    let spec = env.spec().clone();
+    let actions = read_number_rows(&a.actions, spec.act_dim, "one column per action dimension")?;
+    let mut obs = match &a.start {
+        Some(text) => {
+            let v: Result<Vec<f64>, _> = text.split(',').map(|x| x.trim().parse::<f64>()).collect();
+            let v = v.map_err(|_| {
+                anyhow::anyhow!(
+                    "--start '{text}' is not a comma-separated list of numbers ({})",
+                    spec.state_names.join(",")
+                )
+            })?;
+            env.reset(Some(a.seed));
+            env.set_state(&v)?
+        }
+        None => env.reset(Some(a.seed)),
+    };
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    write!(out, "step")?;
+    for i in 0..spec.obs_dim {
+        write!(out, ",obs_{i}")?;
+    }
+    writeln!(out, ",reward,terminated,truncated")?;
+    eprintln!(
+        "doie: start state observation: {}",
+        obs.iter()
+            .map(|x| x.to_string())
+            .collect::<Vec<_>>()
+            .join(",")
+    );
+    for (t, act) in actions.iter().enumerate() {
+        check_action(&spec, act)?;
+        let r = env.step(act);
+        obs = r.obs;
+        write!(out, "{}", t + 1)?;
+        for x in &obs {
+            write!(out, ",{x}")?;
+        }
+        writeln!(out, ",{},{},{}", r.reward, r.terminated, r.truncated)?;
+        if r.terminated || r.truncated {
+            break;
+        }
+    }
+    out.flush()?;
+    Ok(())
+}

@@ -4,7 +4,6 @@
 //! Everything the learner sees is `f32`, row-major: a batch of `n` states of dimension
 //! `s` is one slice of `n * s` values.
 
-
 /// The transitions of one finished episode, row-major `f32`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Episode {
@@ -118,7 +117,11 @@ impl Batch {
             actions: ep.actions.clone(),
             rewards: ep.rewards.clone(),
             next_states: ep.next_states.clone(),
-            terminals: ep.terminals.iter().map(|&t| f32::from(u8::from(t))).collect(),
+            terminals: ep
+                .terminals
+                .iter()
+                .map(|&t| f32::from(u8::from(t)))
+                .collect(),
         }
     }
 }
@@ -216,8 +219,7 @@ impl ReplayBuffer {
         for j in 0..batch.size {
             let i = rng.gen_range(0..self.len);
             batch.states[j * o..(j + 1) * o].copy_from_slice(&self.states[i * o..(i + 1) * o]);
-            batch.actions[j * d..(j + 1) * d]
-                .copy_from_slice(&self.actions[i * d..(i + 1) * d]);
+            batch.actions[j * d..(j + 1) * d].copy_from_slice(&self.actions[i * d..(i + 1) * d]);
             batch.rewards[j] = self.rewards[i];
             batch.next_states[j * o..(j + 1) * o]
                 .copy_from_slice(&self.next_states[i * o..(i + 1) * o]);
@@ -248,7 +250,7 @@ mod tests {
         let mut b = ReplayBuffer::new(cap, 2, 1);
         for i in 0..n {
             let f = i as f32;
-            b.push(&[f, -f], &[f * 0.5], f, &[f + 1.0, -f - 1.0], i % 3 == 0);
+            b.push(&[f, -f], &[f * 0.5], f, &[f + 1.0, -f - 1.0], i.is_multiple_of(3));
         }
         b
     }
@@ -276,7 +278,7 @@ mod tests {
             assert_eq!(batch.actions[j], f * 0.5);
             assert_eq!(batch.next_states[2 * j], f + 1.0);
             let i = f as usize;
-            assert_eq!(batch.terminals[j], if i % 3 == 0 { 1.0 } else { 0.0 });
+            assert_eq!(batch.terminals[j], if i.is_multiple_of(3) { 1.0 } else { 0.0 });
             assert!(i < 40);
             seen.insert(i);
         }

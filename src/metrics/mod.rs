@@ -1,1 +1,147 @@
-//! Metrics. TODO.
+//! Metrics of exploration and learning: the PointMaze coverage grid (paper figure 2),
+//! the exploration amount (size of an epsilon-cover of visited states), and the
+//! per-episode metrics row with its CSV header.
+
+/// Visited cells of a regular grid over a 2-D box (PointMaze: 40 x 40 over the maze).
+#[derive(Debug, Clone)]
+pub struct CoverageGrid {
+    lo: [f64; 2],
+    hi: [f64; 2],
+    n: usize,
+    visited: Vec<bool>,
+    count: usize,
+}
+
+impl CoverageGrid {
+    /// An `n x n` grid over `[lo, hi]`.
+    pub fn new(lo: [f64; 2], hi: [f64; 2], n: usize) -> Self {
+        assert!(n > 0 && hi[0] > lo[0] && hi[1] > lo[1]);
+        CoverageGrid {
+            lo,
+            hi,
+            n,
+            visited: vec![false; n * n],
+            count: 0,
+        }
+    }
+
+    /// The paper's grid for PointMaze: 40 x 40 over the maze extent `[-0.5, 9.5]^2`.
+    pub fn point_maze() -> Self {
+        CoverageGrid::new([-0.5, -0.5], [9.5, 9.5], 40)
+    }
+
+    /// Index of the cell holding `(x, y)` (points on the upper boundary belong to the
+    /// last cell; points outside are clamped).
+    pub fn cell(&self, x: f64, y: f64) -> (usize, usize) {
+        let f = |v: f64, lo: f64, hi: f64| {
+            let u = ((v - lo) / (hi - lo) * self.n as f64).floor();
+            (u.max(0.0) as usize).min(self.n - 1)
+        };
+        (f(x, self.lo[0], self.hi[0]), f(y, self.lo[1], self.hi[1]))
+    }
+
+    /// Marks the cell of `(x, y)` visited.
+    pub fn visit(&mut self, x: f64, y: f64) {
+        let (i, j) = self.cell(x, y);
+        let k = j * self.n + i;
+        if !self.visited[k] {
+            self.visited[k] = true;
+            self.count += 1;
+        }
+    }
+
+    /// Number of visited cells.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// Total number of cells.
+    pub fn total(&self) -> usize {
+        self.n * self.n
+    }
+}
+
+/// An epsilon-cover of visited states in a scaled state space (`x -> scale * x`):
+/// a state joins the cover when it is farther than `radius` from every member. Its
+/// size measures how much of the state space has been explored.
+#[derive(Debug, Clone)]
+pub struct StateCover {
+    scale: Vec<f64>,
+    radius: f64,
+    points: Vec<f32>,
+}
+
+impl StateCover {
+    /// A cover with per-dimension `scale` and `radius`.
+    pub fn new(scale: Vec<f64>, radius: f64) -> Self {
+        StateCover {
+            scale,
+            radius,
+            points: Vec::new(),
+        }
+    }
+
+    /// Offers one (unscaled) state.
+    pub fn offer(&mut self, state: &[f32]) {
+        let mut x = [0f32; 64];
+        let d = self.scale.len().min(64);
+        for i in 0..d {
+            x[i] = state[i] * self.scale[i] as f32;
+        }
+        let x = &x[..d];
+        let r2 = (self.radius * self.radius) as f32;
+        let far = self
+            .points
+            .chunks_exact(d)
+            .all(|p| p.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum::<f32>() > r2);
+        if far {
+            self.points.extend_from_slice(x);
+        }
+    }
+
+    /// Number of cover points.
+    pub fn len(&self) -> usize {
+        self.points.len() / self.scale.len().max(1)
+    }
+
+    /// True before any state was offered.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+
+    /// The radius.
+    pub fn radius(&self) -> f64 {
+        self.radius
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_counts_distinct_cells() {
+        let mut g = CoverageGrid::point_maze();
+        assert_eq!(g.total(), 1600);
+        // Cell width is 0.25.
+        g.visit(-0.5, -0.5);
+        g.visit(-0.26, -0.26);
+        assert_eq!(g.count(), 1);
+        g.visit(-0.24, -0.5);
+        assert_eq!(g.count(), 2);
+        g.visit(9.5, 9.5); // upper boundary: last cell
+        assert_eq!(g.cell(9.5, 9.5), (39, 39));
+        assert_eq!(g.count(), 3);
+        assert_eq!(g.cell(4.49, 0.0), (19, 2));
+    }
+
+    #[test]
+    fn cover_counts_points_farther_than_radius() {
+        let mut c = StateCover::new(vec![1.0, 10.0], 0.5);
+        c.offer(&[0.0, 0.0]);
+        c.offer(&[0.4, 0.0]); // within 0.5
+        assert_eq!(c.len(), 1);
+        c.offer(&[0.0, 0.06]); // scaled y = 0.6 > 0.5
+        assert_eq!(c.len(), 2);
+    }
+}

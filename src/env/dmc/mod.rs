@@ -1,0 +1,1 @@
+//! MuJoCo tasks (placeholder until the mujoco branch lands).

@@ -1,0 +1,174 @@
+//! Configuration validation: unknown keys, wrong types and out-of-range values are
+//! rejected with a message naming the key, the value and what is allowed.
+
+use doie::experiment::config::{parse_override, Policy};
+use doie::experiment::presets::{Profile, METHODS};
+use doie::experiment::settings_for;
+
+fn err(task: &str, method: &str, sets: &[&str]) -> String {
+    let o: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    match settings_for(task, method, Profile::Paper, None, &o) {
+        Ok(_) => panic!("expected an error for {sets:?}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn every_preset_of_the_base_tasks_validates() {
+    for task in ["pointmaze", "mountaincar"] {
+        for m in METHODS {
+            let r = settings_for(task, m, Profile::Paper, None, &[]);
+            let shaped = matches!(*m, "doie-shaped" | "doie-antishaped" | "reward-shaping");
+            if task == "pointmaze" && shaped {
+                assert!(r.is_err(), "{task}/{m} should be rejected");
+            } else {
+                r.unwrap_or_else(|e| panic!("{task}/{m}: {e}"));
+            }
+        }
+    }
+}
+
+#[test]
+fn presets_carry_the_papers_numbers() {
+    let s = settings_for("pointmaze", "doie", Profile::Paper, None, &[]).unwrap();
+    assert_eq!(s.run.episodes, 2000);
+    assert_eq!(s.agent.centroids, 30);
+    assert_eq!(s.agent.temperature, 0.2);
+    assert_eq!(s.explore.d0, 0.1);
+    assert_eq!(s.explore.epsilon, 0.001);
+    assert_eq!(s.explore.alpha, 0.01);
+    assert_eq!(s.explore.bound_scale, vec![0.1, 0.1]);
+    assert_eq!(s.env.max_episode_steps, 50);
+    assert_eq!(s.agent.policy, Policy::EGreedy { decay: 2.75 });
+    let p = settings_for("mountaincar", "doie", Profile::Paper, None, &[]).unwrap();
+    let r = settings_for("mountaincar", "doie", Profile::Release, None, &[]).unwrap();
+    assert_eq!(p.explore.d0, 0.3);
+    assert_eq!(r.explore.d0, 0.25);
+    assert_eq!(p.run.updates_per_episode, 1000);
+    assert_eq!(r.run.updates_per_episode, 200);
+    assert_eq!(p.env.max_episode_steps, 80);
+}
+
+#[test]
+fn overrides_apply_with_types() {
+    let o = vec![
+        "explore.d0=0.5".to_string(),
+        "explore.kernel=normal".to_string(),
+        "explore.bound_scale=[0.2, 0.3]".to_string(),
+        "run.save_visited=false".to_string(),
+        "agent.centroids=7".to_string(),
+    ];
+    let s = settings_for("pointmaze", "doie", Profile::Paper, None, &o).unwrap();
+    assert_eq!(s.explore.d0, 0.5);
+    assert_eq!(s.explore.kernel, "normal");
+    assert_eq!(s.explore.bound_scale, vec![0.2, 0.3]);
+    assert!(!s.run.save_visited);
+    assert_eq!(s.agent.centroids, 7);
+    // A scalar bound scale broadcasts to the state dimension.
+    let s = settings_for(
+        "pointmaze",
+        "doie",
+        Profile::Paper,
+        None,
+        &["explore.bound_scale=2".into()],
+    )
+    .unwrap();
+    assert_eq!(s.explore.bound_scale, vec![2.0, 2.0]);
+}
+
+#[test]
+fn unknown_keys_are_named_with_suggestions() {
+    let e = err("pointmaze", "doie", &["explore.d00=1"]);
+    assert!(
+        e.contains("explore.d00") && e.contains("did you mean 'explore.d0'"),
+        "{e}"
+    );
+    let e = err("pointmaze", "doie", &["d0=1"]);
+    assert!(e.contains("did you mean 'explore.d0'"), "{e}");
+    let e = err("pointmaze", "doie", &["bogus.key=1"]);
+    assert!(e.contains("bogus.key") && e.contains("[explore]"), "{e}");
+}
+
+#[test]
+fn wrong_types_and_ranges_are_rejected_with_what_is_allowed() {
+    let e = err("pointmaze", "doie", &["explore.epsilon=-0.1"]);
+    assert!(
+        e.contains("explore.epsilon") && e.contains("-0.1") && e.contains("[0, inf]"),
+        "{e}"
+    );
+    let e = err("pointmaze", "doie", &["explore.d0=0"]);
+    assert!(e.contains("explore.d0") && e.contains("(0, inf]"), "{e}");
+    let e = err("pointmaze", "doie", &["agent.centroids=2.5"]);
+    assert!(
+        e.contains("agent.centroids") && e.contains("integer"),
+        "{e}"
+    );
+    let e = err("pointmaze", "doie", &["explore.kernel=gauss"]);
+    assert!(e.contains("gauss") && e.contains("polynomial"), "{e}");
+    let e = err("pointmaze", "doie", &["run.save_visited=yes"]);
+    assert!(e.contains("true or false"), "{e}");
+    let e = err("pointmaze", "doie", &["explore.bound_scale=[1, 2, 3]"]);
+    assert!(e.contains("2 state dimensions"), "{e}");
+    let e = err("pointmaze", "doie", &["agent.tau=1.5"]);
+    assert!(e.contains("[0, 1]"), "{e}");
+    let e = err("pointmaze", "doie", &["explore.d0=nan"]);
+    assert!(e.contains("explore.d0"), "{e}");
+}
+
+#[test]
+fn inconsistent_settings_are_rejected() {
+    let e = err("pointmaze", "doie-shaped", &[]);
+    assert!(e.contains("mountaincar"), "{e}");
+    let e = err("pointmaze", "random", &["explore.kind=doie"]);
+    assert!(e.contains("random"), "{e}");
+    let e = err("nowhere", "doie", &[]);
+    assert!(e.contains("nowhere") && e.contains("pointmaze"), "{e}");
+    let e = err("pointmaze", "magic", &[]);
+    assert!(e.contains("magic") && e.contains("doie-shaped"), "{e}");
+}
+
+#[test]
+fn malformed_overrides_are_rejected() {
+    assert!(parse_override("explore.d0").is_err());
+    assert!(parse_override("=3").is_err());
+    assert!(parse_override("explore.d0=").is_err());
+    let (k, v) = parse_override(" explore.d0 = 0.25 ").unwrap();
+    assert_eq!(k, "explore.d0");
+    assert_eq!(v.as_float(), Some(0.25));
+}
+
+#[test]
+fn config_files_are_validated_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("c.toml");
+    std::fs::write(&p, "[explore]\nd0 = 0.7\n").unwrap();
+    let s = settings_for("pointmaze", "doie", Profile::Paper, Some(&p), &[]).unwrap();
+    assert_eq!(s.explore.d0, 0.7);
+    std::fs::write(&p, "[explore]\nd0 = \"big\"\n").unwrap();
+    let e = settings_for("pointmaze", "doie", Profile::Paper, Some(&p), &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("explore.d0") && e.contains("\"big\""), "{e}");
+    std::fs::write(&p, "d0 = 0.7\n").unwrap();
+    let e = settings_for("pointmaze", "doie", Profile::Paper, Some(&p), &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("d0") && e.contains("explore.d0"), "{e}");
+    std::fs::write(&p, "[explore\n").unwrap();
+    let e = settings_for("pointmaze", "doie", Profile::Paper, Some(&p), &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("not valid TOML"), "{e}");
+    // A resolved config round-trips.
+    let s = settings_for(
+        "mountaincar",
+        "doie",
+        Profile::Paper,
+        None,
+        &["explore.d0=0.123".into()],
+    )
+    .unwrap();
+    std::fs::write(&p, s.to_toml()).unwrap();
+    let s2 = settings_for("mountaincar", "doie", Profile::Paper, Some(&p), &[]).unwrap();
+    assert_eq!(s, s2);
+}
