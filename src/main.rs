@@ -43,6 +43,45 @@ enum Command {
     },
     /// Step a task with actions from a CSV file and print the trajectory as CSV.
     Rollout(RolloutArgs),
+    /// Many runs: every (task, method, seed), in parallel locally or as a Slurm array.
+    Sweep(SweepArgs),
+}
+
+#[derive(clap::Args)]
+struct SweepArgs {
+    /// Tasks, comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    task: Vec<String>,
+    /// Methods, comma-separated.
+    #[arg(long, value_delimiter = ',', required = true)]
+    method: Vec<String>,
+    /// Seeds: `0-4`, `3`, `0-2,7`.
+    #[arg(long, default_value = "0-4")]
+    seeds: String,
+    /// Runs at once (each run uses one core).
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Output root.
+    #[arg(long, default_value = "runs")]
+    out: PathBuf,
+    /// Training episodes for every run.
+    #[arg(long)]
+    episodes: Option<u64>,
+    /// Settings for every run (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Preset profile.
+    #[arg(long, default_value = "paper")]
+    profile: Profile,
+    /// Write a Slurm array script to this file instead of running.
+    #[arg(long)]
+    slurm: Option<PathBuf>,
+    /// Slurm time limit per run.
+    #[arg(long, default_value = "06:00:00")]
+    slurm_time: String,
+    /// Slurm memory per run.
+    #[arg(long, default_value = "4G")]
+    slurm_mem: String,
 }
 
 #[derive(clap::Args)]
@@ -108,6 +147,7 @@ fn main() {
             profile,
         } => show_presets(task.as_deref(), &method, profile),
         Command::Rollout(a) => rollout(a),
+        Command::Sweep(a) => sweep(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -432,5 +472,65 @@ fn rollout(a: RolloutArgs) -> Result<()> {
         }
     }
     out.flush()?;
+    Ok(())
+}
+
+fn sweep(a: SweepArgs) -> Result<()> {
+    use doie::experiment::sweep;
+    let seeds = sweep::parse_seeds(&a.seeds).map_err(anyhow::Error::msg)?;
+    // Validate every combination before starting anything.
+    for t in &a.task {
+        for m in &a.method {
+            settings_for(t, m, a.profile, None, &a.set).with_context(|| format!("{t} / {m}"))?;
+        }
+    }
+    let mut extra = vec![
+        "--profile".to_string(),
+        format!("{:?}", a.profile).to_lowercase(),
+    ];
+    if let Some(e) = a.episodes {
+        extra.push("--episodes".into());
+        extra.push(e.to_string());
+    }
+    for s in &a.set {
+        extra.push("--set".into());
+        extra.push(s.clone());
+    }
+    let runs = sweep::plan(&a.task, &a.method, &seeds, &a.out, &extra);
+    let exe = std::env::current_exe().context("locating the doie binary")?;
+    if let Some(path) = a.slurm {
+        if path.exists() {
+            bail!("{} exists; not overwriting it", path.display());
+        }
+        std::fs::write(
+            &path,
+            sweep::slurm_script(&exe, &runs, &a.slurm_time, &a.slurm_mem),
+        )
+        .with_context(|| format!("writing {}", path.display()))?;
+        eprintln!(
+            "doie: wrote {} ({} array tasks); submit with: sbatch {}",
+            path.display(),
+            runs.len(),
+            path.display()
+        );
+        return Ok(());
+    }
+    eprintln!(
+        "doie: {} runs, {} at a time, into {}",
+        runs.len(),
+        a.jobs,
+        a.out.display()
+    );
+    let outcomes = sweep::run_local(&exe, &runs, a.jobs, |o, i, n| {
+        let status = if o.ok { "ok" } else { "FAILED" };
+        eprintln!(
+            "[{i}/{n}] {} / {} / seed {}: {status} {}",
+            o.run.task, o.run.method, o.run.seed, o.message
+        );
+    });
+    let failed = outcomes.iter().filter(|o| !o.ok).count();
+    if failed > 0 {
+        bail!("{failed} of {} runs failed", outcomes.len());
+    }
     Ok(())
 }

@@ -250,7 +250,13 @@ mod tests {
         let mut b = ReplayBuffer::new(cap, 2, 1);
         for i in 0..n {
             let f = i as f32;
-            b.push(&[f, -f], &[f * 0.5], f, &[f + 1.0, -f - 1.0], i.is_multiple_of(3));
+            b.push(
+                &[f, -f],
+                &[f * 0.5],
+                f,
+                &[f + 1.0, -f - 1.0],
+                i.is_multiple_of(3),
+            );
         }
         b
     }
@@ -278,7 +284,10 @@ mod tests {
             assert_eq!(batch.actions[j], f * 0.5);
             assert_eq!(batch.next_states[2 * j], f + 1.0);
             let i = f as usize;
-            assert_eq!(batch.terminals[j], if i.is_multiple_of(3) { 1.0 } else { 0.0 });
+            assert_eq!(
+                batch.terminals[j],
+                if i.is_multiple_of(3) { 1.0 } else { 0.0 }
+            );
             assert!(i < 40);
             seen.insert(i);
         }

@@ -32,11 +32,27 @@ const TINY: &[&str] = &[
     "--quiet",
 ];
 
-fn train(out: &Path, task: &str, method: &str, seed: &str, episodes: &str, extra: &[&str]) -> Output {
+fn train(
+    out: &Path,
+    task: &str,
+    method: &str,
+    seed: &str,
+    episodes: &str,
+    extra: &[&str],
+) -> Output {
     let out = out.to_str().unwrap();
     let mut a = vec![
-        "train", "--task", task, "--method", method, "--seed", seed, "--episodes", episodes,
-        "--out", out,
+        "train",
+        "--task",
+        task,
+        "--method",
+        method,
+        "--seed",
+        seed,
+        "--episodes",
+        episodes,
+        "--out",
+        out,
     ];
     a.extend_from_slice(TINY);
     a.extend_from_slice(extra);
@@ -48,7 +64,9 @@ fn metrics_without_timing(dir: &Path) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let keep: Vec<usize> = (0..header.len()).filter(|&i| !header[i].ends_with("[s]")).collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !header[i].ends_with("[s]"))
+        .collect();
     std::iter::once(header.iter().map(|s| s.to_string()).collect::<Vec<_>>())
         .chain(lines.map(|l| {
             let c: Vec<&str> = l.split(',').collect();
@@ -64,7 +82,13 @@ fn train_writes_a_complete_run_folder() {
     assert!(o.status.success(), "{}", stderr(&o));
     let dir = tmp.path().join("pointmaze/rbfdqn/seed3");
     assert_eq!(stdout(&o).trim(), dir.display().to_string());
-    for f in ["config.toml", "metrics.csv", "visited.csv", "summary.json", "checkpoint.bin"] {
+    for f in [
+        "config.toml",
+        "metrics.csv",
+        "visited.csv",
+        "summary.json",
+        "checkpoint.bin",
+    ] {
         assert!(dir.join(f).exists(), "missing {f}");
     }
     let m = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
@@ -76,7 +100,10 @@ fn train_writes_a_complete_run_folder() {
         assert_eq!(l.split(',').count(), cols, "ragged row {l}");
     }
     // 50-step episodes unless the goal is reached (impossible in 4 episodes from (0,0)).
-    let steps: Vec<usize> = lines[1..].iter().map(|l| l.split(',').nth(1).unwrap().parse().unwrap()).collect();
+    let steps: Vec<usize> = lines[1..]
+        .iter()
+        .map(|l| l.split(',').nth(1).unwrap().parse().unwrap())
+        .collect();
     assert_eq!(steps, vec![50, 100, 150, 200]);
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
@@ -89,7 +116,14 @@ fn train_writes_a_complete_run_folder() {
     assert_eq!(v.lines().count(), 1 + 4 * 51);
     // The resolved config re-runs.
     let cfg = dir.join("config.toml");
-    let o2 = doie(&["train", "--config", cfg.to_str().unwrap(), "--out", tmp.path().join("again").to_str().unwrap(), "--quiet"]);
+    let o2 = doie(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        tmp.path().join("again").to_str().unwrap(),
+        "--quiet",
+    ]);
     assert!(o2.status.success(), "{}", stderr(&o2));
     assert_eq!(
         metrics_without_timing(&dir),
@@ -100,23 +134,39 @@ fn train_writes_a_complete_run_folder() {
 #[test]
 fn existing_runs_are_never_overwritten() {
     let tmp = tempfile::tempdir().unwrap();
-    assert!(train(tmp.path(), "mountaincar", "random", "0", "2", &[]).status.success());
+    assert!(train(tmp.path(), "mountaincar", "random", "0", "2", &[])
+        .status
+        .success());
     let dir = tmp.path().join("mountaincar/random/seed0");
     let before = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     let o = train(tmp.path(), "mountaincar", "random", "0", "2", &[]);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("already exists") && stderr(&o).contains("--force"), "{}", stderr(&o));
-    assert_eq!(std::fs::read_to_string(dir.join("metrics.csv")).unwrap(), before);
+    assert!(
+        stderr(&o).contains("already exists") && stderr(&o).contains("--force"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("metrics.csv")).unwrap(),
+        before
+    );
     // --force keeps the old folder aside.
     let o = train(tmp.path(), "mountaincar", "random", "0", "2", &["--force"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let aside: Vec<_> = std::fs::read_dir(dir.parent().unwrap())
         .unwrap()
         .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().starts_with("seed0.replaced-"))
+        .filter(|e| {
+            e.file_name()
+                .to_string_lossy()
+                .starts_with("seed0.replaced-")
+        })
         .collect();
     assert_eq!(aside.len(), 1);
-    assert_eq!(std::fs::read_to_string(aside[0].path().join("metrics.csv")).unwrap(), before);
+    assert_eq!(
+        std::fs::read_to_string(aside[0].path().join("metrics.csv")).unwrap(),
+        before
+    );
 }
 
 #[test]
@@ -141,17 +191,39 @@ fn same_seed_same_metrics_other_seed_other_metrics() {
 #[test]
 fn bad_settings_fail_cleanly_before_creating_a_folder() {
     let tmp = tempfile::tempdir().unwrap();
-    let o = train(tmp.path(), "pointmaze", "rbfdqn", "0", "2", &["--set", "explore.epsilon=-1"]);
+    let o = train(
+        tmp.path(),
+        "pointmaze",
+        "rbfdqn",
+        "0",
+        "2",
+        &["--set", "explore.epsilon=-1"],
+    );
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
-    assert!(e.contains("explore.epsilon") && e.contains("-1") && e.contains("[0, inf]"), "{e}");
+    assert!(
+        e.contains("explore.epsilon") && e.contains("-1") && e.contains("[0, inf]"),
+        "{e}"
+    );
     assert!(!e.contains("panicked"), "{e}");
     assert!(!tmp.path().join("pointmaze").exists());
     let o = train(tmp.path(), "pointmaze", "nonsense", "0", "2", &[]);
-    assert!(stderr(&o).contains("nonsense") && stderr(&o).contains("doie-shaped"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("nonsense") && stderr(&o).contains("doie-shaped"),
+        "{}",
+        stderr(&o)
+    );
     let o = doie(&["train", "--method", "doie"]);
     assert!(stderr(&o).contains("--task is required"), "{}", stderr(&o));
-    let o = doie(&["train", "--task", "pointmaze", "--method", "rbfdqn", "--config", "/nonexistent.toml"]);
+    let o = doie(&[
+        "train",
+        "--task",
+        "pointmaze",
+        "--method",
+        "rbfdqn",
+        "--config",
+        "/nonexistent.toml",
+    ]);
     assert!(stderr(&o).contains("/nonexistent.toml"), "{}", stderr(&o));
 }
 
@@ -160,10 +232,25 @@ fn presets_lists_tasks_methods_and_settings() {
     let o = doie(&["presets"]);
     assert!(o.status.success());
     let s = stdout(&o);
-    for w in ["pointmaze", "mountaincar", "hopper", "doie-antishaped", "explore.d0", "agent.temperature"] {
+    for w in [
+        "pointmaze",
+        "mountaincar",
+        "hopper",
+        "doie-antishaped",
+        "explore.d0",
+        "agent.temperature",
+    ] {
         assert!(s.contains(w), "missing {w}");
     }
-    let o = doie(&["presets", "--task", "mountaincar", "--method", "doie", "--profile", "release"]);
+    let o = doie(&[
+        "presets",
+        "--task",
+        "mountaincar",
+        "--method",
+        "doie",
+        "--profile",
+        "release",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains("d0 = 0.25"), "{}", stdout(&o));
 }
@@ -178,7 +265,15 @@ fn write(dir: &Path, name: &str, text: &str) -> String {
 fn rollout_steps_mountaincar_like_gym() {
     let tmp = tempfile::tempdir().unwrap();
     let acts = write(tmp.path(), "a.csv", "force\n1.0\n-0.5\n2.0\n");
-    let o = doie(&["rollout", "--task", "mountaincar", "--actions", &acts, "--start", "-0.5,0.0"]);
+    let o = doie(&[
+        "rollout",
+        "--task",
+        "mountaincar",
+        "--actions",
+        &acts,
+        "--start",
+        "-0.5,0.0",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let s = stdout(&o);
     let lines: Vec<&str> = s.lines().collect();
@@ -192,8 +287,15 @@ fn rollout_steps_mountaincar_like_gym() {
         p = (p + v).clamp(-1.2, 0.6);
         let c: Vec<&str> = lines[i + 1].split(',').collect();
         assert_eq!(c[0], (i + 1).to_string());
-        let (gp, gv, r): (f64, f64, f64) = (c[1].parse().unwrap(), c[2].parse().unwrap(), c[3].parse().unwrap());
-        assert!((gp - p).abs() < 1e-12 && (gv - v).abs() < 1e-12, "step {i}: {gp},{gv} vs {p},{v}");
+        let (gp, gv, r): (f64, f64, f64) = (
+            c[1].parse().unwrap(),
+            c[2].parse().unwrap(),
+            c[3].parse().unwrap(),
+        );
+        assert!(
+            (gp - p).abs() < 1e-12 && (gv - v).abs() < 1e-12,
+            "step {i}: {gp},{gv} vs {p},{v}"
+        );
         assert!((r + 0.1 * f * f).abs() < 1e-12);
         assert_eq!(c[4], "false");
     }
@@ -204,23 +306,66 @@ fn rollout_stops_at_the_end_of_the_episode_and_checks_its_inputs() {
     let tmp = tempfile::tempdir().unwrap();
     // 60 steps of actions but PointMaze episodes last 50.
     let acts = write(tmp.path(), "a.csv", &"0.1,0.0\n".repeat(60));
-    let o = doie(&["rollout", "--task", "pointmaze", "--actions", &acts, "--seed", "4"]);
+    let o = doie(&[
+        "rollout",
+        "--task",
+        "pointmaze",
+        "--actions",
+        &acts,
+        "--seed",
+        "4",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let s = stdout(&o);
     let last = s.lines().last().unwrap();
     assert_eq!(s.lines().count(), 51);
-    assert!(last.starts_with("50,") && last.ends_with(",false,true"), "{last}");
+    assert!(
+        last.starts_with("50,") && last.ends_with(",false,true"),
+        "{last}"
+    );
     // Wrong width, bad numbers, bad starts.
     let bad = write(tmp.path(), "b.csv", "0.1\n");
     let o = doie(&["rollout", "--task", "pointmaze", "--actions", &bad]);
-    assert!(!o.status.success() && stderr(&o).contains("expected 2"), "{}", stderr(&o));
+    assert!(
+        !o.status.success() && stderr(&o).contains("expected 2"),
+        "{}",
+        stderr(&o)
+    );
     let bad = write(tmp.path(), "c.csv", "0.1,0.2\n0.1,abc\n");
     let o = doie(&["rollout", "--task", "pointmaze", "--actions", &bad]);
-    assert!(stderr(&o).contains("line 2") && stderr(&o).contains("abc"), "{}", stderr(&o));
-    let o = doie(&["rollout", "--task", "pointmaze", "--actions", &acts, "--start", "20,1"]);
-    assert!(!o.status.success() && stderr(&o).contains("invalid state"), "{}", stderr(&o));
-    let o = doie(&["rollout", "--task", "pointmaze", "--actions", &acts, "--start", "1,x"]);
-    assert!(!o.status.success() && stderr(&o).contains("--start"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("line 2") && stderr(&o).contains("abc"),
+        "{}",
+        stderr(&o)
+    );
+    let o = doie(&[
+        "rollout",
+        "--task",
+        "pointmaze",
+        "--actions",
+        &acts,
+        "--start",
+        "20,1",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("invalid state"),
+        "{}",
+        stderr(&o)
+    );
+    let o = doie(&[
+        "rollout",
+        "--task",
+        "pointmaze",
+        "--actions",
+        &acts,
+        "--start",
+        "1,x",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--start"),
+        "{}",
+        stderr(&o)
+    );
     assert!(!stderr(&o).contains("panicked"));
 }
 
@@ -231,5 +376,8 @@ fn mujoco_tasks_explain_how_to_enable_them() {
     let o = train(tmp.path(), "hopper", "rbfdqn", "0", "1", &[]);
     assert!(!o.status.success());
     let e = stderr(&o);
-    assert!(e.contains("setup-mujoco") && e.contains("--features mujoco"), "{e}");
+    assert!(
+        e.contains("setup-mujoco") && e.contains("--features mujoco"),
+        "{e}"
+    );
 }

@@ -6,6 +6,7 @@ pub mod build;
 pub mod config;
 pub mod presets;
 pub mod run_dir;
+pub mod sweep;
 pub mod train;
 
 pub use config::{ConfigError, Settings};
