@@ -18,5 +18,6 @@ pub mod experiment;
 pub mod explore;
 pub mod metrics;
 pub mod nn;
+pub mod plot;
 pub mod replay;
 pub mod rng;

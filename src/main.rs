@@ -45,6 +45,37 @@ enum Command {
     Rollout(RolloutArgs),
     /// Many runs: every (task, method, seed), in parallel locally or as a Slurm array.
     Sweep(SweepArgs),
+    /// Summarise run folders: per (task, method) over seeds.
+    Report(ReportArgs),
+    /// Draw figures (SVG) from run folders: learning, success, coverage and
+    /// exploration curves with a band over seeds, PointMaze visitation maps.
+    Plot(PlotArgs),
+}
+
+#[derive(clap::Args)]
+struct ReportArgs {
+    /// Root folder holding run folders (searched recursively).
+    #[arg(long, default_value = "runs")]
+    runs: PathBuf,
+    /// Also tabulate this metrics column (e.g. coverage, eval_success) ...
+    #[arg(long)]
+    column: Option<String>,
+    /// ... at every K-th episode.
+    #[arg(long, default_value_t = 100)]
+    every: usize,
+}
+
+#[derive(clap::Args)]
+struct PlotArgs {
+    /// Root folder holding run folders.
+    #[arg(long, default_value = "runs")]
+    runs: PathBuf,
+    /// Folder for the SVG files (created).
+    #[arg(long, default_value = "figures")]
+    out: PathBuf,
+    /// Moving-average window over episodes for the curves.
+    #[arg(long, default_value_t = 10)]
+    smooth: usize,
 }
 
 #[derive(clap::Args)]
@@ -148,6 +179,8 @@ fn main() {
         } => show_presets(task.as_deref(), &method, profile),
         Command::Rollout(a) => rollout(a),
         Command::Sweep(a) => sweep(a),
+        Command::Report(a) => report(a),
+        Command::Plot(a) => plot(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
@@ -533,4 +566,196 @@ fn sweep(a: SweepArgs) -> Result<()> {
         bail!("{failed} of {} runs failed", outcomes.len());
     }
     Ok(())
+}
+
+fn mean_sd(xs: &[f64]) -> String {
+    if xs.is_empty() {
+        return "-".into();
+    }
+    let m = xs.iter().sum::<f64>() / xs.len() as f64;
+    let v = xs.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / xs.len() as f64;
+    if xs.len() == 1 {
+        format!("{m:.3}")
+    } else {
+        format!("{m:.3} ± {:.3}", v.sqrt())
+    }
+}
+
+fn report(a: ReportArgs) -> Result<()> {
+    use doie::experiment::report::{curve, group, load_runs};
+    let runs = load_runs(&a.runs)?;
+    if runs.is_empty() {
+        bail!(
+            "no run folders (with metrics.csv and config.toml) under {}",
+            a.runs.display()
+        );
+    }
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "| task | method | seeds | episodes | solved | first eval success (per seed) | final coverage | last-10% eval return | wall s |")?;
+    writeln!(out, "|---|---|---|---|---|---|---|---|---|")?;
+    for ((task, method), rs) in group(&runs) {
+        let eps = rs.iter().map(|r| r.rows.len()).min().unwrap_or(0);
+        let sv = |r: &doie::experiment::report::RunData, k: &str| {
+            r.summary.as_ref().and_then(|s| s[k].as_f64())
+        };
+        let firsts: Vec<String> = rs
+            .iter()
+            .map(|r| {
+                sv(r, "first_eval_success")
+                    .map(|x| format!("{x}"))
+                    .unwrap_or_else(|| "-".into())
+            })
+            .collect();
+        let solved = rs
+            .iter()
+            .filter(|r| sv(r, "first_eval_success").is_some())
+            .count();
+        let cov: Vec<f64> = rs.iter().filter_map(|r| sv(r, "final_coverage")).collect();
+        let ret: Vec<f64> = rs
+            .iter()
+            .filter_map(|r| sv(r, "last10pct_eval_return"))
+            .collect();
+        let wall: Vec<f64> = rs.iter().filter_map(|r| sv(r, "wall_seconds")).collect();
+        let unfinished = rs.iter().filter(|r| r.summary.is_none()).count();
+        let note = if unfinished > 0 {
+            format!(" ({unfinished} unfinished)")
+        } else {
+            String::new()
+        };
+        writeln!(
+            out,
+            "| {task} | {method} | {}{note} | {eps} | {solved}/{} | {} | {} | {} | {} |",
+            rs.len(),
+            rs.len(),
+            firsts.join(" "),
+            mean_sd(&cov),
+            mean_sd(&ret),
+            mean_sd(&wall)
+        )?;
+    }
+    if let Some(col) = &a.column {
+        writeln!(
+            out,
+            "\n{col} (mean ± sd over seeds) every {} episodes:\n",
+            a.every
+        )?;
+        for ((task, method), rs) in group(&runs) {
+            if rs.iter().all(|r| r.column(col).is_none()) {
+                bail!(
+                    "no column '{col}' in the runs of {task}/{method}; columns: {}",
+                    rs[0].header.join(", ")
+                );
+            }
+            let c = curve(&rs, col);
+            let cells: Vec<String> = c
+                .iter()
+                .filter(|p| (p.0 as usize) % a.every.max(1) == 0)
+                .map(|p| format!("{}: {:.3}±{:.3}", p.0, p.1, p.2))
+                .collect();
+            writeln!(out, "- {task} / {method}: {}", cells.join(", "))?;
+        }
+    }
+    Ok(())
+}
+
+fn plot(a: PlotArgs) -> Result<()> {
+    use doie::experiment::report::{curve, group, load_runs, smooth};
+    use doie::plot::{LineChart, Series};
+    let runs = load_runs(&a.runs)?;
+    if runs.is_empty() {
+        bail!("no run folders under {}", a.runs.display());
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let groups = group(&runs);
+    let mut tasks: Vec<String> = groups.keys().map(|k| k.0.clone()).collect();
+    tasks.dedup();
+    let mut written = Vec::new();
+    for task in &tasks {
+        for (col, label) in [
+            ("eval_return", "mean evaluation return"),
+            ("eval_success", "evaluation success rate"),
+            ("coverage", "visited cells of 40x40"),
+            ("exploration", "exploration (cover points)"),
+        ] {
+            let mut chart = LineChart {
+                title: format!("{task}: {label}"),
+                x_label: "episode".into(),
+                y_label: label.into(),
+                series: Vec::new(),
+            };
+            for ((t, method), rs) in &groups {
+                if t != task {
+                    continue;
+                }
+                let c = curve(rs, col);
+                if c.is_empty() {
+                    continue;
+                }
+                let m = smooth(&c.iter().map(|p| p.1).collect::<Vec<_>>(), a.smooth);
+                let sd = smooth(&c.iter().map(|p| p.2).collect::<Vec<_>>(), a.smooth);
+                chart.series.push(Series {
+                    label: format!("{method} (n={})", rs.len()),
+                    points: c.iter().zip(&m).map(|(p, m)| (p.0, *m)).collect(),
+                    band: m.iter().zip(&sd).map(|(m, s)| (m - s, m + s)).collect(),
+                });
+            }
+            if chart.series.is_empty() {
+                continue;
+            }
+            let p = a.out.join(format!("{task}_{col}.svg"));
+            std::fs::write(&p, chart.to_svg())
+                .with_context(|| format!("writing {}", p.display()))?;
+            written.push(p);
+        }
+    }
+    written.extend(visitation_maps(&runs, &a.out)?);
+    for p in &written {
+        println!("{}", p.display());
+    }
+    Ok(())
+}
+
+/// PointMaze state-visitation maps (paper figure 4) for the first seed of each method.
+fn visitation_maps(runs: &[doie::experiment::report::RunData], out: &Path) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    let mut seen = std::collections::BTreeSet::new();
+    for r in runs.iter().filter(|r| r.task == "pointmaze") {
+        if !seen.insert(r.method.clone()) {
+            continue;
+        }
+        let v = r.path.join("visited.csv");
+        let Ok(text) = std::fs::read_to_string(&v) else {
+            continue;
+        };
+        let max_episodes = 1000.0;
+        let points: Vec<(f64, f64, f64)> = text
+            .lines()
+            .skip(1)
+            .filter_map(|l| {
+                let c: Vec<f64> = l.split(',').filter_map(|x| x.parse().ok()).collect();
+                (c.len() >= 4 && c[0] <= max_episodes).then(|| (c[2], c[3], c[0]))
+            })
+            .collect();
+        let map = doie::plot::Scatter {
+            title: format!(
+                "PointMaze visitation, {} seed {} (episodes 1-1000)",
+                r.method, r.seed
+            ),
+            points,
+            segments: doie::env::point_maze::MazeMap::square_large()
+                .walls()
+                .iter()
+                .map(|w| ((w.a[0], w.a[1]), (w.b[0], w.b[1])))
+                .collect(),
+            extent: (-0.5, 9.5, -0.5, 9.5),
+            colour_label: "episode".into(),
+        };
+        let p = out.join(format!(
+            "pointmaze_{}_seed{}_visitation.svg",
+            r.method, r.seed
+        ));
+        std::fs::write(&p, map.to_svg()).with_context(|| format!("writing {}", p.display()))?;
+        written.push(p);
+    }
+    Ok(written)
 }

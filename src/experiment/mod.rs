@@ -5,6 +5,7 @@
 pub mod build;
 pub mod config;
 pub mod presets;
+pub mod report;
 pub mod run_dir;
 pub mod sweep;
 pub mod train;
