@@ -236,9 +236,24 @@ impl Trainer {
         let spec = env.spec().clone();
         let agent = build_agent(&settings, &spec)?;
         let explorer = build_explorer(&settings, &spec)?;
+        Ok(Trainer::with_parts(
+            settings, env, eval_env, agent, explorer,
+        ))
+    }
+
+    /// Assembles a trainer from pieces built elsewhere (your own environment, agent or
+    /// explorer); the schedule and the policy noise come from `settings`.
+    pub fn with_parts(
+        settings: Settings,
+        env: Box<dyn Env>,
+        eval_env: Box<dyn Env>,
+        agent: Box<dyn Agent>,
+        explorer: Box<dyn Explorer>,
+    ) -> Trainer {
+        let spec = env.spec().clone();
         let replay = ReplayBuffer::new(settings.agent.buffer_size, spec.obs_dim, spec.act_dim);
         let seed = settings.run.seed;
-        Ok(Trainer {
+        Trainer {
             env,
             eval_env,
             agent,
@@ -249,7 +264,7 @@ impl Trainer {
             env_seed: Some(rng::splitmix(seed ^ 0xe)),
             eval_seed: Some(rng::splitmix(seed ^ 0xe7a1)),
             settings,
-        })
+        }
     }
 
     /// Runs the whole schedule, reporting each episode to `sink`.
@@ -286,10 +301,7 @@ impl Trainer {
             offer(&mut cover, grid.as_mut(), &obs32);
             let mut ret = 0.0;
             let mut success = false;
-            let random_prob = match s.agent.policy {
-                Policy::EGreedy { decay } => (episode as f64).powf(-1.0 / decay),
-                _ => 0.0,
-            };
+            let random_prob = random_action_probability(s.agent.policy, episode);
             loop {
                 if random_prob > 0.0 && self.policy_rng.gen::<f64>() < random_prob {
                     for i in 0..act_dim {
@@ -440,6 +452,15 @@ impl Trainer {
     }
 }
 
+/// Probability of a uniform random action in training episode `episode` (from 1):
+/// `episode^(-1/decay)` for e-greedy (the release's schedule, decay 2.75), else 0.
+pub fn random_action_probability(policy: Policy, episode: usize) -> f64 {
+    match policy {
+        Policy::EGreedy { decay } => (episode.max(1) as f64).powf(-1.0 / decay),
+        _ => 0.0,
+    }
+}
+
 fn to_f32(x: &[f64], out: &mut [f32]) {
     for (o, &v) in out.iter_mut().zip(x) {
         *o = v as f32;
@@ -458,4 +479,200 @@ pub fn normal(rng: &mut Rng) -> f64 {
     let u1: f64 = rng.gen_range(f64::MIN_POSITIVE..1.0);
     let u2: f64 = rng.gen();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::agent::UpdateStats;
+    use crate::env::{EnvError, EnvSpec, StepResult};
+    use crate::experiment::presets::Profile;
+    use crate::experiment::settings_for;
+    use std::sync::{Arc, Mutex};
+
+    /// A 2-D task whose episodes last `len` steps; the state counts steps.
+    struct Clock {
+        spec: EnvSpec,
+        t: usize,
+        len: usize,
+    }
+
+    impl Clock {
+        fn new(len: usize) -> Self {
+            Clock {
+                spec: EnvSpec {
+                    name: "clock".into(),
+                    obs_dim: 2,
+                    act_dim: 1,
+                    action_low: vec![-1.0],
+                    action_high: vec![1.0],
+                    obs_low: None,
+                    obs_high: None,
+                    max_episode_steps: len,
+                    goal_directed: false,
+                    state_names: vec!["t".into(), "zero".into()],
+                },
+                t: 0,
+                len,
+            }
+        }
+    }
+
+    impl Env for Clock {
+        fn spec(&self) -> &EnvSpec {
+            &self.spec
+        }
+        fn reset(&mut self, _seed: Option<u64>) -> Vec<f64> {
+            self.t = 0;
+            vec![0.0, 0.0]
+        }
+        fn step(&mut self, a: &[f64]) -> StepResult {
+            self.t += 1;
+            StepResult {
+                obs: vec![self.t as f64, 0.0],
+                reward: a[0],
+                terminated: false,
+                truncated: self.t >= self.len,
+                success: false,
+            }
+        }
+        fn set_state(&mut self, _s: &[f64]) -> Result<Vec<f64>, EnvError> {
+            unimplemented!()
+        }
+    }
+
+    #[derive(Default)]
+    struct Log {
+        greedy_with_explorer: Vec<usize>,
+        greedy_without: usize,
+        updates: usize,
+        episodes_seen: Vec<usize>,
+    }
+
+    /// Records how it is called; acts with 0.5 always.
+    struct Spy {
+        log: Arc<Mutex<Log>>,
+        episode: usize,
+    }
+
+    impl Agent for Spy {
+        fn name(&self) -> &str {
+            "spy"
+        }
+        fn act(&mut self, _o: &[f32], e: Option<&mut dyn Explorer>, a: &mut [f32]) {
+            let mut l = self.log.lock().unwrap();
+            match e {
+                Some(_) => {
+                    // Episode index is tracked by the explorer's observe calls.
+                    let ep = self.episode;
+                    if l.greedy_with_explorer.len() <= ep {
+                        l.greedy_with_explorer.resize(ep + 1, 0);
+                    }
+                    l.greedy_with_explorer[ep] += 1;
+                }
+                None => l.greedy_without += 1,
+            }
+            a[0] = 0.5;
+        }
+        fn update(&mut self, _b: &Batch, _e: &mut dyn Explorer) -> UpdateStats {
+            let mut l = self.log.lock().unwrap();
+            l.updates += 1;
+            // An update happens after the episode: the next acts belong to the next one.
+            self.episode = l.episodes_seen.len();
+            UpdateStats {
+                loss: 1.0,
+                mean_q: 2.0,
+                explore_seconds: 0.0,
+            }
+        }
+        fn save(&self, _w: &mut dyn std::io::Write) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn load(&mut self, _r: &mut dyn std::io::Read) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    struct SpyExplorer(Arc<Mutex<Log>>);
+
+    impl Explorer for SpyExplorer {
+        fn name(&self) -> &str {
+            "spy"
+        }
+        fn observe_episode(&mut self, ep: &Episode) {
+            self.0.lock().unwrap().episodes_seen.push(ep.len());
+        }
+    }
+
+    #[test]
+    fn e_greedy_schedule_matches_its_closed_form() {
+        let p = |e| random_action_probability(Policy::EGreedy { decay: 2.75 }, e);
+        assert_eq!(p(1), 1.0);
+        // episode^(-1/2.75) = 1/2 at episode 2^2.75 = 6.727; = 1/10 at 10^2.75 = 562.3.
+        assert!(p(6) > 0.5 && p(7) < 0.5);
+        assert!(p(562) > 0.1 && p(563) < 0.1);
+        assert!((p(100) - 100f64.powf(-1.0 / 2.75)).abs() < 1e-15);
+        for e in 1..1000 {
+            assert!(p(e + 1) < p(e));
+        }
+        assert_eq!(random_action_probability(Policy::Greedy, 5), 0.0);
+    }
+
+    #[test]
+    fn the_loop_follows_the_schedule_and_calls_every_hook_in_order() {
+        let log = Arc::new(Mutex::new(Log::default()));
+        let episodes = 120;
+        let len = 100;
+        let s = settings_for(
+            "mountaincar",
+            "rbfdqn",
+            Profile::Paper,
+            None,
+            &[
+                format!("run.episodes={episodes}"),
+                "run.updates_per_episode=2".into(),
+                "run.eval_episodes=1".into(),
+                "agent.batch_size=150".into(),
+            ],
+        )
+        .unwrap();
+        let mut t = Trainer::with_parts(
+            s,
+            Box::new(Clock::new(len)),
+            Box::new(Clock::new(len)),
+            Box::new(Spy {
+                log: log.clone(),
+                episode: 0,
+            }),
+            Box::new(SpyExplorer(log.clone())),
+        );
+        let summary = t.run(&mut NullSink).unwrap();
+        assert_eq!(summary.env_steps, episodes * len);
+        let l = log.lock().unwrap();
+        // One observe per episode with all its transitions.
+        assert_eq!(l.episodes_seen, vec![len; episodes]);
+        // Updates start once the buffer holds a batch (after episode 2).
+        assert_eq!(l.updates, 2 * (episodes - 1));
+        assert_eq!(summary.updates, l.updates);
+        // Evaluation acts without the explorer: one episode of `len` steps each time.
+        assert_eq!(l.greedy_without, episodes * len);
+        // Episode 1 is all random; later the greedy share follows 1 - e^(-1/2.75).
+        // (Episode 1 has no update before episode 2, so its acts land in slot 0
+        // together with episode 2's: compare episodes 3.. only.)
+        let mut expected = 0.0;
+        let mut var = 0.0;
+        let mut got = 0usize;
+        for e in 3..=episodes {
+            let p = random_action_probability(Policy::EGreedy { decay: 2.75 }, e);
+            expected += (1.0 - p) * len as f64;
+            var += p * (1.0 - p) * len as f64;
+            got += l.greedy_with_explorer.get(e - 1).copied().unwrap_or(0);
+        }
+        let z = (got as f64 - expected) / var.sqrt();
+        assert!(
+            z.abs() < 5.0,
+            "greedy acts {got}, expected {expected:.0} (z = {z:.2})"
+        );
+        assert!(l.greedy_with_explorer.first().copied().unwrap_or(0) > 0);
+    }
 }
