@@ -248,6 +248,11 @@ fn wall_ends_and_vertices_let_open_routes_pass() {
         (o[0] - 1.7).abs() < 1e-12 && (o[1] - 0.7).abs() < 1e-12,
         "{o:?}"
     );
+    // Exactly through (1.5, 7.5) from (1,8) towards (2,7): the edge (1,8)|(2,8) is a wall
+    // but the route (1,8) -> (1,7) -> (2,7) is open: the point passes.
+    e.set_state(&[1.375, 7.75]).unwrap();
+    let o = e.step(&[0.375, -0.75]).obs;
+    assert_eq!(o, vec![1.75, 7.0]);
 }
 
 #[test]
@@ -364,7 +369,17 @@ fn set_state_validates() {
 
 fn cell_at(m: &MazeMap, p: [f64; 2]) -> (usize, usize) {
     let _ = m;
-    let c = |v: f64| ((v + 0.5).floor() as i64).clamp(0, 9) as usize;
+    // Cell [c - 0.5, c + 0.5) containing v (checked exactly: v + 0.5 may round up).
+    let c = |v: f64| {
+        let mut c = (v + 0.5).floor() as i64;
+        if v < c as f64 - 0.5 {
+            c -= 1;
+        }
+        if v >= c as f64 + 0.5 {
+            c += 1;
+        }
+        c.clamp(0, 9) as usize
+    };
     (c(p[0]), c(p[1]))
 }
 
@@ -377,18 +392,39 @@ fn legal(m: &MazeMap, p: [f64; 2], d: [f64; 2], ta: f64, tb: f64, depth: u32) ->
     if dist == 0 {
         return true;
     }
-    if dist == 1 && ca.0.abs_diff(cb.0) <= 1 {
-        return m.is_open(ca, cb);
+    // Through a vertex: one route around it must be open.
+    let diagonal_ok = |ca: (usize, usize), cb: (usize, usize)| {
+        let b = (cb.0, ca.1);
+        let c = (ca.0, cb.1);
+        (m.is_open(ca, b) && m.is_open(b, cb)) || (m.is_open(ca, c) && m.is_open(c, cb))
+    };
+    let near_vertex = |q: [f64; 2]| {
+        q.iter()
+            .all(|v| ((v + 0.5) - (v + 0.5).round()).abs() < 1e-9)
+    };
+    if dist == 1 {
+        if m.is_open(ca, cb) {
+            return true;
+        }
+        // A straight path between neighbours crosses their common edge, unless it passes
+        // exactly through a vertex, where rounding may put a sample on either side: judge
+        // such a passage by the cells just before and after the vertex.
+        if tb - ta < 1e-6 && (near_vertex(at(ta)) || near_vertex(at(tb))) {
+            let (c0, c1) = (cell_at(m, at(ta - 1e-6)), cell_at(m, at(tb + 1e-6)));
+            let d01 = c0.0.abs_diff(c1.0) + c0.1.abs_diff(c1.1);
+            return match d01 {
+                0 => true,
+                1 => m.is_open(c0, c1),
+                2 if c0.0 != c1.0 => diagonal_ok(c0, c1),
+                _ => false,
+            };
+        }
+        if tb - ta < 1e-6 {
+            return false;
+        }
     }
     if depth > 60 || tb - ta < 1e-15 {
-        // Exactly through a vertex: one route around it must be open.
-        if dist == 2 && ca.0 != cb.0 && ca.1 != cb.1 {
-            let b = (cb.0, ca.1);
-            let c = (ca.0, cb.1);
-            return (m.is_open(ca, b) && m.is_open(b, cb))
-                || (m.is_open(ca, c) && m.is_open(c, cb));
-        }
-        return false;
+        return dist == 2 && ca.0 != cb.0 && ca.1 != cb.1 && diagonal_ok(ca, cb);
     }
     let tm = 0.5 * (ta + tb);
     legal(m, p, d, ta, tm, depth + 1) && legal(m, p, d, tm, tb, depth + 1)
@@ -443,30 +479,31 @@ fn random_moves_never_cross_walls_or_leave_the_maze() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(99);
     let mut e = PointMaze::new();
     e.reset(Some(1));
-    let grid = |rng: &mut rand_chacha::ChaCha8Rng| (rng.gen_range(-10i32..=190) as f64) * 0.05;
+    // Binary-exact grid values (multiples of 1/8) make exact vertex passages frequent.
+    let grid = |rng: &mut rand_chacha::ChaCha8Rng| (rng.gen_range(-4i32..=76) as f64) * 0.125;
     let mut contacts = 0;
-    for it in 0..30_000 {
+    for it in 0..30_000u32 {
         // Random state; sometimes on grid lines / simple values to hit degenerate cases.
         let mut p = [
             rng.gen_range(EXTENT_LOW..=EXTENT_HIGH),
             rng.gen_range(EXTENT_LOW..=EXTENT_HIGH),
         ];
-        if it % 4 == 1 {
+        if it % 4 == 2 {
             p = [
                 grid(&mut rng).clamp(-0.5, 9.5),
                 grid(&mut rng).clamp(-0.5, 9.5),
             ];
         }
-        if it % 2 == 0 {
+        if it.is_multiple_of(2) {
             e.set_state(&p).unwrap();
         } else {
             p = e.position(); // continue from where the last step ended
         }
         let mut a = [rng.gen_range(-1.2..1.2), rng.gen_range(-1.2..1.2)];
-        if it % 3 == 0 {
+        if it.is_multiple_of(3) {
             a = [
-                (rng.gen_range(-20i32..=20) as f64) * 0.05,
-                (rng.gen_range(-20i32..=20) as f64) * 0.05,
+                (rng.gen_range(-8i32..=8) as f64) * 0.125,
+                (rng.gen_range(-8i32..=8) as f64) * 0.125,
             ];
         }
         let d = [
@@ -494,7 +531,7 @@ fn random_moves_never_cross_walls_or_leave_the_maze() {
         let free = (q[0] - (p[0] + d[0])).abs() < 1e-9 && (q[1] - (p[1] + d[1])).abs() < 1e-9;
         // A start on a grid line leaves towards the side the motion points to.
         let off = |v: f64, dv: f64| {
-            let on_line = (v + 0.5).fract() == 0.0;
+            let on_line = (v + 0.5).round() - 0.5 == v;
             let s = if dv > 0.0 {
                 1.0
             } else if dv < 0.0 {
@@ -557,7 +594,8 @@ fn make_env_builds_pointmaze_with_the_time_limit() {
 
 // ---- MountainCar --------------------------------------------------------------------
 
-/// Gym's MountainCarContinuous-v0 step, written out from its equations.
+/// Gym's MountainCarContinuous-v0 step, written out from its equations (in Gym's form).
+#[allow(clippy::manual_clamp)]
 fn gym_step(pos: f64, vel: f64, a: f64) -> (f64, f64, f64, bool) {
     let force = a.clamp(-1.0, 1.0);
     let mut v = vel + force * 0.0015 - 0.0025 * (3.0 * pos).cos();
