@@ -1,0 +1,179 @@
+//! Optimisers with PyTorch's semantics ([`RmsProp`], [`Adam`]) and Polyak averaging.
+
+/// RMSprop as `torch.optim.RMSprop` with `momentum = 0`, `centered = False`,
+/// `weight_decay = 0`: `v = alpha v + (1 - alpha) g^2`,
+/// `p -= lr * g / (sqrt(v) + eps)`, with `v` starting at zero.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RmsProp {
+    /// Learning rate.
+    pub lr: f32,
+    /// Smoothing constant (0.99).
+    pub alpha: f32,
+    /// Term added to the denominator outside the square root (1e-8).
+    pub eps: f32,
+    /// Running average of squared gradients.
+    pub square_avg: Vec<f32>,
+}
+
+impl RmsProp {
+    /// PyTorch's defaults (`alpha = 0.99`, `eps = 1e-8`) for `n` parameters.
+    pub fn new(n: usize, lr: f32) -> Self {
+        RmsProp {
+            lr,
+            alpha: 0.99,
+            eps: 1e-8,
+            square_avg: vec![0.0; n],
+        }
+    }
+
+    /// One step on `params` with gradient `grads`.
+    pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
+        assert_eq!(params.len(), self.square_avg.len());
+        assert_eq!(grads.len(), self.square_avg.len());
+        let (a, b, lr, eps) = (self.alpha, 1.0 - self.alpha, self.lr, self.eps);
+        for ((p, &g), v) in params.iter_mut().zip(grads).zip(self.square_avg.iter_mut()) {
+            let nv = a * *v + b * g * g;
+            *v = nv;
+            *p -= lr * g / (nv.sqrt() + eps);
+        }
+    }
+}
+
+/// Adam as `torch.optim.Adam` (no weight decay, no amsgrad):
+/// `m = b1 m + (1 - b1) g`, `v = b2 v + (1 - b2) g^2`,
+/// `p -= (lr / (1 - b1^t)) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Adam {
+    /// Learning rate.
+    pub lr: f32,
+    /// First-moment decay (0.9).
+    pub beta1: f32,
+    /// Second-moment decay (0.999).
+    pub beta2: f32,
+    /// Denominator term (1e-8).
+    pub eps: f32,
+    /// Steps taken so far.
+    pub t: u64,
+    /// First moments.
+    pub m: Vec<f32>,
+    /// Second moments.
+    pub v: Vec<f32>,
+}
+
+impl Adam {
+    /// PyTorch's defaults (`betas = (0.9, 0.999)`, `eps = 1e-8`) for `n` parameters.
+    pub fn new(n: usize, lr: f32) -> Self {
+        Adam {
+            lr,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+            t: 0,
+            m: vec![0.0; n],
+            v: vec![0.0; n],
+        }
+    }
+
+    /// One step on `params` with gradient `grads`.
+    pub fn step(&mut self, params: &mut [f32], grads: &[f32]) {
+        assert_eq!(params.len(), self.m.len());
+        assert_eq!(grads.len(), self.m.len());
+        self.t += 1;
+        let t = self.t as i32;
+        let bc1 = 1.0 - f64::from(self.beta1).powi(t);
+        let bc2 = 1.0 - f64::from(self.beta2).powi(t);
+        let step = (f64::from(self.lr) / bc1) as f32;
+        let inv_sqrt_bc2 = (1.0 / bc2.sqrt()) as f32;
+        let (b1, b2, eps) = (self.beta1, self.beta2, self.eps);
+        for (((p, &g), m), v) in params
+            .iter_mut()
+            .zip(grads)
+            .zip(self.m.iter_mut())
+            .zip(self.v.iter_mut())
+        {
+            *m = b1 * *m + (1.0 - b1) * g;
+            *v = b2 * *v + (1.0 - b2) * g * g;
+            *p -= step * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
+        }
+    }
+}
+
+/// Polyak averaging `target = tau * online + (1 - tau) * target`.
+pub fn polyak(target: &mut [f32], online: &[f32], tau: f32) {
+    assert_eq!(target.len(), online.len());
+    let keep = 1.0 - tau;
+    for (t, &o) in target.iter_mut().zip(online) {
+        *t = tau * o + keep * *t;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rmsprop_matches_hand_computed_steps() {
+        // Two scalars, gradients given per step; computed in f64 from the formulas.
+        let grads = [[0.5f64, -2.0], [0.1, 1.0], [-0.3, 0.0]];
+        let lr = 0.01f64;
+        let mut p = [1.0f64, -0.5];
+        let mut v = [0.0f64; 2];
+        let mut opt = RmsProp::new(2, lr as f32);
+        let mut pf = [1.0f32, -0.5];
+        for g in grads {
+            for i in 0..2 {
+                v[i] = 0.99 * v[i] + 0.01 * g[i] * g[i];
+                p[i] -= lr * g[i] / (v[i].sqrt() + 1e-8);
+            }
+            opt.step(&mut pf, &[g[0] as f32, g[1] as f32]);
+        }
+        // First step of RMSprop moves by lr / sqrt(0.01) = 10 lr regardless of |g|.
+        assert!((1.0 - 0.1 - p[0]).abs() < 0.2);
+        for i in 0..2 {
+            assert!((f64::from(pf[i]) - p[i]).abs() < 1e-6, "{pf:?} vs {p:?}");
+        }
+        // Step 1 by hand for parameter 0: v = 0.01 * 0.25, p = 1 - 0.01 * 0.5 / 0.05.
+        let mut q = [1.0f32];
+        let mut o = RmsProp::new(1, 0.01);
+        o.step(&mut q, &[0.5]);
+        assert!((q[0] - 0.9).abs() < 1e-6);
+    }
+
+    #[test]
+    fn adam_matches_hand_computed_steps() {
+        let grads = [[0.5f64, -2.0], [0.1, 1.0], [-0.3, 0.0]];
+        let lr = 0.001f64;
+        let mut p = [1.0f64, -0.5];
+        let (mut m, mut v) = ([0.0f64; 2], [0.0f64; 2]);
+        let mut opt = Adam::new(2, lr as f32);
+        let mut pf = [1.0f32, -0.5];
+        for (t, g) in grads.iter().enumerate() {
+            let t = (t + 1) as i32;
+            for i in 0..2 {
+                m[i] = 0.9 * m[i] + 0.1 * g[i];
+                v[i] = 0.999 * v[i] + 0.001 * g[i] * g[i];
+                let mh = m[i] / (1.0 - 0.9f64.powi(t));
+                let vh = v[i] / (1.0 - 0.999f64.powi(t));
+                p[i] -= lr * mh / (vh.sqrt() + 1e-8);
+            }
+            opt.step(&mut pf, &[g[0] as f32, g[1] as f32]);
+        }
+        for i in 0..2 {
+            assert!((f64::from(pf[i]) - p[i]).abs() < 1e-6, "{pf:?} vs {p:?}");
+        }
+        // First Adam step moves each parameter by lr * sign(g).
+        let mut q = [0.0f32, 0.0];
+        let mut o = Adam::new(2, 0.001);
+        o.step(&mut q, &[3.0, -0.2]);
+        assert!((q[0] + 0.001).abs() < 1e-7 && (q[1] - 0.001).abs() < 1e-7);
+    }
+
+    #[test]
+    fn polyak_blends() {
+        let mut t = [0.0f32, 10.0];
+        polyak(&mut t, &[1.0, 0.0], 0.25);
+        assert_eq!(t, [0.25, 7.5]);
+        polyak(&mut t, &[1.0, 0.0], 1.0);
+        assert_eq!(t, [1.0, 0.0]);
+    }
+}

@@ -1,0 +1,273 @@
+//! The RBF head of RBFDQN: `Q(s, a) = sum_i w_i v_i(s)` with
+//! `w = softmax_i(-beta * ||a - c_i(s)||)`, where the norm is smoothed as
+//! `sqrt(sum of squares + NORM_SMOOTHING)` (the release's training forward; the same
+//! smoothing is used when evaluating `Q` at the centroids, as the release does).
+//!
+//! Layouts, for `n` states, `k` centroids and action dimension `d`: centroids are
+//! `n * k * d` (centroid `i` of state `j` at row `j * k + i`), values `n * k`, actions
+//! `n * d`.
+
+/// Added under the square root of every distance.
+pub const NORM_SMOOTHING: f32 = 1e-5;
+
+/// Shape of one RBF head evaluation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RbfShape {
+    /// Number of states.
+    pub n: usize,
+    /// Centroids per state.
+    pub k: usize,
+    /// Action dimension.
+    pub d: usize,
+    /// Temperature beta.
+    pub beta: f32,
+}
+
+#[inline]
+fn smoothed_dist(a: &[f32], c: &[f32]) -> f32 {
+    let mut s = NORM_SMOOTHING;
+    for (x, y) in a.iter().zip(c) {
+        let e = x - y;
+        s += e * e;
+    }
+    s.sqrt()
+}
+
+/// Softmax of `-beta * dist` in place (stable: shifted by the smallest distance).
+#[inline]
+fn softmax_neg(beta: f32, dist: &[f32], w: &mut [f32]) {
+    let dmin = dist.iter().copied().fold(f32::INFINITY, f32::min);
+    let mut z = 0.0f32;
+    for (wi, &di) in w.iter_mut().zip(dist) {
+        let e = (-beta * (di - dmin)).exp();
+        *wi = e;
+        z += e;
+    }
+    let inv = 1.0 / z;
+    for wi in w.iter_mut() {
+        *wi *= inv;
+    }
+}
+
+/// Training forward at the given actions: writes distances and weights (`n * k`
+/// each, kept for [`backward`]) and `q[j] = sum_i w_ji (v_ji + bias)`.
+#[allow(clippy::too_many_arguments)]
+pub fn forward(
+    sh: RbfShape,
+    centroids: &[f32],
+    values: &[f32],
+    bias: f32,
+    actions: &[f32],
+    dist: &mut [f32],
+    weights: &mut [f32],
+    q: &mut [f32],
+) {
+    let RbfShape { n, k, d, beta } = sh;
+    for j in 0..n {
+        let a = &actions[j * d..(j + 1) * d];
+        let dj = &mut dist[j * k..(j + 1) * k];
+        for (i, di) in dj.iter_mut().enumerate() {
+            let c = &centroids[(j * k + i) * d..(j * k + i + 1) * d];
+            *di = smoothed_dist(a, c);
+        }
+        let wj = &mut weights[j * k..(j + 1) * k];
+        softmax_neg(beta, dj, wj);
+        let vj = &values[j * k..(j + 1) * k];
+        q[j] = wj.iter().zip(vj).map(|(w, v)| w * (v + bias)).sum();
+    }
+}
+
+/// Backward of [`forward`] given `dq = dL/dq` (`n`): writes `dL/dcentroids`
+/// (`n * k * d`) and `dL/dvalues` (`n * k`).
+#[allow(clippy::too_many_arguments)]
+pub fn backward(
+    sh: RbfShape,
+    centroids: &[f32],
+    values: &[f32],
+    bias: f32,
+    actions: &[f32],
+    dist: &[f32],
+    weights: &[f32],
+    q: &[f32],
+    dq: &[f32],
+    d_centroids: &mut [f32],
+    d_values: &mut [f32],
+) {
+    let RbfShape { n, k, d, beta } = sh;
+    for j in 0..n {
+        let a = &actions[j * d..(j + 1) * d];
+        let g = dq[j];
+        for i in 0..k {
+            let r = j * k + i;
+            let w = weights[r];
+            d_values[r] = g * w;
+            // dq/dz_i = w_i (v_i + bias - q), z_i = -beta * dist_i,
+            // d dist_i / d c_i = (c_i - a) / dist_i.
+            let dz = g * w * (values[r] + bias - q[j]);
+            let coef = -beta * dz / dist[r];
+            let c = &centroids[r * d..(r + 1) * d];
+            let dc = &mut d_centroids[r * d..(r + 1) * d];
+            for ((o, &cc), &aa) in dc.iter_mut().zip(c).zip(a) {
+                *o = coef * (cc - aa);
+            }
+        }
+    }
+}
+
+/// `Q(s_j, c_ji)` for every state and centroid: the RBF interpolation over all `k`
+/// centroids evaluated at each centroid; writes `q` (`n * k`). `scratch` needs `2 * k`
+/// values.
+pub fn centroid_values(
+    sh: RbfShape,
+    centroids: &[f32],
+    values: &[f32],
+    bias: f32,
+    q: &mut [f32],
+    scratch: &mut [f32],
+) {
+    let RbfShape { n, k, d, beta } = sh;
+    let (dist, w) = scratch[..2 * k].split_at_mut(k);
+    for j in 0..n {
+        let cs = &centroids[j * k * d..(j + 1) * k * d];
+        let vj = &values[j * k..(j + 1) * k];
+        for i in 0..k {
+            let ci = &cs[i * d..(i + 1) * d];
+            for (l, dl) in dist.iter_mut().enumerate() {
+                *dl = smoothed_dist(ci, &cs[l * d..(l + 1) * d]);
+            }
+            softmax_neg(beta, dist, w);
+            q[j * k + i] = w.iter().zip(vj).map(|(w, v)| w * (v + bias)).sum();
+        }
+    }
+}
+
+/// Index and value of the largest entry of `row` (first one on ties).
+pub fn argmax(row: &[f32]) -> (usize, f32) {
+    let mut best = (0, f32::NEG_INFINITY);
+    for (i, &v) in row.iter().enumerate() {
+        if v > best.1 {
+            best = (i, v);
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::gradcheck::{assert_close, numeric_grad};
+    use rand::Rng as _;
+
+    /// Independent f64 reference of Q(s_j, a) for one state.
+    fn q_ref(beta: f64, c: &[f64], v: &[f64], bias: f64, a: &[f64], k: usize, d: usize) -> f64 {
+        let z: Vec<f64> = (0..k)
+            .map(|i| {
+                let s: f64 = (0..d).map(|t| (a[t] - c[i * d + t]).powi(2)).sum();
+                -beta * (s + 1e-5).sqrt()
+            })
+            .collect();
+        let m = z.iter().cloned().fold(f64::MIN, f64::max);
+        let e: Vec<f64> = z.iter().map(|x| (x - m).exp()).collect();
+        let tot: f64 = e.iter().sum();
+        (0..k).map(|i| e[i] / tot * (v[i] + bias)).sum()
+    }
+
+    fn random(rng: &mut crate::rng::Rng, n: usize, s: f32) -> Vec<f32> {
+        (0..n).map(|_| rng.gen_range(-s..s)).collect()
+    }
+
+    #[test]
+    fn forward_and_backward_match_f64_reference() {
+        let mut rng = crate::rng::stream(2, "rbf-test");
+        let sh = RbfShape {
+            n: 3,
+            k: 4,
+            d: 2,
+            beta: 1.7,
+        };
+        let (n, k, d) = (sh.n, sh.k, sh.d);
+        let c = random(&mut rng, n * k * d, 1.0);
+        let v = random(&mut rng, n * k, 2.0);
+        let a = random(&mut rng, n * d, 1.0);
+        let u = random(&mut rng, n, 1.0); // L = sum_j u_j q_j
+        let bias = 0.3;
+        let (mut dist, mut w, mut q) = (vec![0.0; n * k], vec![0.0; n * k], vec![0.0; n]);
+        forward(sh, &c, &v, bias, &a, &mut dist, &mut w, &mut q);
+        let f64v = |x: &[f32]| x.iter().map(|&y| f64::from(y)).collect::<Vec<f64>>();
+        let (c64, v64, a64) = (f64v(&c), f64v(&v), f64v(&a));
+        let loss = |c: &[f64], v: &[f64]| -> f64 {
+            (0..n)
+                .map(|j| {
+                    f64::from(u[j])
+                        * q_ref(
+                            f64::from(sh.beta),
+                            &c[j * k * d..(j + 1) * k * d],
+                            &v[j * k..(j + 1) * k],
+                            f64::from(bias),
+                            &a64[j * d..(j + 1) * d],
+                            k,
+                            d,
+                        )
+                })
+                .sum()
+        };
+        for j in 0..n {
+            let want = q_ref(
+                f64::from(sh.beta),
+                &c64[j * k * d..(j + 1) * k * d],
+                &v64[j * k..(j + 1) * k],
+                f64::from(bias),
+                &a64[j * d..(j + 1) * d],
+                k,
+                d,
+            );
+            assert!((f64::from(q[j]) - want).abs() < 1e-5);
+        }
+        let (mut dc, mut dv) = (vec![0.0; n * k * d], vec![0.0; n * k]);
+        backward(sh, &c, &v, bias, &a, &dist, &w, &q, &u, &mut dc, &mut dv);
+        let nc = numeric_grad(&c64, 1e-6, |cc| loss(cc, &v64));
+        assert_close(&dc, &nc, 1e-4, 1e-6).unwrap();
+        let nv = numeric_grad(&v64, 1e-6, |vv| loss(&c64, vv));
+        assert_close(&dv, &nv, 1e-4, 1e-6).unwrap();
+    }
+
+    #[test]
+    fn centroid_values_and_argmax_match_brute_force() {
+        let mut rng = crate::rng::stream(3, "rbf-test");
+        let sh = RbfShape {
+            n: 5,
+            k: 7,
+            d: 3,
+            beta: 2.5,
+        };
+        let (n, k, d) = (sh.n, sh.k, sh.d);
+        let c = random(&mut rng, n * k * d, 1.0);
+        let v = random(&mut rng, n * k, 3.0);
+        let mut q = vec![0.0; n * k];
+        let mut scratch = vec![0.0; 2 * k];
+        centroid_values(sh, &c, &v, -0.5, &mut q, &mut scratch);
+        for j in 0..n {
+            let cj: Vec<f64> = c[j * k * d..(j + 1) * k * d]
+                .iter()
+                .map(|&x| f64::from(x))
+                .collect();
+            let vj: Vec<f64> = v[j * k..(j + 1) * k]
+                .iter()
+                .map(|&x| f64::from(x))
+                .collect();
+            // Brute force: evaluate the reference Q at each centroid, pick the best.
+            let mut best = (usize::MAX, f64::MIN);
+            for i in 0..k {
+                let qi = q_ref(2.5, &cj, &vj, -0.5, &cj[i * d..(i + 1) * d], k, d);
+                assert!((f64::from(q[j * k + i]) - qi).abs() < 1e-5);
+                if qi > best.1 {
+                    best = (i, qi);
+                }
+            }
+            let (bi, bv) = argmax(&q[j * k..(j + 1) * k]);
+            assert_eq!(bi, best.0);
+            assert!((f64::from(bv) - best.1).abs() < 1e-5);
+        }
+        assert_eq!(argmax(&[1.0, 3.0, 3.0, -1.0]), (1, 3.0));
+    }
+}
