@@ -272,6 +272,7 @@ impl Mlp {
     /// given `d_out = dL/d(output)` (`n x out_dim`), overwrites `grads` (length
     /// [`Mlp::n_params`]) with `dL/dparams` and, when `d_input` is given, writes
     /// `dL/dx` (`n x in_dim`) into it.
+    #[allow(clippy::too_many_arguments)]
     pub fn backward(
         &self,
         params: &[f32],
@@ -407,7 +408,7 @@ mod tests {
             None
         };
         if let Some(m) = &mask {
-            assert!(m.iter().any(|&v| v == 0.0) && m.iter().any(|&v| v > 1.0));
+            assert!(m.contains(&0.0) && m.iter().any(|&v| v > 1.0));
         }
         let p64: Vec<f64> = p.iter().map(|&v| f64::from(v)).collect();
         let x64: Vec<f64> = x.iter().map(|&v| f64::from(v)).collect();
