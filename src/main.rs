@@ -73,7 +73,7 @@ struct PlotArgs {
     /// Folder for the SVG files (created).
     #[arg(long, default_value = "figures")]
     out: PathBuf,
-    /// Moving-average window over episodes for the curves.
+    /// Moving-average window over episodes for return and success curves.
     #[arg(long, default_value_t = 10)]
     smooth: usize,
 }
@@ -691,8 +691,14 @@ fn plot(a: PlotArgs) -> Result<()> {
                 if c.is_empty() {
                     continue;
                 }
-                let m = smooth(&c.iter().map(|p| p.1).collect::<Vec<_>>(), a.smooth);
-                let sd = smooth(&c.iter().map(|p| p.2).collect::<Vec<_>>(), a.smooth);
+                // Cumulative counts are not smoothed (a trailing mean would lag).
+                let w = if matches!(col, "coverage" | "exploration") {
+                    1
+                } else {
+                    a.smooth
+                };
+                let m = smooth(&c.iter().map(|p| p.1).collect::<Vec<_>>(), w);
+                let sd = smooth(&c.iter().map(|p| p.2).collect::<Vec<_>>(), w);
                 chart.series.push(Series {
                     label: format!("{method} (n={})", rs.len()),
                     points: c.iter().zip(&m).map(|(p, m)| (p.0, *m)).collect(),
@@ -736,9 +742,10 @@ fn visitation_maps(runs: &[doie::experiment::report::RunData], out: &Path) -> Re
                 (c.len() >= 4 && c[0] <= max_episodes).then(|| (c[2], c[3], c[0]))
             })
             .collect();
+        let last = points.iter().map(|p| p.2).fold(0.0, f64::max);
         let map = doie::plot::Scatter {
             title: format!(
-                "PointMaze visitation, {} seed {} (episodes 1-1000)",
+                "PointMaze visitation, {} seed {} (episodes 1-{last})",
                 r.method, r.seed
             ),
             points,
