@@ -1,0 +1,30 @@
+//! Build script: with the `mujoco` feature, checks that `scripts/setup-mujoco` has been
+//! run and adds an rpath to the MuJoCo library directory (mujoco-rs links dynamically but
+//! emits no rpath, so binaries, tests and benches would otherwise fail to load
+//! `libmujoco.so.3.17.0`). Without the feature it does nothing.
+
+use std::path::PathBuf;
+
+fn main() {
+    println!("cargo:rerun-if-changed=build.rs");
+    println!("cargo:rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
+    if std::env::var_os("CARGO_FEATURE_MUJOCO").is_none() {
+        return;
+    }
+    let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("set by cargo"));
+    // `.cargo/config.toml` sets MUJOCO_DYNAMIC_LINK_DIR to `<repo>/.mujoco/lib`.
+    let dir = std::env::var_os("MUJOCO_DYNAMIC_LINK_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| manifest.join(".mujoco").join("lib"));
+    let lib = dir.join("libmujoco.so");
+    println!("cargo:rerun-if-changed={}", lib.display());
+    if !lib.exists() {
+        panic!(
+            "\n\nthe `mujoco` feature needs MuJoCo 3.17.0, but {} does not exist.\n\
+             Run `scripts/setup-mujoco` (from {}) once, then build again.\n\n",
+            lib.display(),
+            manifest.display()
+        );
+    }
+    println!("cargo:rustc-link-arg=-Wl,-rpath,{}", dir.display());
+}
