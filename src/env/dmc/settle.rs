@@ -119,3 +119,119 @@ impl<E: Env> Env for Settle<E> {
         self.inner.set_state(state)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A task whose state after settling rewards for the first `bad` resets: the reward
+    /// of a step is 1 while `resets <= bad`, then 0. Counts steps and resets.
+    struct Sticky {
+        spec: EnvSpec,
+        bad: usize,
+        resets: usize,
+        steps: usize,
+        seeds: Vec<Option<u64>>,
+    }
+
+    impl Sticky {
+        fn new(bad: usize) -> Self {
+            Sticky {
+                spec: EnvSpec {
+                    name: "sticky".into(),
+                    obs_dim: 1,
+                    act_dim: 2,
+                    action_low: vec![-1.0; 2],
+                    action_high: vec![1.0; 2],
+                    obs_low: None,
+                    obs_high: None,
+                    max_episode_steps: 1000,
+                    goal_directed: false,
+                    state_names: vec!["x".into()],
+                },
+                bad,
+                resets: 0,
+                steps: 0,
+                seeds: vec![],
+            }
+        }
+    }
+
+    impl Env for Sticky {
+        fn spec(&self) -> &EnvSpec {
+            &self.spec
+        }
+        fn reset(&mut self, seed: Option<u64>) -> Vec<f64> {
+            self.resets += 1;
+            self.seeds.push(seed);
+            vec![-(self.resets as f64)]
+        }
+        fn step(&mut self, a: &[f64]) -> StepResult {
+            assert_eq!(a, &[0.0, 0.0], "settling uses zero actions");
+            self.steps += 1;
+            StepResult {
+                obs: vec![self.steps as f64],
+                reward: if self.resets <= self.bad { 1.0 } else { 0.0 },
+                terminated: false,
+                truncated: false,
+                success: false,
+            }
+        }
+        fn set_state(&mut self, s: &[f64]) -> Result<Vec<f64>, EnvError> {
+            Ok(s.to_vec())
+        }
+    }
+
+    #[test]
+    fn settles_with_zero_actions_and_returns_the_last_observation() {
+        let mut e = Settle::new(Sticky::new(0), 5);
+        assert_eq!(e.reset(Some(3)), vec![5.0]);
+        assert_eq!(e.last_re_resets(), 0);
+        assert_eq!(e.inner().steps, 5);
+        assert_eq!(e.inner().seeds, vec![Some(3)]);
+    }
+
+    #[test]
+    fn re_resets_while_the_settled_state_rewards() {
+        let mut e = Settle::new(Sticky::new(3), 4);
+        e.reset(Some(9));
+        assert_eq!(e.last_re_resets(), 3);
+        assert_eq!(e.inner().steps, 16, "four tries of four steps");
+        // Only the first reset takes the seed; re-resets continue the stream.
+        assert_eq!(e.inner().seeds, vec![Some(9), None, None, None]);
+        let st = e.stats();
+        assert_eq!(
+            st,
+            SettleStats {
+                episodes: 1,
+                re_resets: 3,
+                episodes_with_re_reset: 1,
+                max_re_resets: 3,
+                unsettled: 0
+            }
+        );
+        e.reset(None);
+        assert_eq!(e.last_re_resets(), 0);
+        assert_eq!(e.stats().episodes, 2);
+        assert_eq!(e.stats().re_resets, 3);
+    }
+
+    #[test]
+    fn gives_up_after_ten_re_resets() {
+        let mut e = Settle::new(Sticky::new(usize::MAX), 2);
+        e.reset(None);
+        assert_eq!(e.last_re_resets(), MAX_RE_RESETS);
+        assert_eq!(e.inner().resets, 1 + MAX_RE_RESETS);
+        assert_eq!(e.stats().unsettled, 1);
+    }
+
+    #[test]
+    fn zero_steps_disable_settling_and_set_state_passes_through() {
+        let mut e = Settle::new(Sticky::new(usize::MAX), 0);
+        assert_eq!(e.reset(None), vec![-1.0]);
+        assert_eq!(e.inner().steps, 0);
+        assert_eq!(e.last_re_resets(), 0);
+        assert_eq!(e.set_state(&[0.5]).unwrap(), vec![0.5]);
+        assert_eq!(e.inner().steps, 0, "no settling after set_state");
+    }
+}

@@ -6,6 +6,7 @@ use std::f64::consts::PI;
 
 use super::tasks::{Acrobot, BallInCup, DmcEnv, Hopper, Pendulum, Task};
 use super::*;
+use super::{Settle, SettleStats};
 use crate::env::{make_env, Env, EnvError};
 
 fn load<T: Task>() -> DmcEnv<T> {
@@ -272,4 +273,82 @@ fn make_env_applies_settling_frame_skip_and_time_limit() {
         assert_eq!(r.obs, r2.obs, "two base steps per agent step");
         assert_eq!(r.truncated, t == 4);
     }
+}
+
+/// Settles `RESETS` seeded episodes of task `T`; checks that each starts with zero
+/// reward (one more zero-action step also rewards nothing) and that `far` holds for the
+/// observation and task quantities; returns the wrapper's statistics.
+fn check_settling<T: Task>(
+    far: impl Fn(&[f64], &T, &super::physics::Data) -> Result<(), String>,
+) -> SettleStats {
+    const RESETS: u64 = 100;
+    let mut e = Settle::new(load::<T>(), 1000);
+    let zero = vec![0.0; e.spec().act_dim];
+    for s in 0..RESETS {
+        let o = e.reset(Some(s));
+        let (task, data) = e.inner().parts();
+        if let Err(why) = far(&o, task, data) {
+            panic!(
+                "{} seed {s}: settled state not far from reward: {why}",
+                T::NAME
+            );
+        }
+        assert_eq!(e.step(&zero).reward, 0.0, "{} seed {s}", T::NAME);
+    }
+    let st = e.stats();
+    assert_eq!(st.episodes, RESETS);
+    assert_eq!(st.unsettled, 0, "{}: {st:?}", T::NAME);
+    eprintln!("settling {}: {st:?}", T::NAME);
+    st
+}
+
+#[test]
+fn settled_pendulum_hangs_down() {
+    // Reward needs the pole within 8 degrees of upright (zz >= 0.990); "far" is within
+    // 25 degrees of hanging straight down (zz <= -0.9), 155 degrees from the reward.
+    check_settling::<Pendulum>(|o, _, _| {
+        (o[0] <= -0.9)
+            .then_some(())
+            .ok_or(format!("pole zz {}", o[0]))
+    });
+}
+
+#[test]
+fn settled_acrobot_tip_is_far_from_the_target() {
+    // Reward needs the tip within 0.2 of the target; "far" is at least 1.0 (five radii),
+    // from the observation's geometry (tip = shoulder + both unit links).
+    check_settling::<Acrobot>(|o, task, data| {
+        let (x, z) = acrobot_tip(o);
+        let d = (x * x + (z - 4.0).powi(2)).sqrt();
+        assert!(close(d, task.to_target(data), 1e-9));
+        (d >= 1.0)
+            .then_some(())
+            .ok_or(format!("tip {d} from the target"))
+    });
+}
+
+#[test]
+fn settled_ball_hangs_below_the_cup() {
+    // Reward needs the ball inside the target box (centre 0.05 below the cup, half-height
+    // 0.05); "far" is the ball's centre at least 0.2 below the box centre, i.e. hanging
+    // on the string under the cup. Computed from qpos: ball z = 0.2 + ball_z, box z =
+    // 0.6 - 0.05 + cup_z.
+    let st = check_settling::<BallInCup>(|o, _, _| {
+        let dz = (0.2 + o[3]) - (0.55 + o[1]);
+        (dz <= -0.2)
+            .then_some(())
+            .ok_or(format!("ball {dz} above the box centre"))
+    });
+    // With zero actions the ball often falls into the cup from dm_control's initial
+    // states, so some episodes must have needed a re-reset.
+    assert!(st.re_resets > 0, "{st:?}");
+}
+
+#[test]
+fn settled_hopper_has_fallen() {
+    // Reward needs the torso's centre of mass 0.6 above the foot's; "far" is below 0.45.
+    check_settling::<Hopper>(|_, task, data| {
+        let h = task.height(data);
+        (h < 0.45).then_some(()).ok_or(format!("height {h}"))
+    });
 }
