@@ -20,7 +20,7 @@ pub mod rewards;
 mod settle;
 mod tasks;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 pub use settle::{Settle, SettleStats, MAX_RE_RESETS};
 
@@ -45,7 +45,12 @@ pub fn mujoco_dir() -> PathBuf {
 /// The bare task `name` (no settling, no frame skip, no time limit), with dm_control's
 /// initial-state distribution at reset.
 pub fn task(name: &str) -> Result<Box<dyn Env>, EnvError> {
-    let suite = mujoco_dir().join("suite");
+    task_in(&mujoco_dir(), name)
+}
+
+/// [`task`] with the model files taken from `dir/suite/` instead of [`mujoco_dir`].
+pub fn task_in(dir: &Path, name: &str) -> Result<Box<dyn Env>, EnvError> {
+    let suite = dir.join("suite");
     Ok(match name {
         "pendulum" => Box::new(DmcEnv::<Pendulum>::load(&suite)?),
         "acrobot" => Box::new(DmcEnv::<Acrobot>::load(&suite)?),

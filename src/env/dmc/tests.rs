@@ -352,3 +352,19 @@ fn settled_hopper_has_fallen() {
         (h < 0.45).then_some(()).ok_or(format!("height {h}"))
     });
 }
+
+#[test]
+fn missing_model_files_name_the_path_and_the_setup_command() {
+    let dir = tempfile::tempdir().unwrap();
+    for name in TASK_NAMES {
+        let err = task_in(dir.path(), name).err().expect("no model there");
+        assert!(matches!(err, EnvError::Unavailable { .. }), "{err:?}");
+        let msg = err.to_string();
+        let path = dir.path().join("suite").join(format!("{name}.xml"));
+        assert!(msg.contains(&path.display().to_string()), "{msg}");
+        assert!(
+            msg.contains("scripts/setup-mujoco") && msg.contains(DIR_VAR),
+            "{msg}"
+        );
+    }
+}
