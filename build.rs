@@ -1,5 +1,7 @@
 //! Build script: with the `mujoco` feature, checks that `scripts/setup-mujoco` has been
-//! run and adds an rpath to the MuJoCo library directory (mujoco-rs links dynamically but
+//! run (mujoco-rs's own build script runs first and fails on a missing library too, naming
+//! the folder; this check catches a library removed after mujoco-rs was built) and adds
+//! an rpath to the MuJoCo library directory (mujoco-rs links dynamically but
 //! emits no rpath, so binaries, tests and benches would otherwise fail to load
 //! `libmujoco.so.3.17.0`). Without the feature it does nothing.
 
@@ -12,10 +14,10 @@ fn main() {
         return;
     }
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("set by cargo"));
-    // `.cargo/config.toml` sets MUJOCO_DYNAMIC_LINK_DIR to `<repo>/.mujoco/lib`.
+    // `.cargo/config.toml` sets MUJOCO_DYNAMIC_LINK_DIR to this folder (absolute).
     let dir = std::env::var_os("MUJOCO_DYNAMIC_LINK_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| manifest.join(".mujoco").join("lib"));
+        .unwrap_or_else(|| manifest.join(".mujoco").join("lib-from-scripts-setup-mujoco"));
     let lib = dir.join("libmujoco.so");
     println!("cargo:rerun-if-changed={}", lib.display());
     if !lib.exists() {
