@@ -83,8 +83,9 @@ fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Replays one dm_control rollout; returns the largest observation and reward errors.
-fn replay(name: &str, run: &Value) -> (f64, f64, f64) {
+/// Replays one dm_control rollout; returns the largest observation and reward errors,
+/// dm_control's return and how many observation entries were not bit-for-bit equal.
+fn replay(name: &str, run: &Value) -> (f64, f64, f64, usize) {
     let job = &run["job"];
     let repeat = job["repeat"].as_u64().unwrap_or(1) as usize;
     let mut env: Box<dyn Env> = if repeat == 1 {
@@ -108,8 +109,16 @@ fn replay(name: &str, run: &Value) -> (f64, f64, f64) {
     let (mut obs_err, mut rew_err) = (0.0f64, 0.0f64);
     let actions = run["actions_bits"].as_array().unwrap();
     let (obs, rewards) = (run["obs"].as_array().unwrap(), floats(&run["rewards"]));
+    let obs_bits = run["obs_bits"].as_array().unwrap();
+    let mut inexact = 0;
     for (t, a) in actions.iter().enumerate() {
         let r = env.step(&from_bits(a));
+        inexact += r
+            .obs
+            .iter()
+            .zip(from_bits(&obs_bits[t]))
+            .filter(|(x, y)| x.to_bits() != y.to_bits())
+            .count();
         let e = max_abs_diff(&r.obs, &floats(&obs[t]));
         let er = (r.reward - rewards[t]).abs();
         assert!(
@@ -128,7 +137,7 @@ fn replay(name: &str, run: &Value) -> (f64, f64, f64) {
             "{name}: the rewarding start earned nothing"
         );
     }
-    (obs_err, rew_err, reward_sum)
+    (obs_err, rew_err, reward_sum, inexact)
 }
 
 #[test]
@@ -172,11 +181,21 @@ fn tasks_agree_with_dm_control() {
     for run in &runs {
         let domain = run["job"]["domain"].as_str().unwrap();
         let (name, _, _) = TASKS.iter().find(|t| t.1 == domain).unwrap();
-        let (obs_err, rew_err, reward_sum) = replay(name, run);
+        let (obs_err, rew_err, reward_sum, inexact) = replay(name, run);
+        let j = &run["job"];
         eprintln!(
-            "agreement {name:<12} {}: max |obs diff| {obs_err:.3e}, max |reward diff| \
-             {rew_err:.3e}, dm_control return {reward_sum:.4}",
-            run["job"]
+            "agreement {name:<12} seed {:>2} steps {} scale {} repeat {} {}: max |obs diff| \
+             {obs_err:.1e} ({inexact} entries not bit-identical), max |reward diff| \
+             {rew_err:.1e}, return {reward_sum:.4}",
+            j["seed"],
+            j["steps"],
+            j["scale"],
+            j["repeat"],
+            if j.get("qpos").is_some() {
+                "rewarding start"
+            } else {
+                "random start"
+            },
         );
     }
 }

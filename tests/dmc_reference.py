@@ -58,6 +58,7 @@ def rollout(job):
         "obs0": flat(ts.observation),
         "actions_bits": [],
         "obs": [],
+        "obs_bits": [],
         "rewards": [],
     }
     for a in action_sequence(env, job["steps"], job["action_seed"], job["scale"]):
@@ -67,6 +68,7 @@ def rollout(job):
             reward += float(ts.reward)
         out["actions_bits"].append(bits(a))
         out["obs"].append(flat(ts.observation))
+        out["obs_bits"].append(bits(flat(ts.observation)))
         out["rewards"].append(reward)
     return out
 
