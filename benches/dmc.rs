@@ -5,7 +5,8 @@
 //!    by `tests/dmc_reference.py bench` in `.venv` (skipped with a message if absent).
 //!    Also zero-control stepping, and dm_control's bare `physics.step()`.
 //! 2. No-op settling statistics over many seeded resets: re-resets per task, and how
-//!    often the first settling try ends (or passes through) a rewarding state.
+//!    often the first settling try ends (or passes through) a rewarding state; for
+//!    ball_in_cup also the same rate under dm_control's own resets.
 //!
 //! Run: `cargo bench --features mujoco --bench dmc`.
 
@@ -198,8 +199,46 @@ fn settling() {
     }
 }
 
+/// dm_control's own reset distribution: how often ball_in_cup still rewards after
+/// settling (first try), to compare with ours (the initial states are drawn from
+/// different generators, so only the rates can agree).
+fn python_settling() {
+    const RESETS: u64 = 200;
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let python = root.join(".venv/bin/python");
+    if !python.exists() {
+        println!("dm_control settling skipped: {} missing", python.display());
+        return;
+    }
+    let jobs = serde_json::json!([
+        {"domain": "ball_in_cup", "task": "catch", "resets": RESETS, "steps": 1000}
+    ]);
+    let out = Command::new(python)
+        .arg(root.join("tests/dmc_reference.py"))
+        .arg("settle")
+        .arg(jobs.to_string())
+        .env("MUJOCO_GL", "disable")
+        .output();
+    let parsed = out
+        .ok()
+        .filter(|o| o.status.success())
+        .and_then(|o| serde_json::from_slice::<serde_json::Value>(&o.stdout).ok());
+    match parsed {
+        Some(v) => {
+            let n = v[0]["rewarding_after_settle"].as_u64().unwrap_or(0);
+            println!(
+                "dm_control ball_in_cup: {n}/{RESETS} seeded resets ({:.1}%) still reward after \
+                 1000 zero actions (first try)",
+                100.0 * n as f64 / RESETS as f64
+            );
+        }
+        None => println!("dm_control settling failed"),
+    }
+}
+
 fn main() {
     println!("{}", machine_line());
     speeds();
     settling();
+    python_settling();
 }

@@ -5,6 +5,9 @@
                                     action_seed, scale, repeat[, qpos, qvel]}; prints a JSON list of results
     dmc_reference.py bench JOBS     JOBS: JSON list of {domain, task, steps, repeats};
                                     prints a JSON list of timings
+    dmc_reference.py settle JOBS    JOBS: JSON list of {domain, task, resets, steps};
+                                    prints, per job, how many seeded resets still
+                                    reward after `steps` zero actions
 
 A rollout resets `suite.load(domain, task, task_kwargs={'random': seed})` (then, if
 given, places it at qpos/qvel), records the initial qpos and qvel, draws `steps` actions uniformly from `scale` times the action
@@ -107,11 +110,26 @@ def bench(job):
     }
 
 
+def settle(job):
+    zero = None
+    rewarding = 0
+    for seed in range(job["resets"]):
+        env = suite.load(job["domain"], job["task"], task_kwargs={"random": seed})
+        env.reset()
+        zero = np.zeros(env.action_spec().shape)
+        reward = 0.0
+        for _ in range(job["steps"]):
+            reward = env.step(zero).reward
+        rewarding += int(reward != 0.0)
+    return {"job": job, "rewarding_after_settle": rewarding}
+
+
 def main():
-    if len(sys.argv) != 3 or sys.argv[1] not in ("rollout", "bench"):
-        sys.exit("usage: dmc_reference.py rollout|bench JOBS_JSON")
+    modes = {"rollout": rollout, "bench": bench, "settle": settle}
+    if len(sys.argv) != 3 or sys.argv[1] not in modes:
+        sys.exit("usage: dmc_reference.py rollout|bench|settle JOBS_JSON")
     jobs = json.loads(sys.argv[2])
-    run = rollout if sys.argv[1] == "rollout" else bench
+    run = modes[sys.argv[1]]
     json.dump([run(job) for job in jobs], sys.stdout)
     sys.stdout.write("\n")
 
