@@ -1,1 +1,554 @@
-//! Knownness over an epsilon-covering set. TODO(knownness helper).
+//! Knownness over an epsilon-covering set: the optimism module of DOIE.
+//!
+//! The knownness of a state-action `x = concat(s, a)` is `beta(d_hat(x))`, with `beta` a
+//! [`kernel::Kernel`] of lengthscale `d0` and `d_hat` the approximate distance to the
+//! observed state-actions (paper eq. 5 to 10): the scaled Euclidean distance
+//! ([`scaling`]) to the nearest point of an epsilon-covering set ([`cover`]) minus
+//! `epsilon`, floored at 0, found with a nearest-neighbour [`index`]. While fewer than
+//! `min_points` points have been observed every knownness is 0 (as in the release).
+//!
+//! [`Knownness`] bundles these; [`DoieConfig`] holds and validates its settings;
+//! [`io`] reads point files, saves and loads a covering set, and implements the
+//! `doie knownness` inspection command. The DOIE explorer itself is
+//! [`crate::explore::doie`].
+
+pub mod cover;
+pub mod index;
+pub mod io;
+pub mod kernel;
+pub mod scaling;
+
+pub use cover::CoveringSet;
+pub use index::{IndexKind, NearestIndex};
+pub use kernel::Kernel;
+pub use scaling::{Scaling, ScalingMode};
+
+/// Settings of the knownness module and the DOIE blend (paper names).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DoieConfig {
+    /// Kernel lengthscale `d0` (> 0).
+    pub d0: f64,
+    /// Covering radius `epsilon` (>= 0; 0 keeps every distinct point: exact knownness).
+    pub epsilon: f64,
+    /// Action scaling `alpha` (> 0): action dimensions are multiplied by it.
+    pub alpha: f64,
+    /// Knownness kernel.
+    pub kernel: Kernel,
+    /// Fixed or adaptive (appendix 2) scaling.
+    pub scaling: ScalingMode,
+    /// Per state dimension factor (the release's "state bound scale"; 1 when unknown).
+    pub bound_scale: Vec<f64>,
+    /// Per action dimension factor before `alpha` (None: 1 for every action dimension).
+    pub action_bound_scale: Option<Vec<f64>>,
+    /// Clip `Q` to at most `Q_max(s)` before blending (the release enables it in every
+    /// DOIE run).
+    pub clip_targets: bool,
+    /// Knownness is 0 everywhere until this many points have been observed (release: 10).
+    pub min_points: u64,
+    /// `delta` of the adaptive denominator (> 0; paper `1e-6`).
+    pub delta: f64,
+    /// Nearest-neighbour backend.
+    pub index: IndexKind,
+}
+
+impl Default for DoieConfig {
+    /// The paper's defaults where it has them (polynomial kernel, `delta = 1e-6`, clip
+    /// on, `min_points = 10`), `d0 = 1`, `epsilon = 0`, `alpha = 1`, fixed scaling, and an
+    /// empty `bound_scale` (meaning "1 per state dimension", see
+    /// [`DoieConfig::state_factors`]).
+    fn default() -> Self {
+        DoieConfig {
+            d0: 1.0,
+            epsilon: 0.0,
+            alpha: 1.0,
+            kernel: Kernel::Polynomial,
+            scaling: ScalingMode::Fixed,
+            bound_scale: Vec::new(),
+            action_bound_scale: None,
+            clip_targets: true,
+            min_points: 10,
+            delta: 1e-6,
+            index: IndexKind::Auto,
+        }
+    }
+}
+
+/// An invalid setting: the field, its value and what is allowed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("invalid DOIE setting `{field}` = {value}: {allowed}")]
+pub struct ConfigError {
+    /// The setting's name.
+    pub field: &'static str,
+    /// The value given (formatted).
+    pub value: String,
+    /// What is allowed.
+    pub allowed: String,
+}
+
+fn bad(field: &'static str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
+    ConfigError {
+        field,
+        value: value.to_string(),
+        allowed: allowed.to_string(),
+    }
+}
+
+impl DoieConfig {
+    /// Checks every field for a task with the given dimensions. An empty `bound_scale`
+    /// means 1 per state dimension; otherwise its length must be `obs_dim`.
+    pub fn validate(&self, obs_dim: usize, act_dim: usize) -> Result<(), ConfigError> {
+        if !(self.d0.is_finite() && self.d0 > 0.0) {
+            return Err(bad("d0", self.d0, "a finite number > 0"));
+        }
+        if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
+            return Err(bad("epsilon", self.epsilon, "a finite number >= 0"));
+        }
+        if !(self.alpha.is_finite() && self.alpha > 0.0) {
+            return Err(bad("alpha", self.alpha, "a finite number > 0"));
+        }
+        if !(self.delta.is_finite() && self.delta > 0.0) {
+            return Err(bad(
+                "delta",
+                self.delta,
+                "a finite number > 0 (paper: 1e-6)",
+            ));
+        }
+        let check = |field: &'static str, v: &[f64], n: usize, what: &str| {
+            if v.len() != n {
+                return Err(bad(
+                    field,
+                    format!("{v:?}"),
+                    &format!(
+                        "a list of {n} numbers (one per {what} dimension), got {}",
+                        v.len()
+                    ),
+                ));
+            }
+            if let Some(x) = v.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
+                return Err(bad(
+                    field,
+                    format!("{v:?}"),
+                    &format!("finite numbers > 0, found {x}"),
+                ));
+            }
+            Ok(())
+        };
+        if !self.bound_scale.is_empty() {
+            check("bound_scale", &self.bound_scale, obs_dim, "state")?;
+        }
+        if let Some(a) = &self.action_bound_scale {
+            check("action_bound_scale", a, act_dim, "action")?;
+        }
+        Ok(())
+    }
+
+    /// `bound_scale_i * alpha_i` for the state dimensions (1 each when `bound_scale` is
+    /// empty) followed by the action dimensions.
+    pub fn base_factors(&self, obs_dim: usize, act_dim: usize) -> Vec<f64> {
+        let mut f = self.state_factors(obs_dim);
+        match &self.action_bound_scale {
+            Some(a) => f.extend(a.iter().map(|x| x * self.alpha)),
+            None => f.extend(std::iter::repeat_n(self.alpha, act_dim)),
+        }
+        f
+    }
+
+    /// The state part of [`DoieConfig::base_factors`].
+    pub fn state_factors(&self, obs_dim: usize) -> Vec<f64> {
+        if self.bound_scale.is_empty() {
+            vec![1.0; obs_dim]
+        } else {
+            self.bound_scale.clone()
+        }
+    }
+}
+
+/// Knownness of state-actions: covering set, scaling, kernel and the `min_points` rule.
+#[derive(Debug)]
+pub struct Knownness {
+    obs_dim: usize,
+    act_dim: usize,
+    kernel: Kernel,
+    d0: f32,
+    min_points: u64,
+    cover: CoveringSet,
+    scratch: Vec<f32>,
+    buf: Vec<f32>,
+}
+
+impl Knownness {
+    /// Builds the module for a task; validates `cfg` first.
+    pub fn new(cfg: &DoieConfig, obs_dim: usize, act_dim: usize) -> Result<Self, ConfigError> {
+        cfg.validate(obs_dim, act_dim)?;
+        let scaling = Scaling::new(cfg.scaling, cfg.base_factors(obs_dim, act_dim), cfg.delta);
+        Ok(Self::from_parts(
+            obs_dim,
+            act_dim,
+            cfg.kernel,
+            cfg.d0 as f32,
+            cfg.min_points,
+            CoveringSet::new(cfg.epsilon as f32, scaling, cfg.index),
+        ))
+    }
+
+    /// Assembles the module from an existing covering set (loading, tools).
+    pub fn from_parts(
+        obs_dim: usize,
+        act_dim: usize,
+        kernel: Kernel,
+        d0: f32,
+        min_points: u64,
+        cover: CoveringSet,
+    ) -> Self {
+        Knownness {
+            obs_dim,
+            act_dim,
+            kernel,
+            d0,
+            min_points,
+            cover,
+            scratch: Vec::new(),
+            buf: Vec::new(),
+        }
+    }
+
+    /// State dimension.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+
+    /// Action dimension.
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+
+    /// The kernel.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// The lengthscale `d0`.
+    pub fn d0(&self) -> f32 {
+        self.d0
+    }
+
+    /// The `min_points` threshold.
+    pub fn min_points(&self) -> u64 {
+        self.min_points
+    }
+
+    /// The covering set.
+    pub fn cover(&self) -> &CoveringSet {
+        &self.cover
+    }
+
+    /// True while fewer than `min_points` points have been observed (all knownness 0).
+    pub fn warming_up(&self) -> bool {
+        self.cover.observed() < self.min_points
+    }
+
+    /// Adds one episode's state-actions: `states` (`T * obs_dim`) and `actions`
+    /// (`T * act_dim`) row by row. Returns how many joined the covering set.
+    pub fn observe(&mut self, states: &[f32], actions: &[f32]) -> usize {
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let t = states
+            .len()
+            .checked_div(o)
+            .unwrap_or_else(|| actions.len().checked_div(a).unwrap_or(0));
+        self.buf.clear();
+        for i in 0..t {
+            self.buf.extend_from_slice(&states[i * o..(i + 1) * o]);
+            self.buf.extend_from_slice(&actions[i * a..(i + 1) * a]);
+        }
+        let buf = std::mem::take(&mut self.buf);
+        let added = self.cover.add_episode(&buf);
+        self.buf = buf;
+        added
+    }
+
+    /// Adds points that are already concatenated state-actions (`n * (obs+act)`).
+    pub fn observe_points(&mut self, points: &[f32]) -> usize {
+        self.cover.add_episode(points)
+    }
+
+    /// Approximate distances of unscaled concatenated points (`n * dim`, `out.len() =
+    /// n`). Ignores `min_points`. Reuses internal buffers: no allocation once warm.
+    pub fn approx_distances(&mut self, points: &[f32], out: &mut [f32]) {
+        let d = self.cover.dim();
+        self.scratch.resize(points.len(), 0.0);
+        if d > 0 {
+            for (p, s) in points.chunks_exact(d).zip(self.scratch.chunks_exact_mut(d)) {
+                self.cover.scaling().apply(p, s);
+            }
+        }
+        self.cover.approx_distances_scaled(&self.scratch, out);
+    }
+
+    /// Knownness of unscaled concatenated points (`n * dim`), applying `min_points`.
+    pub fn knownness_points(&mut self, points: &[f32], out: &mut [f32]) {
+        if self.warming_up() {
+            out.fill(0.0);
+            return;
+        }
+        self.approx_distances(points, out);
+        let (k, d0) = (self.kernel, self.d0);
+        for o in out.iter_mut() {
+            *o = k.eval(*o, d0);
+        }
+    }
+
+    /// Knownness of candidates: `n` states (`n * obs_dim`) each with `k` actions
+    /// (`n * k * act_dim`, candidate `j` of state `i` at row `i * k + j`), written to
+    /// `out` (`n * k`). Builds the scaled concatenations directly in an internal buffer:
+    /// no allocation once warm.
+    pub fn knownness_candidates(
+        &mut self,
+        n: usize,
+        k: usize,
+        states: &[f32],
+        actions: &[f32],
+        out: &mut [f32],
+    ) {
+        assert_eq!(out.len(), n * k, "knownness output length");
+        if self.warming_up() {
+            out.fill(0.0);
+            return;
+        }
+        let (o, a) = (self.obs_dim, self.act_dim);
+        let d = o + a;
+        assert_eq!(states.len(), n * o, "states length");
+        assert_eq!(actions.len(), n * k * a, "actions length");
+        self.scratch.resize(n * k * d, 0.0);
+        let f = &self.cover.scaling().factors;
+        for i in 0..n {
+            let s = &states[i * o..(i + 1) * o];
+            for j in 0..k {
+                let row = i * k + j;
+                let dst = &mut self.scratch[row * d..(row + 1) * d];
+                for ((x, &v), &fa) in dst[..o].iter_mut().zip(s).zip(&f[..o]) {
+                    *x = (f64::from(v) * fa) as f32;
+                }
+                let act = &actions[row * a..(row + 1) * a];
+                for ((x, &v), &fa) in dst[o..].iter_mut().zip(act).zip(&f[o..]) {
+                    *x = (f64::from(v) * fa) as f32;
+                }
+            }
+        }
+        self.cover.approx_distances_scaled(&self.scratch, out);
+        let (kern, d0) = (self.kernel, self.d0);
+        for v in out.iter_mut() {
+            *v = kern.eval(*v, d0);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    fn cfg(d0: f64, eps: f64) -> DoieConfig {
+        DoieConfig {
+            d0,
+            epsilon: eps,
+            min_points: 0,
+            ..DoieConfig::default()
+        }
+    }
+
+    /// Exact knownness from all observed points, computed independently in f64.
+    fn exact(all: &[f32], dim: usize, f: &[f64], q: &[f32], k: Kernel, d0: f64) -> f64 {
+        let d = all
+            .chunks_exact(dim)
+            .map(|p| {
+                p.iter()
+                    .zip(q)
+                    .zip(f)
+                    .map(|((&x, &y), &s)| ((f64::from(x) - f64::from(y)) * s).powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(f64::INFINITY, f64::min);
+        f64::from(k.eval(d as f32, d0 as f32))
+    }
+
+    #[test]
+    fn approximate_knownness_is_never_below_exact_knownness() {
+        // Paper eq. 11, over many random sets, radii, scalings and queries.
+        let mut r = crate::rng::stream(5, "eq11");
+        for trial in 0..40 {
+            let (o, a) = (r.gen_range(1..5), r.gen_range(1..3));
+            let dim = o + a;
+            let mut c = cfg(r.gen_range(0.05..1.0), r.gen_range(0.0..0.6));
+            c.kernel = [
+                Kernel::Polynomial,
+                Kernel::Exponential,
+                Kernel::Normal,
+                Kernel::Step,
+            ][trial % 4];
+            c.alpha = r.gen_range(0.5..3.0);
+            c.bound_scale = (0..o).map(|_| r.gen_range(0.3..3.0)).collect();
+            c.scaling = if trial % 2 == 0 {
+                ScalingMode::Fixed
+            } else {
+                ScalingMode::Adaptive
+            };
+            let mut kn = Knownness::new(&c, o, a).unwrap();
+            let mut all = Vec::new();
+            for _ in 0..r.gen_range(1..6) {
+                let t = r.gen_range(1..120);
+                let s: Vec<f32> = (0..t * o).map(|_| r.gen_range(-1.0..1.0)).collect();
+                let ac: Vec<f32> = (0..t * a).map(|_| r.gen_range(-1.0..1.0)).collect();
+                kn.observe(&s, &ac);
+                for i in 0..t {
+                    all.extend_from_slice(&s[i * o..(i + 1) * o]);
+                    all.extend_from_slice(&ac[i * a..(i + 1) * a]);
+                }
+            }
+            let f = kn.cover().scaling().factors.clone();
+            let qs: Vec<f32> = (0..300 * dim).map(|_| r.gen_range(-1.5..1.5)).collect();
+            let mut out = vec![0.0; 300];
+            kn.knownness_points(&qs, &mut out);
+            for (q, &k_hat) in qs.chunks_exact(dim).zip(&out) {
+                let k = exact(&all, dim, &f, q, c.kernel, c.d0);
+                assert!(
+                    f64::from(k_hat) >= k - 1e-5,
+                    "trial {trial}: k_hat {k_hat} < k {k}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn exact_knownness_is_one_at_observed_points_and_vanishes_far_away() {
+        let mut kn = Knownness::new(&cfg(0.3, 0.0), 2, 1).unwrap();
+        let s = [0.1f32, 0.2, -0.5, 0.4, 0.9, -0.9];
+        let a = [0.5f32, -0.5, 0.0];
+        kn.observe(&s, &a);
+        let mut out = [0.0f32; 3];
+        kn.knownness_candidates(3, 1, &s, &a, &mut out);
+        assert_eq!(out, [1.0, 1.0, 1.0]);
+        // Far away: d >= 100, polynomial kernel <= 1/(1 + (100/0.3)^2).
+        let mut far = [0.0f32; 1];
+        kn.knownness_candidates(1, 1, &[100.0, 100.0], &[0.0], &mut far);
+        assert!(far[0] < 1e-5);
+        // Hand-worked: query (0.1, 0.2, 0.5 + 0.3) is 0.3 = d0 from the first point,
+        // nearer than the others, so knownness = 1/(1+1) = 0.5.
+        kn.knownness_candidates(1, 1, &[0.1, 0.2], &[0.8], &mut far);
+        assert!((far[0] - 0.5).abs() < 1e-6, "{}", far[0]);
+    }
+
+    #[test]
+    fn min_points_gives_zero_knownness_until_enough_points() {
+        let c = DoieConfig {
+            min_points: 10,
+            ..cfg(1.0, 0.0)
+        };
+        let mut kn = Knownness::new(&c, 1, 1).unwrap();
+        kn.observe(&[0.0; 9], &[0.0; 9]);
+        let mut out = [1.0f32];
+        kn.knownness_candidates(1, 1, &[0.0], &[0.0], &mut out);
+        assert_eq!(out[0], 0.0);
+        kn.observe(&[0.0], &[0.0]);
+        kn.knownness_candidates(1, 1, &[0.0], &[0.0], &mut out);
+        assert_eq!(out[0], 1.0);
+    }
+
+    #[test]
+    fn candidates_match_concatenated_points() {
+        let mut r = crate::rng::stream(9, "cands");
+        let c = DoieConfig {
+            alpha: 2.0,
+            bound_scale: vec![0.55, 7.14],
+            ..cfg(0.25, 0.05)
+        };
+        let mut kn = Knownness::new(&c, 2, 1).unwrap();
+        let s: Vec<f32> = (0..200).map(|_| r.gen_range(-1.0..1.0)).collect();
+        let a: Vec<f32> = (0..100).map(|_| r.gen_range(-1.0..1.0)).collect();
+        kn.observe(&s, &a);
+        let (n, k) = (7, 5);
+        let qs: Vec<f32> = (0..n * 2).map(|_| r.gen_range(-1.0..1.0)).collect();
+        let qa: Vec<f32> = (0..n * k).map(|_| r.gen_range(-1.0..1.0)).collect();
+        let mut out = vec![0.0; n * k];
+        kn.knownness_candidates(n, k, &qs, &qa, &mut out);
+        let mut pts = Vec::new();
+        for i in 0..n {
+            for j in 0..k {
+                pts.extend_from_slice(&qs[i * 2..i * 2 + 2]);
+                pts.push(qa[i * k + j]);
+            }
+        }
+        let mut out2 = vec![0.0; n * k];
+        kn.knownness_points(&pts, &mut out2);
+        assert_eq!(out, out2);
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let ok = DoieConfig::default();
+        assert!(ok.validate(2, 1).is_ok());
+        let cases: Vec<(DoieConfig, &str)> = vec![
+            (
+                DoieConfig {
+                    d0: 0.0,
+                    ..ok.clone()
+                },
+                "d0",
+            ),
+            (
+                DoieConfig {
+                    d0: f64::NAN,
+                    ..ok.clone()
+                },
+                "d0",
+            ),
+            (
+                DoieConfig {
+                    epsilon: -0.1,
+                    ..ok.clone()
+                },
+                "epsilon",
+            ),
+            (
+                DoieConfig {
+                    alpha: 0.0,
+                    ..ok.clone()
+                },
+                "alpha",
+            ),
+            (
+                DoieConfig {
+                    delta: 0.0,
+                    ..ok.clone()
+                },
+                "delta",
+            ),
+            (
+                DoieConfig {
+                    bound_scale: vec![1.0],
+                    ..ok.clone()
+                },
+                "bound_scale",
+            ),
+            (
+                DoieConfig {
+                    bound_scale: vec![1.0, -1.0],
+                    ..ok.clone()
+                },
+                "bound_scale",
+            ),
+            (
+                DoieConfig {
+                    action_bound_scale: Some(vec![]),
+                    ..ok.clone()
+                },
+                "action_bound_scale",
+            ),
+        ];
+        for (c, field) in cases {
+            let e = c.validate(2, 1).unwrap_err();
+            assert_eq!(e.field, field);
+            assert!(e.to_string().contains(field));
+        }
+    }
+}

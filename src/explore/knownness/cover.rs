@@ -1,0 +1,285 @@
+//! The epsilon-covering set of observed state-actions (paper Algorithm 1) and the
+//! approximate nearest distance over it (eq. 9).
+//!
+//! Each episode's points are filtered in order: a point joins the set when its scaled
+//! distance to the nearest covering point (including points added earlier in the same
+//! episode) is strictly greater than `epsilon`. With `epsilon = 0` every distinct point
+//! is kept and the distance is exact. The approximate distance of a query is
+//! `max(d_nearest - epsilon, 0)`, which never exceeds the distance to the nearest
+//! *observed* point (appendix 1), so approximate knownness is never below exact
+//! knownness (eq. 11).
+//!
+//! Covering points are stored unscaled; the index holds them scaled by the current
+//! factors `A`. With adaptive scaling `A` only shrinks, so the set stays a covering set
+//! of the whole history when `A` changes: the points are kept, the index is rebuilt
+//! under the new `A`, and the next episode is filtered under it (as the release does).
+//! Points with a non-finite coordinate are counted as skipped and otherwise ignored.
+
+use super::index::{IndexKind, NearestIndex};
+use super::scaling::Scaling;
+
+/// An epsilon-covering set with its scaling and nearest-neighbour index.
+#[derive(Debug)]
+pub struct CoveringSet {
+    dim: usize,
+    epsilon: f32,
+    scaling: Scaling,
+    /// Unscaled covering points, row-major.
+    raw: Vec<f32>,
+    index: NearestIndex,
+    observed: u64,
+    skipped: u64,
+    rebuilds: u64,
+    scaled: Vec<f32>,
+}
+
+impl CoveringSet {
+    /// An empty covering set of radius `epsilon >= 0` for points of the scaling's
+    /// dimension.
+    pub fn new(epsilon: f32, scaling: Scaling, kind: IndexKind) -> Self {
+        let dim = scaling.dim();
+        CoveringSet {
+            dim,
+            epsilon,
+            scaling,
+            raw: Vec::new(),
+            index: NearestIndex::new(dim, kind),
+            observed: 0,
+            skipped: 0,
+            rebuilds: 0,
+            scaled: vec![0.0; dim],
+        }
+    }
+
+    /// Point dimension.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// The covering radius.
+    pub fn epsilon(&self) -> f32 {
+        self.epsilon
+    }
+
+    /// The current scaling.
+    pub fn scaling(&self) -> &Scaling {
+        &self.scaling
+    }
+
+    /// Number of covering points.
+    pub fn len(&self) -> usize {
+        self.raw.len() / self.dim.max(1)
+    }
+
+    /// True when the set holds no point.
+    pub fn is_empty(&self) -> bool {
+        self.raw.is_empty()
+    }
+
+    /// Finite points observed so far (all of them, kept or not).
+    pub fn observed(&self) -> u64 {
+        self.observed
+    }
+
+    /// Points ignored because a coordinate was not finite.
+    pub fn skipped(&self) -> u64 {
+        self.skipped
+    }
+
+    /// How many times the index was rebuilt because the scaling changed.
+    pub fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+
+    /// The unscaled covering points, row-major.
+    pub fn points(&self) -> &[f32] {
+        &self.raw
+    }
+
+    /// The index over the scaled covering points.
+    pub fn index(&self) -> &NearestIndex {
+        &self.index
+    }
+
+    /// Adds one episode's points (row-major, `dim` columns): updates the scaling with
+    /// them first (adaptive mode; the index is rebuilt if a factor changed), then
+    /// filters them in order. Returns how many joined the set.
+    pub fn add_episode(&mut self, points: &[f32]) -> usize {
+        let d = self.dim;
+        if d == 0 {
+            return 0;
+        }
+        if self.scaling.observe(points) {
+            self.rebuild_index();
+        }
+        let before = self.len();
+        for p in points.chunks_exact(d) {
+            if !p.iter().all(|v| v.is_finite()) {
+                self.skipped += 1;
+                continue;
+            }
+            self.scaling.apply(p, &mut self.scaled);
+            if !self.scaled.iter().all(|v| v.is_finite()) {
+                self.skipped += 1;
+                continue;
+            }
+            self.observed += 1;
+            let (d2, _) = self.index.nearest(&self.scaled);
+            if self.index.is_empty() || d2.sqrt() > self.epsilon {
+                self.raw.extend_from_slice(p);
+                self.index.insert(&self.scaled);
+            }
+        }
+        self.index.compact();
+        self.len() - before
+    }
+
+    /// Re-inserts every covering point under the current factors.
+    fn rebuild_index(&mut self) {
+        if self.raw.is_empty() {
+            return;
+        }
+        self.rebuilds += 1;
+        self.index.clear();
+        let mut s = vec![0.0f32; self.dim];
+        for p in self.raw.chunks_exact(self.dim) {
+            self.scaling.apply(p, &mut s);
+            self.index.insert(&s);
+        }
+        self.index.compact();
+    }
+
+    /// Restores a saved set: covering points (unscaled, row-major), the scaling and the
+    /// observed count. The points are inserted without filtering.
+    pub fn restore(
+        epsilon: f32,
+        scaling: Scaling,
+        kind: IndexKind,
+        points: Vec<f32>,
+        observed: u64,
+    ) -> Self {
+        let mut c = CoveringSet::new(epsilon, scaling, kind);
+        c.raw = points;
+        c.observed = observed;
+        let mut s = vec![0.0f32; c.dim];
+        if c.dim > 0 {
+            for p in c.raw.chunks_exact(c.dim) {
+                c.scaling.apply(p, &mut s);
+                c.index.insert(&s);
+            }
+        }
+        c.index.compact();
+        c
+    }
+
+    /// Approximate distances `max(d_nearest - epsilon, 0)` of already *scaled* queries
+    /// (`n * dim` values, `out.len() = n`). `+inf` when the set is empty. Allocates
+    /// nothing.
+    pub fn approx_distances_scaled(&self, scaled_queries: &[f32], out: &mut [f32]) {
+        self.index.nearest_sq_batch(scaled_queries, out);
+        for o in out.iter_mut() {
+            *o = (o.sqrt() - self.epsilon).max(0.0);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::scaling::ScalingMode;
+    use super::*;
+    use rand::Rng;
+
+    fn scaled_dist(a: &[f32], b: &[f32], f: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .zip(f)
+            .map(|((&x, &y), &s)| ((f64::from(x) - f64::from(y)) * s).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    #[test]
+    fn every_observed_point_is_within_epsilon_of_the_set() {
+        let mut r = crate::rng::stream(21, "cover-test");
+        for mode in [ScalingMode::Fixed, ScalingMode::Adaptive] {
+            for (dim, eps) in [(3usize, 0.1f32), (6, 0.3), (19, 0.75)] {
+                let base: Vec<f64> = (0..dim).map(|i| 0.5 + i as f64 * 0.1).collect();
+                let mut c = CoveringSet::new(eps, Scaling::new(mode, base, 1e-6), IndexKind::Auto);
+                let mut all: Vec<f32> = Vec::new();
+                for ep in 0..12 {
+                    let w = 1.0 + ep as f32 * 0.2;
+                    let pts: Vec<f32> = (0..150 * dim).map(|_| r.gen_range(-w..w)).collect();
+                    c.add_episode(&pts);
+                    all.extend_from_slice(&pts);
+                    let f = &c.scaling().factors;
+                    for p in all.chunks_exact(dim) {
+                        let best = c
+                            .points()
+                            .chunks_exact(dim)
+                            .map(|q| scaled_dist(p, q, f))
+                            .fold(f64::INFINITY, f64::min);
+                        assert!(
+                            best <= f64::from(eps) * (1.0 + 1e-5) + 1e-6,
+                            "{mode:?} dim {dim}: observed point {best} from the set"
+                        );
+                    }
+                }
+                // Covering points are pairwise farther than eps under the A at which
+                // they were added; A only shrinks, so check only the fixed mode.
+                if mode == ScalingMode::Fixed {
+                    let f = &c.scaling().factors;
+                    let pts: Vec<&[f32]> = c.points().chunks_exact(dim).collect();
+                    for i in 0..pts.len().min(200) {
+                        for j in 0..i {
+                            assert!(scaled_dist(pts[i], pts[j], f) > f64::from(eps) * 0.99999);
+                        }
+                    }
+                }
+                assert_eq!(c.observed(), 12 * 150);
+            }
+        }
+    }
+
+    #[test]
+    fn epsilon_zero_keeps_every_distinct_point_in_order() {
+        let pts = [0.0f32, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.5, 0.5];
+        let mut c = CoveringSet::new(0.0, Scaling::fixed(vec![1.0, 1.0]), IndexKind::KdTree);
+        assert_eq!(c.add_episode(&pts), 3);
+        assert_eq!(c.points(), &[0.0, 0.0, 1.0, 0.0, 0.5, 0.5]);
+        assert_eq!(c.observed(), 5);
+    }
+
+    #[test]
+    fn within_episode_points_filter_later_ones() {
+        // 0.0, 0.15, 0.3 on a line with eps 0.2: 0.15 is covered by 0.0 (added in the
+        // same episode); 0.3 is 0.3 > 0.2 from 0.0 and joins. 0.2 exactly is not > 0.2.
+        let mut c = CoveringSet::new(0.2, Scaling::fixed(vec![1.0]), IndexKind::BruteForce);
+        assert_eq!(c.add_episode(&[0.0, 0.15, 0.3, 0.5]), 2);
+        assert_eq!(c.points(), &[0.0, 0.3]);
+        // Scaling by 2 gives 0, 0.3, 0.6: each is 0.3 > 0.2 from the previous, all join.
+        let mut c = CoveringSet::new(0.2, Scaling::fixed(vec![2.0]), IndexKind::BruteForce);
+        assert_eq!(c.add_episode(&[0.0, 0.15, 0.3]), 3);
+        let mut c = CoveringSet::new(0.25, Scaling::fixed(vec![1.0]), IndexKind::BruteForce);
+        assert_eq!(
+            c.add_episode(&[0.0, 0.25]),
+            1,
+            "distance equal to eps is covered"
+        );
+    }
+
+    #[test]
+    fn non_finite_points_are_skipped() {
+        let mut c = CoveringSet::new(0.0, Scaling::fixed(vec![1.0, 1.0]), IndexKind::Auto);
+        c.add_episode(&[0.0, f32::NAN, 1.0, 1.0, f32::INFINITY, 0.0]);
+        assert_eq!((c.len(), c.observed(), c.skipped()), (1, 1, 2));
+    }
+
+    #[test]
+    fn approx_distance_is_shifted_by_epsilon() {
+        let mut c = CoveringSet::new(0.5, Scaling::fixed(vec![1.0, 1.0]), IndexKind::Auto);
+        c.add_episode(&[0.0, 0.0]);
+        let mut out = [0.0f32; 3];
+        c.approx_distances_scaled(&[3.0, 4.0, 0.3, 0.0, 0.0, 0.5], &mut out);
+        assert_eq!(out, [4.5, 0.0, 0.0]);
+    }
+}

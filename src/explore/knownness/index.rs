@@ -1,0 +1,561 @@
+//! Nearest-neighbour index over (already scaled) points: exact nearest squared
+//! Euclidean distance, by k-d tree ([`kiddo`]) or brute-force scan.
+//!
+//! # Layout and why
+//!
+//! Points are stored once, dimension-major (one column per coordinate), which makes the
+//! brute-force scan vectorise across points. Over them sits a small *forest* of
+//! immutable kiddo trees, each covering a contiguous range of rows, plus a *tail* of the
+//! newest rows that no tree covers yet, which is scanned. Inserting appends to the tail;
+//! when the tail reaches [`TAIL_ROWS`] it becomes a tree, and trees of similar size are
+//! merged (the logarithmic method), so inserting `n` points costs `O(n log^2 n)` in total
+//! and a query looks at `O(log n)` trees. [`NearestIndex::compact`] (called by the
+//! covering set after each episode) merges everything into one tree, so the queries of
+//! the training updates hit a single tree.
+//!
+//! Why not kiddo's mutable tree: its fixed-size buckets cannot be split when more than a
+//! bucket's worth of points share one coordinate value on the split dimension (a
+//! constant feature such as an idle contact sensor, a start speed of exactly 0, or an
+//! adaptive-scaled constant column); `add` then returns `UnsplittableBucket` and the
+//! point would be lost or need a side list. kiddo's immutable trees (soft bucket
+//! limit) accept any multiset of finite points, including exact duplicates.
+//!
+//! kiddo needs the dimension as a compile-time constant: a macro generates an enum
+//! with one variant per dimension 1..=32. Larger dimensions use the scan.
+//!
+//! # Which backend
+//!
+//! k-d trees lose to a scan in high dimensions on spread-out data (on uniform random
+//! points in 19-D a kiddo query visits most leaves and is slower than a scan; see
+//! `benches/knownness.rs`). [`IndexKind::Auto`] therefore uses the tree up to
+//! [`AUTO_TREE_MAX_DIM`] dimensions and the scan above.
+//!
+//! All coordinates must be finite (the covering set filters non-finite points out
+//! before they reach the index); a query with a non-finite coordinate gets `+inf`.
+
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+
+/// Rows of the tail that are scanned before they are turned into a tree.
+pub const TAIL_ROWS: usize = 256;
+
+/// Largest dimension for which [`IndexKind::Auto`] picks the k-d tree.
+pub const AUTO_TREE_MAX_DIM: usize = 10;
+
+/// Largest dimension the k-d tree backend supports (larger ones scan).
+pub const MAX_TREE_DIM: usize = 32;
+
+/// Points per block of the brute-force scan.
+const BLOCK: usize = 256;
+
+/// Which nearest-neighbour backend to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IndexKind {
+    /// k-d tree up to [`AUTO_TREE_MAX_DIM`] dimensions, scan above.
+    #[default]
+    Auto,
+    /// k-d tree (falls back to the scan above [`MAX_TREE_DIM`] dimensions).
+    KdTree,
+    /// Brute-force scan of every point.
+    BruteForce,
+}
+
+impl IndexKind {
+    /// Whether this kind uses trees at dimension `dim`.
+    pub fn uses_tree(self, dim: usize) -> bool {
+        match self {
+            IndexKind::Auto => (1..=AUTO_TREE_MAX_DIM).contains(&dim),
+            IndexKind::KdTree => (1..=MAX_TREE_DIM).contains(&dim),
+            IndexKind::BruteForce => false,
+        }
+    }
+}
+
+/// One immutable tree over rows `start..start + len`.
+struct Segment<const K: usize> {
+    start: usize,
+    len: usize,
+    tree: ImmutableKdTree<f32, K>,
+}
+
+/// The trees of one dimension `K`, covering rows `0..covered()` in order.
+struct Forest<const K: usize> {
+    segs: Vec<Segment<K>>,
+}
+
+impl<const K: usize> Forest<K> {
+    fn new() -> Self {
+        Forest { segs: Vec::new() }
+    }
+
+    fn covered(&self) -> usize {
+        self.segs.last().map_or(0, |s| s.start + s.len)
+    }
+
+    /// Builds one tree over rows `start..end` of the columns. `None` only if kiddo
+    /// refuses (it does not for finite points and fewer than 2^32 rows).
+    fn build(cols: &[Vec<f32>], start: usize, end: usize) -> Option<Segment<K>> {
+        let rows: Vec<[f32; K]> = (start..end)
+            .map(|i| std::array::from_fn(|d| cols[d][i]))
+            .collect();
+        ImmutableKdTree::<f32, K>::new_from_slice(&rows)
+            .ok()
+            .map(|tree| Segment {
+                start,
+                len: end - start,
+                tree,
+            })
+    }
+
+    /// Covers rows `covered()..end` with a new tree, then merges the last two trees
+    /// while the older is at most twice the newer. Returns false if a build failed
+    /// (the rows then stay in the scanned tail).
+    fn extend(&mut self, cols: &[Vec<f32>], end: usize) -> bool {
+        let start = self.covered();
+        if end <= start {
+            return true;
+        }
+        let Some(seg) = Self::build(cols, start, end) else {
+            return false;
+        };
+        self.segs.push(seg);
+        while self.segs.len() >= 2 {
+            let n = self.segs.len();
+            if self.segs[n - 2].len > 2 * self.segs[n - 1].len {
+                break;
+            }
+            let from = self.segs[n - 2].start;
+            match Self::build(cols, from, end) {
+                Some(merged) => {
+                    self.segs.truncate(n - 2);
+                    self.segs.push(merged);
+                }
+                None => break,
+            }
+        }
+        true
+    }
+
+    /// One tree over rows `0..end` (false if the build failed; nothing changes then).
+    fn compact(&mut self, cols: &[Vec<f32>], end: usize) -> bool {
+        if self.segs.len() == 1 && self.covered() == end {
+            return true;
+        }
+        if end == 0 {
+            self.segs.clear();
+            return true;
+        }
+        match Self::build(cols, 0, end) {
+            Some(seg) => {
+                self.segs.clear();
+                self.segs.push(seg);
+                true
+            }
+            None => false,
+        }
+    }
+
+    #[inline]
+    fn nearest(&self, q: &[f32]) -> (f32, usize) {
+        let q: &[f32; K] = q.try_into().expect("query length checked by the caller");
+        let mut best = (f32::INFINITY, usize::MAX);
+        for s in &self.segs {
+            let r = s
+                .tree
+                .query(q)
+                .nearest_one::<SquaredEuclidean<f32>>()
+                .execute();
+            if r.distance < best.0 {
+                best = (r.distance, s.start + r.item as usize);
+            }
+        }
+        best
+    }
+}
+
+macro_rules! any_forest {
+    ($($k:literal => $v:ident),* $(,)?) => {
+        /// A forest of trees of some dimension 1..=32, or none (scan only).
+        enum AnyForest {
+            None,
+            $($v(Forest<$k>),)*
+        }
+
+        impl AnyForest {
+            fn new(dim: usize) -> Self {
+                match dim {
+                    $($k => AnyForest::$v(Forest::new()),)*
+                    _ => AnyForest::None,
+                }
+            }
+
+            fn covered(&self) -> usize {
+                match self {
+                    AnyForest::None => 0,
+                    $(AnyForest::$v(f) => f.covered(),)*
+                }
+            }
+
+            fn segments(&self) -> usize {
+                match self {
+                    AnyForest::None => 0,
+                    $(AnyForest::$v(f) => f.segs.len(),)*
+                }
+            }
+
+            fn extend(&mut self, cols: &[Vec<f32>], end: usize) -> bool {
+                match self {
+                    AnyForest::None => false,
+                    $(AnyForest::$v(f) => f.extend(cols, end),)*
+                }
+            }
+
+            fn compact(&mut self, cols: &[Vec<f32>], end: usize) -> bool {
+                match self {
+                    AnyForest::None => false,
+                    $(AnyForest::$v(f) => f.compact(cols, end),)*
+                }
+            }
+
+            #[inline]
+            fn nearest(&self, q: &[f32]) -> (f32, usize) {
+                match self {
+                    AnyForest::None => (f32::INFINITY, usize::MAX),
+                    $(AnyForest::$v(f) => f.nearest(q),)*
+                }
+            }
+        }
+    };
+}
+
+any_forest!(
+    1 => K1, 2 => K2, 3 => K3, 4 => K4, 5 => K5, 6 => K6, 7 => K7, 8 => K8,
+    9 => K9, 10 => K10, 11 => K11, 12 => K12, 13 => K13, 14 => K14, 15 => K15, 16 => K16,
+    17 => K17, 18 => K18, 19 => K19, 20 => K20, 21 => K21, 22 => K22, 23 => K23, 24 => K24,
+    25 => K25, 26 => K26, 27 => K27, 28 => K28, 29 => K29, 30 => K30, 31 => K31, 32 => K32,
+);
+
+/// Exact nearest-neighbour index over a growing set of finite points.
+pub struct NearestIndex {
+    dim: usize,
+    kind: IndexKind,
+    /// `cols[d][i]` = coordinate `d` of row `i`.
+    cols: Vec<Vec<f32>>,
+    len: usize,
+    forest: AnyForest,
+}
+
+impl std::fmt::Debug for NearestIndex {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NearestIndex")
+            .field("dim", &self.dim)
+            .field("kind", &self.kind)
+            .field("len", &self.len)
+            .field("trees", &self.forest.segments())
+            .field("tail", &(self.len - self.forest.covered()))
+            .finish()
+    }
+}
+
+impl NearestIndex {
+    /// An empty index for points of dimension `dim`.
+    pub fn new(dim: usize, kind: IndexKind) -> Self {
+        let forest = if kind.uses_tree(dim) {
+            AnyForest::new(dim)
+        } else {
+            AnyForest::None
+        };
+        NearestIndex {
+            dim,
+            kind,
+            cols: vec![Vec::new(); dim],
+            len: 0,
+            forest,
+        }
+    }
+
+    /// Point dimension.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// The backend asked for.
+    pub fn kind(&self) -> IndexKind {
+        self.kind
+    }
+
+    /// Whether trees are in use (false: every query scans).
+    pub fn uses_tree(&self) -> bool {
+        !matches!(self.forest, AnyForest::None)
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// True when the index holds no point.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Number of trees (0 for the scan) and rows in the scanned tail.
+    pub fn layout(&self) -> (usize, usize) {
+        (self.forest.segments(), self.len - self.forest.covered())
+    }
+
+    /// Removes every point (keeps the backend).
+    pub fn clear(&mut self) {
+        *self = NearestIndex::new(self.dim, self.kind);
+    }
+
+    /// Coordinate `d` of row `i`.
+    pub fn coord(&self, i: usize, d: usize) -> f32 {
+        self.cols[d][i]
+    }
+
+    /// Appends a finite point of length `dim` (the caller checks both).
+    pub fn insert(&mut self, p: &[f32]) {
+        debug_assert_eq!(p.len(), self.dim);
+        for (c, &v) in self.cols.iter_mut().zip(p) {
+            c.push(v);
+        }
+        self.len += 1;
+        if self.uses_tree() && self.len - self.forest.covered() >= TAIL_ROWS {
+            self.forest.extend(&self.cols, self.len);
+        }
+    }
+
+    /// Merges everything into one tree (no-op for the scan). Queries after this touch a
+    /// single tree.
+    pub fn compact(&mut self) {
+        if self.uses_tree() {
+            self.forest.compact(&self.cols, self.len);
+        }
+    }
+
+    /// Squared distance to the nearest point and its row (`(+inf, usize::MAX)` when the
+    /// index is empty or the query is not finite). `q` has length `dim`.
+    pub fn nearest(&self, q: &[f32]) -> (f32, usize) {
+        assert_eq!(q.len(), self.dim, "query dimension");
+        if !q.iter().all(|v| v.is_finite()) {
+            return (f32::INFINITY, usize::MAX);
+        }
+        let mut best = self.forest.nearest(q);
+        let from = self.forest.covered();
+        if from < self.len {
+            let mut acc = [0.0f32; BLOCK];
+            let (d2, i) = scan_one(&self.cols, from, self.len, q, &mut acc);
+            if d2 < best.0 {
+                best = (d2, i);
+            }
+        }
+        best
+    }
+
+    /// Squared nearest distances of many queries (`queries.len() = n * dim`, `out.len()
+    /// = n`). Allocates nothing. With the scan backend, point blocks are reused across
+    /// queries for cache locality.
+    pub fn nearest_sq_batch(&self, queries: &[f32], out: &mut [f32]) {
+        let d = self.dim;
+        assert_eq!(queries.len(), out.len() * d, "batch shape");
+        if d == 0 {
+            out.fill(if self.len > 0 { 0.0 } else { f32::INFINITY });
+            return;
+        }
+        if self.uses_tree() {
+            for (q, o) in queries.chunks_exact(d).zip(out.iter_mut()) {
+                *o = self.nearest(q).0;
+            }
+            return;
+        }
+        out.fill(f32::INFINITY);
+        let mut acc = [0.0f32; BLOCK];
+        let mut start = 0;
+        while start < self.len {
+            let end = (start + BLOCK).min(self.len);
+            for (q, o) in queries.chunks_exact(d).zip(out.iter_mut()) {
+                let m = block_min(&self.cols, start, end, q, &mut acc);
+                if m < *o {
+                    *o = m;
+                }
+            }
+            start = end;
+        }
+        for (q, o) in queries.chunks_exact(d).zip(out.iter_mut()) {
+            if !q.iter().all(|v| v.is_finite()) {
+                *o = f32::INFINITY;
+            }
+        }
+    }
+}
+
+/// Squared distances from `q` to rows `start..end` (at most [`BLOCK`]) into `acc`,
+/// returning their minimum. NaN coordinates would propagate as NaN and lose every
+/// `<` comparison; the index holds none.
+#[inline]
+fn block_min(
+    cols: &[Vec<f32>],
+    start: usize,
+    end: usize,
+    q: &[f32],
+    acc: &mut [f32; BLOCK],
+) -> f32 {
+    let n = end - start;
+    let acc = &mut acc[..n];
+    acc.fill(0.0);
+    for (c, &qd) in cols.iter().zip(q) {
+        for (a, &x) in acc.iter_mut().zip(&c[start..end]) {
+            let t = x - qd;
+            *a += t * t;
+        }
+    }
+    acc.iter().copied().fold(f32::INFINITY, f32::min)
+}
+
+/// Exact nearest (squared distance, row) among rows `start..end` by scanning.
+fn scan_one(
+    cols: &[Vec<f32>],
+    start: usize,
+    end: usize,
+    q: &[f32],
+    acc: &mut [f32; BLOCK],
+) -> (f32, usize) {
+    let mut best = (f32::INFINITY, usize::MAX);
+    let mut s = start;
+    while s < end {
+        let e = (s + BLOCK).min(end);
+        let m = block_min(cols, s, e, q, acc);
+        if m < best.0 {
+            let j = acc[..e - s].iter().position(|&a| a == m).unwrap_or(0);
+            best = (m, s + j);
+        }
+        s = e;
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    /// Independent reference: f64 scan over row-major points.
+    fn reference(points: &[f32], dim: usize, q: &[f32]) -> f64 {
+        points
+            .chunks_exact(dim)
+            .map(|p| {
+                p.iter()
+                    .zip(q)
+                    .map(|(&a, &b)| (f64::from(a) - f64::from(b)).powi(2))
+                    .sum::<f64>()
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    fn check(dim: usize, kind: IndexKind, duplicates: bool, seed: u64) {
+        let mut r = crate::rng::stream(seed, "index-test");
+        let mut idx = NearestIndex::new(dim, kind);
+        let mut points: Vec<f32> = Vec::new();
+        let mut queries = Vec::new();
+        // Several "episodes" of insertions of varying size, with checks in between,
+        // so that queries see forests of several trees plus a tail.
+        for ep in 0..8 {
+            let n = [5, 300, 1, 700, 257, 2000, 40, 900][ep];
+            for _ in 0..n {
+                let p: Vec<f32> = if duplicates && !points.is_empty() && r.gen_bool(0.4) {
+                    let j = r.gen_range(0..points.len() / dim);
+                    points[j * dim..(j + 1) * dim].to_vec()
+                } else {
+                    (0..dim)
+                        .map(|d| {
+                            // A constant column and a low-cardinality one stress kiddo's
+                            // splitting when duplicates are on.
+                            if duplicates && d == 0 {
+                                0.5
+                            } else if duplicates && d == 1 {
+                                f32::from(r.gen_range(0u8..3))
+                            } else {
+                                r.gen::<f32>()
+                            }
+                        })
+                        .collect()
+                };
+                idx.insert(&p);
+                points.extend_from_slice(&p);
+            }
+            if ep % 3 == 2 {
+                idx.compact();
+            }
+            queries.clear();
+            for i in 0..200 {
+                if i % 4 == 0 {
+                    // exactly at a stored point
+                    let j = r.gen_range(0..points.len() / dim);
+                    queries.extend_from_slice(&points[j * dim..(j + 1) * dim]);
+                } else {
+                    queries.extend((0..dim).map(|_| r.gen_range(-0.2f32..1.2)));
+                }
+            }
+            let mut out = vec![0.0f32; 200];
+            idx.nearest_sq_batch(&queries, &mut out);
+            for (i, q) in queries.chunks_exact(dim).enumerate() {
+                let want = reference(&points, dim, q);
+                let (got, row) = idx.nearest(q);
+                let tol = 1e-5 * want.max(1e-3);
+                assert!(
+                    (f64::from(got) - want).abs() <= tol,
+                    "dim {dim} {kind:?} ep {ep} q {i}: got {got} want {want}"
+                );
+                assert!((f64::from(out[i]) - want).abs() <= tol, "batch differs");
+                let at = reference(&points[row * dim..(row + 1) * dim], dim, q);
+                assert!(
+                    (at - want).abs() <= tol,
+                    "returned row is not a nearest one"
+                );
+                if i % 4 == 0 {
+                    assert_eq!(got, 0.0);
+                }
+            }
+        }
+        assert_eq!(idx.len(), points.len() / dim);
+    }
+
+    #[test]
+    fn tree_matches_brute_force_4d_and_19d() {
+        for (dim, seed) in [(4, 1), (19, 2), (3, 3), (32, 4), (1, 5)] {
+            check(dim, IndexKind::KdTree, false, seed);
+            check(dim, IndexKind::KdTree, true, seed + 100);
+        }
+    }
+
+    #[test]
+    fn scan_and_auto_match_brute_force() {
+        for (dim, seed) in [(4, 7), (19, 8), (40, 9)] {
+            check(dim, IndexKind::BruteForce, true, seed);
+            check(dim, IndexKind::Auto, true, seed + 1);
+        }
+    }
+
+    #[test]
+    fn many_identical_points_do_not_break_the_tree() {
+        let mut idx = NearestIndex::new(4, IndexKind::KdTree);
+        for _ in 0..5000 {
+            idx.insert(&[1.0, 2.0, 3.0, 4.0]);
+        }
+        idx.compact();
+        assert_eq!(idx.layout(), (1, 0));
+        assert_eq!(idx.nearest(&[1.0, 2.0, 3.0, 5.0]).0, 1.0);
+    }
+
+    #[test]
+    fn empty_and_non_finite_queries() {
+        let mut idx = NearestIndex::new(3, IndexKind::KdTree);
+        assert_eq!(idx.nearest(&[0.0; 3]).0, f32::INFINITY);
+        idx.insert(&[0.0; 3]);
+        assert_eq!(idx.nearest(&[f32::NAN, 0.0, 0.0]).0, f32::INFINITY);
+        let mut out = [0.0f32; 2];
+        idx.nearest_sq_batch(&[3.0, 4.0, 0.0, f32::INFINITY, 0.0, 0.0], &mut out);
+        assert_eq!(out, [25.0, f32::INFINITY]);
+    }
+}
