@@ -15,9 +15,12 @@
 //!
 //! Evaluation episodes act without any of them.
 
+pub mod doie;
 pub mod knownness;
 pub mod none;
+pub mod opt_bias;
 pub mod q_max;
+pub mod reward_shaping;
 
 use crate::replay::{Batch, Episode};
 

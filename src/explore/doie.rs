@@ -1,0 +1,288 @@
+//! The DOIE explorer: optimistic values `Q+ = k Q' + (1 - k) Q_max(s)` (paper eq. 2)
+//! with `k` the knownness of `concat(s, a)` over the covering set of everything the
+//! agent has done, used both to bootstrap (eq. 3) and to act (eq. 4).
+//!
+//! `Q' = min(Q, Q_max(s))` when `clip_targets` is on (the default; the release enables it
+//! in every DOIE run), else `Q' = Q`. `Q_max(s)` comes from a [`QMax`] provider
+//! evaluated at the candidate's state. After each training episode the knownness
+//! absorbs that episode's `(s_t, a_t)`.
+//!
+//! Per-episode stats ([`Explorer::stat_names`]): `covering_points`, `observed_points`,
+//! `kept_share` (covering / observed), and `knownness_seconds_per_call`, the mean time
+//! of one [`Explorer::optimistic_values`] call (knownness plus blend) over the calls
+//! made since the previous episode was observed (if none were made, the previous
+//! window's mean).
+
+use std::path::Path;
+use std::time::Instant;
+
+use super::knownness::{io, ConfigError, DoieConfig, Knownness};
+use super::q_max::QMax;
+use super::{Candidates, Explorer, Phase};
+use crate::replay::Episode;
+
+/// DOIE: knownness-weighted optimism.
+#[derive(Debug)]
+pub struct DoieExplorer {
+    knownness: Knownness,
+    q_max: Box<dyn QMax>,
+    clip_targets: bool,
+    k_buf: Vec<f32>,
+    window_secs: f64,
+    window_calls: u64,
+    last_mean: f64,
+}
+
+impl DoieExplorer {
+    /// Builds the explorer for a task (validates `cfg`).
+    pub fn new(
+        cfg: &DoieConfig,
+        obs_dim: usize,
+        act_dim: usize,
+        q_max: Box<dyn QMax>,
+    ) -> Result<Self, ConfigError> {
+        Ok(Self::from_knownness(
+            Knownness::new(cfg, obs_dim, act_dim)?,
+            q_max,
+            cfg.clip_targets,
+        ))
+    }
+
+    /// Wraps an existing knownness module (e.g. one loaded from a run).
+    pub fn from_knownness(knownness: Knownness, q_max: Box<dyn QMax>, clip_targets: bool) -> Self {
+        DoieExplorer {
+            knownness,
+            q_max,
+            clip_targets,
+            k_buf: Vec::new(),
+            window_secs: 0.0,
+            window_calls: 0,
+            last_mean: 0.0,
+        }
+    }
+
+    /// The knownness module.
+    pub fn knownness(&self) -> &Knownness {
+        &self.knownness
+    }
+
+    /// The knownness values of the last [`Explorer::optimistic_values`] call (`n * k`).
+    pub fn last_knownness(&self) -> &[f32] {
+        &self.k_buf
+    }
+
+    /// Loads a knownness module saved by [`Explorer::save`] from a run folder.
+    pub fn load_knownness(dir: &Path) -> Result<Knownness, io::KnownnessIoError> {
+        io::load(dir, super::knownness::IndexKind::Auto)
+    }
+
+    fn mean_call_secs(&self) -> f64 {
+        if self.window_calls > 0 {
+            self.window_secs / self.window_calls as f64
+        } else {
+            self.last_mean
+        }
+    }
+}
+
+/// The blend of one candidate: `k * Q' + (1 - k) * q_max`, `Q' = min(q, q_max)` if clip.
+#[inline]
+pub fn blend(q: f32, k: f32, q_max: f32, clip: bool) -> f32 {
+    let q = if clip { q.min(q_max) } else { q };
+    k * q + (1.0 - k) * q_max
+}
+
+impl Explorer for DoieExplorer {
+    fn name(&self) -> &str {
+        "doie"
+    }
+
+    fn observe_episode(&mut self, episode: &Episode) {
+        self.knownness.observe(&episode.states, &episode.actions);
+        if self.window_calls > 0 {
+            self.last_mean = self.window_secs / self.window_calls as f64;
+        }
+        self.window_secs = 0.0;
+        self.window_calls = 0;
+    }
+
+    fn is_optimistic(&self, _phase: Phase) -> bool {
+        true
+    }
+
+    fn optimistic_values(&mut self, _phase: Phase, c: &Candidates<'_>, q: &mut [f32]) {
+        let t0 = Instant::now();
+        let nk = c.n * c.k;
+        assert_eq!(q.len(), nk, "Q-values must be n * k");
+        self.k_buf.resize(nk, 0.0);
+        self.knownness
+            .knownness_candidates(c.n, c.k, c.states, c.actions, &mut self.k_buf);
+        for i in 0..c.n {
+            let qm = self
+                .q_max
+                .value(&c.states[i * c.obs_dim..(i + 1) * c.obs_dim]);
+            let row = i * c.k..(i + 1) * c.k;
+            for (qv, &k) in q[row.clone()].iter_mut().zip(&self.k_buf[row]) {
+                *qv = blend(*qv, k, qm, self.clip_targets);
+            }
+        }
+        self.window_secs += t0.elapsed().as_secs_f64();
+        self.window_calls += 1;
+    }
+
+    fn stat_names(&self) -> Vec<String> {
+        [
+            "covering_points",
+            "observed_points",
+            "kept_share",
+            "knownness_seconds_per_call",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    }
+
+    fn episode_stats(&self) -> Vec<(String, f64)> {
+        let c = self.knownness.cover();
+        let (kept, seen) = (c.len() as f64, c.observed() as f64);
+        let names = self.stat_names();
+        let vals = [
+            kept,
+            seen,
+            if seen > 0.0 { kept / seen } else { 0.0 },
+            self.mean_call_secs(),
+        ];
+        names.into_iter().zip(vals).collect()
+    }
+
+    fn save(&self, dir: &Path) -> std::io::Result<()> {
+        io::save(&self.knownness, dir)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::explore::q_max::{ConstantQMax, MountainCarQMax};
+    use rand::Rng;
+
+    fn explorer(clip: bool) -> DoieExplorer {
+        let cfg = DoieConfig {
+            d0: 1.0,
+            epsilon: 0.0,
+            min_points: 0,
+            clip_targets: clip,
+            ..DoieConfig::default()
+        };
+        DoieExplorer::new(&cfg, 1, 1, Box::new(ConstantQMax(10.0))).unwrap()
+    }
+
+    #[test]
+    fn blend_on_hand_worked_numbers() {
+        let mut ex = explorer(true);
+        let mut ep = Episode::new(1, 1);
+        ep.push(&[0.0], &[0.0], 0.0, &[0.0], false);
+        ex.observe_episode(&ep);
+        // Candidates at distance 0, 1 and 2 from the observed (0, 0) point, d0 = 1:
+        // k = 1, 1/2, 1/5.
+        let states = [0.0f32];
+        let actions = [0.0f32, 1.0, 2.0];
+        let c = Candidates {
+            n: 1,
+            k: 3,
+            obs_dim: 1,
+            act_dim: 1,
+            states: &states,
+            actions: &actions,
+        };
+        let mut q = [4.0f32, 4.0, 30.0];
+        ex.optimistic_values(Phase::Bootstrap, &c, &mut q);
+        // 1*4 + 0*10 = 4; 0.5*4 + 0.5*10 = 7; clipped Q' = 10: 0.2*10 + 0.8*10 = 10.
+        assert!((q[0] - 4.0).abs() < 1e-6);
+        assert!((q[1] - 7.0).abs() < 1e-6);
+        assert!((q[2] - 10.0).abs() < 1e-6);
+        // Without clipping: 0.2*30 + 0.8*10 = 14.
+        let mut ex = explorer(false);
+        ex.observe_episode(&ep);
+        let mut q = [4.0f32, 4.0, 30.0];
+        ex.optimistic_values(Phase::Act, &c, &mut q);
+        assert!((q[2] - 14.0).abs() < 1e-5);
+        let stats = ex.episode_stats();
+        assert_eq!(stats[0], ("covering_points".to_string(), 1.0));
+        assert_eq!(stats.len(), ex.stat_names().len());
+    }
+
+    #[test]
+    fn optimism_never_lowers_q_below_q_max() {
+        // Q+ >= Q whenever Q <= Q_max, for random knownness, shaped Q_max and both clip
+        // settings.
+        let mut r = crate::rng::stream(4, "doie-test");
+        for clip in [true, false] {
+            let cfg = DoieConfig {
+                d0: 0.3,
+                epsilon: 0.05,
+                min_points: 0,
+                clip_targets: clip,
+                bound_scale: vec![0.55, 7.14],
+                ..DoieConfig::default()
+            };
+            let mut ex =
+                DoieExplorer::new(&cfg, 2, 1, Box::new(MountainCarQMax::shaping(0.99))).unwrap();
+            let mut ep = Episode::new(2, 1);
+            for _ in 0..300 {
+                let s = [r.gen_range(-1.2..0.6), r.gen_range(-0.07..0.07)];
+                ep.push(&s, &[r.gen_range(-1.0..1.0)], 0.0, &s, false);
+            }
+            ex.observe_episode(&ep);
+            let (n, k) = (64, 8);
+            let states: Vec<f32> = (0..n)
+                .flat_map(|_| [r.gen_range(-1.2..0.6), r.gen_range(-0.07..0.07)])
+                .collect();
+            let actions: Vec<f32> = (0..n * k).map(|_| r.gen_range(-1.0..1.0)).collect();
+            let qm = MountainCarQMax::shaping(0.99);
+            let q0: Vec<f32> = (0..n * k)
+                .map(|j| qm.value(&states[(j / k) * 2..]) * r.gen_range(-1.0..1.0))
+                .collect();
+            let mut q = q0.clone();
+            let c = Candidates {
+                n,
+                k,
+                obs_dim: 2,
+                act_dim: 1,
+                states: &states,
+                actions: &actions,
+            };
+            ex.optimistic_values(Phase::Bootstrap, &c, &mut q);
+            let ks = ex.last_knownness().to_vec();
+            assert!(
+                ks.iter().any(|&v| v > 0.01 && v < 0.99),
+                "knownness all 0/1"
+            );
+            for j in 0..n * k {
+                assert!(q[j] >= q0[j] - 1e-4, "Q+ {} < Q {}", q[j], q0[j]);
+                assert!(q[j] <= qm.value(&states[(j / k) * 2..]) + 1e-4);
+            }
+        }
+    }
+
+    #[test]
+    fn warm_up_gives_full_optimism_and_save_writes_files() {
+        let cfg = DoieConfig::default(); // min_points 10
+        let mut ex = DoieExplorer::new(&cfg, 1, 1, Box::new(ConstantQMax(1.0))).unwrap();
+        let c = Candidates {
+            n: 1,
+            k: 1,
+            obs_dim: 1,
+            act_dim: 1,
+            states: &[0.0],
+            actions: &[0.0],
+        };
+        let mut q = [-3.0f32];
+        ex.optimistic_values(Phase::Act, &c, &mut q);
+        assert_eq!(q[0], 1.0);
+        let dir = tempfile::tempdir().unwrap();
+        ex.save(dir.path()).unwrap();
+        let back = DoieExplorer::load_knownness(dir.path()).unwrap();
+        assert_eq!(back.cover().len(), 0);
+    }
+}
