@@ -1,2 +1,112 @@
-//! Benchmarks: nn. TODO.
-fn main() {}
+//! Benchmarks of the neural-network core: one full RBFDQN update (target pass,
+//! online forward, backward, RMSprop, Polyak) at batch 256 and H 512, and the
+//! latency of one greedy action, single-threaded. Run with `cargo bench --bench nn`.
+
+use doie::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
+use doie::agent::Agent;
+use doie::bench_util::{machine_line, report, time};
+use doie::explore::none::NoExplorer;
+use doie::replay::Batch;
+use rand::Rng as _;
+
+/// Nanoseconds this thread has run on a CPU (`/proc/thread-self/schedstat`), if
+/// readable: a timing robust to other processes sharing the cores.
+fn cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+/// Median on-CPU seconds per call of `f`, over `samples` timed groups of `group` calls.
+fn cpu_median<F: FnMut()>(samples: usize, group: usize, mut f: F) -> Option<f64> {
+    cpu_ns()?;
+    let mut t = Vec::with_capacity(samples);
+    for _ in 0..samples {
+        let a = cpu_ns()?;
+        for _ in 0..group {
+            f();
+        }
+        t.push((cpu_ns()? - a) as f64 * 1e-9 / group as f64);
+    }
+    t.sort_by(f64::total_cmp);
+    Some(t[t.len() / 2])
+}
+
+fn print_cpu(name: &str, t: Option<f64>) {
+    if let Some(t) = t {
+        println!("{name:<60} on-CPU median {:>10}", doie::bench_util::human(t));
+    }
+}
+
+fn batch(n: usize, s: usize, a: usize) -> Batch {
+    let mut rng = doie::rng::stream(1, "bench-batch");
+    let mut b = Batch::new(n, s, a);
+    for x in b.states.iter_mut().chain(b.next_states.iter_mut()) {
+        *x = rng.gen_range(-1.0..1.0);
+    }
+    for x in &mut b.actions {
+        *x = rng.gen_range(-1.0..1.0);
+    }
+    for (j, r) in b.rewards.iter_mut().enumerate() {
+        *r = rng.gen_range(-1.0..1.0);
+        b.terminals[j] = if j % 10 == 0 { 1.0 } else { 0.0 };
+    }
+    b
+}
+
+/// Timings of the single matrix products one update is made of (`NN_BENCH_DETAIL=1`).
+fn detail() {
+    use doie::nn::matmul::{matmul, Op};
+    let (n, h) = (256usize, 512usize);
+    let x = vec![0.5f32; n * h];
+    let w = vec![0.25f32; h * h];
+    let mut c = vec![0.0f32; h * h];
+    for (name, m, nn, k, oa, ob) in [
+        ("forward  x W      (256x512x512)", n, h, h, Op::N, Op::N),
+        ("grad W   x^T dy   (512x512x256)", h, h, n, Op::T, Op::N),
+        ("grad x   dy W^T   (256x512x512)", n, h, h, Op::N, Op::T),
+    ] {
+        let t = time(5, 100, || {
+            matmul(m, nn, k, &mut c, false, &x, oa, &w, ob);
+        });
+        let gflops = 2.0 * (m * nn * k) as f64 / t.median / 1e9;
+        report(&format!("gemm {name} {gflops:.0} GFLOP/s"), &t);
+    }
+}
+
+fn main() {
+    println!("{}", machine_line());
+    if std::env::var_os("NN_BENCH_DETAIL").is_some() {
+        detail();
+    }
+    for (s, a, k) in [(2usize, 2usize, 30usize), (15, 4, 20)] {
+        let mut cfg = RbfdqnConfig::release(s, a, vec![1.0; a], 0);
+        cfg.centroids = k;
+        let mut agent = Rbfdqn::new(cfg);
+        let b = batch(256, s, a);
+        let mut ex = NoExplorer;
+        let t = time(5, 60, || {
+            std::hint::black_box(agent.update(&b, &mut ex));
+        });
+        let name = format!("rbfdqn update (S {s}, A {a}, N {k}, batch 256, H 512)");
+        report(&name, &t);
+        print_cpu(
+            &name,
+            cpu_median(40, 1, || {
+                std::hint::black_box(agent.update(&b, &mut ex));
+            }),
+        );
+        let obs = &b.states[..s];
+        let mut act = vec![0.0f32; a];
+        let t = time(50, 2000, || {
+            agent.act(std::hint::black_box(obs), None, &mut act);
+        });
+        let name = format!("rbfdqn act (S {s}, A {a}, N {k}, H 512)");
+        report(&name, &t);
+        print_cpu(
+            &name,
+            cpu_median(30, 100, || {
+                agent.act(std::hint::black_box(obs), None, &mut act);
+            }),
+        );
+    }
+}

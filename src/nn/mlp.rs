@@ -87,6 +87,10 @@ impl Dropout {
     }
 }
 
+/// Layers with at least this many weights get their `W^T` materialised for the
+/// input-gradient product (measured faster than a strided `W^T` at 512 x 512).
+const TRANSPOSE_MIN: usize = 128 * 128;
+
 /// A multilayer perceptron `sizes[0] -> sizes[1] -> ... -> sizes[L]`: `L` linear
 /// layers, the hidden activation after every layer but the last, the output
 /// activation after the last, and optional dropout after a hidden layer (applied
@@ -111,6 +115,8 @@ pub struct MlpWork {
     dropped: Vec<bool>,
     da: Vec<f32>,
     db: Vec<f32>,
+    /// Scratch for transposed weights of large layers in the backward pass.
+    wt: Vec<f32>,
 }
 
 impl MlpWork {
@@ -219,6 +225,16 @@ impl Mlp {
             dropped: vec![false; self.layers.len()],
             da: vec![0.0; cap * widest],
             db: vec![0.0; cap * widest],
+            wt: vec![
+                0.0;
+                self.layers
+                    .iter()
+                    .skip(1)
+                    .map(|l| l.inp * l.out)
+                    .filter(|&s| s >= TRANSPOSE_MIN)
+                    .max()
+                    .unwrap_or(0)
+            ],
         }
     }
 
@@ -307,32 +323,42 @@ impl Mlp {
                 break;
             }
             let dx = &mut work.db[..n * layer.inp];
-            layer.backward(params, input, delta, n, grads, Some(&mut *dx));
-            // Through the activation (and dropout) of hidden layer l - 1.
+            let wt = if layer.inp * layer.out >= TRANSPOSE_MIN {
+                Some(&mut work.wt[..])
+            } else {
+                None
+            };
+            layer.backward_with(params, input, delta, n, grads, Some(&mut *dx), wt);
+            // Through the activation (and dropout) of hidden layer l - 1 (branch-free
+            // selects: ReLU masks are unpredictable).
             let h = &work.acts[l - 1][..n * layer.inp];
             let act = self.hidden;
-            if work.dropped[l - 1] {
-                let mask = &work.masks[l - 1][..n * layer.inp];
-                for ((d, &hh), &m) in dx.iter_mut().zip(h).zip(mask) {
-                    *d = if m == 0.0 {
-                        0.0
-                    } else {
-                        *d * m * act.derivative_from_output(hh / m)
-                    };
-                }
-            } else {
-                match act {
-                    Activation::Relu => {
-                        for (d, &hh) in dx.iter_mut().zip(h) {
-                            if hh <= 0.0 {
-                                *d = 0.0;
-                            }
-                        }
+            match (act, work.dropped[l - 1]) {
+                (Activation::Relu, false) => {
+                    for (d, &hh) in dx.iter_mut().zip(h) {
+                        *d = if hh > 0.0 { *d } else { 0.0 };
                     }
-                    _ => {
-                        for (d, &hh) in dx.iter_mut().zip(h) {
-                            *d *= act.derivative_from_output(hh);
-                        }
+                }
+                (Activation::Relu, true) => {
+                    // h > 0 iff the unit was kept and its pre-activation was positive.
+                    let mask = &work.masks[l - 1][..n * layer.inp];
+                    for ((d, &hh), &m) in dx.iter_mut().zip(h).zip(mask) {
+                        *d *= if hh > 0.0 { m } else { 0.0 };
+                    }
+                }
+                (_, true) => {
+                    let mask = &work.masks[l - 1][..n * layer.inp];
+                    for ((d, &hh), &m) in dx.iter_mut().zip(h).zip(mask) {
+                        *d = if m == 0.0 {
+                            0.0
+                        } else {
+                            *d * m * act.derivative_from_output(hh / m)
+                        };
+                    }
+                }
+                (_, false) => {
+                    for (d, &hh) in dx.iter_mut().zip(h) {
+                        *d *= act.derivative_from_output(hh);
                     }
                 }
             }
