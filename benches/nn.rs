@@ -16,8 +16,9 @@ fn cpu_ns() -> Option<u64> {
     s.split_whitespace().next()?.parse().ok()
 }
 
-/// Median on-CPU seconds per call of `f`, over `samples` timed groups of `group` calls.
-fn cpu_median<F: FnMut()>(samples: usize, group: usize, mut f: F) -> Option<f64> {
+/// Median and minimum on-CPU seconds per call of `f`, over `samples` timed groups of
+/// `group` calls.
+fn cpu_median<F: FnMut()>(samples: usize, group: usize, mut f: F) -> Option<(f64, f64)> {
     cpu_ns()?;
     let mut t = Vec::with_capacity(samples);
     for _ in 0..samples {
@@ -28,12 +29,16 @@ fn cpu_median<F: FnMut()>(samples: usize, group: usize, mut f: F) -> Option<f64>
         t.push((cpu_ns()? - a) as f64 * 1e-9 / group as f64);
     }
     t.sort_by(f64::total_cmp);
-    Some(t[t.len() / 2])
+    Some((t[t.len() / 2], t[0]))
 }
 
-fn print_cpu(name: &str, t: Option<f64>) {
-    if let Some(t) = t {
-        println!("{name:<60} on-CPU median {:>10}", doie::bench_util::human(t));
+fn print_cpu(name: &str, t: Option<(f64, f64)>) {
+    if let Some((med, min)) = t {
+        println!(
+            "{name:<60} on-CPU median {:>10}  min {:>10}",
+            doie::bench_util::human(med),
+            doie::bench_util::human(min)
+        );
     }
 }
 

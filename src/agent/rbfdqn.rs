@@ -213,7 +213,7 @@ impl Work {
             dq: vec![0.0; cap],
             d_values: vec![0.0; cap * k],
             d_centroids: vec![0.0; cap * k * d],
-            scratch: vec![0.0; 2 * k],
+            scratch: vec![0.0; rbf::centroid_scratch_len(k)],
         }
     }
 }

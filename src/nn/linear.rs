@@ -92,23 +92,6 @@ impl Linear {
         grads: &mut [f32],
         dx: Option<&mut [f32]>,
     ) {
-        self.backward_with(params, x, dy, n, grads, dx, None);
-    }
-
-    /// [`Linear::backward`] with an optional scratch of at least `inp * out` values:
-    /// when given, `W^T` is materialised there first so that `dx = dy W^T` runs as a
-    /// unit-stride product (faster for large layers).
-    #[allow(clippy::too_many_arguments)]
-    pub fn backward_with(
-        &self,
-        params: &[f32],
-        x: &[f32],
-        dy: &[f32],
-        n: usize,
-        grads: &mut [f32],
-        dx: Option<&mut [f32]>,
-        wt_scratch: Option<&mut [f32]>,
-    ) {
         let (inp, out) = (self.inp, self.out);
         let dy = &dy[..n * out];
         let g = &mut grads[self.offset..self.offset + inp * out + out];
@@ -122,35 +105,18 @@ impl Linear {
             }
         }
         if let Some(dx) = dx {
-            let w = self.weights(params);
-            match wt_scratch {
-                Some(wt) => {
-                    let wt = &mut wt[..inp * out];
-                    transpose(w, inp, out, wt);
-                    // dx = dy W^T  (n x inp), W^T stored out x inp
-                    matmul(n, inp, out, dx, false, dy, Op::N, wt, Op::N);
-                }
-                None => matmul(n, inp, out, dx, false, dy, Op::N, w, Op::T),
-            }
-        }
-    }
-}
-
-/// Writes the transpose of the row-major `rows x cols` matrix `a` into `t`
-/// (`cols x rows`), in cache-friendly tiles.
-pub fn transpose(a: &[f32], rows: usize, cols: usize, t: &mut [f32]) {
-    const B: usize = 32;
-    assert!(a.len() >= rows * cols && t.len() >= rows * cols);
-    for r0 in (0..rows).step_by(B) {
-        let r1 = (r0 + B).min(rows);
-        for c0 in (0..cols).step_by(B) {
-            let c1 = (c0 + B).min(cols);
-            for r in r0..r1 {
-                let row = &a[r * cols..r * cols + cols];
-                for c in c0..c1 {
-                    t[c * rows + r] = row[c];
-                }
-            }
+            // dx = dy W^T  (n x inp)
+            matmul(
+                n,
+                inp,
+                out,
+                dx,
+                false,
+                dy,
+                Op::N,
+                self.weights(params),
+                Op::T,
+            );
         }
     }
 }

@@ -87,10 +87,6 @@ impl Dropout {
     }
 }
 
-/// Layers with at least this many weights get their `W^T` materialised for the
-/// input-gradient product (measured faster than a strided `W^T` at 512 x 512).
-const TRANSPOSE_MIN: usize = 128 * 128;
-
 /// A multilayer perceptron `sizes[0] -> sizes[1] -> ... -> sizes[L]`: `L` linear
 /// layers, the hidden activation after every layer but the last, the output
 /// activation after the last, and optional dropout after a hidden layer (applied
@@ -115,8 +111,6 @@ pub struct MlpWork {
     dropped: Vec<bool>,
     da: Vec<f32>,
     db: Vec<f32>,
-    /// Scratch for transposed weights of large layers in the backward pass.
-    wt: Vec<f32>,
 }
 
 impl MlpWork {
@@ -225,16 +219,6 @@ impl Mlp {
             dropped: vec![false; self.layers.len()],
             da: vec![0.0; cap * widest],
             db: vec![0.0; cap * widest],
-            wt: vec![
-                0.0;
-                self.layers
-                    .iter()
-                    .skip(1)
-                    .map(|l| l.inp * l.out)
-                    .filter(|&s| s >= TRANSPOSE_MIN)
-                    .max()
-                    .unwrap_or(0)
-            ],
         }
     }
 
@@ -323,12 +307,7 @@ impl Mlp {
                 break;
             }
             let dx = &mut work.db[..n * layer.inp];
-            let wt = if layer.inp * layer.out >= TRANSPOSE_MIN {
-                Some(&mut work.wt[..])
-            } else {
-                None
-            };
-            layer.backward_with(params, input, delta, n, grads, Some(&mut *dx), wt);
+            layer.backward(params, input, delta, n, grads, Some(&mut *dx));
             // Through the activation (and dropout) of hidden layer l - 1 (branch-free
             // selects: ReLU masks are unpredictable).
             let h = &work.acts[l - 1][..n * layer.inp];

@@ -114,9 +114,18 @@ pub fn backward(
     }
 }
 
+/// Scratch length [`centroid_values`] needs for `k` centroids.
+pub fn centroid_scratch_len(k: usize) -> usize {
+    k * k
+}
+
 /// `Q(s_j, c_ji)` for every state and centroid: the RBF interpolation over all `k`
-/// centroids evaluated at each centroid; writes `q` (`n * k`). `scratch` needs `2 * k`
-/// values.
+/// centroids evaluated at each centroid; writes `q` (`n * k`). `scratch` needs
+/// [`centroid_scratch_len`] values.
+///
+/// The kernel matrix `exp(-beta * (||c_i - c_l|| - d0))` is symmetric and every row's
+/// smallest distance is the self-distance `d0 = sqrt(NORM_SMOOTHING)`, so only the
+/// upper triangle is computed and `d0` is the (stable) softmax shift of every row.
 pub fn centroid_values(
     sh: RbfShape,
     centroids: &[f32],
@@ -126,17 +135,28 @@ pub fn centroid_values(
     scratch: &mut [f32],
 ) {
     let RbfShape { n, k, d, beta } = sh;
-    let (dist, w) = scratch[..2 * k].split_at_mut(k);
+    let e = &mut scratch[..k * k];
+    let d0 = NORM_SMOOTHING.sqrt();
     for j in 0..n {
         let cs = &centroids[j * k * d..(j + 1) * k * d];
         let vj = &values[j * k..(j + 1) * k];
         for i in 0..k {
+            e[i * k + i] = 1.0;
             let ci = &cs[i * d..(i + 1) * d];
-            for (l, dl) in dist.iter_mut().enumerate() {
-                *dl = smoothed_dist(ci, &cs[l * d..(l + 1) * d]);
+            for l in i + 1..k {
+                let x = (-beta * (smoothed_dist(ci, &cs[l * d..(l + 1) * d]) - d0)).exp();
+                e[i * k + l] = x;
+                e[l * k + i] = x;
             }
-            softmax_neg(beta, dist, w);
-            q[j * k + i] = w.iter().zip(vj).map(|(w, v)| w * (v + bias)).sum();
+        }
+        for i in 0..k {
+            let row = &e[i * k..(i + 1) * k];
+            let (mut z, mut s) = (0.0f32, 0.0f32);
+            for (&w, &v) in row.iter().zip(vj) {
+                z += w;
+                s += w * (v + bias);
+            }
+            q[j * k + i] = s / z;
         }
     }
 }
@@ -244,7 +264,7 @@ mod tests {
         let c = random(&mut rng, n * k * d, 1.0);
         let v = random(&mut rng, n * k, 3.0);
         let mut q = vec![0.0; n * k];
-        let mut scratch = vec![0.0; 2 * k];
+        let mut scratch = vec![0.0; centroid_scratch_len(k)];
         centroid_values(sh, &c, &v, -0.5, &mut q, &mut scratch);
         for j in 0..n {
             let cj: Vec<f64> = c[j * k * d..(j + 1) * k * d]
