@@ -9,7 +9,8 @@ use doie::explore::none::NoExplorer;
 use doie::replay::Batch;
 use rand::Rng as _;
 
-/// Nanoseconds this thread has run on a CPU (`/proc/thread-self/schedstat`), if
+/// Nanoseconds this thread has run on a CPU (`/proc/thread-self/schedstat`, updated at
+/// scheduler ticks, so time groups of calls lasting tens of milliseconds), if
 /// readable: a timing robust to other processes sharing the cores.
 fn cpu_ns() -> Option<u64> {
     let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
@@ -70,12 +71,29 @@ fn detail() {
         ("grad W   x^T dy   (512x512x256)", h, h, n, Op::T, Op::N),
         ("grad x   dy W^T   (256x512x512)", n, h, h, Op::N, Op::T),
     ] {
-        let t = time(5, 100, || {
+        if let Some((med, min)) = cpu_median(15, 30, || {
             matmul(m, nn, k, &mut c, false, &x, oa, &w, ob);
-        });
-        let gflops = 2.0 * (m * nn * k) as f64 / t.median / 1e9;
-        report(&format!("gemm {name} {gflops:.0} GFLOP/s"), &t);
+        }) {
+            let gflops = 2.0 * (m * nn * k) as f64 / min / 1e9;
+            println!(
+                "gemm {name:<40} on-CPU median {:>10}  min {:>10}  ({gflops:.0} GFLOP/s at min)",
+                doie::bench_util::human(med),
+                doie::bench_util::human(min)
+            );
+        }
     }
+    let np = 800_000;
+    let mut p = vec![0.1f32; np];
+    let g = vec![0.01f32; np];
+    let mut opt = doie::nn::RmsProp::new(np, 1e-4);
+    print_cpu(
+        "rmsprop step, 800k parameters",
+        cpu_median(20, 50, || opt.step(&mut p, &g)),
+    );
+    print_cpu(
+        "polyak, 800k parameters",
+        cpu_median(20, 50, || doie::nn::polyak(&mut p, &g, 0.005)),
+    );
 }
 
 fn main() {
@@ -96,7 +114,7 @@ fn main() {
         report(&name, &t);
         print_cpu(
             &name,
-            cpu_median(40, 1, || {
+            cpu_median(20, 5, || {
                 std::hint::black_box(agent.update(&b, &mut ex));
             }),
         );
@@ -109,7 +127,7 @@ fn main() {
         report(&name, &t);
         print_cpu(
             &name,
-            cpu_median(30, 100, || {
+            cpu_median(20, 1000, || {
                 agent.act(std::hint::black_box(obs), None, &mut act);
             }),
         );

@@ -59,25 +59,30 @@ impl Linear {
             Op::N,
         );
         let b = self.bias(params);
-        for row in y.chunks_exact_mut(self.out) {
-            match act {
-                Activation::Identity => {
-                    for (v, &bb) in row.iter_mut().zip(b) {
-                        *v += bb;
+        super::simd::vectorized(
+            #[inline(always)]
+            || {
+                for row in y.chunks_exact_mut(self.out) {
+                    match act {
+                        Activation::Identity => {
+                            for (v, &bb) in row.iter_mut().zip(b) {
+                                *v += bb;
+                            }
+                        }
+                        Activation::Relu => {
+                            for (v, &bb) in row.iter_mut().zip(b) {
+                                *v = (*v + bb).max(0.0);
+                            }
+                        }
+                        Activation::Tanh => {
+                            for (v, &bb) in row.iter_mut().zip(b) {
+                                *v = super::simd::tanh(*v + bb);
+                            }
+                        }
                     }
                 }
-                Activation::Relu => {
-                    for (v, &bb) in row.iter_mut().zip(b) {
-                        *v = (*v + bb).max(0.0);
-                    }
-                }
-                Activation::Tanh => {
-                    for (v, &bb) in row.iter_mut().zip(b) {
-                        *v = (*v + bb).tanh();
-                    }
-                }
-            }
-        }
+            },
+        );
     }
 
     /// Backward pass for `n` rows given `dy = dL/dy` (`n x out`): writes (overwrites)
@@ -99,11 +104,16 @@ impl Linear {
         // dW = x^T dy  (inp x out)
         matmul(inp, out, n, gw, false, x, Op::T, dy, Op::N);
         gb.fill(0.0);
-        for row in dy.chunks_exact(out) {
-            for (b, &d) in gb.iter_mut().zip(row) {
-                *b += d;
-            }
-        }
+        super::simd::vectorized(
+            #[inline(always)]
+            || {
+                for row in dy.chunks_exact(out) {
+                    for (b, &d) in gb.iter_mut().zip(row) {
+                        *b += d;
+                    }
+                }
+            },
+        );
         if let Some(dx) = dx {
             // dx = dy W^T  (n x inp)
             matmul(

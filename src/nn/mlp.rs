@@ -29,7 +29,7 @@ impl Activation {
             }
             Activation::Tanh => {
                 for v in x {
-                    *v = v.tanh();
+                    *v = super::simd::tanh(*v);
                 }
             }
         }
@@ -312,35 +312,42 @@ impl Mlp {
             // selects: ReLU masks are unpredictable).
             let h = &work.acts[l - 1][..n * layer.inp];
             let act = self.hidden;
-            match (act, work.dropped[l - 1]) {
-                (Activation::Relu, false) => {
-                    for (d, &hh) in dx.iter_mut().zip(h) {
-                        *d = if hh > 0.0 { *d } else { 0.0 };
+            let dropped = work.dropped[l - 1];
+            let masks = &work.masks[l - 1];
+            super::simd::vectorized(
+                #[inline(always)]
+                || {
+                    match (act, dropped) {
+                        (Activation::Relu, false) => {
+                            for (d, &hh) in dx.iter_mut().zip(h) {
+                                *d = if hh > 0.0 { *d } else { 0.0 };
+                            }
+                        }
+                        (Activation::Relu, true) => {
+                            // h > 0 iff the unit was kept and its pre-activation was positive.
+                            let mask = &masks[..n * layer.inp];
+                            for ((d, &hh), &m) in dx.iter_mut().zip(h).zip(mask) {
+                                *d *= if hh > 0.0 { m } else { 0.0 };
+                            }
+                        }
+                        (_, true) => {
+                            let mask = &masks[..n * layer.inp];
+                            for ((d, &hh), &m) in dx.iter_mut().zip(h).zip(mask) {
+                                *d = if m == 0.0 {
+                                    0.0
+                                } else {
+                                    *d * m * act.derivative_from_output(hh / m)
+                                };
+                            }
+                        }
+                        (_, false) => {
+                            for (d, &hh) in dx.iter_mut().zip(h) {
+                                *d *= act.derivative_from_output(hh);
+                            }
+                        }
                     }
-                }
-                (Activation::Relu, true) => {
-                    // h > 0 iff the unit was kept and its pre-activation was positive.
-                    let mask = &work.masks[l - 1][..n * layer.inp];
-                    for ((d, &hh), &m) in dx.iter_mut().zip(h).zip(mask) {
-                        *d *= if hh > 0.0 { m } else { 0.0 };
-                    }
-                }
-                (_, true) => {
-                    let mask = &work.masks[l - 1][..n * layer.inp];
-                    for ((d, &hh), &m) in dx.iter_mut().zip(h).zip(mask) {
-                        *d = if m == 0.0 {
-                            0.0
-                        } else {
-                            *d * m * act.derivative_from_output(hh / m)
-                        };
-                    }
-                }
-                (_, false) => {
-                    for (d, &hh) in dx.iter_mut().zip(h) {
-                        *d *= act.derivative_from_output(hh);
-                    }
-                }
-            }
+                },
+            );
             std::mem::swap(&mut work.da, &mut work.db);
         }
     }

@@ -20,6 +20,7 @@ pub mod matmul;
 pub mod mlp;
 pub mod optim;
 pub mod rbf;
+pub mod simd;
 
 pub use linear::Linear;
 pub use mlp::{Activation, Mlp, MlpWork};

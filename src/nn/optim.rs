@@ -31,11 +31,17 @@ impl RmsProp {
         assert_eq!(params.len(), self.square_avg.len());
         assert_eq!(grads.len(), self.square_avg.len());
         let (a, b, lr, eps) = (self.alpha, 1.0 - self.alpha, self.lr, self.eps);
-        for ((p, &g), v) in params.iter_mut().zip(grads).zip(self.square_avg.iter_mut()) {
-            let nv = a * *v + b * g * g;
-            *v = nv;
-            *p -= lr * g / (nv.sqrt() + eps);
-        }
+        let sq = &mut self.square_avg;
+        super::simd::vectorized(
+            #[inline(always)]
+            || {
+                for ((p, &g), v) in params.iter_mut().zip(grads).zip(sq.iter_mut()) {
+                    let nv = a * *v + b * g * g;
+                    *v = nv;
+                    *p -= lr * g / (nv.sqrt() + eps);
+                }
+            },
+        );
     }
 }
 
@@ -85,16 +91,22 @@ impl Adam {
         let step = (f64::from(self.lr) / bc1) as f32;
         let inv_sqrt_bc2 = (1.0 / bc2.sqrt()) as f32;
         let (b1, b2, eps) = (self.beta1, self.beta2, self.eps);
-        for (((p, &g), m), v) in params
-            .iter_mut()
-            .zip(grads)
-            .zip(self.m.iter_mut())
-            .zip(self.v.iter_mut())
-        {
-            *m = b1 * *m + (1.0 - b1) * g;
-            *v = b2 * *v + (1.0 - b2) * g * g;
-            *p -= step * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
-        }
+        let (ms, vs) = (&mut self.m, &mut self.v);
+        super::simd::vectorized(
+            #[inline(always)]
+            || {
+                for (((p, &g), m), v) in params
+                    .iter_mut()
+                    .zip(grads)
+                    .zip(ms.iter_mut())
+                    .zip(vs.iter_mut())
+                {
+                    *m = b1 * *m + (1.0 - b1) * g;
+                    *v = b2 * *v + (1.0 - b2) * g * g;
+                    *p -= step * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
+                }
+            },
+        );
     }
 }
 

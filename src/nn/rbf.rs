@@ -7,6 +7,8 @@
 //! `n * k * d` (centroid `i` of state `j` at row `j * k + i`), values `n * k`, actions
 //! `n * d`.
 
+use super::simd;
+
 /// Added under the square root of every distance.
 pub const NORM_SMOOTHING: f32 = 1e-5;
 
@@ -39,7 +41,7 @@ fn softmax_neg(beta: f32, dist: &[f32], w: &mut [f32]) {
     let dmin = dist.iter().copied().fold(f32::INFINITY, f32::min);
     let mut z = 0.0f32;
     for (wi, &di) in w.iter_mut().zip(dist) {
-        let e = (-beta * (di - dmin)).exp();
+        let e = simd::exp(-beta * (di - dmin));
         *wi = e;
         z += e;
     }
@@ -137,28 +139,46 @@ pub fn centroid_values(
     let RbfShape { n, k, d, beta } = sh;
     let e = &mut scratch[..k * k];
     let d0 = NORM_SMOOTHING.sqrt();
-    for j in 0..n {
-        let cs = &centroids[j * k * d..(j + 1) * k * d];
-        let vj = &values[j * k..(j + 1) * k];
-        for i in 0..k {
-            e[i * k + i] = 1.0;
-            let ci = &cs[i * d..(i + 1) * d];
-            for l in i + 1..k {
-                let x = (-beta * (smoothed_dist(ci, &cs[l * d..(l + 1) * d]) - d0)).exp();
-                e[i * k + l] = x;
-                e[l * k + i] = x;
+    simd::vectorized(
+        #[inline(always)]
+        || {
+            for j in 0..n {
+                let cs = &centroids[j * k * d..(j + 1) * k * d];
+                let vj = &values[j * k..(j + 1) * k];
+                for i in 0..k {
+                    let ci = &cs[i * d..(i + 1) * d];
+                    let row = &mut e[i * k..(i + 1) * k];
+                    row[i] = 1.0;
+                    for (l, x) in row.iter_mut().enumerate().skip(i + 1) {
+                        let cl = &cs[l * d..(l + 1) * d];
+                        let mut s = NORM_SMOOTHING;
+                        for (a, b) in ci.iter().zip(cl) {
+                            let t = a - b;
+                            s += t * t;
+                        }
+                        *x = s;
+                    }
+                    for x in row[i + 1..].iter_mut() {
+                        *x = simd::exp(-beta * (x.sqrt() - d0));
+                    }
+                }
+                for i in 0..k {
+                    for l in 0..i {
+                        e[i * k + l] = e[l * k + i];
+                    }
+                }
+                for i in 0..k {
+                    let row = &e[i * k..(i + 1) * k];
+                    let (mut z, mut s) = (0.0f32, 0.0f32);
+                    for (&w, &v) in row.iter().zip(vj) {
+                        z += w;
+                        s += w * (v + bias);
+                    }
+                    q[j * k + i] = s / z;
+                }
             }
-        }
-        for i in 0..k {
-            let row = &e[i * k..(i + 1) * k];
-            let (mut z, mut s) = (0.0f32, 0.0f32);
-            for (&w, &v) in row.iter().zip(vj) {
-                z += w;
-                s += w * (v + bias);
-            }
-            q[j * k + i] = s / z;
-        }
-    }
+        },
+    );
 }
 
 /// Index and value of the largest entry of `row` (first one on ties).
