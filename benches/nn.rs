@@ -1,6 +1,11 @@
 //! Benchmarks of the neural-network core: one full RBFDQN update (target pass,
 //! online forward, backward, RMSprop, Polyak) at batch 256 and H 512, and the
-//! latency of one greedy action, single-threaded. Run with `cargo bench --bench nn`.
+//! latency of one greedy action, single-threaded. Run with `cargo bench --bench nn`;
+//! `NN_BENCH_DETAIL=1` adds the single products and optimiser passes an update is made
+//! of, `NN_BENCH_UPDATES_ONLY=1` skips the action latencies (for profiling updates).
+//!
+//! Besides wall-clock medians (`bench_util`), on-CPU medians (thread CPU time) are
+//! printed: they are less disturbed by other processes sharing the cores.
 
 use doie::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use doie::agent::Agent;
@@ -70,8 +75,15 @@ fn detail() {
         ("forward  x W      (256x512x512)", n, h, h, Op::N, Op::N),
         ("grad W   x^T dy   (512x512x256)", h, h, n, Op::T, Op::N),
         ("grad x   dy W^T   (256x512x512)", n, h, h, Op::N, Op::T),
+        ("forward  x W      (256x30x512)", n, 30, h, Op::N, Op::N),
+        ("grad W   x^T dy   (512x30x256)", h, 30, n, Op::T, Op::N),
+        ("grad x   dy W^T   (256x512x30)", n, h, 30, Op::N, Op::T),
+        ("forward  x W      (256x512x2)", n, h, 2, Op::N, Op::N),
+        ("grad W   x^T dy   (2x512x256)", 2, h, n, Op::T, Op::N),
     ] {
-        if let Some((med, min)) = cpu_median(15, 30, || {
+        // Groups of ~4 GFLOP (tens of ms) so the tick-granular CPU clock resolves them.
+        let group = (2e9 / (m * nn * k) as f64).clamp(30.0, 20_000.0) as usize;
+        if let Some((med, min)) = cpu_median(15, group, || {
             matmul(m, nn, k, &mut c, false, &x, oa, &w, ob);
         }) {
             let gflops = 2.0 * (m * nn * k) as f64 / min / 1e9;
@@ -82,6 +94,18 @@ fn detail() {
             );
         }
     }
+    let mut wt = vec![0.0f32; h * h];
+    print_cpu(
+        "gemm grad x via transposed copy: transpose + dy W^T (N,N)",
+        cpu_median(15, 30, || {
+            doie::nn::linear::transpose(&w, h, h, &mut wt);
+            matmul(n, h, h, &mut c, false, &x, Op::N, &wt, Op::N);
+        }),
+    );
+    print_cpu(
+        "transpose 512x512",
+        cpu_median(15, 200, || doie::nn::linear::transpose(&w, h, h, &mut wt)),
+    );
     let np = 800_000;
     let mut p = vec![0.1f32; np];
     let g = vec![0.01f32; np];
@@ -118,6 +142,9 @@ fn main() {
                 std::hint::black_box(agent.update(&b, &mut ex));
             }),
         );
+        if std::env::var_os("NN_BENCH_UPDATES_ONLY").is_some() {
+            continue;
+        }
         let obs = &b.states[..s];
         let mut act = vec![0.0f32; a];
         let t = time(50, 2000, || {
@@ -127,7 +154,7 @@ fn main() {
         report(&name, &t);
         print_cpu(
             &name,
-            cpu_median(20, 1000, || {
+            cpu_median(10, 1000, || {
                 agent.act(std::hint::black_box(obs), None, &mut act);
             }),
         );
