@@ -94,18 +94,6 @@ fn detail() {
             );
         }
     }
-    let mut wt = vec![0.0f32; h * h];
-    print_cpu(
-        "gemm grad x via transposed copy: transpose + dy W^T (N,N)",
-        cpu_median(15, 30, || {
-            doie::nn::linear::transpose(&w, h, h, &mut wt);
-            matmul(n, h, h, &mut c, false, &x, Op::N, &wt, Op::N);
-        }),
-    );
-    print_cpu(
-        "transpose 512x512",
-        cpu_median(15, 200, || doie::nn::linear::transpose(&w, h, h, &mut wt)),
-    );
     let np = 800_000;
     let mut p = vec![0.1f32; np];
     let g = vec![0.01f32; np];
