@@ -59,7 +59,7 @@ fn batch(n: usize, s: usize, a: usize) -> Batch {
     }
     for (j, r) in b.rewards.iter_mut().enumerate() {
         *r = rng.gen_range(-1.0..1.0);
-        b.terminals[j] = if j % 10 == 0 { 1.0 } else { 0.0 };
+        b.terminals[j] = if j.is_multiple_of(10) { 1.0 } else { 0.0 };
     }
     b
 }

@@ -22,7 +22,7 @@ use super::{Agent, UpdateStats};
 use crate::explore::{Candidates, Explorer, Phase};
 use crate::nn::init;
 use crate::nn::rbf::{self, RbfShape};
-use crate::nn::{polyak, Activation, Mlp, MlpWork, RmsProp};
+use crate::nn::{Activation, Mlp, MlpWork, RmsProp};
 use crate::replay::Batch;
 use crate::rng::Rng;
 
@@ -577,10 +577,15 @@ impl Agent for Rbfdqn {
             &mut self.loc_g,
             None,
         );
-        self.value_opt.step(&mut self.value_p, &self.value_g);
-        self.loc_opt.step(&mut self.loc_p, &self.loc_g);
-        polyak(&mut self.value_t, &self.value_p, cfg.tau);
-        polyak(&mut self.loc_t, &self.loc_p, cfg.tau);
+        // RMSprop per parameter group, then Polyak averaging of the targets (fused).
+        self.value_opt.step_and_polyak(
+            &mut self.value_p,
+            &self.value_g,
+            &mut self.value_t,
+            cfg.tau,
+        );
+        self.loc_opt
+            .step_and_polyak(&mut self.loc_p, &self.loc_g, &mut self.loc_t, cfg.tau);
         self.updates += 1;
         // 5. Explorer training.
         explorer.train(batch);

@@ -45,6 +45,42 @@ impl RmsProp {
     }
 }
 
+impl RmsProp {
+    /// [`RmsProp::step`] followed by [`polyak`]`(target, params, tau)`, fused in one
+    /// pass over memory (same results as the two calls).
+    pub fn step_and_polyak(
+        &mut self,
+        params: &mut [f32],
+        grads: &[f32],
+        target: &mut [f32],
+        tau: f32,
+    ) {
+        assert_eq!(params.len(), self.square_avg.len());
+        assert_eq!(grads.len(), self.square_avg.len());
+        assert_eq!(target.len(), self.square_avg.len());
+        let (a, b, lr, eps) = (self.alpha, 1.0 - self.alpha, self.lr, self.eps);
+        let keep = 1.0 - tau;
+        let sq = &mut self.square_avg;
+        super::simd::vectorized(
+            #[inline(always)]
+            || {
+                for (((p, &g), v), t) in params
+                    .iter_mut()
+                    .zip(grads)
+                    .zip(sq.iter_mut())
+                    .zip(target.iter_mut())
+                {
+                    let nv = a * *v + b * g * g;
+                    *v = nv;
+                    let np = *p - lr * g / (nv.sqrt() + eps);
+                    *p = np;
+                    *t = tau * np + keep * *t;
+                }
+            },
+        );
+    }
+}
+
 /// Adam as `torch.optim.Adam` (no weight decay, no amsgrad):
 /// `m = b1 m + (1 - b1) g`, `v = b2 v + (1 - b2) g^2`,
 /// `p -= (lr / (1 - b1^t)) * m / (sqrt(v) / sqrt(1 - b2^t) + eps)`.
@@ -178,6 +214,21 @@ mod tests {
         let mut o = Adam::new(2, 0.001);
         o.step(&mut q, &[3.0, -0.2]);
         assert!((q[0] + 0.001).abs() < 1e-7 && (q[1] - 0.001).abs() < 1e-7);
+    }
+
+    #[test]
+    fn fused_step_equals_separate_calls() {
+        let p0: Vec<f32> = (0..37).map(|i| (i as f32 * 0.37).sin()).collect();
+        let g: Vec<f32> = (0..37).map(|i| (i as f32 * 0.91).cos()).collect();
+        let t0: Vec<f32> = (0..37).map(|i| i as f32 * 0.01).collect();
+        let (mut p1, mut t1, mut o1) = (p0.clone(), t0.clone(), RmsProp::new(37, 0.01));
+        let (mut p2, mut t2, mut o2) = (p0.clone(), t0.clone(), RmsProp::new(37, 0.01));
+        for _ in 0..3 {
+            o1.step(&mut p1, &g);
+            polyak(&mut t1, &p1, 0.05);
+            o2.step_and_polyak(&mut p2, &g, &mut t2, 0.05);
+        }
+        assert_eq!((p1, t1, o1), (p2, t2, o2));
     }
 
     #[test]
