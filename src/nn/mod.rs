@@ -4,7 +4,8 @@
 //! backward also yields the gradient with respect to the network input, for critics),
 //! the RBF centroid head of RBFDQN ([`rbf`]), the MSE loss, the RMSprop and Adam
 //! optimisers with PyTorch's semantics ([`optim`]), Polyak averaging, the release's
-//! initialisations ([`init`]) and finite-difference gradient checks ([`gradcheck`]).
+//! initialisations ([`init`]), finite-difference gradient checks ([`gradcheck`]), and
+//! run-time selected AVX2 code for the crate's own elementwise loops ([`simd`]).
 //!
 //! Every network keeps its parameters in one flat `Vec<f32>` (layer after layer, each
 //! layer's weights then its bias), so optimisers, Polyak averaging and checkpoints work
