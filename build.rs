@@ -17,7 +17,11 @@ fn main() {
     // `.cargo/config.toml` sets MUJOCO_DYNAMIC_LINK_DIR to this folder (absolute).
     let dir = std::env::var_os("MUJOCO_DYNAMIC_LINK_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| manifest.join(".mujoco").join("lib-from-scripts-setup-mujoco"));
+        .unwrap_or_else(|| {
+            manifest
+                .join(".mujoco")
+                .join("lib-from-scripts-setup-mujoco")
+        });
     let lib = dir.join("libmujoco.so");
     println!("cargo:rerun-if-changed={}", lib.display());
     if !lib.exists() {

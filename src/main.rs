@@ -47,9 +47,38 @@ enum Command {
     Sweep(SweepArgs),
     /// Summarise run folders: per (task, method) over seeds.
     Report(ReportArgs),
+    /// Knownness of query points against a covering set built from points (or saved
+    /// by a DOIE run): prints `query,distance,knownness` as CSV.
+    Knownness(KnownnessArgs),
     /// Draw figures (SVG) from run folders: learning, success, coverage and
     /// exploration curves with a band over seeds, PointMaze visitation maps.
     Plot(PlotArgs),
+}
+
+#[derive(clap::Args)]
+struct KnownnessArgs {
+    /// CSV of observed points, one per row (header optional); the covering set is
+    /// built from them in file order.
+    #[arg(long, conflicts_with = "run", required_unless_present = "run")]
+    points: Option<PathBuf>,
+    /// A DOIE run folder: use the covering set, scaling, kernel and d0 it saved.
+    #[arg(long)]
+    run: Option<PathBuf>,
+    /// CSV of query points (same columns).
+    #[arg(long)]
+    queries: PathBuf,
+    /// Kernel lengthscale d0 (with --points).
+    #[arg(long, required_unless_present = "run")]
+    d0: Option<f64>,
+    /// Covering radius epsilon (with --points; 0 = exact knownness).
+    #[arg(long, required_unless_present = "run")]
+    epsilon: Option<f64>,
+    /// Per-dimension factors A_i (distances are measured between A x), comma-separated.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+    scale: Option<Vec<f64>>,
+    /// Kernel: polynomial, exponential, normal, inverse-square, inverse, step, step-release.
+    #[arg(long, default_value = "polynomial")]
+    kernel: String,
 }
 
 #[derive(clap::Args)]
@@ -180,6 +209,7 @@ fn main() {
         Command::Rollout(a) => rollout(a),
         Command::Sweep(a) => sweep(a),
         Command::Report(a) => report(a),
+        Command::Knownness(a) => knownness(a),
         Command::Plot(a) => plot(a),
     };
     if let Err(e) = result {
@@ -649,7 +679,7 @@ fn report(a: ReportArgs) -> Result<()> {
             let c = curve(&rs, col);
             let cells: Vec<String> = c
                 .iter()
-                .filter(|p| (p.0 as usize) % a.every.max(1) == 0)
+                .filter(|p| (p.0 as usize).is_multiple_of(a.every.max(1)))
                 .map(|p| format!("{}: {:.3}±{:.3}", p.0, p.1, p.2))
                 .collect();
             writeln!(out, "- {task} / {method}: {}", cells.join(", "))?;
@@ -765,4 +795,46 @@ fn visitation_maps(runs: &[doie::experiment::report::RunData], out: &Path) -> Re
         written.push(p);
     }
     Ok(written)
+}
+
+fn knownness(a: KnownnessArgs) -> Result<()> {
+    use doie::explore::knownness::{io, IndexKind, Kernel};
+    let queries = io::read_points(&a.queries)?;
+    let results = if let Some(run) = &a.run {
+        for (flag, given) in [
+            ("--d0", a.d0.is_some()),
+            ("--epsilon", a.epsilon.is_some()),
+            ("--scale", a.scale.is_some()),
+        ] {
+            if given {
+                bail!("{flag} cannot be combined with --run: the run's saved settings apply");
+            }
+        }
+        io::inspect_run(run, &queries)?
+    } else {
+        let points_path = a
+            .points
+            .as_ref()
+            .expect("clap requires --points without --run");
+        let points = io::read_points(points_path)?;
+        let kernel: Kernel = a
+            .kernel
+            .parse()
+            .map_err(|e| anyhow::anyhow!("--kernel: {e}"))?;
+        let opts = io::InspectOptions {
+            d0: a.d0.expect("clap requires --d0"),
+            epsilon: a.epsilon.expect("clap requires --epsilon"),
+            scale: a.scale.clone(),
+            kernel,
+            index: IndexKind::Auto,
+        };
+        io::inspect(&points, &queries, &opts)?
+    };
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    writeln!(out, "query,distance,knownness")?;
+    for (i, r) in results.iter().enumerate() {
+        writeln!(out, "{i},{},{}", r.distance, r.knownness)?;
+    }
+    out.flush()?;
+    Ok(())
 }

@@ -3,6 +3,11 @@
 use crate::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use crate::agent::{random::RandomAgent, Agent};
 use crate::env::{make_env, Env, EnvError, EnvSpec};
+use crate::explore::doie::DoieExplorer;
+use crate::explore::knownness::{DoieConfig, IndexKind, Kernel, ScalingMode};
+use crate::explore::opt_bias::OptBias;
+use crate::explore::q_max::{QMax, QMaxKind};
+use crate::explore::reward_shaping::{Potential, RewardShaping};
 use crate::explore::{none::NoExplorer, Explorer};
 use crate::rng;
 
@@ -44,7 +49,7 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
                 bound.push(*hi as f32);
             }
             let a = &s.agent;
-            Ok(Box::new(Rbfdqn::new(RbfdqnConfig {
+            let agent = Rbfdqn::try_new(RbfdqnConfig {
                 obs_dim: spec.obs_dim,
                 act_dim: spec.act_dim,
                 action_bound: bound,
@@ -60,18 +65,78 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
                 reward_clip: a.reward_clip as f32,
                 batch_size: a.batch_size,
                 seed: rng::splitmix(s.run.seed ^ 0x5eed_a9e7),
-            })))
+            })
+            .map_err(|err| BuildError::Invalid(err.to_string()))?;
+            Ok(Box::new(agent))
         }
         other => Err(BuildError::Invalid(format!("unknown agent kind '{other}'"))),
     }
 }
 
+/// The DOIE settings of a run (knownness and blend), validated by the knownness
+/// module against the task's dimensions.
+pub fn doie_config(s: &Settings) -> Result<DoieConfig, BuildError> {
+    let e = &s.explore;
+    let kernel: Kernel =
+        e.kernel
+            .parse()
+            .map_err(|err: crate::explore::knownness::kernel::UnknownKernel| {
+                BuildError::Invalid(err.to_string())
+            })?;
+    Ok(DoieConfig {
+        d0: e.d0,
+        epsilon: e.epsilon,
+        alpha: e.alpha,
+        kernel,
+        scaling: if e.scaling == "adaptive" {
+            ScalingMode::Adaptive
+        } else {
+            ScalingMode::Fixed
+        },
+        bound_scale: e.bound_scale.clone(),
+        action_bound_scale: None,
+        clip_targets: e.clip_targets,
+        min_points: e.min_points as u64,
+        delta: 1e-6,
+        index: IndexKind::Auto,
+    })
+}
+
+/// The `Q_max` provider of a run.
+pub fn q_max_provider(s: &Settings) -> Box<dyn QMax> {
+    let kind = match s.explore.q_max_shape.as_str() {
+        "shaped" => QMaxKind::Shaping,
+        "shaped-strict" => QMaxKind::ShapingStrict,
+        "antishaped" => QMaxKind::AntiShaping,
+        _ => QMaxKind::Constant,
+    };
+    kind.build(s.explore.q_max as f32, s.agent.gamma as f32)
+}
+
 /// Builds the explorer.
-pub fn build_explorer(s: &Settings, _spec: &EnvSpec) -> Result<Box<dyn Explorer>, BuildError> {
-    match s.explore.kind.as_str() {
+pub fn build_explorer(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Explorer>, BuildError> {
+    let e = &s.explore;
+    match e.kind.as_str() {
         "none" => Ok(Box::new(NoExplorer)),
+        "doie" => {
+            let cfg = doie_config(s)?;
+            let x = DoieExplorer::new(&cfg, spec.obs_dim, spec.act_dim, q_max_provider(s))
+                .map_err(|err| BuildError::Invalid(err.to_string()))?;
+            Ok(Box::new(x))
+        }
+        "opt_bias" => Ok(Box::new(OptBias::new(e.q_max as f32))),
+        "reward_shaping" => {
+            let mut r = RewardShaping::new(s.agent.gamma as f32);
+            r.alpha = e.shaping_alpha as f32;
+            r.potential = if e.shaping_potential == "paper" {
+                Potential::PaperLiteral
+            } else {
+                Potential::Progress
+            };
+            Ok(Box::new(r))
+        }
         other => Err(BuildError::Invalid(format!(
-            "explorer '{other}' is not built yet"
+            "unknown explorer kind '{other}'"
         ))),
     }
 }

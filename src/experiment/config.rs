@@ -120,7 +120,7 @@ pub const KERNELS: &[&str] = &[
     "step-release",
 ];
 /// `Q_max` shapes.
-pub const Q_MAX_SHAPES: &[&str] = &["constant", "shaped", "antishaped"];
+pub const Q_MAX_SHAPES: &[&str] = &["constant", "shaped", "shaped-strict", "antishaped"];
 /// Knownness scaling modes.
 pub const SCALINGS: &[&str] = &["fixed", "adaptive"];
 /// Reward-shaping potentials.
@@ -159,7 +159,7 @@ pub const SCHEMA: &[KeySpec] = &[
     KeySpec { key: "agent.gaussian_clip", kind: Kind::Bool, doc: "gaussian policy: clip noisy actions to the bounds (the release does not)" },
     KeySpec { key: "explore.kind", kind: Kind::Choice(EXPLORE_KINDS), doc: "exploration method" },
     KeySpec { key: "explore.q_max", kind: Kind::Float { min: f64::NEG_INFINITY, max: f64::INFINITY, min_open: false }, doc: "optimistic envelope Q_max (goal reward, or r_max / (1 - gamma))" },
-    KeySpec { key: "explore.q_max_shape", kind: Kind::Choice(Q_MAX_SHAPES), doc: "constant Q_max, or MountainCar value shaping / anti-shaping" },
+    KeySpec { key: "explore.q_max_shape", kind: Kind::Choice(Q_MAX_SHAPES), doc: "constant Q_max, or MountainCar value shaping 100 gamma^m (shaped: the paper's m; shaped-strict: max(0, m-1), a sound bound) / anti-shaping 100 gamma^-m" },
     KeySpec { key: "explore.d0", kind: pos(), doc: "knownness lengthscale d0" },
     KeySpec { key: "explore.epsilon", kind: nonneg(), doc: "covering radius epsilon (0 keeps every distinct point: exact knownness)" },
     KeySpec { key: "explore.alpha", kind: pos(), doc: "action scaling alpha of the knownness metric" },

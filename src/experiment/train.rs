@@ -298,7 +298,7 @@ impl Trainer {
             let mut ep = Episode::new(obs_dim, act_dim);
             let mut obs = self.env.reset(self.env_seed.take());
             to_f32(&obs, &mut obs32);
-            offer(&mut cover, grid.as_mut(), &obs32);
+            visit(grid.as_mut(), &obs32);
             let mut ret = 0.0;
             let mut success = false;
             let random_prob = random_action_probability(s.agent.policy, episode);
@@ -326,7 +326,7 @@ impl Trainer {
                 env_steps += 1;
                 to_f32(&r.obs, &mut next32);
                 ep.push(&obs32, &action, r.reward as f32, &next32, r.terminated);
-                offer(&mut cover, grid.as_mut(), &next32);
+                visit(grid.as_mut(), &next32);
                 ret += r.reward;
                 success |= r.success;
                 obs = r.obs;
@@ -338,6 +338,10 @@ impl Trainer {
             let _ = obs;
             if success && first_train_success.is_none() {
                 first_train_success = Some(episode);
+            }
+            if !ep.is_empty() {
+                cover.offer(ep.state(0));
+                cover.offer(&ep.next_states);
             }
             self.replay.push_episode(&ep);
             self.explorer.observe_episode(&ep);
@@ -467,8 +471,7 @@ fn to_f32(x: &[f64], out: &mut [f32]) {
     }
 }
 
-fn offer(cover: &mut StateCover, grid: Option<&mut CoverageGrid>, s: &[f32]) {
-    cover.offer(s);
+fn visit(grid: Option<&mut CoverageGrid>, s: &[f32]) {
     if let Some(g) = grid {
         g.visit(f64::from(s[0]), f64::from(s[1]));
     }

@@ -7,8 +7,9 @@
 //! evaluated at the candidate's state. After each training episode the knownness
 //! absorbs that episode's `(s_t, a_t)`.
 //!
-//! Per-episode stats ([`Explorer::stat_names`]): `covering_points`, `observed_points`,
-//! `kept_share` (covering / observed), and `knownness_seconds_per_call`, the mean time
+//! Per-episode stats ([`Explorer::stat_names`], unit in brackets): `covering_points`,
+//! `observed_points`, `kept_share` (covering / observed), and `knownness_per_call[s]`,
+//! the mean time
 //! of one [`Explorer::optimistic_values`] call (knownness plus blend) over the calls
 //! made since the previous episode was observed (if none were made, the previous
 //! window's mean).
@@ -132,10 +133,10 @@ impl Explorer for DoieExplorer {
 
     fn stat_names(&self) -> Vec<String> {
         [
-            "covering_points",
-            "observed_points",
-            "kept_share",
-            "knownness_seconds_per_call",
+            "covering_points[points]",
+            "observed_points[points]",
+            "kept_share[fraction]",
+            "knownness_per_call[s]",
         ]
         .iter()
         .map(|s| s.to_string())

@@ -2,6 +2,8 @@
 //! the exploration amount (size of an epsilon-cover of visited states), and the
 //! per-episode metrics row with its CSV header.
 
+use crate::explore::knownness::{CoveringSet, IndexKind, Scaling};
+
 /// Visited cells of a regular grid over a 2-D box (PointMaze: 40 x 40 over the maze).
 #[derive(Debug, Clone)]
 pub struct CoverageGrid {
@@ -62,51 +64,37 @@ impl CoverageGrid {
 }
 
 /// An epsilon-cover of visited states in a scaled state space (`x -> scale * x`):
-/// a state joins the cover when it is farther than `radius` from every member. Its
-/// size measures how much of the state space has been explored.
-#[derive(Debug, Clone)]
+/// a state joins the cover when it is farther than `radius` from every member (the
+/// covering set of Algorithm 1, on states only). Its size measures how much of the
+/// state space has been explored.
+#[derive(Debug)]
 pub struct StateCover {
-    scale: Vec<f64>,
     radius: f64,
-    points: Vec<f32>,
+    set: CoveringSet,
 }
 
 impl StateCover {
     /// A cover with per-dimension `scale` and `radius`.
     pub fn new(scale: Vec<f64>, radius: f64) -> Self {
         StateCover {
-            scale,
             radius,
-            points: Vec::new(),
+            set: CoveringSet::new(radius as f32, Scaling::fixed(scale), IndexKind::Auto),
         }
     }
 
-    /// Offers one (unscaled) state.
-    pub fn offer(&mut self, state: &[f32]) {
-        let mut x = [0f32; 64];
-        let d = self.scale.len().min(64);
-        for i in 0..d {
-            x[i] = state[i] * self.scale[i] as f32;
-        }
-        let x = &x[..d];
-        let r2 = (self.radius * self.radius) as f32;
-        let far = self
-            .points
-            .chunks_exact(d)
-            .all(|p| p.iter().zip(x).map(|(a, b)| (a - b) * (a - b)).sum::<f32>() > r2);
-        if far {
-            self.points.extend_from_slice(x);
-        }
+    /// Offers (unscaled) states, row-major, in order.
+    pub fn offer(&mut self, states: &[f32]) {
+        self.set.add_episode(states);
     }
 
     /// Number of cover points.
     pub fn len(&self) -> usize {
-        self.points.len() / self.scale.len().max(1)
+        self.set.len()
     }
 
     /// True before any state was offered.
     pub fn is_empty(&self) -> bool {
-        self.points.is_empty()
+        self.set.is_empty()
     }
 
     /// The radius.
@@ -138,10 +126,11 @@ mod tests {
     #[test]
     fn cover_counts_points_farther_than_radius() {
         let mut c = StateCover::new(vec![1.0, 10.0], 0.5);
-        c.offer(&[0.0, 0.0]);
-        c.offer(&[0.4, 0.0]); // within 0.5
+        c.offer(&[0.0, 0.0, 0.4, 0.0]); // the second is within 0.5
         assert_eq!(c.len(), 1);
         c.offer(&[0.0, 0.06]); // scaled y = 0.6 > 0.5
+        assert_eq!(c.len(), 2);
+        c.offer(&[0.0, 0.05]); // scaled distance exactly 0.5: not farther, not added
         assert_eq!(c.len(), 2);
     }
 }
