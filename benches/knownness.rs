@@ -9,7 +9,7 @@
 //! is first estimated from 256 queries (times 30); a configuration estimated above
 //! `CAP_SECS` per batch is reported with that estimate and not run in full.
 //!
-//! Run: `cargo bench --bench knownness` (single thread).
+//! Run: `cargo bench --bench knownness` (single thread; `-- quick` for 1k and 10k only).
 
 use doie::bench_util::{human, machine_line, report, time};
 use doie::explore::knownness::{DoieConfig, IndexKind, Knownness, NearestIndex};
@@ -62,8 +62,14 @@ fn main() {
         "data: covering points and queries uniform in [0,1)^dim; {QUERIES} queries per batch \
          (256 states x 30 actions); times are per batch"
     );
+    let quick = std::env::args().any(|a| a == "quick");
+    let sizes: &[usize] = if quick {
+        &[1_000, 10_000]
+    } else {
+        &[1_000, 10_000, 100_000, 1_000_000]
+    };
     for dim in [4usize, 19] {
-        for n in [1_000usize, 10_000, 100_000, 1_000_000] {
+        for &n in sizes {
             let pts = uniform(n, dim, "bench-points");
             let qs = uniform(QUERIES, dim, "bench-queries");
             let t0 = Instant::now();

@@ -344,8 +344,7 @@ impl NearestIndex {
         let mut best = self.forest.nearest(q);
         let from = self.forest.covered();
         if from < self.len {
-            let mut acc = [0.0f32; BLOCK];
-            let (d2, i) = scan_one(&self.cols, from, self.len, q, &mut acc);
+            let (d2, i) = scan_one(&self.cols, from, self.len, q);
             if d2 < best.0 {
                 best = (d2, i);
             }
@@ -370,18 +369,7 @@ impl NearestIndex {
             return;
         }
         out.fill(f32::INFINITY);
-        let mut acc = [0.0f32; BLOCK];
-        let mut start = 0;
-        while start < self.len {
-            let end = (start + BLOCK).min(self.len);
-            for (q, o) in queries.chunks_exact(d).zip(out.iter_mut()) {
-                let m = block_min(&self.cols, start, end, q, &mut acc);
-                if m < *o {
-                    *o = m;
-                }
-            }
-            start = end;
-        }
+        scan_batch(&self.cols, self.len, d, queries, out);
         for (q, o) in queries.chunks_exact(d).zip(out.iter_mut()) {
             if !q.iter().all(|v| v.is_finite()) {
                 *o = f32::INFINITY;
@@ -390,49 +378,153 @@ impl NearestIndex {
     }
 }
 
-/// Squared distances from `q` to rows `start..end` (at most [`BLOCK`]) into `acc`,
-/// returning their minimum. NaN coordinates would propagate as NaN and lose every
-/// `<` comparison; the index holds none.
-#[inline]
-fn block_min(
-    cols: &[Vec<f32>],
-    start: usize,
-    end: usize,
-    q: &[f32],
-    acc: &mut [f32; BLOCK],
-) -> f32 {
-    let n = end - start;
-    let acc = &mut acc[..n];
-    acc.fill(0.0);
-    for (c, &qd) in cols.iter().zip(q) {
-        for (a, &x) in acc.iter_mut().zip(&c[start..end]) {
-            let t = x - qd;
-            *a += t * t;
+/// Lanes of the register-accumulated scan (one AVX-512 vector of `f32`).
+const LANES: usize = 16;
+
+/// Minimum squared distance from `q` to rows `start..end`. Accumulates 16 points at a
+/// time in registers over all dimensions (one load per coordinate), in the same
+/// summation order as a plain per-point loop (dimension 0 first; no fused
+/// multiply-add, so every code path gives bit-identical sums). NaN coordinates would
+/// lose every comparison; the index holds none.
+#[inline(always)]
+fn range_min_impl(cols: &[Vec<f32>], start: usize, end: usize, q: &[f32]) -> f32 {
+    let mut lane_best = [f32::INFINITY; LANES];
+    let mut i = start;
+    while i + LANES <= end {
+        let mut acc = [0.0f32; LANES];
+        for (c, &qd) in cols.iter().zip(q) {
+            let x: &[f32; LANES] = c[i..i + LANES].try_into().expect("lane slice");
+            for l in 0..LANES {
+                let t = x[l] - qd;
+                acc[l] += t * t;
+            }
+        }
+        for l in 0..LANES {
+            lane_best[l] = if acc[l] < lane_best[l] {
+                acc[l]
+            } else {
+                lane_best[l]
+            };
+        }
+        i += LANES;
+    }
+    let mut best = lane_best.iter().copied().fold(f32::INFINITY, f32::min);
+    while i < end {
+        let mut a = 0.0f32;
+        for (c, &qd) in cols.iter().zip(q) {
+            let t = c[i] - qd;
+            a += t * t;
+        }
+        best = best.min(a);
+        i += 1;
+    }
+    best
+}
+
+/// The scan of a whole batch: point blocks of [`BLOCK`] rows stay in cache while every
+/// query visits them. `out` must start at `+inf`.
+#[inline(always)]
+fn batch_impl(cols: &[Vec<f32>], len: usize, dim: usize, queries: &[f32], out: &mut [f32]) {
+    let mut start = 0;
+    while start < len {
+        let end = (start + BLOCK).min(len);
+        for (q, o) in queries.chunks_exact(dim).zip(out.iter_mut()) {
+            let m = range_min_impl(cols, start, end, q);
+            if m < *o {
+                *o = m;
+            }
+        }
+        start = end;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn batch_avx512(cols: &[Vec<f32>], len: usize, dim: usize, queries: &[f32], out: &mut [f32]) {
+    batch_impl(cols, len, dim, queries, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn batch_avx2(cols: &[Vec<f32>], len: usize, dim: usize, queries: &[f32], out: &mut [f32]) {
+    batch_impl(cols, len, dim, queries, out)
+}
+
+/// Scans rows `0..len` for every query, with the widest vector unit the CPU has
+/// (checked at run time; the results are the same on every path).
+fn scan_batch(cols: &[Vec<f32>], len: usize, dim: usize, queries: &[f32], out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { batch_avx512(cols, len, dim, queries, out) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { batch_avx2(cols, len, dim, queries, out) };
         }
     }
-    acc.iter().copied().fold(f32::INFINITY, f32::min)
+    batch_impl(cols, len, dim, queries, out)
 }
 
 /// Exact nearest (squared distance, row) among rows `start..end` by scanning.
-fn scan_one(
-    cols: &[Vec<f32>],
-    start: usize,
-    end: usize,
-    q: &[f32],
-    acc: &mut [f32; BLOCK],
-) -> (f32, usize) {
-    let mut best = (f32::INFINITY, usize::MAX);
+fn scan_one(cols: &[Vec<f32>], start: usize, end: usize, q: &[f32]) -> (f32, usize) {
+    let mut best = f32::INFINITY;
     let mut s = start;
+    let mut best_block = start;
     while s < end {
         let e = (s + BLOCK).min(end);
-        let m = block_min(cols, s, e, q, acc);
-        if m < best.0 {
-            let j = acc[..e - s].iter().position(|&a| a == m).unwrap_or(0);
-            best = (m, s + j);
+        let m = range_min(cols, s, e, q);
+        if m < best {
+            best = m;
+            best_block = s;
         }
         s = e;
     }
-    best
+    if best == f32::INFINITY {
+        return (best, usize::MAX);
+    }
+    // Find the row inside the best block (same summation order, so an exact match).
+    let e = (best_block + BLOCK).min(end);
+    for i in best_block..e {
+        let mut a = 0.0f32;
+        for (c, &qd) in cols.iter().zip(q) {
+            let t = c[i] - qd;
+            a += t * t;
+        }
+        if a == best {
+            return (best, i);
+        }
+    }
+    (best, best_block)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn range_min_avx512(cols: &[Vec<f32>], start: usize, end: usize, q: &[f32]) -> f32 {
+    range_min_impl(cols, start, end, q)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn range_min_avx2(cols: &[Vec<f32>], start: usize, end: usize, q: &[f32]) -> f32 {
+    range_min_impl(cols, start, end, q)
+}
+
+/// [`range_min_impl`] dispatched like [`scan_batch`].
+fn range_min(cols: &[Vec<f32>], start: usize, end: usize, q: &[f32]) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { range_min_avx512(cols, start, end, q) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { range_min_avx2(cols, start, end, q) };
+        }
+    }
+    range_min_impl(cols, start, end, q)
 }
 
 #[cfg(test)]
