@@ -9,7 +9,8 @@
 //! is first estimated from 256 queries (times 30); a configuration estimated above
 //! `CAP_SECS` per batch is reported with that estimate and not run in full.
 //!
-//! Run: `cargo bench --bench knownness` (single thread; `-- quick` for 1k and 10k only).
+//! Run: `cargo bench --bench knownness` (single thread; `-- quick` for 1k and 10k only;
+//! `-- crossover` for tree vs scan at 5 to 12 dimensions).
 
 use doie::bench_util::{human, machine_line, report, time};
 use doie::explore::knownness::{DoieConfig, IndexKind, Knownness, NearestIndex};
@@ -62,6 +63,20 @@ fn main() {
         "data: covering points and queries uniform in [0,1)^dim; {QUERIES} queries per batch \
          (256 states x 30 actions); times are per batch"
     );
+    if std::env::args().any(|a| a == "crossover") {
+        // Where the scan overtakes the tree on uniform data (sets AUTO_TREE_MAX_DIM).
+        for dim in [5usize, 6, 7, 8, 10, 12] {
+            for n in [10_000usize, 100_000] {
+                let pts = uniform(n, dim, "bench-points");
+                let qs = uniform(QUERIES, dim, "bench-queries");
+                let tree = build(&pts, dim, IndexKind::KdTree);
+                bench_batch(&format!("kd-tree     {dim:>2}-D n={n:>9}"), &tree, &qs);
+                let scan = build(&pts, dim, IndexKind::BruteForce);
+                bench_batch(&format!("brute force {dim:>2}-D n={n:>9}"), &scan, &qs);
+            }
+        }
+        return;
+    }
     let quick = std::env::args().any(|a| a == "quick");
     let sizes: &[usize] = if quick {
         &[1_000, 10_000]
