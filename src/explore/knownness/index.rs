@@ -21,7 +21,8 @@
 //! limit) accept any multiset of finite points, including exact duplicates.
 //!
 //! kiddo needs the dimension as a compile-time constant: a macro generates an enum
-//! with one variant per dimension 1..=32. Larger dimensions use the scan.
+//! with one variant per tree width (every dimension 1..=12, then 16, 24 and 32 with
+//! zero padding, see [`tree_width`]). Larger dimensions use the scan.
 //!
 //! # Which backend
 //!
@@ -95,8 +96,9 @@ impl<const K: usize> Forest<K> {
     /// Builds one tree over rows `start..end` of the columns. `None` only if kiddo
     /// refuses (it does not for finite points and fewer than 2^32 rows).
     fn build(cols: &[Vec<f32>], start: usize, end: usize) -> Option<Segment<K>> {
+        let d = cols.len();
         let rows: Vec<[f32; K]> = (start..end)
-            .map(|i| std::array::from_fn(|d| cols[d][i]))
+            .map(|i| std::array::from_fn(|j| if j < d { cols[j][i] } else { 0.0 }))
             .collect();
         ImmutableKdTree::<f32, K>::new_from_slice(&rows)
             .ok()
@@ -157,12 +159,13 @@ impl<const K: usize> Forest<K> {
 
     #[inline]
     fn nearest(&self, q: &[f32]) -> (f32, usize) {
-        let q: &[f32; K] = q.try_into().expect("query length checked by the caller");
+        let mut padded = [0.0f32; K];
+        padded[..q.len()].copy_from_slice(q);
         let mut best = (f32::INFINITY, usize::MAX);
         for s in &self.segs {
             let r = s
                 .tree
-                .query(q)
+                .query(&padded)
                 .nearest_one::<SquaredEuclidean<f32>>()
                 .execute();
             if r.distance < best.0 {
@@ -175,7 +178,7 @@ impl<const K: usize> Forest<K> {
 
 macro_rules! any_forest {
     ($($k:literal => $v:ident),* $(,)?) => {
-        /// A forest of trees of some dimension 1..=32, or none (scan only).
+        /// A forest of trees of some width (see [`tree_width`]), or none (scan only).
         enum AnyForest {
             None,
             $($v(Forest<$k>),)*
@@ -183,7 +186,7 @@ macro_rules! any_forest {
 
         impl AnyForest {
             fn new(dim: usize) -> Self {
-                match dim {
+                match tree_width(dim).unwrap_or(0) {
                     $($k => AnyForest::$v(Forest::new()),)*
                     _ => AnyForest::None,
                 }
@@ -230,10 +233,24 @@ macro_rules! any_forest {
 
 any_forest!(
     1 => K1, 2 => K2, 3 => K3, 4 => K4, 5 => K5, 6 => K6, 7 => K7, 8 => K8,
-    9 => K9, 10 => K10, 11 => K11, 12 => K12, 13 => K13, 14 => K14, 15 => K15, 16 => K16,
-    17 => K17, 18 => K18, 19 => K19, 20 => K20, 21 => K21, 22 => K22, 23 => K23, 24 => K24,
-    25 => K25, 26 => K26, 27 => K27, 28 => K28, 29 => K29, 30 => K30, 31 => K31, 32 => K32,
+    9 => K9, 10 => K10, 11 => K11, 12 => K12, 16 => K16, 24 => K24, 32 => K32,
 );
+
+/// The tree dimension used for points of dimension `dim`: `dim` itself up to 12, else
+/// the next of 16, 24, 32 (`None` above 32). Points are padded with zero coordinates,
+/// which leaves every squared distance bit-identical (each padded term is `(0 - 0)^2 =
+/// 0`, and adding an exact 0 changes no sum). Compiling one kiddo tree per dimension
+/// 1..=32 cost about 100 s of release build time for the whole crate; these 15 cost
+/// about 20 s, and the default backend uses trees only up to 10 dimensions anyway.
+pub fn tree_width(dim: usize) -> Option<usize> {
+    match dim {
+        1..=12 => Some(dim),
+        13..=16 => Some(16),
+        17..=24 => Some(24),
+        25..=32 => Some(32),
+        _ => None,
+    }
+}
 
 /// Exact nearest-neighbour index over a growing set of finite points.
 pub struct NearestIndex {
@@ -548,6 +565,7 @@ mod tests {
     fn check(dim: usize, kind: IndexKind, duplicates: bool, seed: u64) {
         let mut r = crate::rng::stream(seed, "index-test");
         let mut idx = NearestIndex::new(dim, kind);
+        assert_eq!(idx.uses_tree(), kind.uses_tree(dim), "backend at dim {dim}");
         let mut points: Vec<f32> = Vec::new();
         let mut queries = Vec::new();
         // Several "episodes" of insertions of varying size, with checks in between,
@@ -615,7 +633,8 @@ mod tests {
 
     #[test]
     fn tree_matches_brute_force_4d_and_19d() {
-        for (dim, seed) in [(4, 1), (19, 2), (3, 3), (32, 4), (1, 5)] {
+        // 13, 19 and 32 use zero-padded trees of width 16, 24 and 32.
+        for (dim, seed) in [(4, 1), (19, 2), (3, 3), (32, 4), (1, 5), (13, 6), (12, 7)] {
             check(dim, IndexKind::KdTree, false, seed);
             check(dim, IndexKind::KdTree, true, seed + 100);
         }
