@@ -21,7 +21,8 @@
 //! limit) accept any multiset of finite points, including exact duplicates.
 //!
 //! kiddo needs the dimension as a compile-time constant: a macro generates an enum
-//! with one variant per dimension 1..=32. Larger dimensions use the scan.
+//! with one variant per tree width (every dimension 1..=12, then 16, 24 and 32 with
+//! zero padding, see [`tree_width`]). Larger dimensions use the scan.
 //!
 //! # Which backend
 //!
@@ -95,8 +96,9 @@ impl<const K: usize> Forest<K> {
     /// Builds one tree over rows `start..end` of the columns. `None` only if kiddo
     /// refuses (it does not for finite points and fewer than 2^32 rows).
     fn build(cols: &[Vec<f32>], start: usize, end: usize) -> Option<Segment<K>> {
+        let d = cols.len();
         let rows: Vec<[f32; K]> = (start..end)
-            .map(|i| std::array::from_fn(|d| cols[d][i]))
+            .map(|i| std::array::from_fn(|j| if j < d { cols[j][i] } else { 0.0 }))
             .collect();
         ImmutableKdTree::<f32, K>::new_from_slice(&rows)
             .ok()
@@ -157,12 +159,13 @@ impl<const K: usize> Forest<K> {
 
     #[inline]
     fn nearest(&self, q: &[f32]) -> (f32, usize) {
-        let q: &[f32; K] = q.try_into().expect("query length checked by the caller");
+        let mut padded = [0.0f32; K];
+        padded[..q.len()].copy_from_slice(q);
         let mut best = (f32::INFINITY, usize::MAX);
         for s in &self.segs {
             let r = s
                 .tree
-                .query(q)
+                .query(&padded)
                 .nearest_one::<SquaredEuclidean<f32>>()
                 .execute();
             if r.distance < best.0 {
@@ -175,7 +178,7 @@ impl<const K: usize> Forest<K> {
 
 macro_rules! any_forest {
     ($($k:literal => $v:ident),* $(,)?) => {
-        /// A forest of trees of some dimension 1..=32, or none (scan only).
+        /// A forest of trees of some width (see [`tree_width`]), or none (scan only).
         enum AnyForest {
             None,
             $($v(Forest<$k>),)*
@@ -183,7 +186,7 @@ macro_rules! any_forest {
 
         impl AnyForest {
             fn new(dim: usize) -> Self {
-                match dim {
+                match tree_width(dim).unwrap_or(0) {
                     $($k => AnyForest::$v(Forest::new()),)*
                     _ => AnyForest::None,
                 }
@@ -230,10 +233,24 @@ macro_rules! any_forest {
 
 any_forest!(
     1 => K1, 2 => K2, 3 => K3, 4 => K4, 5 => K5, 6 => K6, 7 => K7, 8 => K8,
-    9 => K9, 10 => K10, 11 => K11, 12 => K12, 13 => K13, 14 => K14, 15 => K15, 16 => K16,
-    17 => K17, 18 => K18, 19 => K19, 20 => K20, 21 => K21, 22 => K22, 23 => K23, 24 => K24,
-    25 => K25, 26 => K26, 27 => K27, 28 => K28, 29 => K29, 30 => K30, 31 => K31, 32 => K32,
+    9 => K9, 10 => K10, 11 => K11, 12 => K12, 16 => K16, 24 => K24, 32 => K32,
 );
+
+/// The tree dimension used for points of dimension `dim`: `dim` itself up to 12, else
+/// the next of 16, 24, 32 (`None` above 32). Points are padded with zero coordinates,
+/// which leaves every squared distance bit-identical (each padded term is `(0 - 0)^2 =
+/// 0`, and adding an exact 0 changes no sum). Compiling one kiddo tree per dimension
+/// 1..=32 cost about 100 s of release build time for the whole crate; these 15 cost
+/// about 20 s, and the default backend uses trees only up to 10 dimensions anyway.
+pub fn tree_width(dim: usize) -> Option<usize> {
+    match dim {
+        1..=12 => Some(dim),
+        13..=16 => Some(16),
+        17..=24 => Some(24),
+        25..=32 => Some(32),
+        _ => None,
+    }
+}
 
 /// Exact nearest-neighbour index over a growing set of finite points.
 pub struct NearestIndex {
@@ -344,8 +361,7 @@ impl NearestIndex {
         let mut best = self.forest.nearest(q);
         let from = self.forest.covered();
         if from < self.len {
-            let mut acc = [0.0f32; BLOCK];
-            let (d2, i) = scan_one(&self.cols, from, self.len, q, &mut acc);
+            let (d2, i) = scan_one(&self.cols, from, self.len, q);
             if d2 < best.0 {
                 best = (d2, i);
             }
@@ -370,18 +386,7 @@ impl NearestIndex {
             return;
         }
         out.fill(f32::INFINITY);
-        let mut acc = [0.0f32; BLOCK];
-        let mut start = 0;
-        while start < self.len {
-            let end = (start + BLOCK).min(self.len);
-            for (q, o) in queries.chunks_exact(d).zip(out.iter_mut()) {
-                let m = block_min(&self.cols, start, end, q, &mut acc);
-                if m < *o {
-                    *o = m;
-                }
-            }
-            start = end;
-        }
+        scan_batch(&self.cols, self.len, d, queries, out);
         for (q, o) in queries.chunks_exact(d).zip(out.iter_mut()) {
             if !q.iter().all(|v| v.is_finite()) {
                 *o = f32::INFINITY;
@@ -390,49 +395,153 @@ impl NearestIndex {
     }
 }
 
-/// Squared distances from `q` to rows `start..end` (at most [`BLOCK`]) into `acc`,
-/// returning their minimum. NaN coordinates would propagate as NaN and lose every
-/// `<` comparison; the index holds none.
-#[inline]
-fn block_min(
-    cols: &[Vec<f32>],
-    start: usize,
-    end: usize,
-    q: &[f32],
-    acc: &mut [f32; BLOCK],
-) -> f32 {
-    let n = end - start;
-    let acc = &mut acc[..n];
-    acc.fill(0.0);
-    for (c, &qd) in cols.iter().zip(q) {
-        for (a, &x) in acc.iter_mut().zip(&c[start..end]) {
-            let t = x - qd;
-            *a += t * t;
+/// Lanes of the register-accumulated scan (one AVX-512 vector of `f32`).
+const LANES: usize = 16;
+
+/// Minimum squared distance from `q` to rows `start..end`. Accumulates 16 points at a
+/// time in registers over all dimensions (one load per coordinate), in the same
+/// summation order as a plain per-point loop (dimension 0 first; no fused
+/// multiply-add, so every code path gives bit-identical sums). NaN coordinates would
+/// lose every comparison; the index holds none.
+#[inline(always)]
+fn range_min_impl(cols: &[Vec<f32>], start: usize, end: usize, q: &[f32]) -> f32 {
+    let mut lane_best = [f32::INFINITY; LANES];
+    let mut i = start;
+    while i + LANES <= end {
+        let mut acc = [0.0f32; LANES];
+        for (c, &qd) in cols.iter().zip(q) {
+            let x: &[f32; LANES] = c[i..i + LANES].try_into().expect("lane slice");
+            for l in 0..LANES {
+                let t = x[l] - qd;
+                acc[l] += t * t;
+            }
+        }
+        for l in 0..LANES {
+            lane_best[l] = if acc[l] < lane_best[l] {
+                acc[l]
+            } else {
+                lane_best[l]
+            };
+        }
+        i += LANES;
+    }
+    let mut best = lane_best.iter().copied().fold(f32::INFINITY, f32::min);
+    while i < end {
+        let mut a = 0.0f32;
+        for (c, &qd) in cols.iter().zip(q) {
+            let t = c[i] - qd;
+            a += t * t;
+        }
+        best = best.min(a);
+        i += 1;
+    }
+    best
+}
+
+/// The scan of a whole batch: point blocks of [`BLOCK`] rows stay in cache while every
+/// query visits them. `out` must start at `+inf`.
+#[inline(always)]
+fn batch_impl(cols: &[Vec<f32>], len: usize, dim: usize, queries: &[f32], out: &mut [f32]) {
+    let mut start = 0;
+    while start < len {
+        let end = (start + BLOCK).min(len);
+        for (q, o) in queries.chunks_exact(dim).zip(out.iter_mut()) {
+            let m = range_min_impl(cols, start, end, q);
+            if m < *o {
+                *o = m;
+            }
+        }
+        start = end;
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn batch_avx512(cols: &[Vec<f32>], len: usize, dim: usize, queries: &[f32], out: &mut [f32]) {
+    batch_impl(cols, len, dim, queries, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn batch_avx2(cols: &[Vec<f32>], len: usize, dim: usize, queries: &[f32], out: &mut [f32]) {
+    batch_impl(cols, len, dim, queries, out)
+}
+
+/// Scans rows `0..len` for every query, with the widest vector unit the CPU has
+/// (checked at run time; the results are the same on every path).
+fn scan_batch(cols: &[Vec<f32>], len: usize, dim: usize, queries: &[f32], out: &mut [f32]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { batch_avx512(cols, len, dim, queries, out) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { batch_avx2(cols, len, dim, queries, out) };
         }
     }
-    acc.iter().copied().fold(f32::INFINITY, f32::min)
+    batch_impl(cols, len, dim, queries, out)
 }
 
 /// Exact nearest (squared distance, row) among rows `start..end` by scanning.
-fn scan_one(
-    cols: &[Vec<f32>],
-    start: usize,
-    end: usize,
-    q: &[f32],
-    acc: &mut [f32; BLOCK],
-) -> (f32, usize) {
-    let mut best = (f32::INFINITY, usize::MAX);
+fn scan_one(cols: &[Vec<f32>], start: usize, end: usize, q: &[f32]) -> (f32, usize) {
+    let mut best = f32::INFINITY;
     let mut s = start;
+    let mut best_block = start;
     while s < end {
         let e = (s + BLOCK).min(end);
-        let m = block_min(cols, s, e, q, acc);
-        if m < best.0 {
-            let j = acc[..e - s].iter().position(|&a| a == m).unwrap_or(0);
-            best = (m, s + j);
+        let m = range_min(cols, s, e, q);
+        if m < best {
+            best = m;
+            best_block = s;
         }
         s = e;
     }
-    best
+    if best == f32::INFINITY {
+        return (best, usize::MAX);
+    }
+    // Find the row inside the best block (same summation order, so an exact match).
+    let e = (best_block + BLOCK).min(end);
+    for i in best_block..e {
+        let mut a = 0.0f32;
+        for (c, &qd) in cols.iter().zip(q) {
+            let t = c[i] - qd;
+            a += t * t;
+        }
+        if a == best {
+            return (best, i);
+        }
+    }
+    (best, best_block)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn range_min_avx512(cols: &[Vec<f32>], start: usize, end: usize, q: &[f32]) -> f32 {
+    range_min_impl(cols, start, end, q)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn range_min_avx2(cols: &[Vec<f32>], start: usize, end: usize, q: &[f32]) -> f32 {
+    range_min_impl(cols, start, end, q)
+}
+
+/// [`range_min_impl`] dispatched like [`scan_batch`].
+fn range_min(cols: &[Vec<f32>], start: usize, end: usize, q: &[f32]) -> f32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { range_min_avx512(cols, start, end, q) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked just above).
+            return unsafe { range_min_avx2(cols, start, end, q) };
+        }
+    }
+    range_min_impl(cols, start, end, q)
 }
 
 #[cfg(test)]
@@ -456,6 +565,7 @@ mod tests {
     fn check(dim: usize, kind: IndexKind, duplicates: bool, seed: u64) {
         let mut r = crate::rng::stream(seed, "index-test");
         let mut idx = NearestIndex::new(dim, kind);
+        assert_eq!(idx.uses_tree(), kind.uses_tree(dim), "backend at dim {dim}");
         let mut points: Vec<f32> = Vec::new();
         let mut queries = Vec::new();
         // Several "episodes" of insertions of varying size, with checks in between,
@@ -523,7 +633,8 @@ mod tests {
 
     #[test]
     fn tree_matches_brute_force_4d_and_19d() {
-        for (dim, seed) in [(4, 1), (19, 2), (3, 3), (32, 4), (1, 5)] {
+        // 13, 19 and 32 use zero-padded trees of width 16, 24 and 32.
+        for (dim, seed) in [(4, 1), (19, 2), (3, 3), (32, 4), (1, 5), (13, 6), (12, 7)] {
             check(dim, IndexKind::KdTree, false, seed);
             check(dim, IndexKind::KdTree, true, seed + 100);
         }
