@@ -209,7 +209,7 @@ mod tests {
         ex.optimistic_values(Phase::Act, &c, &mut q);
         assert!((q[2] - 14.0).abs() < 1e-5);
         let stats = ex.episode_stats();
-        assert_eq!(stats[0], ("covering_points".to_string(), 1.0));
+        assert_eq!(stats[0], ("covering_points[points]".to_string(), 1.0));
         assert_eq!(stats.len(), ex.stat_names().len());
     }
 
