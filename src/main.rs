@@ -68,10 +68,10 @@ struct KnownnessArgs {
     #[arg(long)]
     queries: PathBuf,
     /// Kernel lengthscale d0 (with --points).
-    #[arg(long, required_unless_present = "run")]
+    #[arg(long, required_unless_present = "run", allow_negative_numbers = true)]
     d0: Option<f64>,
     /// Covering radius epsilon (with --points; 0 = exact knownness).
-    #[arg(long, required_unless_present = "run")]
+    #[arg(long, required_unless_present = "run", allow_negative_numbers = true)]
     epsilon: Option<f64>,
     /// Per-dimension factors A_i (distances are measured between A x), comma-separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]

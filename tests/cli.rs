@@ -381,3 +381,250 @@ fn mujoco_tasks_explain_how_to_enable_them() {
         "{e}"
     );
 }
+
+#[test]
+fn knownness_command_on_hand_worked_points() {
+    let tmp = tempfile::tempdir().unwrap();
+    // Points in file order with epsilon 0.1: (0,0) joins, (1,0) joins, (1.05,0) is
+    // within 0.1 of (1,0) and is filtered out.
+    let pts = write(tmp.path(), "p.csv", "x,y\n0,0\n1,0\n1.05,0\n");
+    let q = write(tmp.path(), "q.csv", "0,0\n1.5,0\n0,3\n1.12,0\n");
+    let o = doie(&[
+        "knownness",
+        "--points",
+        &pts,
+        "--queries",
+        &q,
+        "--d0",
+        "1",
+        "--epsilon",
+        "0.1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = stdout(&o);
+    let rows: Vec<Vec<f64>> = s
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(s.lines().next().unwrap(), "query,distance,knownness");
+    // d_hat = max(d - eps, 0); k = 1 / (1 + d_hat^2).
+    // (1.12, 0): nearest covering point (1, 0) at 0.12 -> 0.02 (the filtered (1.05, 0)
+    // would have given 0; the covering set does not hold it).
+    let expect = [
+        (0.0, 1.0),
+        (0.4, 1.0 / 1.16),
+        (2.9, 1.0 / (1.0 + 2.9 * 2.9)),
+        (0.02, 1.0 / 1.0004),
+    ];
+    for (r, (d, k)) in rows.iter().zip(expect) {
+        assert!(
+            (r[1] - d).abs() < 1e-5 && (r[2] - k).abs() < 1e-5,
+            "{r:?} vs {d} {k}"
+        );
+    }
+    // Scaling: A = (2, 1) doubles x distances; the normal kernel exp(-(d/d0)^2).
+    let o = doie(&[
+        "knownness",
+        "--points",
+        &pts,
+        "--queries",
+        &q,
+        "--d0",
+        "1",
+        "--epsilon",
+        "0",
+        "--scale",
+        "2,1",
+        "--kernel",
+        "normal",
+    ]);
+    let s = stdout(&o);
+    let r: Vec<f64> = s
+        .lines()
+        .nth(2)
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    // (1.5, 0) vs nearest (1.05, 0): scaled distance 0.9.
+    assert!(
+        (r[1] - 0.9).abs() < 1e-5 && (r[2] - (-0.81f64).exp()).abs() < 1e-5,
+        "{r:?}"
+    );
+    // Errors: dimension mismatch, bad kernel, bad epsilon, missing file.
+    let q3 = write(tmp.path(), "q3.csv", "1,2,3\n");
+    let o = doie(&[
+        "knownness",
+        "--points",
+        &pts,
+        "--queries",
+        &q3,
+        "--d0",
+        "1",
+        "--epsilon",
+        "0",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("3"),
+        "{}",
+        stderr(&o)
+    );
+    let o = doie(&[
+        "knownness",
+        "--points",
+        &pts,
+        "--queries",
+        &q,
+        "--d0",
+        "1",
+        "--epsilon",
+        "0",
+        "--kernel",
+        "box",
+    ]);
+    assert!(
+        stderr(&o).contains("box") && stderr(&o).contains("polynomial"),
+        "{}",
+        stderr(&o)
+    );
+    let o = doie(&[
+        "knownness",
+        "--points",
+        &pts,
+        "--queries",
+        &q,
+        "--d0",
+        "1",
+        "--epsilon",
+        "-1",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("epsilon"),
+        "{}",
+        stderr(&o)
+    );
+    let o = doie(&[
+        "knownness",
+        "--points",
+        "/nope.csv",
+        "--queries",
+        &q,
+        "--d0",
+        "1",
+        "--epsilon",
+        "0",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("/nope.csv"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!stderr(&o).contains("panicked"));
+}
+
+#[test]
+fn a_doie_run_saves_its_covering_set_for_inspection() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = train(tmp.path(), "pointmaze", "doie", "1", "3", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dir = tmp.path().join("pointmaze/doie/seed1");
+    let m = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert!(m
+        .lines()
+        .next()
+        .unwrap()
+        .contains("covering_points[points]"));
+    // Query the first visited state-action of the run: it is known (epsilon 0.001).
+    let cover = std::fs::read_to_string(dir.join("covering_set.csv")).unwrap();
+    let first = cover.lines().nth(1).unwrap().to_string();
+    let q = write(tmp.path(), "q.csv", &format!("{first}\n100,100,0,0\n"));
+    let o = doie(&["knownness", "--run", dir.to_str().unwrap(), "--queries", &q]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: Vec<Vec<f64>> = stdout(&o)
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows[0][1], 0.0);
+    assert_eq!(rows[0][2], 1.0);
+    assert!(rows[1][2] < 1e-3, "far away is unknown: {:?}", rows[1]);
+    let o = doie(&[
+        "knownness",
+        "--run",
+        dir.to_str().unwrap(),
+        "--queries",
+        &q,
+        "--d0",
+        "2",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--d0"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[cfg(feature = "mujoco")]
+#[test]
+fn mujoco_rollout_starts_from_a_full_physics_state() {
+    let tmp = tempfile::tempdir().unwrap();
+    let acts = write(tmp.path(), "a.csv", "0\n0\n0\n");
+    // Pendulum upright at rest: qpos = 0 (hinge), qvel = 0 -> reward 1, and it stays
+    // near upright for a few steps.
+    let o = doie(&[
+        "rollout",
+        "--task",
+        "pendulum",
+        "--actions",
+        &acts,
+        "--start",
+        "0,0",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = stdout(&o);
+    assert_eq!(s.lines().count(), 4);
+    for l in s.lines().skip(1) {
+        let c: Vec<&str> = l.split(',').collect();
+        assert_eq!(c[4], "1", "upright pendulum earns reward 1: {l}");
+    }
+    let o = doie(&[
+        "rollout",
+        "--task",
+        "pendulum",
+        "--actions",
+        &acts,
+        "--start",
+        "0,0,0",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("invalid state"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[cfg(feature = "mujoco")]
+#[test]
+fn every_mujoco_task_trains_for_an_episode() {
+    for task in ["pendulum", "acrobot", "ball_in_cup", "hopper"] {
+        let tmp = tempfile::tempdir().unwrap();
+        let o = train(
+            tmp.path(),
+            task,
+            "doie",
+            "0",
+            "1",
+            &[
+                "--set",
+                "env.max_episode_steps=30",
+                "--set",
+                "env.settle_steps=50",
+            ],
+        );
+        assert!(o.status.success(), "{task}: {}", stderr(&o));
+        let m =
+            std::fs::read_to_string(tmp.path().join(task).join("doie/seed0/metrics.csv")).unwrap();
+        assert_eq!(m.lines().count(), 2, "{task}");
+    }
+}
