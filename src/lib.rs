@@ -6,7 +6,7 @@
 //! seen, and blended with an optimistic envelope `Q_max`.
 //!
 //! Data flows one way:
-//! config ([`experiment`]) -> (env ([`env`]), agent ([`agent`]), explorer ([`explore`]))
+//! config ([`experiment`]) -> (env ([`mod@env`]), agent ([`agent`]), explorer ([`explore`]))
 //! -> episode -> replay ([`replay`]) and explorer -> updates -> evaluation -> metrics
 //! ([`metrics`]) -> run folder.
 #![warn(missing_docs)]

@@ -8,11 +8,11 @@
 //! absorbs that episode's `(s_t, a_t)`.
 //!
 //! Per-episode stats ([`Explorer::stat_names`], unit in brackets): `covering_points`,
-//! `observed_points`, `kept_share` (covering / observed), and `knownness_per_call[s]`,
-//! the mean time
-//! of one [`Explorer::optimistic_values`] call (knownness plus blend) over the calls
-//! made since the previous episode was observed (if none were made, the previous
-//! window's mean).
+//! `observed_points`, `kept_share` (covering / observed), and
+//! `knownness_per_update[s]`, the mean time of one bootstrap-phase call (the knownness
+//! of a batch's next states at all candidate actions, plus the blend), that is the
+//! knownness time per update, averaged over the updates since the previous episode was
+//! observed (if there were none, the previous window's mean).
 
 use std::path::Path;
 use std::time::Instant;
@@ -111,7 +111,7 @@ impl Explorer for DoieExplorer {
         true
     }
 
-    fn optimistic_values(&mut self, _phase: Phase, c: &Candidates<'_>, q: &mut [f32]) {
+    fn optimistic_values(&mut self, phase: Phase, c: &Candidates<'_>, q: &mut [f32]) {
         let t0 = Instant::now();
         let nk = c.n * c.k;
         assert_eq!(q.len(), nk, "Q-values must be n * k");
@@ -127,8 +127,10 @@ impl Explorer for DoieExplorer {
                 *qv = blend(*qv, k, qm, self.clip_targets);
             }
         }
-        self.window_secs += t0.elapsed().as_secs_f64();
-        self.window_calls += 1;
+        if phase == Phase::Bootstrap {
+            self.window_secs += t0.elapsed().as_secs_f64();
+            self.window_calls += 1;
+        }
     }
 
     fn stat_names(&self) -> Vec<String> {
@@ -136,7 +138,7 @@ impl Explorer for DoieExplorer {
             "covering_points[points]",
             "observed_points[points]",
             "kept_share[fraction]",
-            "knownness_per_call[s]",
+            "knownness_per_update[s]",
         ]
         .iter()
         .map(|s| s.to_string())
