@@ -12,7 +12,7 @@ use doie::explore::doie::DoieExplorer;
 use doie::explore::knownness::DoieConfig;
 use doie::explore::none::NoExplorer;
 use doie::explore::q_max::ConstantQMax;
-use doie::explore::Explorer;
+use doie::explore::{Candidates, Explorer, Phase};
 use doie::replay::{Batch, Episode};
 use rand::Rng as _;
 
@@ -78,6 +78,27 @@ fn main() {
             &t,
         );
         println!("{:<60} ratio to plain {:.3}", "", t.median / plain.median);
+        // The optimistic-values call of one update alone: 256 next states x 30 actions.
+        let mut rng = doie::rng::stream(3, "bench-cands");
+        let acts: Vec<f32> = (0..256 * 30 * 2)
+            .map(|_| rng.gen_range(-0.95..0.95))
+            .collect();
+        let mut q = vec![0.5f32; 256 * 30];
+        let t = time(5, 40, || {
+            let c = Candidates {
+                n: 256,
+                k: 30,
+                obs_dim: 2,
+                act_dim: 2,
+                states: &b.next_states,
+                actions: &acts,
+            };
+            x.optimistic_values(Phase::Bootstrap, &c, &mut q);
+        });
+        report(
+            &format!("optimistic values of 7680 candidates, {n} points"),
+            &t,
+        );
         let mut a = [0f32; 2];
         let obs = [0.3f32, 0.2];
         let t = time(50, 2000, || {
