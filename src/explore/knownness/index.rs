@@ -1,11 +1,11 @@
 //! Nearest-neighbour index over (already scaled) points: exact nearest squared
-//! Euclidean distance, by k-d tree ([`kiddo`]) or brute-force scan.
+//! Euclidean distance, by k-d tree ([`super::tree::WideTree`]) or brute-force scan.
 //!
 //! # Layout and why
 //!
 //! Points are stored once, dimension-major (one column per coordinate), which makes the
 //! brute-force scan vectorise across points. Over them sits a small *forest* of
-//! immutable kiddo trees, each covering a contiguous range of rows, plus a *tail* of the
+//! immutable k-d trees, each covering a contiguous range of rows, plus a *tail* of the
 //! newest rows that no tree covers yet, which is scanned. Inserting appends to the tail;
 //! when the tail reaches [`TAIL_ROWS`] it becomes a tree, and trees of similar size are
 //! merged (the logarithmic method), so inserting `n` points costs `O(n log^2 n)` in total
@@ -13,28 +13,24 @@
 //! covering set after each episode) merges everything into one tree, so the queries of
 //! the training updates hit a single tree.
 //!
-//! Why not kiddo's mutable tree: its fixed-size buckets cannot be split when more than a
-//! bucket's worth of points share one coordinate value on the split dimension (a
-//! constant feature such as an idle contact sensor, a start speed of exactly 0, or an
-//! adaptive-scaled constant column); `add` then returns `UnsplittableBucket` and the
-//! point would be lost or need a side list. kiddo's immutable trees (soft bucket
-//! limit) accept any multiset of finite points, including exact duplicates.
-//!
-//! kiddo needs the dimension as a compile-time constant: a macro generates an enum
-//! with one variant per tree width (every dimension 1..=12, then 16, 24 and 32 with
-//! zero padding, see [`tree_width`]). Larger dimensions use the scan.
+//! The trees split each node on its widest dimension (see [`super::tree`]); an earlier
+//! version used kiddo's trees, whose cyclic splits made queries on PointMaze's
+//! anisotropic state-actions (actions scaled by 0.01) several times slower, and whose
+//! mutable variant rejects buckets of points sharing a coordinate
+//! (`UnsplittableBucket`). Immutable static trees accept any multiset of finite
+//! points, exact duplicates included.
 //!
 //! # Which backend
 //!
 //! k-d trees lose to a scan in high dimensions on spread-out data (on uniform random
-//! points in 19-D a kiddo query visits most leaves and is slower than a scan; see
+//! points in 19-D a tree query visits most leaves and is slower than a scan; see
 //! `benches/knownness.rs`). [`IndexKind::Auto`] therefore uses the tree up to
 //! [`AUTO_TREE_MAX_DIM`] dimensions and the scan above.
 //!
 //! All coordinates must be finite (the covering set filters non-finite points out
 //! before they reach the index); a query with a non-finite coordinate gets `+inf`.
 
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use super::tree::WideTree;
 
 /// Rows of the tail that are scanned before they are turned into a tree.
 pub const TAIL_ROWS: usize = 256;
@@ -73,18 +69,18 @@ impl IndexKind {
 }
 
 /// One immutable tree over rows `start..start + len`.
-struct Segment<const K: usize> {
+struct Segment {
     start: usize,
     len: usize,
-    tree: ImmutableKdTree<f32, K>,
+    tree: WideTree,
 }
 
-/// The trees of one dimension `K`, covering rows `0..covered()` in order.
-struct Forest<const K: usize> {
-    segs: Vec<Segment<K>>,
+/// The trees covering rows `0..covered()` in order (the logarithmic method).
+struct Forest {
+    segs: Vec<Segment>,
 }
 
-impl<const K: usize> Forest<K> {
+impl Forest {
     fn new() -> Self {
         Forest { segs: Vec::new() }
     }
@@ -93,162 +89,58 @@ impl<const K: usize> Forest<K> {
         self.segs.last().map_or(0, |s| s.start + s.len)
     }
 
-    /// Builds one tree over rows `start..end` of the columns. `None` only if kiddo
-    /// refuses (it does not for finite points and fewer than 2^32 rows).
-    fn build(cols: &[Vec<f32>], start: usize, end: usize) -> Option<Segment<K>> {
-        let d = cols.len();
-        let rows: Vec<[f32; K]> = (start..end)
-            .map(|i| std::array::from_fn(|j| if j < d { cols[j][i] } else { 0.0 }))
-            .collect();
-        ImmutableKdTree::<f32, K>::new_from_slice(&rows)
-            .ok()
-            .map(|tree| Segment {
-                start,
-                len: end - start,
-                tree,
-            })
+    fn segments(&self) -> usize {
+        self.segs.len()
+    }
+
+    fn build(cols: &[Vec<f32>], start: usize, end: usize) -> Segment {
+        Segment {
+            start,
+            len: end - start,
+            tree: WideTree::build(cols, start, end),
+        }
     }
 
     /// Covers rows `covered()..end` with a new tree, then merges the last two trees
-    /// while the older is at most twice the newer. Returns false if a build failed
-    /// (the rows then stay in the scanned tail).
-    fn extend(&mut self, cols: &[Vec<f32>], end: usize) -> bool {
+    /// while the older is at most twice the newer.
+    fn extend(&mut self, cols: &[Vec<f32>], end: usize) {
         let start = self.covered();
         if end <= start {
-            return true;
+            return;
         }
-        let Some(seg) = Self::build(cols, start, end) else {
-            return false;
-        };
-        self.segs.push(seg);
+        self.segs.push(Self::build(cols, start, end));
         while self.segs.len() >= 2 {
             let n = self.segs.len();
             if self.segs[n - 2].len > 2 * self.segs[n - 1].len {
                 break;
             }
             let from = self.segs[n - 2].start;
-            match Self::build(cols, from, end) {
-                Some(merged) => {
-                    self.segs.truncate(n - 2);
-                    self.segs.push(merged);
-                }
-                None => break,
-            }
+            self.segs.truncate(n - 2);
+            self.segs.push(Self::build(cols, from, end));
         }
-        true
     }
 
-    /// One tree over rows `0..end` (false if the build failed; nothing changes then).
-    fn compact(&mut self, cols: &[Vec<f32>], end: usize) -> bool {
+    /// One tree over rows `0..end`.
+    fn compact(&mut self, cols: &[Vec<f32>], end: usize) {
         if self.segs.len() == 1 && self.covered() == end {
-            return true;
+            return;
         }
-        if end == 0 {
-            self.segs.clear();
-            return true;
-        }
-        match Self::build(cols, 0, end) {
-            Some(seg) => {
-                self.segs.clear();
-                self.segs.push(seg);
-                true
-            }
-            None => false,
+        self.segs.clear();
+        if end > 0 {
+            self.segs.push(Self::build(cols, 0, end));
         }
     }
 
     #[inline]
     fn nearest(&self, q: &[f32]) -> (f32, usize) {
-        let mut padded = [0.0f32; K];
-        padded[..q.len()].copy_from_slice(q);
         let mut best = (f32::INFINITY, usize::MAX);
         for s in &self.segs {
-            let r = s
-                .tree
-                .query(&padded)
-                .nearest_one::<SquaredEuclidean<f32>>()
-                .execute();
-            if r.distance < best.0 {
-                best = (r.distance, s.start + r.item as usize);
+            let (d2, i) = s.tree.nearest(q);
+            if d2 < best.0 {
+                best = (d2, s.start + i);
             }
         }
         best
-    }
-}
-
-macro_rules! any_forest {
-    ($($k:literal => $v:ident),* $(,)?) => {
-        /// A forest of trees of some width (see [`tree_width`]), or none (scan only).
-        enum AnyForest {
-            None,
-            $($v(Forest<$k>),)*
-        }
-
-        impl AnyForest {
-            fn new(dim: usize) -> Self {
-                match tree_width(dim).unwrap_or(0) {
-                    $($k => AnyForest::$v(Forest::new()),)*
-                    _ => AnyForest::None,
-                }
-            }
-
-            fn covered(&self) -> usize {
-                match self {
-                    AnyForest::None => 0,
-                    $(AnyForest::$v(f) => f.covered(),)*
-                }
-            }
-
-            fn segments(&self) -> usize {
-                match self {
-                    AnyForest::None => 0,
-                    $(AnyForest::$v(f) => f.segs.len(),)*
-                }
-            }
-
-            fn extend(&mut self, cols: &[Vec<f32>], end: usize) -> bool {
-                match self {
-                    AnyForest::None => false,
-                    $(AnyForest::$v(f) => f.extend(cols, end),)*
-                }
-            }
-
-            fn compact(&mut self, cols: &[Vec<f32>], end: usize) -> bool {
-                match self {
-                    AnyForest::None => false,
-                    $(AnyForest::$v(f) => f.compact(cols, end),)*
-                }
-            }
-
-            #[inline]
-            fn nearest(&self, q: &[f32]) -> (f32, usize) {
-                match self {
-                    AnyForest::None => (f32::INFINITY, usize::MAX),
-                    $(AnyForest::$v(f) => f.nearest(q),)*
-                }
-            }
-        }
-    };
-}
-
-any_forest!(
-    1 => K1, 2 => K2, 3 => K3, 4 => K4, 5 => K5, 6 => K6, 7 => K7, 8 => K8,
-    9 => K9, 10 => K10, 11 => K11, 12 => K12, 16 => K16, 24 => K24, 32 => K32,
-);
-
-/// The tree dimension used for points of dimension `dim`: `dim` itself up to 12, else
-/// the next of 16, 24, 32 (`None` above 32). Points are padded with zero coordinates,
-/// which leaves every squared distance bit-identical (each padded term is `(0 - 0)^2 =
-/// 0`, and adding an exact 0 changes no sum). Compiling one kiddo tree per dimension
-/// 1..=32 cost about 100 s of release build time for the whole crate; these 15 cost
-/// about 20 s, and the default backend uses trees only up to 10 dimensions anyway.
-pub fn tree_width(dim: usize) -> Option<usize> {
-    match dim {
-        1..=12 => Some(dim),
-        13..=16 => Some(16),
-        17..=24 => Some(24),
-        25..=32 => Some(32),
-        _ => None,
     }
 }
 
@@ -259,7 +151,8 @@ pub struct NearestIndex {
     /// `cols[d][i]` = coordinate `d` of row `i`.
     cols: Vec<Vec<f32>>,
     len: usize,
-    forest: AnyForest,
+    /// `None`: scan only.
+    forest: Option<Forest>,
 }
 
 impl std::fmt::Debug for NearestIndex {
@@ -268,8 +161,8 @@ impl std::fmt::Debug for NearestIndex {
             .field("dim", &self.dim)
             .field("kind", &self.kind)
             .field("len", &self.len)
-            .field("trees", &self.forest.segments())
-            .field("tail", &(self.len - self.forest.covered()))
+            .field("trees", &self.layout().0)
+            .field("tail", &self.layout().1)
             .finish()
     }
 }
@@ -277,11 +170,7 @@ impl std::fmt::Debug for NearestIndex {
 impl NearestIndex {
     /// An empty index for points of dimension `dim`.
     pub fn new(dim: usize, kind: IndexKind) -> Self {
-        let forest = if kind.uses_tree(dim) {
-            AnyForest::new(dim)
-        } else {
-            AnyForest::None
-        };
+        let forest = kind.uses_tree(dim).then(Forest::new);
         NearestIndex {
             dim,
             kind,
@@ -303,7 +192,7 @@ impl NearestIndex {
 
     /// Whether trees are in use (false: every query scans).
     pub fn uses_tree(&self) -> bool {
-        !matches!(self.forest, AnyForest::None)
+        self.forest.is_some()
     }
 
     /// Number of points.
@@ -318,7 +207,10 @@ impl NearestIndex {
 
     /// Number of trees (0 for the scan) and rows in the scanned tail.
     pub fn layout(&self) -> (usize, usize) {
-        (self.forest.segments(), self.len - self.forest.covered())
+        match &self.forest {
+            Some(f) => (f.segments(), self.len - f.covered()),
+            None => (0, self.len),
+        }
     }
 
     /// Removes every point (keeps the backend).
@@ -338,16 +230,18 @@ impl NearestIndex {
             c.push(v);
         }
         self.len += 1;
-        if self.uses_tree() && self.len - self.forest.covered() >= TAIL_ROWS {
-            self.forest.extend(&self.cols, self.len);
+        if let Some(f) = &mut self.forest {
+            if self.len - f.covered() >= TAIL_ROWS {
+                f.extend(&self.cols, self.len);
+            }
         }
     }
 
     /// Merges everything into one tree (no-op for the scan). Queries after this touch a
     /// single tree.
     pub fn compact(&mut self) {
-        if self.uses_tree() {
-            self.forest.compact(&self.cols, self.len);
+        if let Some(f) = &mut self.forest {
+            f.compact(&self.cols, self.len);
         }
     }
 
@@ -358,8 +252,10 @@ impl NearestIndex {
         if !q.iter().all(|v| v.is_finite()) {
             return (f32::INFINITY, usize::MAX);
         }
-        let mut best = self.forest.nearest(q);
-        let from = self.forest.covered();
+        let (mut best, from) = match &self.forest {
+            Some(f) => (f.nearest(q), f.covered()),
+            None => ((f32::INFINITY, usize::MAX), 0),
+        };
         if from < self.len {
             let (d2, i) = scan_one(&self.cols, from, self.len, q);
             if d2 < best.0 {
@@ -579,7 +475,7 @@ mod tests {
                 } else {
                     (0..dim)
                         .map(|d| {
-                            // A constant column and a low-cardinality one stress kiddo's
+                            // A constant column and a low-cardinality one stress the tree's
                             // splitting when duplicates are on.
                             if duplicates && d == 0 {
                                 0.5

@@ -17,6 +17,7 @@ pub mod index;
 pub mod io;
 pub mod kernel;
 pub mod scaling;
+pub mod tree;
 
 pub use cover::CoveringSet;
 pub use index::{IndexKind, NearestIndex};

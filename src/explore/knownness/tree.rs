@@ -1,0 +1,249 @@
+//! A static k-d tree over rows of column-major points that splits each node on its
+//! *widest* dimension at the median (a "sliding-midpoint-free" classic k-d tree), with
+//! leaves of at most [`LEAF`] points stored contiguously, row-major.
+//!
+//! Why our own: kiddo's trees split dimensions cyclically, which wastes half the
+//! splits on strongly anisotropic data such as PointMaze's state-actions (actions scaled
+//! by `alpha = 0.01`, so two of four coordinates are nearly constant): a query there
+//! cost 3 to 4 times as much as on isotropic data. Splitting on the widest dimension
+//! adapts to any scaling. The dimension is a run-time value, so one implementation
+//! serves every task.
+//!
+//! Distances are summed over dimensions in order, without fused multiply-add, exactly
+//! like the brute-force scan, so the tree returns the same `f32` distances as the scan.
+
+/// Maximum points per leaf.
+pub const LEAF: usize = 16;
+
+const NO_DIM: u32 = u32::MAX;
+
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    /// Split dimension, or [`NO_DIM`] for a leaf.
+    dim: u32,
+    /// Split value: points of the left child are `<=`, of the right child `>=`.
+    split: f32,
+    /// Left child (inner node) or first stored point (leaf).
+    a: u32,
+    /// Right child (inner node) or one past the last stored point (leaf).
+    b: u32,
+}
+
+/// An immutable k-d tree over a contiguous range of rows.
+#[derive(Debug, Clone)]
+pub struct WideTree {
+    dim: usize,
+    /// Points in leaf order, row-major.
+    pts: Vec<f32>,
+    /// Row (relative to the range's start) of each stored point.
+    ids: Vec<u32>,
+    nodes: Vec<Node>,
+}
+
+impl WideTree {
+    /// Builds the tree over rows `start..end` of `cols` (`cols[d][i]` = coordinate `d` of
+    /// row `i`). All coordinates must be finite.
+    pub fn build(cols: &[Vec<f32>], start: usize, end: usize) -> WideTree {
+        let dim = cols.len();
+        let n = end.saturating_sub(start);
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        let mut nodes = Vec::with_capacity(2 * n / LEAF + 1);
+        if n > 0 {
+            build_node(cols, start, &mut order, 0, &mut nodes);
+        }
+        let mut pts = Vec::with_capacity(n * dim);
+        for &i in &order {
+            for c in cols {
+                pts.push(c[start + i as usize]);
+            }
+        }
+        WideTree {
+            dim,
+            pts,
+            ids: order,
+            nodes,
+        }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    /// True when the tree holds no point.
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+
+    /// Squared distance and row (relative to the range's start) of the nearest point;
+    /// `(+inf, usize::MAX)` when empty. `q` has the tree's dimension.
+    pub fn nearest(&self, q: &[f32]) -> (f32, usize) {
+        let mut best = (f32::INFINITY, usize::MAX);
+        if !self.nodes.is_empty() {
+            self.visit(0, q, &mut best);
+        }
+        best
+    }
+
+    fn visit(&self, node: usize, q: &[f32], best: &mut (f32, usize)) {
+        let nd = self.nodes[node];
+        if nd.dim == NO_DIM {
+            let d = self.dim;
+            for j in nd.a as usize..nd.b as usize {
+                let p = &self.pts[j * d..(j + 1) * d];
+                let mut acc = 0.0f32;
+                for (x, y) in p.iter().zip(q) {
+                    let t = x - y;
+                    acc += t * t;
+                }
+                if acc < best.0 {
+                    *best = (acc, self.ids[j] as usize);
+                }
+            }
+            return;
+        }
+        let qd = q[nd.dim as usize];
+        let (near, far, gap) = if qd < nd.split {
+            (nd.a, nd.b, nd.split - qd)
+        } else {
+            (nd.b, nd.a, qd - nd.split)
+        };
+        self.visit(near as usize, q, best);
+        // Every point of `far` is at least `gap` away along the split dimension.
+        if gap * gap < best.0 {
+            self.visit(far as usize, q, best);
+        }
+    }
+}
+
+/// Builds the subtree over `order` (rows relative to `start`), whose points will be
+/// stored from position `offset`; returns its node index.
+fn build_node(
+    cols: &[Vec<f32>],
+    start: usize,
+    order: &mut [u32],
+    offset: usize,
+    nodes: &mut Vec<Node>,
+) -> u32 {
+    let id = nodes.len();
+    let leaf = Node {
+        dim: NO_DIM,
+        split: 0.0,
+        a: offset as u32,
+        b: (offset + order.len()) as u32,
+    };
+    nodes.push(leaf);
+    if order.len() <= LEAF {
+        return id as u32;
+    }
+    // The widest dimension of this node's points.
+    let mut best_dim = 0;
+    let mut best_spread = -1.0f32;
+    for (d, c) in cols.iter().enumerate() {
+        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+        for &i in order.iter() {
+            let v = c[start + i as usize];
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        if hi - lo > best_spread {
+            best_spread = hi - lo;
+            best_dim = d;
+        }
+    }
+    if best_spread <= 0.0 {
+        // All points identical: one (large) leaf.
+        return id as u32;
+    }
+    let c = &cols[best_dim];
+    let mid = order.len() / 2;
+    order.select_nth_unstable_by(mid, |&x, &y| {
+        c[start + x as usize].total_cmp(&c[start + y as usize])
+    });
+    let split = c[start + order[mid] as usize];
+    let (left, right) = order.split_at_mut(mid);
+    let a = build_node(cols, start, left, offset, nodes);
+    let b = build_node(cols, start, right, offset + mid, nodes);
+    nodes[id] = Node {
+        dim: best_dim as u32,
+        split,
+        a,
+        b,
+    };
+    id as u32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    fn brute(cols: &[Vec<f32>], q: &[f32]) -> f32 {
+        let n = cols[0].len();
+        (0..n)
+            .map(|i| {
+                let mut acc = 0.0f32;
+                for (c, y) in cols.iter().zip(q) {
+                    let t = c[i] - y;
+                    acc += t * t;
+                }
+                acc
+            })
+            .fold(f32::INFINITY, f32::min)
+    }
+
+    #[test]
+    fn equals_the_scan_bit_for_bit_on_anisotropic_and_duplicate_data() {
+        let mut r = crate::rng::stream(9, "wide-tree");
+        for (dim, n) in [(1, 50), (2, 1000), (4, 5000), (7, 3000), (19, 2000)] {
+            let mut cols = vec![Vec::new(); dim];
+            for i in 0..n {
+                for (d, c) in cols.iter_mut().enumerate() {
+                    let v = match d % 4 {
+                        0 => r.gen::<f32>(),
+                        1 => r.gen::<f32>() * 0.01, // nearly constant
+                        2 => f32::from(r.gen_range(0u8..3)), // few values
+                        _ => {
+                            if i % 2 == 0 {
+                                0.25 // duplicates
+                            } else {
+                                r.gen::<f32>() * 5.0
+                            }
+                        }
+                    };
+                    c.push(v);
+                }
+            }
+            // A range that does not start at row 0.
+            let start = n / 10;
+            let sub: Vec<Vec<f32>> = cols.iter().map(|c| c[start..].to_vec()).collect();
+            let t = WideTree::build(&cols, start, n);
+            assert_eq!(t.len(), n - start);
+            for k in 0..300 {
+                let q: Vec<f32> = if k % 3 == 0 {
+                    let j = r.gen_range(start..n);
+                    cols.iter().map(|c| c[j]).collect()
+                } else {
+                    (0..dim).map(|_| r.gen_range(-0.5f32..1.5)).collect()
+                };
+                let (d2, row) = t.nearest(&q);
+                assert_eq!(d2, brute(&sub, &q), "dim {dim} query {k}");
+                let at: Vec<f32> = sub.iter().map(|c| c[row]).collect();
+                assert_eq!(
+                    brute(&at.iter().map(|&x| vec![x]).collect::<Vec<_>>(), &q),
+                    d2
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn identical_points_and_empty_trees() {
+        let cols = vec![vec![1.0f32; 500], vec![2.0f32; 500]];
+        let t = WideTree::build(&cols, 0, 500);
+        assert_eq!(t.nearest(&[1.0, 3.0]).0, 1.0);
+        let e = WideTree::build(&cols, 5, 5);
+        assert!(e.is_empty());
+        assert_eq!(e.nearest(&[0.0, 0.0]), (f32::INFINITY, usize::MAX));
+    }
+}
