@@ -244,6 +244,22 @@ fn train(a: TrainArgs) -> Result<()> {
             METHODS.join(", ")
         ),
     };
+    for (flag, key, given) in [
+        ("--task", "run.task", &a.task),
+        ("--method", "run.method", &a.method),
+    ] {
+        if let (Some(g), Some(f)) = (given, from_file(key)) {
+            if *g != f {
+                bail!(
+                    "{flag} {g} disagrees with {key} = \"{f}\" in {}; give one or the other",
+                    a.config
+                        .as_ref()
+                        .map(|p| p.display().to_string())
+                        .unwrap_or_default()
+                );
+            }
+        }
+    }
     let mut overrides = Vec::new();
     if let Some(s) = a.seed {
         overrides.push(format!("run.seed={s}"));

@@ -129,6 +129,20 @@ fn train_writes_a_complete_run_folder() {
         metrics_without_timing(&dir),
         metrics_without_timing(&tmp.path().join("again/pointmaze/rbfdqn/seed3"))
     );
+    // A flag that contradicts the config file is an error, not a silent mix.
+    let o3 = doie(&[
+        "train",
+        "--task",
+        "mountaincar",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(
+        !o3.status.success() && stderr(&o3).contains("disagrees"),
+        "{}",
+        stderr(&o3)
+    );
 }
 
 #[test]
