@@ -723,6 +723,10 @@ fn plot(a: PlotArgs) -> Result<()> {
             ("coverage", "visited cells of 40x40"),
             ("exploration", "exploration (cover points)"),
         ] {
+            let goal_task = matches!(task.as_str(), "pointmaze" | "mountaincar");
+            if col == "eval_success" && !goal_task {
+                continue;
+            }
             let mut chart = LineChart {
                 title: format!("{task}: {label}"),
                 x_label: "episode".into(),
@@ -761,6 +765,7 @@ fn plot(a: PlotArgs) -> Result<()> {
         }
     }
     written.extend(visitation_maps(&runs, &a.out)?);
+    written.extend(knownness_maps(&runs, &a.out)?);
     for p in &written {
         println!("{}", p.display());
     }
@@ -853,4 +858,56 @@ fn knownness(a: KnownnessArgs) -> Result<()> {
     }
     out.flush()?;
     Ok(())
+}
+
+/// PointMaze knownness maps: the knownness of (x, y, action 0) over the maze, from the
+/// covering set each DOIE run saved at its end (first seed of each method).
+fn knownness_maps(runs: &[doie::experiment::report::RunData], out: &Path) -> Result<Vec<PathBuf>> {
+    use doie::explore::knownness::{io, IndexKind};
+    let mut written = Vec::new();
+    let mut seen = std::collections::BTreeSet::new();
+    for r in runs.iter().filter(|r| r.task == "pointmaze") {
+        if !r.path.join("knownness.json").exists() || !seen.insert(r.method.clone()) {
+            continue;
+        }
+        let mut kn = io::load(&r.path, IndexKind::Auto)
+            .with_context(|| format!("loading the covering set of {}", r.path.display()))?;
+        if kn.obs_dim() != 2 {
+            continue;
+        }
+        let n = 80;
+        let act = kn.act_dim();
+        let mut pts = Vec::with_capacity(n * n * (2 + act));
+        for j in 0..n {
+            for i in 0..n {
+                pts.push(-0.5 + (i as f32 + 0.5) * 10.0 / n as f32);
+                pts.push(-0.5 + (j as f32 + 0.5) * 10.0 / n as f32);
+                pts.extend(std::iter::repeat_n(0.0f32, act));
+            }
+        }
+        let mut k = vec![0f32; n * n];
+        kn.knownness_points(&pts, &mut k);
+        let map = doie::plot::Heatmap {
+            title: format!(
+                "PointMaze knownness of (s, a = 0) at the end, {} seed {}",
+                r.method, r.seed
+            ),
+            n,
+            values: k.iter().map(|&v| f64::from(v)).collect(),
+            extent: (-0.5, 9.5, -0.5, 9.5),
+            segments: doie::env::point_maze::MazeMap::square_large()
+                .walls()
+                .iter()
+                .map(|w| ((w.a[0], w.a[1]), (w.b[0], w.b[1])))
+                .collect(),
+            colour_label: "knownness".into(),
+        };
+        let p = out.join(format!(
+            "pointmaze_{}_seed{}_knownness.svg",
+            r.method, r.seed
+        ));
+        std::fs::write(&p, map.to_svg()).with_context(|| format!("writing {}", p.display()))?;
+        written.push(p);
+    }
+    Ok(written)
 }

@@ -329,6 +329,90 @@ impl Scatter {
     }
 }
 
+/// A map of values on a regular grid over a 2-D extent (e.g. knownness over the maze),
+/// with optional wall segments drawn on top.
+#[derive(Debug, Clone, Default)]
+pub struct Heatmap {
+    /// Title.
+    pub title: String,
+    /// Cells per side.
+    pub n: usize,
+    /// `n * n` values, row `j` (y, bottom first) times `n` plus column `i` (x).
+    pub values: Vec<f64>,
+    /// Extent (x0, x1, y0, y1).
+    pub extent: (f64, f64, f64, f64),
+    /// Wall segments.
+    pub segments: Vec<((f64, f64), (f64, f64))>,
+    /// Label of the value; the colour scale runs from 0 to 1.
+    pub colour_label: String,
+}
+
+impl Heatmap {
+    /// Renders the map as an SVG document; values are clamped to [0, 1].
+    pub fn to_svg(&self) -> String {
+        let (x0, x1, y0, y1) = self.extent;
+        let size = 480.0;
+        let (ox, oy) = (40.0, 40.0);
+        let px = |x: f64| ox + (x - x0) / (x1 - x0) * size;
+        let py = |y: f64| oy + size - (y - y0) / (y1 - y0) * size;
+        let cell = size / self.n.max(1) as f64;
+        let mut svg = format!(
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="{}" y="24" font-size="15" text-anchor="middle">{}</text>"#,
+            size + 160.0,
+            size + 80.0,
+            ox + size / 2.0,
+            esc(&self.title)
+        );
+        for j in 0..self.n {
+            for i in 0..self.n {
+                let v = self.values.get(j * self.n + i).copied().unwrap_or(0.0);
+                let _ = write!(
+                    svg,
+                    r#"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="{}"/>"#,
+                    ox + i as f64 * cell,
+                    oy + size - (j + 1) as f64 * cell,
+                    cell + 0.3,
+                    cell + 0.3,
+                    colour(v)
+                );
+            }
+        }
+        for ((a, b), (c, d)) in &self.segments {
+            let _ = write!(
+                svg,
+                r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="white" stroke-width="2.5"/>"#,
+                px(*a),
+                py(*b),
+                px(*c),
+                py(*d)
+            );
+        }
+        for k in 0..50 {
+            let _ = write!(
+                svg,
+                r#"<rect x="{}" y="{:.1}" width="16" height="{:.1}" fill="{}"/>"#,
+                ox + size + 30.0,
+                oy + size - (k + 1) as f64 * size / 50.0,
+                size / 50.0 + 0.5,
+                colour(k as f64 / 49.0)
+            );
+        }
+        let _ = write!(
+            svg,
+            r#"<text x="{}" y="{}" font-size="12">0</text><text x="{}" y="{}" font-size="12">1</text><text x="{}" y="{}" font-size="12">{}</text></svg>"#,
+            ox + size + 52.0,
+            oy + size,
+            ox + size + 52.0,
+            oy + 10.0,
+            ox + size + 22.0,
+            oy + size + 30.0,
+            esc(&self.colour_label)
+        );
+        svg.push('\n');
+        svg
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
