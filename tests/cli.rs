@@ -642,3 +642,48 @@ fn every_mujoco_task_trains_for_an_episode() {
         assert_eq!(m.lines().count(), 2, "{task}");
     }
 }
+
+#[test]
+fn report_and_plot_read_run_folders() {
+    let tmp = tempfile::tempdir().unwrap();
+    for seed in ["0", "1"] {
+        let o = train(tmp.path(), "pointmaze", "doie", seed, "3", &[]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let runs = tmp.path().to_str().unwrap();
+    let o = doie(&[
+        "report", "--runs", runs, "--column", "coverage", "--every", "1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = stdout(&o);
+    assert!(s.contains("| pointmaze | doie | 2 | 3 |"), "{s}");
+    assert!(s.contains("pointmaze / doie: 1: "), "{s}");
+    let o = doie(&["report", "--runs", runs, "--column", "nonsense"]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("nonsense"),
+        "{}",
+        stderr(&o)
+    );
+    let figs = tmp.path().join("figs");
+    let o = doie(&["plot", "--runs", runs, "--out", figs.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "pointmaze_eval_return.svg",
+        "pointmaze_coverage.svg",
+        "pointmaze_doie_seed0_visitation.svg",
+        "pointmaze_doie_seed0_knownness.svg",
+    ] {
+        let svg = std::fs::read_to_string(figs.join(f)).unwrap_or_else(|_| panic!("missing {f}"));
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{f}"
+        );
+    }
+    let empty = tempfile::tempdir().unwrap();
+    let o = doie(&["plot", "--runs", empty.path().to_str().unwrap()]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("no run folders"),
+        "{}",
+        stderr(&o)
+    );
+}
