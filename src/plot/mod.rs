@@ -233,7 +233,7 @@ pub struct Scatter {
     /// (x, y, colour value) points.
     pub points: Vec<(f64, f64, f64)>,
     /// Line segments drawn on top ((x0, y0), (x1, y1)).
-    pub segments: Vec<((f64, f64), (f64, f64))>,
+    pub segments: Vec<Segment>,
     /// Plot extent (x0, x1, y0, y1).
     pub extent: (f64, f64, f64, f64),
     /// Label of the colour value.
@@ -258,57 +258,65 @@ pub fn colour(t: f64) -> String {
     format!("#{:02x}{:02x}{:02x}", m(a.0, b.0), m(a.1, b.1), m(a.2, b.2))
 }
 
-impl Scatter {
-    /// Renders the map as an SVG document (square plot area).
-    pub fn to_svg(&self) -> String {
-        let (x0, x1, y0, y1) = self.extent;
-        let size = 480.0;
-        let (ox, oy) = (40.0, 40.0);
-        let px = |x: f64| ox + (x - x0) / (x1 - x0) * size;
-        let py = |y: f64| oy + size - (y - y0) / (y1 - y0) * size;
-        let (cmin, cmax) = self
-            .points
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-                (a.min(p.2), b.max(p.2))
-            });
-        let span = if cmax > cmin { cmax - cmin } else { 1.0 };
-        let mut svg = format!(
+/// A line segment `((x0, y0), (x1, y1))`, e.g. a maze wall.
+pub type Segment = ((f64, f64), (f64, f64));
+
+/// The square plot area shared by the 2-D maps: coordinates, header, walls and the
+/// colour bar.
+struct MapFrame {
+    extent: (f64, f64, f64, f64),
+}
+
+impl MapFrame {
+    const SIZE: f64 = 480.0;
+    const OX: f64 = 40.0;
+    const OY: f64 = 40.0;
+
+    fn px(&self, x: f64) -> f64 {
+        let (x0, x1, _, _) = self.extent;
+        Self::OX + (x - x0) / (x1 - x0) * Self::SIZE
+    }
+
+    fn py(&self, y: f64) -> f64 {
+        let (_, _, y0, y1) = self.extent;
+        Self::OY + Self::SIZE - (y - y0) / (y1 - y0) * Self::SIZE
+    }
+
+    /// The document's opening, background and title.
+    fn open(&self, title: &str) -> String {
+        format!(
             r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="{}" y="24" font-size="15" text-anchor="middle">{}</text>"#,
-            size + 160.0,
-            size + 80.0,
-            ox + size / 2.0,
-            esc(&self.title)
-        );
-        for p in &self.points {
+            Self::SIZE + 160.0,
+            Self::SIZE + 80.0,
+            Self::OX + Self::SIZE / 2.0,
+            esc(title)
+        )
+    }
+
+    fn walls(&self, svg: &mut String, segments: &[Segment], stroke: &str) {
+        for ((a, b), (c, d)) in segments {
             let _ = write!(
                 svg,
-                r#"<circle cx="{:.1}" cy="{:.1}" r="1.3" fill="{}"/>"#,
-                px(p.0),
-                py(p.1),
-                colour((p.2 - cmin) / span)
+                r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{stroke}" stroke-width="2.5"/>"#,
+                self.px(*a),
+                self.py(*b),
+                self.px(*c),
+                self.py(*d)
             );
         }
-        for ((a, b), (c, d)) in &self.segments {
-            let _ = write!(
-                svg,
-                r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="black" stroke-width="2.5"/>"#,
-                px(*a),
-                py(*b),
-                px(*c),
-                py(*d)
-            );
-        }
-        // Colour bar.
+    }
+
+    /// The colour bar with its end labels and title, and the document's close.
+    fn close(&self, svg: &mut String, lo: &str, hi: &str, label: &str) {
+        let (size, ox, oy) = (Self::SIZE, Self::OX, Self::OY);
         for k in 0..50 {
-            let t = k as f64 / 49.0;
             let _ = write!(
                 svg,
                 r#"<rect x="{}" y="{:.1}" width="16" height="{:.1}" fill="{}"/>"#,
                 ox + size + 30.0,
                 oy + size - (k + 1) as f64 * size / 50.0,
                 size / 50.0 + 0.5,
-                colour(t)
+                colour(k as f64 / 49.0)
             );
         }
         let _ = write!(
@@ -316,15 +324,48 @@ impl Scatter {
             r#"<text x="{}" y="{}" font-size="12">{}</text><text x="{}" y="{}" font-size="12">{}</text><text x="{}" y="{}" font-size="12">{}</text></svg>"#,
             ox + size + 52.0,
             oy + size,
-            fmt_tick(cmin),
+            esc(lo),
             ox + size + 52.0,
             oy + 10.0,
-            fmt_tick(cmax),
+            esc(hi),
             ox + size + 22.0,
             oy + size + 30.0,
-            esc(&self.colour_label)
+            esc(label)
         );
         svg.push('\n');
+    }
+}
+
+impl Scatter {
+    /// Renders the map as an SVG document (square plot area).
+    pub fn to_svg(&self) -> String {
+        let f = MapFrame {
+            extent: self.extent,
+        };
+        let (cmin, cmax) = self
+            .points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                (a.min(p.2), b.max(p.2))
+            });
+        let span = if cmax > cmin { cmax - cmin } else { 1.0 };
+        let mut svg = f.open(&self.title);
+        for p in &self.points {
+            let _ = write!(
+                svg,
+                r#"<circle cx="{:.1}" cy="{:.1}" r="1.3" fill="{}"/>"#,
+                f.px(p.0),
+                f.py(p.1),
+                colour((p.2 - cmin) / span)
+            );
+        }
+        f.walls(&mut svg, &self.segments, "black");
+        f.close(
+            &mut svg,
+            &fmt_tick(cmin),
+            &fmt_tick(cmax),
+            &self.colour_label,
+        );
         svg
     }
 }
@@ -342,7 +383,7 @@ pub struct Heatmap {
     /// Extent (x0, x1, y0, y1).
     pub extent: (f64, f64, f64, f64),
     /// Wall segments.
-    pub segments: Vec<((f64, f64), (f64, f64))>,
+    pub segments: Vec<Segment>,
     /// Label of the value; the colour scale runs from 0 to 1.
     pub colour_label: String,
 }
@@ -350,65 +391,27 @@ pub struct Heatmap {
 impl Heatmap {
     /// Renders the map as an SVG document; values are clamped to [0, 1].
     pub fn to_svg(&self) -> String {
-        let (x0, x1, y0, y1) = self.extent;
-        let size = 480.0;
-        let (ox, oy) = (40.0, 40.0);
-        let px = |x: f64| ox + (x - x0) / (x1 - x0) * size;
-        let py = |y: f64| oy + size - (y - y0) / (y1 - y0) * size;
-        let cell = size / self.n.max(1) as f64;
-        let mut svg = format!(
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="{}" y="24" font-size="15" text-anchor="middle">{}</text>"#,
-            size + 160.0,
-            size + 80.0,
-            ox + size / 2.0,
-            esc(&self.title)
-        );
+        let f = MapFrame {
+            extent: self.extent,
+        };
+        let cell = MapFrame::SIZE / self.n.max(1) as f64;
+        let mut svg = f.open(&self.title);
         for j in 0..self.n {
             for i in 0..self.n {
                 let v = self.values.get(j * self.n + i).copied().unwrap_or(0.0);
                 let _ = write!(
                     svg,
                     r#"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="{}"/>"#,
-                    ox + i as f64 * cell,
-                    oy + size - (j + 1) as f64 * cell,
+                    MapFrame::OX + i as f64 * cell,
+                    MapFrame::OY + MapFrame::SIZE - (j + 1) as f64 * cell,
                     cell + 0.3,
                     cell + 0.3,
                     colour(v)
                 );
             }
         }
-        for ((a, b), (c, d)) in &self.segments {
-            let _ = write!(
-                svg,
-                r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="white" stroke-width="2.5"/>"#,
-                px(*a),
-                py(*b),
-                px(*c),
-                py(*d)
-            );
-        }
-        for k in 0..50 {
-            let _ = write!(
-                svg,
-                r#"<rect x="{}" y="{:.1}" width="16" height="{:.1}" fill="{}"/>"#,
-                ox + size + 30.0,
-                oy + size - (k + 1) as f64 * size / 50.0,
-                size / 50.0 + 0.5,
-                colour(k as f64 / 49.0)
-            );
-        }
-        let _ = write!(
-            svg,
-            r#"<text x="{}" y="{}" font-size="12">0</text><text x="{}" y="{}" font-size="12">1</text><text x="{}" y="{}" font-size="12">{}</text></svg>"#,
-            ox + size + 52.0,
-            oy + size,
-            ox + size + 52.0,
-            oy + 10.0,
-            ox + size + 22.0,
-            oy + size + 30.0,
-            esc(&self.colour_label)
-        );
-        svg.push('\n');
+        f.walls(&mut svg, &self.segments, "white");
+        f.close(&mut svg, "0", "1", &self.colour_label);
         svg
     }
 }
