@@ -814,18 +814,7 @@ mod tests {
         h
     }
 
-    fn softmax_q(beta: f64, c: &[f64], v: &[f64], bias: f64, a: &[f64], k: usize, d: usize) -> f64 {
-        let z: Vec<f64> = (0..k)
-            .map(|i| {
-                let s: f64 = (0..d).map(|t| (a[t] - c[i * d + t]).powi(2)).sum();
-                -beta * (s + 1e-5).sqrt()
-            })
-            .collect();
-        let m = z.iter().cloned().fold(f64::MIN, f64::max);
-        let e: Vec<f64> = z.iter().map(|x| (x - m).exp()).collect();
-        let tot: f64 = e.iter().sum();
-        (0..k).map(|i| e[i] / tot * (v[i] + bias)).sum()
-    }
+    use crate::nn::rbf::reference::q_ref as softmax_q;
 
     struct Nets<'a> {
         cfg: &'a RbfdqnConfig,

@@ -139,6 +139,33 @@ pub fn check_action(spec: &EnvSpec, action: &[f64]) -> Result<(), EnvError> {
     Ok(())
 }
 
+/// Checks a state given to [`Env::set_state`]: one value per name in
+/// `spec.state_names`, each finite and inside its `[lo, hi]` in `bounds` (same order).
+/// The error names the coordinate, its value and the allowed range.
+pub fn check_state(spec: &EnvSpec, state: &[f64], bounds: &[(f64, f64)]) -> Result<(), EnvError> {
+    let err = |reason: String| EnvError::InvalidState {
+        task: spec.name.clone(),
+        reason,
+    };
+    let names = &spec.state_names;
+    if state.len() != names.len() {
+        return Err(err(format!(
+            "expected {} values ({}), got {}",
+            names.len(),
+            names.join(", "),
+            state.len()
+        )));
+    }
+    for ((name, &v), &(lo, hi)) in names.iter().zip(state).zip(bounds) {
+        if !(lo..=hi).contains(&v) {
+            return Err(err(format!(
+                "{name} = {v}; allowed: {name} in [{lo}, {hi}] (finite)"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Options that shape how a task is built (the `task.*` settings of a run).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskOptions {

@@ -18,7 +18,7 @@
 
 use rand::Rng as _;
 
-use super::{Env, EnvError, EnvSpec, StepResult};
+use super::{check_state, Env, EnvError, EnvSpec, StepResult};
 use crate::rng::Rng;
 
 /// Left bound of the position.
@@ -127,27 +127,12 @@ impl Env for MountainCar {
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f64>, EnvError> {
-        let err = |reason: String| EnvError::InvalidState {
-            task: self.spec.name.clone(),
-            reason,
-        };
-        if state.len() != 2 {
-            return Err(err(format!(
-                "expected 2 values (position, speed), got {}",
-                state.len()
-            )));
-        }
+        check_state(
+            &self.spec,
+            state,
+            &[(MIN_POSITION, MAX_POSITION), (-MAX_SPEED, MAX_SPEED)],
+        )?;
         let (p, v) = (state[0], state[1]);
-        if !(MIN_POSITION..=MAX_POSITION).contains(&p) {
-            return Err(err(format!(
-                "position = {p}; allowed: position in [{MIN_POSITION}, {MAX_POSITION}] (finite)"
-            )));
-        }
-        if !(-MAX_SPEED..=MAX_SPEED).contains(&v) {
-            return Err(err(format!(
-                "speed = {v}; allowed: speed in [-{MAX_SPEED}, {MAX_SPEED}] (finite)"
-            )));
-        }
         self.position = p;
         self.speed = v;
         Ok(vec![p, v])

@@ -49,7 +49,7 @@
 
 use rand::Rng as _;
 
-use super::{Env, EnvError, EnvSpec, StepResult};
+use super::{check_state, Env, EnvError, EnvSpec, StepResult};
 use crate::rng::Rng;
 
 /// Number of cells per side.
@@ -607,23 +607,9 @@ impl Env for PointMaze {
     }
 
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f64>, EnvError> {
-        let err = |reason: String| EnvError::InvalidState {
-            task: self.spec.name.clone(),
-            reason,
-        };
-        if state.len() != 2 {
-            return Err(err(format!(
-                "expected 2 values (x, y), got {}",
-                state.len()
-            )));
-        }
-        for (name, &v) in ["x", "y"].iter().zip(state) {
-            if !(EXTENT_LOW..=EXTENT_HIGH).contains(&v) {
-                return Err(err(format!(
-                    "{name} = {v} is outside the maze; allowed: {name} in [{EXTENT_LOW}, {EXTENT_HIGH}] (finite)"
-                )));
-            }
-        }
+        // Any point of the maze's extent is allowed, including points on wall lines.
+        let inside = (EXTENT_LOW, EXTENT_HIGH);
+        check_state(&self.spec, state, &[inside, inside])?;
         self.pos = [state[0], state[1]];
         Ok(self.pos.to_vec())
     }

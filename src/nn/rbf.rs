@@ -192,14 +192,21 @@ pub fn argmax(row: &[f32]) -> (usize, f32) {
     best
 }
 
+/// An independent f64 reference of the RBF head, shared by the tests of this module
+/// and of the agent.
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::nn::gradcheck::{assert_close, numeric_grad};
-    use rand::Rng as _;
-
-    /// Independent f64 reference of Q(s_j, a) for one state.
-    fn q_ref(beta: f64, c: &[f64], v: &[f64], bias: f64, a: &[f64], k: usize, d: usize) -> f64 {
+pub(crate) mod reference {
+    /// `Q(s, a)` for one state: centroids `c` (`k * d`), values `v` (`k`), the value
+    /// bias, the training norm `sqrt(sum sq + 1e-5)` and temperature `beta`.
+    pub(crate) fn q_ref(
+        beta: f64,
+        c: &[f64],
+        v: &[f64],
+        bias: f64,
+        a: &[f64],
+        k: usize,
+        d: usize,
+    ) -> f64 {
         let z: Vec<f64> = (0..k)
             .map(|i| {
                 let s: f64 = (0..d).map(|t| (a[t] - c[i * d + t]).powi(2)).sum();
@@ -211,6 +218,15 @@ mod tests {
         let tot: f64 = e.iter().sum();
         (0..k).map(|i| e[i] / tot * (v[i] + bias)).sum()
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nn::gradcheck::{assert_close, numeric_grad};
+    use rand::Rng as _;
+
+    use super::reference::q_ref;
 
     fn random(rng: &mut crate::rng::Rng, n: usize, s: f32) -> Vec<f32> {
         (0..n).map(|_| rng.gen_range(-s..s)).collect()
