@@ -1,4 +1,6 @@
-//! Parameter initialisations used by the release (REFERENCE.md section 2).
+//! Parameter initialisations used by the authors' release (`rbfdqn/RBFDQN.py`):
+//! PyTorch's default `nn.Linear` initialisation, Xavier uniform with a zero bias, and
+//! plain uniform draws.
 
 use rand::Rng as _;
 

@@ -1,7 +1,7 @@
 //! The fully connected layer `y = x W + b` over a flat parameter slice.
 
+use super::activation::Activation;
 use super::matmul::{matmul, Op};
-use super::mlp::Activation;
 
 /// A fully connected layer from `inp` to `out` features, whose parameters live in a
 /// network's flat parameter vector at `offset`: first the weights `W` as an
@@ -135,20 +135,17 @@ impl Linear {
 mod tests {
     use super::*;
     use crate::nn::gradcheck::{assert_close, numeric_grad};
+    use crate::nn::reference::RefMlp;
     use rand::Rng as _;
 
-    fn reference(l: &Linear, p: &[f64], x: &[f64], n: usize) -> Vec<f64> {
-        let mut y = vec![0.0; n * l.out];
-        for r in 0..n {
-            for o in 0..l.out {
-                let mut s = p[l.offset + l.inp * l.out + o];
-                for i in 0..l.inp {
-                    s += x[r * l.inp + i] * p[l.offset + i * l.out + o];
-                }
-                y[r * l.out + o] = s;
-            }
-        }
-        y
+    /// The layer as a one-layer reference MLP over the parameters from `off` on.
+    fn reference(inp: usize, out: usize, off: usize, p: &[f64], x: &[f64], n: usize) -> Vec<f64> {
+        let net = RefMlp {
+            sizes: &[inp, out],
+            hidden: Activation::Identity,
+            output: Activation::Identity,
+        };
+        net.forward(&p[off..], x, n, None)
     }
 
     #[test]
@@ -166,14 +163,14 @@ mod tests {
         let p64: Vec<f64> = p.iter().map(|&v| f64::from(v)).collect();
         let x64: Vec<f64> = x.iter().map(|&v| f64::from(v)).collect();
         let u64_: Vec<f64> = u.iter().map(|&v| f64::from(v)).collect();
-        for (a, b) in y.iter().zip(reference(&l, &p64, &x64, n)) {
+        for (a, b) in y.iter().zip(reference(inp, out, off, &p64, &x64, n)) {
             assert!((f64::from(*a) - b).abs() < 1e-5);
         }
         let mut g = vec![0.0f32; total];
         let mut dx = vec![0.0f32; n * inp];
         l.backward(&p, &x, &u, n, &mut g, Some(&mut dx));
         let loss = |pp: &[f64], xx: &[f64]| -> f64 {
-            reference(&l, pp, xx, n)
+            reference(inp, out, off, pp, xx, n)
                 .iter()
                 .zip(&u64_)
                 .map(|(a, b)| a * b)

@@ -1,56 +1,12 @@
-//! Multilayer perceptrons with explicit forward and backward passes, activations and
-//! dropout, over preallocated workspaces.
+//! Multilayer perceptrons with explicit forward and backward passes and dropout, over
+//! preallocated workspaces. The activations live in [`super::activation`];
+//! [`Activation`] is re-exported here.
 
 use rand::RngCore as _;
 
+pub use super::activation::Activation;
 use super::linear::Linear;
 use crate::rng::Rng;
-
-/// An elementwise activation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Activation {
-    /// `f(z) = z`.
-    Identity,
-    /// `f(z) = max(z, 0)` (derivative 0 at 0, as PyTorch).
-    Relu,
-    /// `f(z) = tanh(z)`.
-    Tanh,
-}
-
-impl Activation {
-    /// Applies the activation in place.
-    pub fn apply(self, x: &mut [f32]) {
-        match self {
-            Activation::Identity => {}
-            Activation::Relu => {
-                for v in x {
-                    *v = v.max(0.0);
-                }
-            }
-            Activation::Tanh => {
-                for v in x {
-                    *v = super::simd::tanh(*v);
-                }
-            }
-        }
-    }
-
-    /// The derivative `f'(z)` expressed through the output `y = f(z)`.
-    #[inline]
-    pub fn derivative_from_output(self, y: f32) -> f32 {
-        match self {
-            Activation::Identity => 1.0,
-            Activation::Relu => {
-                if y > 0.0 {
-                    1.0
-                } else {
-                    0.0
-                }
-            }
-            Activation::Tanh => 1.0 - y * y,
-        }
-    }
-}
 
 /// Inverted dropout: in training, each unit is zeroed with probability `p` and the
 /// survivors are scaled by `1 / (1 - p)` (PyTorch's `nn.Dropout`).
@@ -357,38 +313,21 @@ impl Mlp {
 mod tests {
     use super::*;
     use crate::nn::gradcheck::{assert_close, numeric_grad};
+    use crate::nn::reference::RefMlp;
     use rand::Rng as _;
 
-    /// Independent f64 forward of the same network, with a fixed dropout mask for
-    /// hidden layer 0 (multipliers; `None` = no dropout).
+    /// The f64 reference forward of the same architecture, with a fixed dropout mask
+    /// for hidden layer 0 (multipliers; `None` = no dropout).
     fn reference(net: &Mlp, p: &[f64], x: &[f64], n: usize, mask0: Option<&[f32]>) -> Vec<f64> {
-        let nl = net.layers().len();
-        let mut h = x.to_vec();
-        for (l, layer) in net.layers().iter().enumerate() {
-            let mut y = vec![0.0; n * layer.out];
-            for r in 0..n {
-                for o in 0..layer.out {
-                    let mut s = p[layer.offset + layer.inp * layer.out + o];
-                    for i in 0..layer.inp {
-                        s += h[r * layer.inp + i] * p[layer.offset + i * layer.out + o];
-                    }
-                    let act = if l + 1 == nl { net.output } else { net.hidden };
-                    s = match act {
-                        Activation::Identity => s,
-                        Activation::Relu => s.max(0.0),
-                        Activation::Tanh => s.tanh(),
-                    };
-                    if l == 0 {
-                        if let Some(m) = mask0 {
-                            s *= f64::from(m[r * layer.out + o]);
-                        }
-                    }
-                    y[r * layer.out + o] = s;
-                }
-            }
-            h = y;
-        }
-        h
+        let sizes: Vec<usize> = std::iter::once(net.in_dim())
+            .chain(net.layers().iter().map(|l| l.out))
+            .collect();
+        let r = RefMlp {
+            sizes: &sizes,
+            hidden: net.hidden,
+            output: net.output,
+        };
+        r.forward(p, x, n, mask0)
     }
 
     fn check(net: &Mlp, dropout: bool, seed: u64) {

@@ -1,5 +1,5 @@
 //! Neural-network pieces written out by hand over the `gemm` crate's matrix kernels:
-//! [`linear::Linear`] layers, activations ([`mlp::Activation`]), dropout, the
+//! [`linear::Linear`] layers, activations ([`activation::Activation`]), dropout, the
 //! [`mlp::Mlp`] multilayer perceptron with explicit forward and backward passes (the
 //! backward also yields the gradient with respect to the network input, for critics),
 //! the RBF centroid head of RBFDQN ([`rbf`]), the MSE loss, the RMSprop and Adam
@@ -14,6 +14,7 @@
 //! forward and backward passes allocate nothing themselves (the `gemm` kernels may use
 //! small internal packing buffers).
 
+pub mod activation;
 pub mod gradcheck;
 pub mod init;
 pub mod linear;
@@ -21,10 +22,13 @@ pub mod matmul;
 pub mod mlp;
 pub mod optim;
 pub mod rbf;
+#[cfg(test)]
+pub(crate) mod reference;
 pub mod simd;
 
+pub use activation::Activation;
 pub use linear::Linear;
-pub use mlp::{Activation, Mlp, MlpWork};
+pub use mlp::{Mlp, MlpWork};
 pub use optim::{polyak, Adam, RmsProp};
 
 /// Mean squared error `mean((pred - target)^2)` over `pred.len()` values; writes the
