@@ -1,0 +1,214 @@
+//! The agent's two networks and their forward and backward helpers.
+//!
+//! [`Networks`] holds the architecture (the value and location [`Mlp`]s) and the few
+//! settings the heads need (action bound, N, A, beta); the flat parameters live apart
+//! in [`Params`], one value/location pair used three times by the agent (online,
+//! target, gradient), so every helper works with either the online or the target set.
+//! [`Work`] holds the preallocated buffers of one batch capacity.
+//!
+//! Architecture (the authors' release, `rbfdqn/RBFDQN.py`): value
+//! `S -> H (x value_layers) -> N` with ReLU hidden layers and a linear output;
+//! location `S -> H`, dropout, ReLU, `H -> N * A`, tanh, times the action bound.
+
+use super::RbfdqnConfig;
+use crate::nn::init;
+use crate::nn::rbf::{self, RbfShape};
+use crate::nn::{Activation, Mlp, MlpWork};
+use crate::rng::Rng;
+
+/// Flat parameters (or gradients) of the value and the location network.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Params {
+    /// Value network, [`Networks::value`]'s layout.
+    pub(super) value: Vec<f32>,
+    /// Location network, [`Networks::loc`]'s layout.
+    pub(super) loc: Vec<f32>,
+}
+
+/// The value and location networks, without their parameters.
+#[derive(Debug, Clone)]
+pub(super) struct Networks {
+    /// Value network `S -> N`.
+    pub(super) value: Mlp,
+    /// Location network `S -> N * A` (tanh output, before the bound scaling).
+    pub(super) loc: Mlp,
+    action_bound: Vec<f32>,
+    centroids: usize,
+    act_dim: usize,
+    temperature: f32,
+}
+
+/// Buffers for one batch capacity.
+#[derive(Debug, Clone)]
+pub(super) struct Work {
+    pub(super) cap: usize,
+    pub(super) value: MlpWork,
+    pub(super) loc: MlpWork,
+    /// `cap * N * A` centroids (bound-scaled).
+    pub(super) centroids: Vec<f32>,
+    /// `cap * N` values.
+    pub(super) values: Vec<f32>,
+    /// `cap * N` Q at the centroids.
+    pub(super) q: Vec<f32>,
+    pub(super) dist: Vec<f32>,
+    pub(super) weights: Vec<f32>,
+    pub(super) qsa: Vec<f32>,
+    pub(super) y: Vec<f32>,
+    pub(super) rewards: Vec<f32>,
+    pub(super) bonus: Vec<f32>,
+    pub(super) dq: Vec<f32>,
+    pub(super) d_values: Vec<f32>,
+    pub(super) d_centroids: Vec<f32>,
+    pub(super) scratch: Vec<f32>,
+}
+
+impl Networks {
+    /// The architecture of a (validated) configuration.
+    pub(super) fn new(cfg: &RbfdqnConfig) -> Self {
+        let (s, a, h, k) = (cfg.obs_dim, cfg.act_dim, cfg.hidden, cfg.centroids);
+        let mut sizes = vec![s];
+        sizes.extend(std::iter::repeat_n(h, cfg.value_layers));
+        sizes.push(k);
+        let value = Mlp::new(&sizes, Activation::Relu, Activation::Identity);
+        let loc = Mlp::new(&[s, h, k * a], Activation::Relu, Activation::Tanh)
+            .with_dropout(0, cfg.dropout);
+        Networks {
+            value,
+            loc,
+            action_bound: cfg.action_bound.clone(),
+            centroids: k,
+            act_dim: a,
+            temperature: cfg.temperature,
+        }
+    }
+
+    /// The release's initialisation from `rng`: PyTorch's default for every value
+    /// layer, then Xavier uniform with a zero bias for the first location layer and
+    /// `U(-0.1, 0.1)` weights, `U(-1, 1)` bias for the last.
+    pub(super) fn init_params(&self, rng: &mut Rng) -> Params {
+        let mut value = vec![0.0; self.value.n_params()];
+        for l in self.value.layers() {
+            init::torch_default(rng, l, &mut value);
+        }
+        let mut loc = vec![0.0; self.loc.n_params()];
+        init::xavier_uniform_zero_bias(rng, &self.loc.layers()[0], &mut loc);
+        init::uniform_layer(rng, &self.loc.layers()[1], &mut loc, 0.1, 1.0);
+        Params { value, loc }
+    }
+
+    /// All-zero parameters (a gradient buffer).
+    pub(super) fn zero_params(&self) -> Params {
+        Params {
+            value: vec![0.0; self.value.n_params()],
+            loc: vec![0.0; self.loc.n_params()],
+        }
+    }
+
+    /// A workspace for batches of up to `cap` states.
+    pub(super) fn work(&self, cap: usize) -> Work {
+        let (k, d) = (self.centroids, self.act_dim);
+        Work {
+            cap,
+            value: self.value.work(cap),
+            loc: self.loc.work(cap),
+            centroids: vec![0.0; cap * k * d],
+            values: vec![0.0; cap * k],
+            q: vec![0.0; cap * k],
+            dist: vec![0.0; cap * k],
+            weights: vec![0.0; cap * k],
+            qsa: vec![0.0; cap],
+            y: vec![0.0; cap],
+            rewards: vec![0.0; cap],
+            bonus: vec![0.0; cap],
+            dq: vec![0.0; cap],
+            d_values: vec![0.0; cap * k],
+            d_centroids: vec![0.0; cap * k * d],
+            scratch: vec![0.0; rbf::centroid_scratch_len(k)],
+        }
+    }
+
+    /// The RBF head's shape for `n` states.
+    pub(super) fn shape(&self, n: usize) -> RbfShape {
+        RbfShape {
+            n,
+            k: self.centroids,
+            d: self.act_dim,
+            beta: self.temperature,
+        }
+    }
+
+    /// Centroids, values (+ bias) and Q at every centroid of `n` states with the given
+    /// parameters, without dropout, into `w.centroids`, `w.values`, `w.q`.
+    pub(super) fn centroid_q(&self, p: &Params, x: &[f32], n: usize, bias: f32, w: &mut Work) {
+        self.centroids_into(p, x, n, w, None);
+        self.values_into(p, x, n, w);
+        rbf::centroid_values(
+            self.shape(n),
+            &w.centroids,
+            &w.values,
+            bias,
+            &mut w.q,
+            &mut w.scratch,
+        );
+    }
+
+    /// Location forward (dropout only with `rng`) and bound scaling into
+    /// `w.centroids` (`n * N * A`).
+    pub(super) fn centroids_into(
+        &self,
+        p: &Params,
+        x: &[f32],
+        n: usize,
+        w: &mut Work,
+        rng: Option<&mut Rng>,
+    ) {
+        let d = self.act_dim;
+        let t = self.loc.forward(&p.loc, x, n, &mut w.loc, rng);
+        for (o, ti) in w.centroids[..t.len()]
+            .chunks_exact_mut(d)
+            .zip(t.chunks_exact(d))
+        {
+            for ((oo, &tt), &b) in o.iter_mut().zip(ti).zip(&self.action_bound) {
+                *oo = tt * b;
+            }
+        }
+    }
+
+    /// Value forward into `w.values` (`n * N`).
+    pub(super) fn values_into(&self, p: &Params, x: &[f32], n: usize, w: &mut Work) {
+        let k = self.centroids;
+        let v = self.value.forward(&p.value, x, n, &mut w.value, None);
+        w.values[..n * k].copy_from_slice(v);
+    }
+
+    /// Backward of both networks after [`Networks::centroids_into`] and
+    /// [`Networks::values_into`] on the same `x`, `n` and workspace, given the RBF
+    /// head's `w.d_values` and `w.d_centroids` (the latter is scaled in place by the
+    /// action bound, the derivative of a centroid by its tanh output); overwrites `g`.
+    pub(super) fn backward(&self, p: &Params, x: &[f32], n: usize, w: &mut Work, g: &mut Params) {
+        let (k, d) = (self.centroids, self.act_dim);
+        for dc in w.d_centroids[..n * k * d].chunks_exact_mut(d) {
+            for (gg, &b) in dc.iter_mut().zip(&self.action_bound) {
+                *gg *= b;
+            }
+        }
+        self.value.backward(
+            &p.value,
+            x,
+            n,
+            &mut w.value,
+            &w.d_values[..n * k],
+            &mut g.value,
+            None,
+        );
+        self.loc.backward(
+            &p.loc,
+            x,
+            n,
+            &mut w.loc,
+            &w.d_centroids[..n * k * d],
+            &mut g.loc,
+            None,
+        );
+    }
+}
