@@ -216,7 +216,7 @@ fn bad_settings_fail_cleanly_before_creating_a_folder() {
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
     assert!(
-        e.contains("explore.epsilon") && e.contains("-1") && e.contains("[0, inf]"),
+        e.contains("explore.epsilon") && e.contains("-1") && e.contains("[0, inf)"),
         "{e}"
     );
     assert!(!e.contains("panicked"), "{e}");
@@ -348,7 +348,7 @@ fn rollout_stops_at_the_end_of_the_episode_and_checks_its_inputs() {
     let bad = write(tmp.path(), "c.csv", "0.1,0.2\n0.1,abc\n");
     let o = doie(&["rollout", "--task", "pointmaze", "--actions", &bad]);
     assert!(
-        stderr(&o).contains("line 2") && stderr(&o).contains("abc"),
+        stderr(&o).contains("row 2") && stderr(&o).contains("abc"),
         "{}",
         stderr(&o)
     );

@@ -1,9 +1,11 @@
 //! Configuration validation: unknown keys, wrong types and out-of-range values are
 //! rejected with a message naming the key, the value and what is allowed.
 
-use doie::experiment::config::{parse_override, Policy};
-use doie::experiment::presets::{Profile, METHODS};
+use doie::choice::canonical_names;
+use doie::experiment::presets::Profile;
+use doie::experiment::settings::{parse_override, Method, Policy};
 use doie::experiment::settings_for;
+use doie::explore::knownness::Kernel;
 
 fn err(task: &str, method: &str, sets: &[&str]) -> String {
     let o: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -16,9 +18,9 @@ fn err(task: &str, method: &str, sets: &[&str]) -> String {
 #[test]
 fn every_preset_of_the_base_tasks_validates() {
     for task in ["pointmaze", "mountaincar"] {
-        for m in METHODS {
+        for m in canonical_names::<Method>() {
             let r = settings_for(task, m, Profile::Paper, None, &[]);
-            let shaped = matches!(*m, "doie-shaped" | "doie-antishaped" | "reward-shaping");
+            let shaped = matches!(m, "doie-shaped" | "doie-antishaped" | "reward-shaping");
             if task == "pointmaze" && shaped {
                 assert!(r.is_err(), "{task}/{m} should be rejected");
             } else {
@@ -31,22 +33,22 @@ fn every_preset_of_the_base_tasks_validates() {
 #[test]
 fn presets_carry_the_papers_numbers() {
     let s = settings_for("pointmaze", "doie", Profile::Paper, None, &[]).unwrap();
-    assert_eq!(s.run.episodes, 2000);
-    assert_eq!(s.agent.centroids, 30);
-    assert_eq!(s.agent.temperature, 0.2);
-    assert_eq!(s.explore.d0, 0.1);
-    assert_eq!(s.explore.epsilon, 0.001);
-    assert_eq!(s.explore.alpha, 0.01);
-    assert_eq!(s.explore.bound_scale, vec![0.1, 0.1]);
-    assert_eq!(s.env.max_episode_steps, 50);
-    assert_eq!(s.agent.policy, Policy::EGreedy { decay: 2.75 });
+    assert_eq!(s.run().episodes, 2000);
+    assert_eq!(s.agent().centroids, 30);
+    assert_eq!(s.agent().temperature, 0.2);
+    assert_eq!(s.explore().d0, 0.1);
+    assert_eq!(s.explore().epsilon, 0.001);
+    assert_eq!(s.explore().alpha, 0.01);
+    assert_eq!(s.bound_scale(), vec![0.1, 0.1]);
+    assert_eq!(s.env().max_episode_steps, 50);
+    assert_eq!(s.policy(), Policy::EGreedy { decay: 2.75 });
     let p = settings_for("mountaincar", "doie", Profile::Paper, None, &[]).unwrap();
     let r = settings_for("mountaincar", "doie", Profile::Release, None, &[]).unwrap();
-    assert_eq!(p.explore.d0, 0.3);
-    assert_eq!(r.explore.d0, 0.25);
-    assert_eq!(p.run.updates_per_episode, 1000);
-    assert_eq!(r.run.updates_per_episode, 200);
-    assert_eq!(p.env.max_episode_steps, 80);
+    assert_eq!(p.explore().d0, 0.3);
+    assert_eq!(r.explore().d0, 0.25);
+    assert_eq!(p.run().updates_per_episode, 1000);
+    assert_eq!(r.run().updates_per_episode, 200);
+    assert_eq!(p.env().max_episode_steps, 80);
 }
 
 #[test]
@@ -59,11 +61,11 @@ fn overrides_apply_with_types() {
         "agent.centroids=7".to_string(),
     ];
     let s = settings_for("pointmaze", "doie", Profile::Paper, None, &o).unwrap();
-    assert_eq!(s.explore.d0, 0.5);
-    assert_eq!(s.explore.kernel, "normal");
-    assert_eq!(s.explore.bound_scale, vec![0.2, 0.3]);
-    assert!(!s.run.save_visited);
-    assert_eq!(s.agent.centroids, 7);
+    assert_eq!(s.explore().d0, 0.5);
+    assert_eq!(s.explore().kernel, Kernel::Normal);
+    assert_eq!(s.bound_scale(), vec![0.2, 0.3]);
+    assert!(!s.run().save_visited);
+    assert_eq!(s.agent().centroids, 7);
     // A scalar bound scale broadcasts to the state dimension.
     let s = settings_for(
         "pointmaze",
@@ -73,7 +75,7 @@ fn overrides_apply_with_types() {
         &["explore.bound_scale=2".into()],
     )
     .unwrap();
-    assert_eq!(s.explore.bound_scale, vec![2.0, 2.0]);
+    assert_eq!(s.bound_scale(), vec![2.0, 2.0]);
 }
 
 #[test]
@@ -93,11 +95,25 @@ fn unknown_keys_are_named_with_suggestions() {
 fn wrong_types_and_ranges_are_rejected_with_what_is_allowed() {
     let e = err("pointmaze", "doie", &["explore.epsilon=-0.1"]);
     assert!(
-        e.contains("explore.epsilon") && e.contains("-0.1") && e.contains("[0, inf]"),
+        e.contains("explore.epsilon") && e.contains("-0.1") && e.contains("[0, inf)"),
         "{e}"
     );
     let e = err("pointmaze", "doie", &["explore.d0=0"]);
-    assert!(e.contains("explore.d0") && e.contains("(0, inf]"), "{e}");
+    assert!(e.contains("explore.d0") && e.contains("(0, inf)"), "{e}");
+    // No clipping is a value of its own.
+    assert!(settings_for(
+        "pointmaze",
+        "doie",
+        Profile::Paper,
+        None,
+        &["agent.reward_clip=inf".into()]
+    )
+    .is_ok());
+    let e = err("pointmaze", "doie", &["agent.temperature=0"]);
+    assert!(
+        e.contains("agent.temperature") && e.contains("(0, inf)"),
+        "{e}"
+    );
     let e = err("pointmaze", "doie", &["agent.centroids=2.5"]);
     assert!(
         e.contains("agent.centroids") && e.contains("integer"),
@@ -125,6 +141,19 @@ fn inconsistent_settings_are_rejected() {
     assert!(e.contains("nowhere") && e.contains("pointmaze"), "{e}");
     let e = err("pointmaze", "magic", &[]);
     assert!(e.contains("magic") && e.contains("doie-shaped"), "{e}");
+    // Overrides may not change the task or method the run is filed under.
+    let e = err("pointmaze", "doie", &["run.task=mountaincar"]);
+    assert!(e.contains("--task"), "{e}");
+    let e = err("pointmaze", "doie", &["run.method=opt-bias"]);
+    assert!(e.contains("--method"), "{e}");
+    // Enum settings have no fallback: an unknown name is an error listing the names.
+    let e = err("pointmaze", "doie", &["noise.kind=loud"]);
+    assert!(
+        e.contains("noise.kind") && e.contains("e_greedy, gaussian, greedy"),
+        "{e}"
+    );
+    let e = err("mountaincar", "doie", &["explore.q_max_shape=shaping"]);
+    assert!(e.contains("shaped, shaped-strict, antishaped"), "{e}");
 }
 
 #[test]
@@ -143,7 +172,7 @@ fn config_files_are_validated_too() {
     let p = dir.path().join("c.toml");
     std::fs::write(&p, "[explore]\nd0 = 0.7\n").unwrap();
     let s = settings_for("pointmaze", "doie", Profile::Paper, Some(&p), &[]).unwrap();
-    assert_eq!(s.explore.d0, 0.7);
+    assert_eq!(s.explore().d0, 0.7);
     std::fs::write(&p, "[explore]\nd0 = \"big\"\n").unwrap();
     let e = settings_for("pointmaze", "doie", Profile::Paper, Some(&p), &[])
         .unwrap_err()
@@ -171,4 +200,11 @@ fn config_files_are_validated_too() {
     std::fs::write(&p, s.to_toml()).unwrap();
     let s2 = settings_for("mountaincar", "doie", Profile::Paper, Some(&p), &[]).unwrap();
     assert_eq!(s, s2);
+    // Old key names still work in files, with a note naming the new one.
+    std::fs::write(&p, "[agent]\nbatch_size = 64\npolicy = \"greedy\"\n").unwrap();
+    let s = settings_for("pointmaze", "doie", Profile::Paper, Some(&p), &[]).unwrap();
+    assert_eq!(s.replay().batch_size, 64);
+    assert_eq!(s.policy(), Policy::Greedy);
+    assert!(s.notes().iter().any(|n| n.contains("replay.batch_size")));
+    assert!(s.notes().iter().any(|n| n.contains("noise.kind")));
 }

@@ -14,7 +14,7 @@ pub mod wrappers;
 pub mod dmc;
 
 /// Static description of a task: dimensions, bounds, episode limit.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EnvSpec {
     /// Task name as used on the command line (`pointmaze`, `mountaincar`, ...).
     pub name: String,
@@ -36,6 +36,20 @@ pub struct EnvSpec {
     pub goal_directed: bool,
     /// Names of the state coordinates accepted by [`Env::set_state`] (for messages).
     pub state_names: Vec<String>,
+    /// Tasks on a plane (PointMaze): the floor plan that coverage grids, visitation
+    /// maps and knownness maps are drawn on. `None` elsewhere.
+    pub floor_plan: Option<FloorPlan>,
+}
+
+/// A 2-D task's floor: the first two state coordinates are a position in `extent`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FloorPlan {
+    /// `[x_min, x_max, y_min, y_max]` of the reachable area.
+    pub extent: [f64; 4],
+    /// Wall segments `[x0, y0, x1, y1]`.
+    pub walls: Vec<[f64; 4]>,
+    /// Cells per side of the coverage grid over `extent` (the paper: 40).
+    pub coverage_cells: usize,
 }
 
 /// Result of one environment step.
@@ -177,29 +191,100 @@ pub struct TaskOptions {
     pub settle_steps: usize,
 }
 
+/// The paper's tasks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Task {
+    /// The 10 x 10 maze with a point mass ([`point_maze`]).
+    PointMaze,
+    /// Gym's MountainCarContinuous ([`mountain_car`]).
+    MountainCar,
+    /// DeepMind Control Suite pendulum swingup (MuJoCo).
+    Pendulum,
+    /// DeepMind Control Suite acrobot swingup (MuJoCo).
+    Acrobot,
+    /// DeepMind Control Suite ball in cup catch (MuJoCo).
+    BallInCup,
+    /// DeepMind Control Suite hopper hop (MuJoCo).
+    Hopper,
+}
+
+crate::choices!(Task, "task", {
+    PointMaze = "pointmaze",
+    MountainCar = "mountaincar",
+    Pendulum = "pendulum",
+    Acrobot = "acrobot",
+    BallInCup = "ball_in_cup",
+    Hopper = "hopper",
+});
+
+impl Task {
+    /// Whether the task runs on MuJoCo (cargo feature `mujoco`).
+    pub fn is_mujoco(self) -> bool {
+        !matches!(self, Task::PointMaze | Task::MountainCar)
+    }
+
+    /// Whether this build can run the task.
+    pub fn is_available(self) -> bool {
+        !self.is_mujoco() || cfg!(feature = "mujoco")
+    }
+
+    /// Observation dimension (equal to the built environment's `spec().obs_dim`; a test
+    /// checks it), known without building the environment, so settings that depend on
+    /// it are checked before anything is built.
+    pub fn obs_dim(self) -> usize {
+        match self {
+            Task::PointMaze | Task::MountainCar => 2,
+            Task::Pendulum => 3,
+            Task::Acrobot => 6,
+            Task::BallInCup => 8,
+            Task::Hopper => 15,
+        }
+    }
+
+    /// Action dimension (equal to the built environment's `spec().act_dim`).
+    pub fn act_dim(self) -> usize {
+        match self {
+            Task::PointMaze | Task::BallInCup => 2,
+            Task::MountainCar | Task::Pendulum => 1,
+            Task::Acrobot => 1,
+            Task::Hopper => 4,
+        }
+    }
+}
+
+impl std::fmt::Display for Task {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(crate::choice::Choice::name(*self))
+    }
+}
+
+impl std::str::FromStr for Task {
+    type Err = EnvError;
+    fn from_str(s: &str) -> Result<Self, EnvError> {
+        <Task as crate::choice::Choice>::from_name(s).ok_or_else(|| EnvError::UnknownTask {
+            name: s.to_string(),
+            available: task_names().join(", "),
+        })
+    }
+}
+
 /// Names of all tasks, whether or not compiled in.
-pub const TASKS: &[&str] = &[
-    "pointmaze",
-    "mountaincar",
-    "pendulum",
-    "acrobot",
-    "ball_in_cup",
-    "hopper",
-];
+pub fn task_names() -> Vec<&'static str> {
+    crate::choice::canonical_names::<Task>()
+}
 
 /// Builds a task with its wrappers (frame skip, then time limit; MuJoCo tasks also
 /// settle).
 pub fn make_env(task: &str, opts: &TaskOptions) -> Result<Box<dyn Env>, EnvError> {
+    make_task(task.parse()?, opts)
+}
+
+/// [`make_env`] for a parsed task.
+pub fn make_task(task: Task, opts: &TaskOptions) -> Result<Box<dyn Env>, EnvError> {
     let base: Box<dyn Env> = match task {
-        "pointmaze" => Box::new(point_maze::PointMaze::new()),
-        "mountaincar" => Box::new(mountain_car::MountainCar::new()),
-        "pendulum" | "acrobot" | "ball_in_cup" | "hopper" => make_dmc(task, opts)?,
-        _ => {
-            return Err(EnvError::UnknownTask {
-                name: task.to_string(),
-                available: TASKS.join(", "),
-            })
-        }
+        Task::PointMaze => Box::new(point_maze::PointMaze::new()),
+        Task::MountainCar => Box::new(mountain_car::MountainCar::new()),
+        _ => make_dmc(crate::choice::Choice::name(task), opts)?,
     };
     let skipped: Box<dyn Env> = if opts.frame_skip > 1 {
         Box::new(wrappers::FrameSkip::new(base, opts.frame_skip))

@@ -68,6 +68,7 @@ impl MountainCar {
                 max_episode_steps: DEFAULT_MAX_STEPS,
                 goal_directed: true,
                 state_names: vec!["position".into(), "speed".into()],
+                floor_plan: None,
             },
             rng: seeded(0),
             position: -0.5,

@@ -49,7 +49,7 @@
 
 use rand::Rng as _;
 
-use super::{check_state, Env, EnvError, EnvSpec, StepResult};
+use super::{check_state, Env, EnvError, EnvSpec, FloorPlan, StepResult};
 use crate::rng::Rng;
 
 /// Number of cells per side.
@@ -58,6 +58,8 @@ pub const SIZE: usize = 10;
 pub const EXTENT_LOW: f64 = -0.5;
 /// Upper bound of the maze's extent on both axes.
 pub const EXTENT_HIGH: f64 = 9.5;
+/// Cells per side of the paper's coverage grid over the maze (figure 2: 40 x 40).
+pub const COVERAGE_CELLS: usize = 40;
 /// The goal point.
 pub const GOAL: [f64; 2] = [9.0, 9.0];
 /// Success when the Euclidean distance to [`GOAL`] is at most this.
@@ -508,6 +510,16 @@ impl PointMaze {
     /// A new maze (generator seeded with 0 until the first seeded reset), placed at the
     /// centre of the start cell.
     pub fn new() -> Self {
+        let map = MazeMap::square_large();
+        let floor_plan = FloorPlan {
+            extent: [EXTENT_LOW, EXTENT_HIGH, EXTENT_LOW, EXTENT_HIGH],
+            walls: map
+                .walls()
+                .iter()
+                .map(|w| [w.a[0], w.a[1], w.b[0], w.b[1]])
+                .collect(),
+            coverage_cells: COVERAGE_CELLS,
+        };
         PointMaze {
             spec: EnvSpec {
                 name: "pointmaze".into(),
@@ -520,8 +532,9 @@ impl PointMaze {
                 max_episode_steps: DEFAULT_MAX_STEPS,
                 goal_directed: true,
                 state_names: vec!["x".into(), "y".into()],
+                floor_plan: Some(floor_plan),
             },
-            map: MazeMap::square_large(),
+            map,
             rng: seeded(0),
             pos: [0.0, 0.0],
         }

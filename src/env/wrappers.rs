@@ -123,6 +123,7 @@ mod tests {
                     max_episode_steps: usize::MAX,
                     goal_directed: false,
                     state_names: vec!["x".into()],
+                    floor_plan: None,
                 },
                 x: 0.0,
             }

@@ -2,16 +2,16 @@
 
 use crate::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use crate::agent::{random::RandomAgent, Agent};
-use crate::env::{make_env, Env, EnvError, EnvSpec};
+use crate::env::{Env, EnvError, EnvSpec};
 use crate::explore::doie::DoieExplorer;
-use crate::explore::knownness::{DoieConfig, IndexKind, Kernel, ScalingMode};
+use crate::explore::knownness::{DoieConfig, IndexKind};
 use crate::explore::opt_bias::OptBias;
-use crate::explore::q_max::{QMax, QMaxKind};
-use crate::explore::reward_shaping::{Potential, RewardShaping};
+use crate::explore::q_max::QMax;
+use crate::explore::reward_shaping::RewardShaping;
 use crate::explore::{none::NoExplorer, Explorer};
 use crate::rng;
 
-use super::config::Settings;
+use super::settings::{AgentKind, ExploreKind, Settings};
 
 /// Errors while building a run's pieces.
 #[derive(Debug, thiserror::Error)]
@@ -26,18 +26,19 @@ pub enum BuildError {
 
 /// Builds the task with its wrappers.
 pub fn build_env(s: &Settings) -> Result<Box<dyn Env>, BuildError> {
-    Ok(make_env(&s.run.task, &s.task_options())?)
+    Ok(crate::env::make_task(s.task(), &s.task_options())?)
 }
 
 /// Builds the agent for a task.
 pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, BuildError> {
-    match s.agent.kind.as_str() {
-        "random" => Ok(Box::new(RandomAgent::new(
+    let seed = s.run().seed;
+    match s.agent().kind {
+        AgentKind::Random => Ok(Box::new(RandomAgent::new(
             &spec.action_low,
             &spec.action_high,
-            rng::stream(s.run.seed, "random-agent"),
+            rng::stream(seed, "random-agent"),
         ))),
-        "rbfdqn" => {
+        AgentKind::Rbfdqn => {
             let mut bound = Vec::with_capacity(spec.act_dim);
             for (lo, hi) in spec.action_low.iter().zip(&spec.action_high) {
                 if (lo + hi).abs() > 1e-9 {
@@ -48,7 +49,7 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
                 }
                 bound.push(*hi as f32);
             }
-            let a = &s.agent;
+            let a = s.agent();
             let agent = Rbfdqn::try_new(RbfdqnConfig {
                 obs_dim: spec.obs_dim,
                 act_dim: spec.act_dim,
@@ -63,80 +64,62 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
                 tau: a.tau as f32,
                 gamma: a.gamma as f32,
                 reward_clip: a.reward_clip as f32,
-                batch_size: a.batch_size,
-                seed: rng::splitmix(s.run.seed ^ 0x5eed_a9e7),
+                batch_size: s.replay().batch_size,
+                seed: rng::splitmix(seed ^ 0x5eed_a9e7),
             })
             .map_err(|err| BuildError::Invalid(err.to_string()))?;
             Ok(Box::new(agent))
         }
-        other => Err(BuildError::Invalid(format!("unknown agent kind '{other}'"))),
     }
 }
 
 /// The DOIE settings of a run (knownness and blend), validated by the knownness
 /// module against the task's dimensions.
-pub fn doie_config(s: &Settings) -> Result<DoieConfig, BuildError> {
-    let e = &s.explore;
-    let kernel: Kernel =
-        e.kernel
-            .parse()
-            .map_err(|err: crate::explore::knownness::kernel::UnknownKernel| {
-                BuildError::Invalid(err.to_string())
-            })?;
-    Ok(DoieConfig {
+pub fn doie_config(s: &Settings) -> DoieConfig {
+    let e = s.explore();
+    DoieConfig {
         d0: e.d0,
         epsilon: e.epsilon,
         alpha: e.alpha,
-        kernel,
-        scaling: if e.scaling == "adaptive" {
-            ScalingMode::Adaptive
-        } else {
-            ScalingMode::Fixed
-        },
-        bound_scale: e.bound_scale.clone(),
+        kernel: e.kernel,
+        scaling: e.scaling,
+        bound_scale: s.bound_scale().to_vec(),
         action_bound_scale: None,
         clip_targets: e.clip_targets,
         min_points: e.min_points as u64,
         delta: 1e-6,
         index: IndexKind::Auto,
-    })
+    }
 }
 
 /// The `Q_max` provider of a run.
 pub fn q_max_provider(s: &Settings) -> Box<dyn QMax> {
-    let kind = match s.explore.q_max_shape.as_str() {
-        "shaped" => QMaxKind::Shaping,
-        "shaped-strict" => QMaxKind::ShapingStrict,
-        "antishaped" => QMaxKind::AntiShaping,
-        _ => QMaxKind::Constant,
-    };
-    kind.build(s.explore.q_max as f32, s.agent.gamma as f32)
+    s.explore()
+        .q_max_shape
+        .build(s.explore().q_max as f32, s.agent().gamma as f32)
 }
 
 /// Builds the explorer.
 pub fn build_explorer(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Explorer>, BuildError> {
-    let e = &s.explore;
-    match e.kind.as_str() {
-        "none" => Ok(Box::new(NoExplorer)),
-        "doie" => {
-            let cfg = doie_config(s)?;
-            let x = DoieExplorer::new(&cfg, spec.obs_dim, spec.act_dim, q_max_provider(s))
-                .map_err(|err| BuildError::Invalid(err.to_string()))?;
+    let e = s.explore();
+    match e.kind {
+        ExploreKind::None => Ok(Box::new(NoExplorer)),
+        ExploreKind::Doie => {
+            let x = DoieExplorer::new(
+                &doie_config(s),
+                spec.obs_dim,
+                spec.act_dim,
+                q_max_provider(s),
+            )
+            .map_err(|err| BuildError::Invalid(err.to_string()))?;
             Ok(Box::new(x))
         }
-        "opt_bias" => Ok(Box::new(OptBias::new(e.q_max as f32))),
-        "reward_shaping" => {
-            let mut r = RewardShaping::new(s.agent.gamma as f32);
+        ExploreKind::OptBias => Ok(Box::new(OptBias::new(e.q_max as f32))),
+        ExploreKind::RewardShaping => {
+            let mut r = RewardShaping::new(s.agent().gamma as f32);
             r.alpha = e.shaping_alpha as f32;
-            r.potential = if e.shaping_potential == "paper" {
-                Potential::PaperLiteral
-            } else {
-                Potential::Progress
-            };
+            r.potential = e.shaping_potential;
             Ok(Box::new(r))
         }
-        other => Err(BuildError::Invalid(format!(
-            "unknown explorer kind '{other}'"
-        ))),
     }
 }

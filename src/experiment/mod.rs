@@ -1,24 +1,138 @@
-//! Experiments: presets and validated configuration ([`presets`], [`config`]), the
-//! factories that turn settings into pieces ([`build`]), the training loop
-//! ([`train`]) and the run folder ([`run_dir`]).
+//! Experiments: the typed settings model ([`settings`]) and the presets that fill it
+//! ([`presets`]), the factories that turn settings into pieces ([`build`]), the
+//! training loop ([`train`]), a whole run into its folder ([`train_run`]), the
+//! progress bar ([`progress`]), stepping a task by hand ([`rollout`]) and sweeps over
+//! seeds ([`sweep`]).
 
 pub mod build;
-pub mod config;
+pub mod listing;
 pub mod presets;
-pub mod report;
-pub mod run_dir;
+pub mod progress;
+pub mod rollout;
+pub mod settings;
 pub mod sweep;
 pub mod train;
 
-pub use config::{ConfigError, Settings};
-pub use train::{MetricsRow, Summary, Trainer};
+pub use settings::{ConfigError, Method, Settings, UncheckedSettings};
+pub use train::{TrainError, Trainer};
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
+use crate::choice::Choice;
+use crate::env::Task;
+use crate::metrics::{Sink, Summary};
+use crate::runs::{run_path, RunDir};
 use presets::Profile;
 
-/// Builds checked settings for a task and method: presets, then an optional config
-/// file, then `key=value` overrides, then validation.
+/// Where a run's settings come from: task and method (from flags, else from the
+/// config file), the preset profile, an optional config file and `key=value`
+/// overrides, applied in that order over the presets.
+#[derive(Debug, Clone, Default)]
+pub struct SettingsRequest {
+    /// Task name (None: the config file's `run.task`).
+    pub task: Option<String>,
+    /// Method name (None: the config file's `run.method`).
+    pub method: Option<String>,
+    /// Paper or release numbers.
+    pub profile: Profile,
+    /// A TOML config file applied over the presets.
+    pub config: Option<PathBuf>,
+    /// `run.seed`, applied after the file.
+    pub seed: Option<u64>,
+    /// `run.episodes`, applied after the file.
+    pub episodes: Option<u64>,
+    /// `key=value` overrides, applied last.
+    pub overrides: Vec<String>,
+}
+
+fn parse_name<C: Choice>(name: &str, key: &str) -> Result<C, ConfigError> {
+    C::parse_choice(name).map_err(|e| ConfigError::BadValue {
+        key: key.into(),
+        value: format!("\"{name}\""),
+        expected: format!("one of {}", e.allowed),
+    })
+}
+
+impl SettingsRequest {
+    /// Resolves and checks the settings. A task or method given both as a flag and in
+    /// the config file (or in an override) must agree.
+    pub fn resolve(&self) -> Result<Settings, ConfigError> {
+        let table = match &self.config {
+            Some(p) => Some(settings::read_file(p)?),
+            None => None,
+        };
+        let from_file = |key: &str| {
+            table
+                .as_ref()
+                .and_then(|t| settings::table_str(t, key).map(String::from))
+        };
+        let file_name = || {
+            self.config
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default()
+        };
+        let pick = |flag: &str, key: &str, given: &Option<String>, all: Vec<&str>| match (
+            given,
+            from_file(key),
+        ) {
+            (Some(g), Some(f)) if *g != f => Err(ConfigError::Inconsistent(format!(
+                "{flag} {g} disagrees with {key} = \"{f}\" in {}; give one or the other",
+                file_name()
+            ))),
+            (Some(g), _) => Ok(g.clone()),
+            (None, Some(f)) => Ok(f),
+            (None, None) => Err(ConfigError::Inconsistent(format!(
+                "{flag} is required (or a --config file with {key}); {}s: {}",
+                &flag[2..],
+                all.join(", ")
+            ))),
+        };
+        let task = pick(
+            "--task",
+            "run.task",
+            &self.task,
+            crate::choice::canonical_names::<Task>(),
+        )?;
+        let method = pick(
+            "--method",
+            "run.method",
+            &self.method,
+            crate::choice::canonical_names::<Method>(),
+        )?;
+        let task: Task = parse_name(&task, "run.task")?;
+        let method: Method = parse_name(&method, "run.method")?;
+        let mut s = presets::resolve(task, method, self.profile);
+        if let Some(t) = &table {
+            s.apply_table(t).map_err(|e| match e {
+                ConfigError::File { .. } => e,
+                other => ConfigError::File {
+                    path: file_name(),
+                    reason: other.to_string(),
+                },
+            })?;
+        }
+        if let Some(seed) = self.seed {
+            s.run.seed = seed;
+        }
+        if let Some(e) = self.episodes {
+            s.run.episodes = usize::try_from(e).unwrap_or(usize::MAX);
+        }
+        for o in &self.overrides {
+            s.apply_override(o)?;
+        }
+        if s.run.task != task || s.run.method != method {
+            return Err(ConfigError::Inconsistent(format!(
+                "the settings change the run's task or method ({} / {} -> {} / {}); choose them with --task and --method",
+                task, method, s.run.task, s.run.method
+            )));
+        }
+        s.check()
+    }
+}
+
+/// Checked settings for a task and method: presets, then an optional config file,
+/// then `key=value` overrides, then validation.
 pub fn settings_for(
     task: &str,
     method: &str,
@@ -26,18 +140,77 @@ pub fn settings_for(
     file: Option<&Path>,
     overrides: &[String],
 ) -> Result<Settings, ConfigError> {
-    let mut table = presets::resolve(task, method, profile)?;
-    if let Some(f) = file {
-        let t = config::read_file(f)?;
-        config::check_table(&t)?;
-        config::merge(&mut table, &t)?;
+    SettingsRequest {
+        task: Some(task.to_string()),
+        method: Some(method.to_string()),
+        profile,
+        config: file.map(Path::to_path_buf),
+        overrides: overrides.to_vec(),
+        ..SettingsRequest::default()
     }
-    for o in overrides {
-        let (k, v) = config::parse_override(o)?;
-        let mut one = toml::Table::new();
-        config::set_key(&mut one, &k, v)?;
-        config::check_table(&one)?;
-        config::merge(&mut table, &one)?;
+    .resolve()
+}
+
+/// Trains one run into `<out>/<task>/<method>/seed<seed>`: builds every piece first
+/// (so bad settings leave no folder), creates the folder (refusing an existing one
+/// unless `force`, which keeps the old one aside), and runs the schedule with
+/// `observer` seeing every episode. Returns the folder and the summary.
+pub fn train_run(
+    settings: Settings,
+    out: &Path,
+    force: bool,
+    observer: &mut dyn Sink,
+) -> Result<(PathBuf, Summary), TrainError> {
+    let run = settings.run();
+    let path = run_path(out, run.task.name(), run.method.name(), run.seed);
+    let mut trainer = Trainer::new(settings.clone())?;
+    let mut dir = RunDir::create(
+        &path,
+        &settings.to_toml(),
+        trainer.env().spec(),
+        force,
+        settings.run().save_visited,
+    )?;
+    let summary = trainer.run_into(&mut dir, observer)?;
+    Ok((path, summary))
+}
+
+/// What `doie train` is asked for.
+#[derive(Debug, Clone, Default)]
+pub struct TrainRequest {
+    /// Where the settings come from.
+    pub settings: SettingsRequest,
+    /// Output root; the run goes to `out/<task>/<method>/seed<seed>`.
+    pub out: PathBuf,
+    /// Start again over an existing folder (kept aside, not deleted).
+    pub force: bool,
+    /// No progress bar.
+    pub quiet: bool,
+}
+
+/// `doie train`: resolves the settings, trains with a progress bar and logs to
+/// `log` (notes, the start and the end); returns the run folder.
+pub fn train_command(
+    req: &TrainRequest,
+    log: &mut dyn std::io::Write,
+) -> Result<PathBuf, Box<dyn std::error::Error + Send + Sync>> {
+    let settings = req.settings.resolve()?;
+    for note in settings.notes() {
+        writeln!(log, "doie: note: {note}")?;
     }
-    Settings::from_table(table)
+    let run = settings.run().clone();
+    writeln!(
+        log,
+        "doie: training {} / {} / seed {} for {} episodes into {}",
+        run.task,
+        run.method,
+        run.seed,
+        run.episodes,
+        req.out.display()
+    )?;
+    let mut bar = progress::Progress::new(run.episodes as u64, req.quiet);
+    let (path, summary) = train_run(settings, &req.out, req.force, &mut bar)?;
+    bar.done();
+    writeln!(log, "doie: {}", crate::report::finished_line(&summary))?;
+    Ok(path)
 }

@@ -1,8 +1,10 @@
 //! Sweeps: many (task, method, seed) runs, either as parallel local processes (each run
 //! single-threaded, so `jobs` runs use `jobs` cores) or as a Slurm job array script.
 //!
-//! A sweep is a list of `doie train` command lines ([`plan`]); [`run_local`] runs them
+//! A sweep is a list of runs ([`plan`]); [`run_local`] runs them as child processes
 //! with at most `jobs` at a time, and [`slurm_script`] writes them as an array job.
+//! How a run becomes a command line is the caller's: the binary, which defines the
+//! flags, passes a function from a [`PlannedRun`] to its arguments.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -16,8 +18,6 @@ pub struct PlannedRun {
     pub method: String,
     /// Seed.
     pub seed: u64,
-    /// Arguments after `doie` (starting with `train`).
-    pub args: Vec<String>,
 }
 
 /// Parses a seed list: `3`, `0-4` (inclusive), or comma-separated mixes `0-2,7`.
@@ -44,45 +44,133 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
     Ok(out)
 }
 
-/// Plans the runs of every (task, method, seed) combination; `extra` is appended to
-/// every command line (e.g. `--set`, `--episodes`, `--profile`).
-pub fn plan(
-    tasks: &[String],
-    methods: &[String],
-    seeds: &[u64],
-    out: &Path,
-    extra: &[String],
-) -> Vec<PlannedRun> {
+/// Plans the runs of every (task, method, seed) combination, in that order.
+pub fn plan(tasks: &[String], methods: &[String], seeds: &[u64]) -> Vec<PlannedRun> {
     let mut runs = Vec::new();
     for t in tasks {
         for m in methods {
             for &s in seeds {
-                let mut args: Vec<String> = [
-                    "train",
-                    "--task",
-                    t,
-                    "--method",
-                    m,
-                    "--seed",
-                    &s.to_string(),
-                    "--out",
-                ]
-                .iter()
-                .map(|x| x.to_string())
-                .collect();
-                args.push(out.display().to_string());
-                args.push("--quiet".into());
-                args.extend(extra.iter().cloned());
                 runs.push(PlannedRun {
                     task: t.clone(),
                     method: m.clone(),
                     seed: s,
-                    args,
                 });
             }
         }
     }
     runs
+}
+
+/// A whole sweep as asked for.
+#[derive(Debug, Clone)]
+pub struct SweepRequest {
+    /// Tasks.
+    pub tasks: Vec<String>,
+    /// Methods.
+    pub methods: Vec<String>,
+    /// Seed list (see [`parse_seeds`]).
+    pub seeds: String,
+    /// Runs at once.
+    pub jobs: usize,
+    /// Output root of every run.
+    pub out: std::path::PathBuf,
+    /// Training episodes of every run (None: the presets').
+    pub episodes: Option<u64>,
+    /// Preset profile.
+    pub profile: super::presets::Profile,
+    /// Overrides of every run.
+    pub overrides: Vec<String>,
+    /// Write a Slurm array script here instead of running.
+    pub slurm: Option<std::path::PathBuf>,
+    /// Slurm time limit per run.
+    pub slurm_time: String,
+    /// Slurm memory per run.
+    pub slurm_mem: String,
+}
+
+/// Errors of a sweep.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// A bad seed list, an existing Slurm script, a run's settings.
+    #[error("{0}")]
+    Invalid(String),
+    /// Writing the script failed.
+    #[error("writing {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Some runs failed.
+    #[error("{failed} of {total} runs failed")]
+    Failed {
+        /// Failed runs.
+        failed: usize,
+        /// All runs.
+        total: usize,
+    },
+}
+
+/// Runs a sweep (or writes its Slurm script): checks every (task, method)'s settings
+/// first, then runs `exe args(run)` for each run, logging to `log`.
+pub fn execute(
+    req: &SweepRequest,
+    exe: &Path,
+    args: impl Fn(&PlannedRun) -> Vec<String>,
+    log: &mut dyn std::io::Write,
+) -> Result<(), SweepError> {
+    let seeds = parse_seeds(&req.seeds).map_err(SweepError::Invalid)?;
+    for t in &req.tasks {
+        for m in &req.methods {
+            super::settings_for(t, m, req.profile, None, &req.overrides)
+                .map_err(|e| SweepError::Invalid(format!("{t} / {m}: {e}")))?;
+        }
+    }
+    let runs = plan(&req.tasks, &req.methods, &seeds);
+    if let Some(path) = &req.slurm {
+        let p = path.display();
+        if path.exists() {
+            return Err(SweepError::Invalid(format!(
+                "{p} exists; not overwriting it"
+            )));
+        }
+        let script = slurm_script(exe, &runs, args, &req.slurm_time, &req.slurm_mem);
+        std::fs::write(path, script).map_err(|source| SweepError::Io {
+            path: p.to_string(),
+            source,
+        })?;
+        let _ = writeln!(
+            log,
+            "doie: wrote {p} ({} array tasks); submit with: sbatch {p}",
+            runs.len()
+        );
+        return Ok(());
+    }
+    let _ = writeln!(
+        log,
+        "doie: {} runs, {} at a time, into {}",
+        runs.len(),
+        req.jobs,
+        req.out.display()
+    );
+    let outcomes = run_local(exe, &runs, req.jobs, args, |o, i, n| {
+        let status = if o.ok { "ok" } else { "FAILED" };
+        let r = &o.run;
+        let _ = writeln!(
+            log,
+            "[{i}/{n}] {} / {} / seed {}: {status} {}",
+            r.task, r.method, r.seed, o.message
+        );
+    });
+    let failed = outcomes.iter().filter(|o| !o.ok).count();
+    if failed > 0 {
+        return Err(SweepError::Failed {
+            failed,
+            total: outcomes.len(),
+        });
+    }
+    Ok(())
 }
 
 /// Outcome of one local run.
@@ -96,12 +184,13 @@ pub struct RunOutcome {
     pub message: String,
 }
 
-/// Runs the planned runs as child processes of `exe`, at most `jobs` at a time;
-/// `on_done` is called as each finishes.
+/// Runs the planned runs as child processes `exe args(run)`, at most `jobs` at a
+/// time; `on_done` is called as each finishes.
 pub fn run_local(
     exe: &Path,
     runs: &[PlannedRun],
     jobs: usize,
+    args: impl Fn(&PlannedRun) -> Vec<String>,
     mut on_done: impl FnMut(&RunOutcome, usize, usize),
 ) -> Vec<RunOutcome> {
     let jobs = jobs.max(1);
@@ -112,7 +201,7 @@ pub fn run_local(
         while active.len() < jobs {
             let Some(r) = pending.next() else { break };
             match Command::new(exe)
-                .args(&r.args)
+                .args(args(&r))
                 .stdout(Stdio::null())
                 .stderr(Stdio::piped())
                 .spawn()
@@ -179,8 +268,15 @@ fn shell_quote(s: &str) -> String {
     }
 }
 
-/// A Slurm job-array script running each planned run as one array task (1 CPU each).
-pub fn slurm_script(exe: &Path, runs: &[PlannedRun], time: &str, mem: &str) -> String {
+/// A Slurm job-array script running each planned run as one array task (1 CPU each),
+/// as `exe args(run)`.
+pub fn slurm_script(
+    exe: &Path,
+    runs: &[PlannedRun],
+    args: impl Fn(&PlannedRun) -> Vec<String>,
+    time: &str,
+    mem: &str,
+) -> String {
     let mut s = String::new();
     s.push_str("#!/bin/bash\n");
     s.push_str("# Written by `doie sweep --slurm`: one array task per (task, method, seed).\n");
@@ -195,7 +291,7 @@ pub fn slurm_script(exe: &Path, runs: &[PlannedRun], time: &str, mem: &str) -> S
     );
     for (i, r) in runs.iter().enumerate() {
         let cmd: Vec<String> = std::iter::once(exe.display().to_string())
-            .chain(r.args.iter().cloned())
+            .chain(args(r))
             .map(|a| shell_quote(&a))
             .collect();
         s.push_str(&format!("  {i}) exec {} ;;\n", cmd.join(" ")));
@@ -223,19 +319,23 @@ mod tests {
             &["pointmaze".into()],
             &["doie".into(), "rbfdqn".into()],
             &[0, 1, 2],
-            Path::new("out dir"),
-            &["--set".into(), "explore.d0=0.3".into()],
         );
         assert_eq!(runs.len(), 6);
         assert_eq!(runs[4].method, "rbfdqn");
         assert_eq!(runs[4].seed, 1);
-        assert!(runs[4]
-            .args
-            .ends_with(&["--set".into(), "explore.d0=0.3".into()]));
-        let s = slurm_script(Path::new("/bin/doie"), &runs, "04:00:00", "4G");
+        let args = |r: &PlannedRun| {
+            vec![
+                "train".to_string(),
+                r.task.clone(),
+                format!("seed {}", r.seed),
+                "it's".into(),
+            ]
+        };
+        let s = slurm_script(Path::new("/bin/doie"), &runs, args, "04:00:00", "4G");
         assert!(s.contains("#SBATCH --array=0-5"));
-        assert!(s.contains(
-            "  5) exec /bin/doie train --task pointmaze --method rbfdqn --seed 2 --out 'out dir'"
-        ));
+        assert!(
+            s.contains("  5) exec /bin/doie train pointmaze 'seed 2' 'it'\\''s' ;;"),
+            "{s}"
+        );
     }
 }

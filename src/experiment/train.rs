@@ -3,6 +3,11 @@
 //! transitions into the replay buffer and the explorer, `updates_per_episode` updates,
 //! then `eval_episodes` greedy evaluation episodes without optimism; one
 //! [`MetricsRow`] per episode goes to a [`Sink`] (the run folder, a progress bar).
+//!
+//! The loop owns saving, as Stable-Baselines3's base algorithm does:
+//! [`Trainer::run_into`] writes the run folder (rows as episodes finish, then the
+//! checkpoint, the explorer's state and the summary), so whoever drives a run only
+//! builds the settings and picks the folder.
 
 use std::time::Instant;
 
@@ -11,152 +16,15 @@ use rand::Rng as _;
 use crate::agent::Agent;
 use crate::env::Env;
 use crate::explore::Explorer;
-use crate::metrics::{CoverageGrid, StateCover};
+use crate::metrics::row::header;
+use crate::metrics::summary::RunFacts;
+use crate::metrics::{CoverageGrid, MetricsRow, Sink, StateCover, Summary, Tee};
 use crate::replay::{Batch, Episode, ReplayBuffer};
 use crate::rng::{self, Rng};
+use crate::runs::{RunDir, RunDirError};
 
 use super::build::{build_agent, build_env, build_explorer, BuildError};
-use super::config::{Policy, Settings};
-
-/// One row of `metrics.csv`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct MetricsRow {
-    /// Episode number, from 1.
-    pub episode: usize,
-    /// Environment (agent) steps so far.
-    pub env_steps: usize,
-    /// Return of the training episode.
-    pub train_return: f64,
-    /// Whether the training episode reached the goal.
-    pub train_success: bool,
-    /// Mean return of the evaluation episodes (NaN without evaluation).
-    pub eval_return: f64,
-    /// Share of evaluation episodes that reached the goal (NaN without evaluation).
-    pub eval_success: f64,
-    /// Size of the epsilon-cover of visited states so far.
-    pub exploration: usize,
-    /// PointMaze: visited cells of the 40 x 40 grid (None elsewhere).
-    pub coverage: Option<usize>,
-    /// Mean Q(s, a) over this episode's updates (NaN without updates).
-    pub mean_q: f64,
-    /// Mean loss over this episode's updates (NaN without updates).
-    pub loss: f64,
-    /// Explorer statistics, aligned with [`Explorer::stat_names`].
-    pub explorer: Vec<f64>,
-    /// Seconds in the training episode (acting and stepping).
-    pub time_interaction: f64,
-    /// Seconds in updates.
-    pub time_updates: f64,
-    /// Seconds of the updates spent in the explorer's optimistic values.
-    pub time_optimism: f64,
-    /// Seconds in evaluation.
-    pub time_eval: f64,
-}
-
-/// Column names of the fixed part of `metrics.csv`, each with its unit in brackets.
-/// Timing columns end in `[s]`.
-pub const FIXED_COLUMNS: &[&str] = &[
-    "episode[#]",
-    "env_steps[steps]",
-    "train_return[reward]",
-    "train_success[0/1]",
-    "eval_return[reward]",
-    "eval_success[fraction]",
-    "exploration[cover points]",
-    "coverage[cells of 40x40]",
-    "mean_q[value]",
-    "loss[mse]",
-];
-
-/// Timing column names (at the end of each row).
-pub const TIME_COLUMNS: &[&str] = &[
-    "time_interaction[s]",
-    "time_updates[s]",
-    "time_optimism[s]",
-    "time_eval[s]",
-];
-
-/// The full header for an explorer's statistics names.
-pub fn header(explorer_stats: &[String]) -> Vec<String> {
-    FIXED_COLUMNS
-        .iter()
-        .map(|s| s.to_string())
-        .chain(explorer_stats.iter().cloned())
-        .chain(TIME_COLUMNS.iter().map(|s| s.to_string()))
-        .collect()
-}
-
-impl MetricsRow {
-    /// The row's cells as text, in [`header`] order.
-    pub fn cells(&self) -> Vec<String> {
-        let f = |x: f64| {
-            if x.is_nan() {
-                String::new()
-            } else {
-                format!("{x}")
-            }
-        };
-        let mut c = vec![
-            self.episode.to_string(),
-            self.env_steps.to_string(),
-            f(self.train_return),
-            u8::from(self.train_success).to_string(),
-            f(self.eval_return),
-            f(self.eval_success),
-            self.exploration.to_string(),
-            self.coverage.map(|c| c.to_string()).unwrap_or_default(),
-            f(self.mean_q),
-            f(self.loss),
-        ];
-        c.extend(self.explorer.iter().map(|&x| f(x)));
-        for t in [
-            self.time_interaction,
-            self.time_updates,
-            self.time_optimism,
-            self.time_eval,
-        ] {
-            c.push(format!("{t:.6}"));
-        }
-        c
-    }
-}
-
-/// What the loop reports to; the run folder and the progress bar implement it.
-pub trait Sink {
-    /// Called once before the first episode with the metrics header.
-    fn start(&mut self, _header: &[String]) -> std::io::Result<()> {
-        Ok(())
-    }
-    /// Called after each episode with its row and the training episode's transitions.
-    fn episode(&mut self, row: &MetricsRow, transitions: &Episode) -> std::io::Result<()>;
-}
-
-/// A sink that keeps nothing.
-pub struct NullSink;
-
-impl Sink for NullSink {
-    fn episode(&mut self, _row: &MetricsRow, _t: &Episode) -> std::io::Result<()> {
-        Ok(())
-    }
-}
-
-/// Fans a row out to several sinks.
-pub struct Tee<'a>(pub Vec<&'a mut dyn Sink>);
-
-impl Sink for Tee<'_> {
-    fn start(&mut self, header: &[String]) -> std::io::Result<()> {
-        for s in &mut self.0 {
-            s.start(header)?;
-        }
-        Ok(())
-    }
-    fn episode(&mut self, row: &MetricsRow, t: &Episode) -> std::io::Result<()> {
-        for s in &mut self.0 {
-            s.episode(row, t)?;
-        }
-        Ok(())
-    }
-}
+use super::settings::{Policy, Settings};
 
 /// Errors of a training run.
 #[derive(Debug, thiserror::Error)]
@@ -167,61 +35,20 @@ pub enum TrainError {
     /// Writing outputs failed.
     #[error("writing run outputs: {0}")]
     Io(#[from] std::io::Error),
+    /// The run folder could not be written.
+    #[error(transparent)]
+    RunDir(#[from] RunDirError),
 }
 
-/// What a finished run reports.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct Summary {
-    /// Task.
-    pub task: String,
-    /// Method.
-    pub method: String,
-    /// Seed.
-    pub seed: u64,
-    /// Episodes run.
-    pub episodes: usize,
-    /// Environment steps.
-    pub env_steps: usize,
-    /// First training episode that reached the goal.
-    pub first_train_success: Option<usize>,
-    /// First episode whose evaluation reached the goal.
-    pub first_eval_success: Option<usize>,
-    /// Mean evaluation return of the last episode.
-    pub final_eval_return: Option<f64>,
-    /// Mean evaluation return over the last 10% of episodes.
-    pub last10pct_eval_return: Option<f64>,
-    /// Evaluation success rate of the last episode.
-    pub final_eval_success: Option<f64>,
-    /// Exploration amount at the end.
-    pub final_exploration: usize,
-    /// PointMaze coverage at the end (cells of 1600).
-    pub final_coverage: Option<usize>,
-    /// Wall-clock seconds of the whole run.
-    pub wall_seconds: f64,
-    /// Training environment steps per wall-clock second (whole run).
-    pub steps_per_second: f64,
-    /// Seconds in updates.
-    pub update_seconds: f64,
-    /// Number of updates.
-    pub updates: usize,
-    /// Explorer statistics at the end.
-    pub explorer: Vec<(String, f64)>,
-}
-
-/// Everything a run owns.
+/// Everything a run owns: settings, the training and evaluation environments, the
+/// agent, the explorer, the replay buffer and the random streams of the loop.
 pub struct Trainer {
-    /// Settings.
-    pub settings: Settings,
-    /// Training environment.
-    pub env: Box<dyn Env>,
-    /// Evaluation environment (own seed stream).
-    pub eval_env: Box<dyn Env>,
-    /// Agent.
-    pub agent: Box<dyn Agent>,
-    /// Explorer.
-    pub explorer: Box<dyn Explorer>,
-    /// Replay buffer.
-    pub replay: ReplayBuffer,
+    settings: Settings,
+    env: Box<dyn Env>,
+    eval_env: Box<dyn Env>,
+    agent: Box<dyn Agent>,
+    explorer: Box<dyn Explorer>,
+    replay: ReplayBuffer,
     policy_rng: Rng,
     replay_rng: Rng,
     env_seed: Option<u64>,
@@ -251,8 +78,8 @@ impl Trainer {
         explorer: Box<dyn Explorer>,
     ) -> Trainer {
         let spec = env.spec().clone();
-        let replay = ReplayBuffer::new(settings.agent.buffer_size, spec.obs_dim, spec.act_dim);
-        let seed = settings.run.seed;
+        let replay = ReplayBuffer::new(settings.replay().buffer_size, spec.obs_dim, spec.act_dim);
+        let seed = settings.run().seed;
         Trainer {
             env,
             eval_env,
@@ -267,24 +94,86 @@ impl Trainer {
         }
     }
 
-    /// Runs the whole schedule, reporting each episode to `sink`.
+    /// The settings.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+
+    /// The training environment.
+    pub fn env(&self) -> &dyn Env {
+        self.env.as_ref()
+    }
+
+    /// The agent.
+    pub fn agent(&self) -> &dyn Agent {
+        self.agent.as_ref()
+    }
+
+    /// The agent, to act with or inspect.
+    pub fn agent_mut(&mut self) -> &mut dyn Agent {
+        self.agent.as_mut()
+    }
+
+    /// The explorer.
+    pub fn explorer(&self) -> &dyn Explorer {
+        self.explorer.as_ref()
+    }
+
+    /// The replay buffer.
+    pub fn replay(&self) -> &ReplayBuffer {
+        &self.replay
+    }
+
+    /// Runs the whole schedule into a run folder: each episode's row (and visited
+    /// states) as it finishes, also reported to `observer` (e.g. a progress bar), then
+    /// the checkpoint (when `run.checkpoint`), the explorer's state, and the summary
+    /// last.
+    pub fn run_into(
+        &mut self,
+        dir: &mut RunDir,
+        observer: &mut dyn Sink,
+    ) -> Result<Summary, TrainError> {
+        let summary = {
+            let mut tee = Tee(vec![&mut *dir, observer]);
+            self.run(&mut tee)?
+        };
+        self.save_state(dir)?;
+        dir.finish(&summary)?;
+        Ok(summary)
+    }
+
+    /// Writes the agent's checkpoint (when `run.checkpoint`) and the explorer's state
+    /// into the run folder.
+    pub fn save_state(&self, dir: &RunDir) -> Result<(), TrainError> {
+        if self.settings.run().checkpoint {
+            dir.write_checkpoint(|w| self.agent.save(w))?;
+        }
+        self.explorer
+            .save(dir.path())
+            .map_err(|source| RunDirError::Io {
+                path: dir.path().display().to_string(),
+                source,
+            })?;
+        Ok(())
+    }
+
+    /// Runs the whole schedule, reporting each episode to `sink` (nothing is saved;
+    /// see [`Trainer::run_into`]).
     pub fn run(&mut self, sink: &mut dyn Sink) -> Result<Summary, TrainError> {
         let start = Instant::now();
         let spec = self.env.spec().clone();
         let (obs_dim, act_dim) = (spec.obs_dim, spec.act_dim);
         let s = self.settings.clone();
+        let (run, policy) = (s.run(), s.policy());
         sink.start(&header(&self.explorer.stat_names()))?;
 
-        let mut cover = StateCover::new(s.explore.bound_scale.clone(), s.run.exploration_radius);
-        let mut grid = (spec.name == "pointmaze").then(CoverageGrid::point_maze);
-        let mut batch = Batch::new(s.agent.batch_size, obs_dim, act_dim);
+        let mut cover = StateCover::new(s.bound_scale().to_vec(), run.exploration_radius);
+        let mut grid = spec.floor_plan.as_ref().map(CoverageGrid::for_floor);
+        let mut batch = Batch::new(s.replay().batch_size, obs_dim, act_dim);
+        let batch_size = s.replay().batch_size;
         let mut env_steps = 0usize;
         let mut updates = 0usize;
-        let mut update_seconds = 0.0;
-        let mut first_train_success = None;
-        let mut first_eval_success = None;
-        let mut evals: Vec<f64> = Vec::with_capacity(s.run.episodes);
-        let mut last_row: Option<MetricsRow> = None;
+        let mut rows: Vec<MetricsRow> = Vec::with_capacity(run.episodes);
         let low: Vec<f32> = spec.action_low.iter().map(|&x| x as f32).collect();
         let high: Vec<f32> = spec.action_high.iter().map(|&x| x as f32).collect();
         let mut action = vec![0f32; act_dim];
@@ -292,7 +181,7 @@ impl Trainer {
         let mut obs32 = vec![0f32; obs_dim];
         let mut next32 = vec![0f32; obs_dim];
 
-        for episode in 1..=s.run.episodes {
+        for episode in 1..=run.episodes {
             // Training episode.
             let t0 = Instant::now();
             let mut ep = Episode::new(obs_dim, act_dim);
@@ -301,7 +190,7 @@ impl Trainer {
             visit(grid.as_mut(), &obs32);
             let mut ret = 0.0;
             let mut success = false;
-            let random_prob = random_action_probability(s.agent.policy, episode);
+            let random_prob = random_action_probability(policy, episode);
             loop {
                 if random_prob > 0.0 && self.policy_rng.gen::<f64>() < random_prob {
                     for i in 0..act_dim {
@@ -310,7 +199,7 @@ impl Trainer {
                 } else {
                     self.agent
                         .act(&obs32, Some(self.explorer.as_mut()), &mut action);
-                    if let Policy::Gaussian { std, clip } = s.agent.policy {
+                    if let Policy::Gaussian { std, clip } = policy {
                         for i in 0..act_dim {
                             action[i] += (std * normal(&mut self.policy_rng)) as f32;
                             if clip {
@@ -336,9 +225,6 @@ impl Trainer {
                 }
             }
             let _ = obs;
-            if success && first_train_success.is_none() {
-                first_train_success = Some(episode);
-            }
             if !ep.is_empty() {
                 cover.offer(ep.state(0));
                 cover.offer(&ep.next_states);
@@ -350,8 +236,8 @@ impl Trainer {
             // Updates.
             let t1 = Instant::now();
             let (mut loss, mut q, mut opt_time, mut n_up) = (0.0, 0.0, 0.0, 0usize);
-            if self.agent.learns() && self.replay.len() >= s.agent.batch_size {
-                for _ in 0..s.run.updates_per_episode {
+            if self.agent.learns() && self.replay.len() >= batch_size {
+                for _ in 0..run.updates_per_episode {
                     self.replay.sample_into(&mut self.replay_rng, &mut batch);
                     let st = self.agent.update(&batch, self.explorer.as_mut());
                     loss += st.loss;
@@ -362,17 +248,10 @@ impl Trainer {
             }
             updates += n_up;
             let time_updates = t1.elapsed().as_secs_f64();
-            update_seconds += time_updates;
 
             // Evaluation.
             let t2 = Instant::now();
-            let (eval_return, eval_success) = self.evaluate(s.run.eval_episodes);
-            if eval_success > 0.0 && first_eval_success.is_none() {
-                first_eval_success = Some(episode);
-            }
-            if !eval_return.is_nan() {
-                evals.push(eval_return);
-            }
+            let (eval_return, eval_success) = self.evaluate(run.eval_episodes);
             let time_eval = t2.elapsed().as_secs_f64();
 
             let mean = |x: f64| if n_up > 0 { x / n_up as f64 } else { f64::NAN };
@@ -394,32 +273,19 @@ impl Trainer {
                 time_eval,
             };
             sink.episode(&row, &ep)?;
-            last_row = Some(row);
+            rows.push(row);
         }
 
-        let wall = start.elapsed().as_secs_f64();
-        let last = last_row.expect("at least one episode");
-        let tail = (evals.len() / 10).max(1).min(evals.len());
-        Ok(Summary {
-            task: s.run.task.clone(),
-            method: s.run.method.clone(),
-            seed: s.run.seed,
-            episodes: s.run.episodes,
-            env_steps,
-            first_train_success,
-            first_eval_success,
-            final_eval_return: (!last.eval_return.is_nan()).then_some(last.eval_return),
-            last10pct_eval_return: (!evals.is_empty())
-                .then(|| evals[evals.len() - tail..].iter().sum::<f64>() / tail as f64),
-            final_eval_success: (!last.eval_success.is_nan()).then_some(last.eval_success),
-            final_exploration: last.exploration,
-            final_coverage: last.coverage,
-            wall_seconds: wall,
-            steps_per_second: env_steps as f64 / wall.max(1e-9),
-            update_seconds,
+        let facts = RunFacts {
+            task: s.task().to_string(),
+            method: s.method().to_string(),
+            seed: run.seed,
+            coverage_cells: grid.as_ref().map(CoverageGrid::total),
+            wall_seconds: start.elapsed().as_secs_f64(),
             updates,
             explorer: self.explorer.episode_stats(),
-        })
+        };
+        Ok(Summary::from_rows(facts, &rows))
     }
 
     /// Runs `n` greedy episodes without optimism; returns (mean return, success rate),
@@ -491,6 +357,7 @@ mod tests {
     use crate::env::{EnvError, EnvSpec, StepResult};
     use crate::experiment::presets::Profile;
     use crate::experiment::settings_for;
+    use crate::metrics::NullSink;
     use std::sync::{Arc, Mutex};
 
     /// A 2-D task whose episodes last `len` steps; the state counts steps.
@@ -514,6 +381,7 @@ mod tests {
                     max_episode_steps: len,
                     goal_directed: false,
                     state_names: vec!["t".into(), "zero".into()],
+                    floor_plan: None,
                 },
                 t: 0,
                 len,
@@ -635,7 +503,7 @@ mod tests {
                 format!("run.episodes={episodes}"),
                 "run.updates_per_episode=2".into(),
                 "run.eval_episodes=1".into(),
-                "agent.batch_size=150".into(),
+                "replay.batch_size=150".into(),
             ],
         )
         .unwrap();

@@ -1,8 +1,55 @@
-//! Metrics of exploration and learning: the PointMaze coverage grid (paper figure 2),
-//! the exploration amount (size of an epsilon-cover of visited states), and the
-//! per-episode metrics row with its CSV header.
+//! Metrics of exploration and learning: the coverage grid of a task on a plane (paper
+//! figure 2), the exploration amount (size of an epsilon-cover of visited states), the
+//! per-episode metrics row with its CSV header ([`row`]), the end-of-run summary
+//! ([`summary`]), and the [`Sink`] the training loop reports both to.
 
+pub mod row;
+pub mod summary;
+
+pub use row::MetricsRow;
+pub use summary::Summary;
+
+use crate::env::FloorPlan;
 use crate::explore::knownness::{CoveringSet, IndexKind, Scaling};
+use crate::replay::Episode;
+
+/// What the training loop reports to after each episode (the run folder, a progress
+/// bar).
+pub trait Sink {
+    /// Called once before the first episode with the metrics header.
+    fn start(&mut self, _header: &[String]) -> std::io::Result<()> {
+        Ok(())
+    }
+    /// Called after each episode with its row and the training episode's transitions.
+    fn episode(&mut self, row: &MetricsRow, transitions: &Episode) -> std::io::Result<()>;
+}
+
+/// A sink that keeps nothing.
+pub struct NullSink;
+
+impl Sink for NullSink {
+    fn episode(&mut self, _row: &MetricsRow, _t: &Episode) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// Fans a row out to several sinks.
+pub struct Tee<'a>(pub Vec<&'a mut dyn Sink>);
+
+impl Sink for Tee<'_> {
+    fn start(&mut self, header: &[String]) -> std::io::Result<()> {
+        for s in &mut self.0 {
+            s.start(header)?;
+        }
+        Ok(())
+    }
+    fn episode(&mut self, row: &MetricsRow, t: &Episode) -> std::io::Result<()> {
+        for s in &mut self.0 {
+            s.episode(row, t)?;
+        }
+        Ok(())
+    }
+}
 
 /// Visited cells of a regular grid over a 2-D box (PointMaze: 40 x 40 over the maze).
 #[derive(Debug, Clone)]
@@ -27,9 +74,11 @@ impl CoverageGrid {
         }
     }
 
-    /// The paper's grid for PointMaze: 40 x 40 over the maze extent `[-0.5, 9.5]^2`.
-    pub fn point_maze() -> Self {
-        CoverageGrid::new([-0.5, -0.5], [9.5, 9.5], 40)
+    /// The grid of a floor plan: `coverage_cells` per side over its extent (PointMaze:
+    /// the paper's 40 x 40 over `[-0.5, 9.5]^2`).
+    pub fn for_floor(plan: &FloorPlan) -> Self {
+        let [x0, x1, y0, y1] = plan.extent;
+        CoverageGrid::new([x0, y0], [x1, y1], plan.coverage_cells)
     }
 
     /// Index of the cell holding `(x, y)` (points on the upper boundary belong to the
@@ -106,10 +155,16 @@ impl StateCover {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::env::Env as _;
 
     #[test]
     fn grid_counts_distinct_cells() {
-        let mut g = CoverageGrid::point_maze();
+        let plan = crate::env::point_maze::PointMaze::new()
+            .spec()
+            .floor_plan
+            .clone()
+            .unwrap();
+        let mut g = CoverageGrid::for_floor(&plan);
         assert_eq!(g.total(), 1600);
         // Cell width is 0.25.
         g.visit(-0.5, -0.5);

@@ -148,6 +148,7 @@ mod tests {
                     max_episode_steps: 1000,
                     goal_directed: false,
                     state_names: vec!["x".into()],
+                    floor_plan: None,
                 },
                 bad,
                 resets: 0,

@@ -339,6 +339,7 @@ impl<T: Task> DmcEnv<T> {
             max_episode_steps: 1000,
             goal_directed: false,
             state_names,
+            floor_plan: None,
         };
         let mut env = DmcEnv {
             physics,

@@ -43,37 +43,20 @@ pub enum KnownnessIoError {
         /// The cause.
         source: std::io::Error,
     },
-    /// A field is not a number.
-    #[error("{path}: row {row}, column {col}: '{value}' is not a number")]
-    BadNumber {
+    /// A point file is malformed (a bad number, a wrong column count, no rows).
+    #[error(transparent)]
+    Csv(#[from] crate::csv::CsvError),
+    /// A saved covering set holds a non-finite value.
+    #[error("{path}: row {row}, column {col}: {value} is not finite")]
+    NonFinite {
         /// The file.
         path: PathBuf,
         /// 1-based row (line) number.
         row: usize,
         /// 1-based column.
         col: usize,
-        /// The text found.
-        value: String,
-    },
-    /// A row has a different number of columns than the first data row.
-    #[error("{path}: row {row} has {got} columns, expected {expected} (as in row {first_row})")]
-    Columns {
-        /// The file.
-        path: PathBuf,
-        /// 1-based row.
-        row: usize,
-        /// Columns found.
-        got: usize,
-        /// Columns of the first data row.
-        expected: usize,
-        /// The first data row.
-        first_row: usize,
-    },
-    /// The file holds no data row.
-    #[error("{path}: no data rows (expected one point per row, numbers separated by commas)")]
-    Empty {
-        /// The file.
-        path: PathBuf,
+        /// The value found.
+        value: f32,
     },
     /// Points and queries (or saved set and queries) disagree in dimension, or a flag
     /// has the wrong length.
@@ -93,96 +76,25 @@ pub enum KnownnessIoError {
 }
 
 /// Points read from a file: `rows * cols` values row-major, and the header if any.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PointFile {
-    /// Column count.
-    pub cols: usize,
-    /// The values, row-major.
-    pub values: Vec<f32>,
-    /// Header fields, when the first row was a header.
-    pub header: Option<Vec<String>>,
-}
-
-impl PointFile {
-    /// Number of points.
-    pub fn rows(&self) -> usize {
-        self.values.len().checked_div(self.cols).unwrap_or(0)
-    }
-}
+pub type PointFile = crate::csv::NumberTable<f32>;
 
 /// Parses point-file text (see the module docs); `path` is only used in messages.
 pub fn parse_points(text: &str, path: &Path) -> Result<PointFile, KnownnessIoError> {
-    let mut cols = 0usize;
-    let mut first_row = 0usize;
-    let mut values = Vec::new();
-    let mut header = None;
-    let mut seen_any = false;
-    for (i, line) in text.lines().enumerate() {
-        let row = i + 1;
-        let line = line.trim();
-        if line.is_empty() {
-            continue;
-        }
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        let parsed: Vec<Result<f32, &str>> = fields
-            .iter()
-            .map(|f| f.parse::<f32>().map_err(|_| *f))
-            .collect();
-        if !seen_any {
-            seen_any = true;
-            // A first row of non-numbers only is a header; one that mixes numbers in is
-            // a bad data row, reported below.
-            if parsed.iter().all(|p| p.is_err()) {
-                header = Some(fields.iter().map(|s| s.to_string()).collect());
-                continue;
-            }
-        }
-        if cols == 0 {
-            cols = fields.len();
-            first_row = row;
-        } else if fields.len() != cols {
-            return Err(KnownnessIoError::Columns {
-                path: path.to_path_buf(),
-                row,
-                got: fields.len(),
-                expected: cols,
-                first_row,
-            });
-        }
-        for (c, p) in parsed.into_iter().enumerate() {
-            match p {
-                Ok(v) => values.push(v),
-                Err(s) => {
-                    return Err(KnownnessIoError::BadNumber {
-                        path: path.to_path_buf(),
-                        row,
-                        col: c + 1,
-                        value: s.to_string(),
-                    })
-                }
-            }
-        }
-    }
-    if cols == 0 {
-        return Err(KnownnessIoError::Empty {
-            path: path.to_path_buf(),
-        });
-    }
-    Ok(PointFile {
-        cols,
-        values,
-        header,
-    })
+    Ok(crate::csv::parse(text, path, &POINTS)?)
 }
 
 /// Reads a point file (see the module docs).
 pub fn read_points(path: &Path) -> Result<PointFile, KnownnessIoError> {
-    let text = std::fs::read_to_string(path).map_err(|source| KnownnessIoError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    parse_points(&text, path)
+    Ok(crate::csv::read(path, &POINTS)?)
 }
+
+const POINTS: crate::csv::ReadOptions<f32> = crate::csv::ReadOptions {
+    empty: None,
+    width: None,
+    require_rows: true,
+    finite: false,
+    what: "one point per row, numbers separated by commas",
+};
 
 /// The contents of `knownness.json`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -283,19 +195,16 @@ pub fn load(dir: &Path, kind: IndexKind) -> Result<Knownness, KnownnessIoError> 
         )));
     }
     let cpath = dir.join(COVER_FILE);
-    let text = std::fs::read_to_string(&cpath).map_err(|source| KnownnessIoError::Io {
-        path: cpath.clone(),
-        source,
-    })?;
-    let points = match parse_points(&text, &cpath) {
-        Ok(p) => p,
-        Err(KnownnessIoError::Empty { .. }) => PointFile {
-            cols: dim,
-            values: Vec::new(),
-            header: None,
+    let mut points = crate::csv::read(
+        &cpath,
+        &crate::csv::ReadOptions {
+            require_rows: false,
+            ..POINTS
         },
-        Err(e) => return Err(e),
-    };
+    )?;
+    if points.values.is_empty() {
+        points.cols = dim;
+    }
     if points.cols != dim {
         return Err(KnownnessIoError::Dimension(format!(
             "{} has {} columns, {} says obs_dim + act_dim = {dim}",
@@ -305,11 +214,11 @@ pub fn load(dir: &Path, kind: IndexKind) -> Result<Knownness, KnownnessIoError> 
         )));
     }
     if let Some(i) = points.values.iter().position(|v| !v.is_finite()) {
-        return Err(KnownnessIoError::BadNumber {
+        return Err(KnownnessIoError::NonFinite {
             path: cpath,
             row: i / dim + 2,
             col: i % dim + 1,
-            value: points.values[i].to_string(),
+            value: points.values[i],
         });
     }
     let cover = CoveringSet::restore(
@@ -342,6 +251,75 @@ pub struct InspectOptions {
     pub kernel: Kernel,
     /// Backend.
     pub index: IndexKind,
+}
+
+/// Where the covering set of an inspection comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum InspectSource {
+    /// A DOIE run folder's saved covering set, scaling, kernel and `d0`.
+    Run(PathBuf),
+    /// A covering set built from a point file, in file order.
+    Points(PathBuf, InspectOptions),
+}
+
+impl InspectSource {
+    /// The source the command-line flags name: a run folder, or points with `d0`
+    /// and `epsilon` (and optionally `scale` and the kernel).
+    pub fn from_flags(
+        run: Option<PathBuf>,
+        points: Option<PathBuf>,
+        d0: Option<f64>,
+        epsilon: Option<f64>,
+        scale: Option<Vec<f64>>,
+        kernel: Kernel,
+    ) -> Result<Self, KnownnessIoError> {
+        match (run, points, d0, epsilon) {
+            (Some(run), None, None, None) if scale.is_none() => Ok(InspectSource::Run(run)),
+            (Some(_), ..) => Err(KnownnessIoError::Invalid(
+                "--points, --d0, --epsilon and --scale cannot be combined with --run: the run's saved settings apply".into(),
+            )),
+            (None, Some(p), Some(d0), Some(e)) => Ok(Self::points(p, d0, e, scale, kernel)),
+            _ => Err(KnownnessIoError::Invalid(
+                "give --run DIR, or --points FILE with --d0 and --epsilon".into(),
+            )),
+        }
+    }
+
+    /// A covering set built from a point file with these settings (automatic index).
+    pub fn points(
+        path: PathBuf,
+        d0: f64,
+        epsilon: f64,
+        scale: Option<Vec<f64>>,
+        kernel: Kernel,
+    ) -> Self {
+        let index = IndexKind::Auto;
+        InspectSource::Points(
+            path,
+            InspectOptions {
+                d0,
+                epsilon,
+                scale,
+                kernel,
+                index,
+            },
+        )
+    }
+}
+
+/// The inspection command: the knownness of every query as CSV text,
+/// `query,distance,knownness`.
+pub fn inspect_to_csv(source: &InspectSource, queries: &Path) -> Result<String, KnownnessIoError> {
+    let queries = read_points(queries)?;
+    let results = match source {
+        InspectSource::Run(dir) => inspect_run(dir, &queries)?,
+        InspectSource::Points(points, opts) => inspect(&read_points(points)?, &queries, opts)?,
+    };
+    let mut out = String::from("query,distance,knownness\n");
+    for (i, r) in results.iter().enumerate() {
+        let _ = writeln!(out, "{i},{},{}", r.distance, r.knownness);
+    }
+    Ok(out)
 }
 
 /// One query's result.
@@ -463,7 +441,7 @@ mod tests {
         assert!(e.contains("row 1") && e.contains("zz"), "{e}");
         assert!(matches!(
             p("a,b\n").unwrap_err(),
-            KnownnessIoError::Empty { .. }
+            KnownnessIoError::Csv(crate::csv::CsvError::Empty { .. })
         ));
     }
 

@@ -43,6 +43,13 @@ pub const KERNELS: &[(&str, Kernel)] = &[
     ("step-release", Kernel::StepRelease),
 ];
 
+impl crate::choice::Choice for Kernel {
+    const WHAT: &'static str = "kernel";
+    fn all() -> &'static [(&'static str, Self)] {
+        KERNELS
+    }
+}
+
 /// An unknown kernel name.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("unknown kernel '{name}'; allowed kernels: {allowed}")]

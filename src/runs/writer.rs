@@ -1,58 +1,16 @@
-//! The run folder: one per (task, method, seed), holding
-//!
-//! | file | what |
-//! |---|---|
-//! | `config.toml` | the resolved settings (re-runnable with `--config`) |
-//! | `metrics.csv` | one row per episode, header with units, flushed every episode |
-//! | `visited.csv` | every visited training state: `episode,step,obs_0..` |
-//! | `summary.json` | written last: its presence marks a finished run |
-//! | `checkpoint.bin` | the agent's parameters at the end |
-//! | explorer files | e.g. DOIE's covering set and scaling |
-//!
-//! A folder that exists is never overwritten: without `--force` the run is refused
-//! (finished or not); with `--force` the old folder is kept, renamed to
-//! `<name>.replaced-<unix seconds>`, so no data is lost.
+//! Writing a run folder as the run goes: [`RunDir`] creates it (never over an existing
+//! one), takes each episode's row and visited states as a [`Sink`], and writes the
+//! checkpoint, and the summary last.
 
 use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use super::{io_err, RunDirError, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE, SPEC_FILE};
+use super::{SUMMARY_FILE, VISITED_FILE};
+use crate::env::EnvSpec;
+use crate::metrics::{MetricsRow, Sink, Summary};
 use crate::replay::Episode;
-
-use super::train::{MetricsRow, Sink, Summary};
-
-/// Errors of the run folder.
-#[derive(Debug, thiserror::Error)]
-pub enum RunDirError {
-    /// The folder exists and `--force` was not given.
-    #[error("run folder {path} already exists ({state}); pass --force to start again (the old folder is kept as {path}.replaced-<time>), or choose another --out")]
-    Exists {
-        /// The folder.
-        path: String,
-        /// "finished" or "unfinished".
-        state: String,
-    },
-    /// Filesystem error.
-    #[error("run folder {path}: {source}")]
-    Io {
-        /// Path involved.
-        path: String,
-        /// Cause.
-        source: std::io::Error,
-    },
-}
-
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunDirError + '_ {
-    move |source| RunDirError::Io {
-        path: path.display().to_string(),
-        source,
-    }
-}
-
-/// The conventional folder of a run: `<out>/<task>/<method>/seed<seed>`.
-pub fn run_path(out: &Path, task: &str, method: &str, seed: u64) -> PathBuf {
-    out.join(task).join(method).join(format!("seed{seed}"))
-}
 
 /// An open run folder that writes metrics and visited states as episodes finish.
 pub struct RunDir {
@@ -63,15 +21,16 @@ pub struct RunDir {
 
 impl RunDir {
     /// Creates the folder (refusing an existing one unless `force`, which renames it
-    /// aside) and writes `config.toml`.
+    /// aside) and writes `config.toml` and `spec.json`.
     pub fn create(
         path: &Path,
         config_toml: &str,
+        spec: &EnvSpec,
         force: bool,
         save_visited: bool,
     ) -> Result<RunDir, RunDirError> {
         if path.exists() {
-            let state = if path.join("summary.json").exists() {
+            let state = if super::is_finished(path) {
                 "finished"
             } else {
                 "unfinished"
@@ -95,11 +54,13 @@ impl RunDir {
             fs::rename(path, &aside).map_err(io_err(path))?;
         }
         fs::create_dir_all(path).map_err(io_err(path))?;
-        fs::write(path.join("config.toml"), config_toml).map_err(io_err(path))?;
-        let m = path.join("metrics.csv");
+        fs::write(path.join(CONFIG_FILE), config_toml).map_err(io_err(path))?;
+        let spec_text = serde_json::to_string_pretty(spec).expect("a spec serialises");
+        fs::write(path.join(SPEC_FILE), spec_text + "\n").map_err(io_err(path))?;
+        let m = path.join(METRICS_FILE);
         let metrics = BufWriter::new(File::create(&m).map_err(io_err(&m))?);
         let visited = if save_visited {
-            let v = path.join("visited.csv");
+            let v = path.join(VISITED_FILE);
             Some(BufWriter::new(File::create(&v).map_err(io_err(&v))?))
         } else {
             None
@@ -116,14 +77,25 @@ impl RunDir {
         &self.path
     }
 
-    /// Writes `summary.json` (marking the run finished) and flushes everything.
+    /// Writes `checkpoint.bin` with `write`.
+    pub fn write_checkpoint(
+        &self,
+        write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+    ) -> Result<(), RunDirError> {
+        let p = self.path.join(CHECKPOINT_FILE);
+        let mut f = BufWriter::new(File::create(&p).map_err(io_err(&p))?);
+        write(&mut f).map_err(io_err(&p))?;
+        f.flush().map_err(io_err(&p))
+    }
+
+    /// Writes `summary.json` (marking the run finished) after flushing everything.
     pub fn finish(&mut self, summary: &Summary) -> Result<(), RunDirError> {
         self.metrics.flush().map_err(io_err(&self.path))?;
         if let Some(v) = &mut self.visited {
             v.flush().map_err(io_err(&self.path))?;
         }
-        let p = self.path.join("summary.json");
-        let text = serde_json::to_string_pretty(summary).expect("summary serialises");
+        let p = self.path.join(SUMMARY_FILE);
+        let text = serde_json::to_string_pretty(summary).expect("a summary serialises");
         fs::write(&p, text + "\n").map_err(io_err(&p))
     }
 }
@@ -134,7 +106,7 @@ impl Sink for RunDir {
         self.metrics.flush()?;
         if let Some(v) = &mut self.visited {
             write!(v, "episode,step")?;
-            // The dimension is known at the first episode; write it then.
+            // The dimension is known at the first episode; written then.
         }
         Ok(())
     }

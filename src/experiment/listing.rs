@@ -1,0 +1,79 @@
+//! The text of `doie presets`, generated from the settings' declarations: the tasks,
+//! the methods, every key with its default, description and allowed values, and the
+//! keys whose task presets differ from the default, per task.
+
+use std::fmt::Write as _;
+
+use crate::choice::{canonical_names, Choice};
+use crate::env::Task;
+
+use super::presets::{self, Profile};
+use super::settings::{self, ConfigError, Method, UncheckedSettings};
+
+/// The listing; with a task, that task's (and method's) resolved settings as TOML.
+pub fn presets(task: Option<&str>, method: &str, profile: Profile) -> Result<String, ConfigError> {
+    let mut out = String::new();
+    if let Some(task) = task {
+        let s = super::settings_for(task, method, profile, None, &[])?;
+        let _ = writeln!(out, "# {task} / {method} ({profile} profile)");
+        out.push_str(&s.to_toml());
+        return Ok(out);
+    }
+    out.push_str("Tasks:\n");
+    for (name, t) in Task::all() {
+        let avail = if t.is_available() {
+            ""
+        } else {
+            "  (needs the mujoco feature)"
+        };
+        let _ = writeln!(out, "  {name}{avail}");
+    }
+    out.push_str("\nMethods:\n");
+    for (name, m) in Method::all() {
+        let _ = writeln!(out, "  {name:<16} {}", m.doc());
+    }
+    out.push_str("\nSettings (--set key=value; defaults before task presets):\n");
+    let defaults = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+    for k in settings::keys() {
+        let d = match k.key {
+            "run.task" | "run.method" => "(required)".to_string(),
+            key => defaults.get(key).map(|v| v.to_string()).unwrap_or_default(),
+        };
+        let _ = writeln!(out, "  {:<28} {:<14} {} [{}]", k.key, d, k.doc(), k.kind);
+    }
+    let _ = writeln!(
+        out,
+        "\nPer-task presets ({} profile), keys that differ from the default:",
+        Profile::Paper
+    );
+    let tasks = canonical_names::<Task>();
+    let _ = write!(out, "  {:<26}", "");
+    for t in &tasks {
+        let _ = write!(out, "{t:>13}");
+    }
+    out.push('\n');
+    let resolved: Vec<UncheckedSettings> = Task::all()
+        .iter()
+        .map(|(_, t)| presets::resolve(*t, Method::Doie, Profile::Paper))
+        .collect();
+    for k in settings::keys().filter(|k| k.key != "run.task") {
+        let values: Vec<String> = resolved
+            .iter()
+            .map(|s| s.get(k.key).map(|v| v.to_string()).unwrap_or_default())
+            .collect();
+        let default = defaults
+            .get(k.key)
+            .map(|v| v.to_string())
+            .unwrap_or_default();
+        if values.iter().all(|v| *v == default) {
+            continue;
+        }
+        let _ = write!(out, "  {:<26}", k.key);
+        for v in values {
+            let _ = write!(out, "{v:>13}");
+        }
+        out.push('\n');
+    }
+    out.push_str("\n`doie presets --task T --method M [--profile release]` prints a run's resolved settings.\n");
+    Ok(out)
+}

@@ -1,0 +1,118 @@
+//! Stepping a task by hand: a start state (or a seeded reset), actions from a CSV
+//! file, and the trajectory written as CSV (`doie rollout`). The task's wrappers come
+//! from the task preset and `env.*` overrides.
+
+use std::io::Write;
+use std::path::Path;
+
+use crate::csv::{self, CsvError, ReadOptions};
+use crate::env::{check_action, make_task, EnvError, Task};
+
+use super::presets::{self, Profile};
+use super::settings::{ConfigError, Method};
+
+/// Errors of a rollout.
+#[derive(Debug, thiserror::Error)]
+pub enum RolloutError {
+    /// Bad settings.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The task could not be built or stepped.
+    #[error(transparent)]
+    Env(#[from] EnvError),
+    /// A bad action file.
+    #[error(transparent)]
+    Csv(#[from] CsvError),
+    /// A bad start state.
+    #[error("{0}")]
+    Start(String),
+    /// Writing the trajectory failed.
+    #[error("writing the trajectory: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// What to roll out.
+#[derive(Debug, Clone)]
+pub struct RolloutRequest<'a> {
+    /// The task.
+    pub task: &'a str,
+    /// The action file: one row per step, one column per action dimension.
+    pub actions: &'a Path,
+    /// The start state as comma-separated numbers (None: a reset with `seed`).
+    pub start: Option<&'a str>,
+    /// Seed of the reset.
+    pub seed: u64,
+    /// `env.*` overrides (`key=value`).
+    pub overrides: &'a [String],
+}
+
+/// Rolls the task out, writing `step,obs_0..,reward,terminated,truncated` rows to
+/// `out` until the actions run out or the episode ends, and the start state's
+/// observation to `log`; returns that observation.
+pub fn rollout(
+    req: &RolloutRequest<'_>,
+    out: &mut dyn Write,
+    log: &mut dyn Write,
+) -> Result<Vec<f64>, RolloutError> {
+    let task: Task = req.task.parse()?;
+    let mut s = presets::resolve(task, Method::Rbfdqn, Profile::Paper);
+    for o in req.overrides {
+        let (k, _) = super::settings::parse_override(o)?;
+        if !k.starts_with("env.") {
+            return Err(ConfigError::Inconsistent(format!(
+                "rollout takes env.* settings only (got '{k}'); e.g. --set env.max_episode_steps=100"
+            ))
+            .into());
+        }
+        s.apply_override(o)?;
+    }
+    let s = s.check()?;
+    let mut env = make_task(task, &s.task_options())?;
+    let spec = env.spec().clone();
+    let actions = csv::read::<f64>(
+        req.actions,
+        &ReadOptions {
+            width: Some(spec.act_dim),
+            finite: true,
+            what: "one row per step, one column per action dimension",
+            ..ReadOptions::default()
+        },
+    )?;
+    let mut obs = match req.start {
+        Some(text) => {
+            let v: Result<Vec<f64>, _> = text.split(',').map(|x| x.trim().parse::<f64>()).collect();
+            let v = v.map_err(|_| {
+                RolloutError::Start(format!(
+                    "--start '{text}' is not a comma-separated list of numbers ({})",
+                    spec.state_names.join(",")
+                ))
+            })?;
+            env.reset(Some(req.seed));
+            env.set_state(&v)?
+        }
+        None => env.reset(Some(req.seed)),
+    };
+    let start = obs.clone();
+    let text: Vec<String> = start.iter().map(f64::to_string).collect();
+    writeln!(log, "doie: start state observation: {}", text.join(","))?;
+    write!(out, "step")?;
+    for i in 0..spec.obs_dim {
+        write!(out, ",obs_{i}")?;
+    }
+    writeln!(out, ",reward,terminated,truncated")?;
+    for (t, act) in actions.iter_rows().enumerate() {
+        check_action(&spec, act)?;
+        let r = env.step(act);
+        obs = r.obs;
+        write!(out, "{}", t + 1)?;
+        for x in &obs {
+            write!(out, ",{x}")?;
+        }
+        writeln!(out, ",{},{},{}", r.reward, r.terminated, r.truncated)?;
+        if r.terminated || r.truncated {
+            break;
+        }
+    }
+    out.flush()?;
+    Ok(start)
+}

@@ -1,0 +1,532 @@
+//! One typed settings model. Every key is declared once, in [`sections`], with its
+//! type, default, allowed range and description; files, `--set` overrides, presets,
+//! the factories and `doie presets` all use those declarations by name.
+//!
+//! A run's settings go through two types, in the spirit of linfa's checked
+//! hyperparameters:
+//!
+//! - [`UncheckedSettings`]: public section structs, filled from the defaults, the task
+//!   and method presets, a config file ([`UncheckedSettings::apply_table`]) and
+//!   `key=value` overrides ([`UncheckedSettings::apply_override`]), in that order;
+//! - [`Settings`]: obtained only from [`UncheckedSettings::check`], which checks every
+//!   key's range and the rules between keys. Its sections are read-only.
+//!
+//! Keys that moved to another section are still accepted in files and overrides, with
+//! a note saying the new name ([`RENAMED`]).
+
+pub mod schema;
+pub mod sections;
+
+use toml::{Table, Value};
+
+use crate::env::{Task, TaskOptions};
+use schema::{edit_distance, show, KeySpec};
+pub use sections::{
+    AgentKind, AgentSettings, EnvSettings, ExploreKind, ExploreSettings, Method, NoiseKind,
+    NoiseSettings, ReplaySettings, RunSettings,
+};
+
+/// Keys that moved, `(old, new)`: accepted under the old name with a note.
+pub const RENAMED: &[(&str, &str)] = &[
+    ("agent.batch_size", "replay.batch_size"),
+    ("agent.buffer_size", "replay.buffer_size"),
+    ("agent.policy", "noise.kind"),
+    ("agent.epsilon_decay", "noise.epsilon_decay"),
+    ("agent.gaussian_std", "noise.gaussian_std"),
+    ("agent.gaussian_clip", "noise.gaussian_clip"),
+];
+
+/// The section names, in file order.
+pub const SECTIONS: &[&str] = &["run", "env", "agent", "replay", "noise", "explore"];
+
+/// Every declared key, section by section.
+pub fn keys() -> impl Iterator<Item = &'static KeySpec> {
+    [
+        RunSettings::KEYS,
+        EnvSettings::KEYS,
+        AgentSettings::KEYS,
+        ReplaySettings::KEYS,
+        NoiseSettings::KEYS,
+        ExploreSettings::KEYS,
+    ]
+    .into_iter()
+    .flatten()
+}
+
+/// A key's declaration.
+pub fn spec_of(key: &str) -> Option<&'static KeySpec> {
+    keys().find(|k| k.key == key)
+}
+
+/// Errors of configuration: unknown keys, wrong types, values out of range, bad files.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// A key that is not declared.
+    #[error("unknown setting '{key}'{hint}; settings are: {allowed}")]
+    UnknownKey {
+        /// The key.
+        key: String,
+        /// ", did you mean ...?" or empty.
+        hint: String,
+        /// All keys of the section (or all sections).
+        allowed: String,
+    },
+    /// A value of the wrong type or out of range.
+    #[error("setting '{key}' = {value} is invalid: expected {expected}")]
+    BadValue {
+        /// The key.
+        key: String,
+        /// The value as written.
+        value: String,
+        /// What is allowed.
+        expected: String,
+    },
+    /// Settings that are individually valid but not together.
+    #[error("{0}")]
+    Inconsistent(String),
+    /// A `--set` argument that is not `key=value`.
+    #[error("--set '{0}' is not of the form key=value (e.g. --set explore.d0=0.3)")]
+    BadOverride(String),
+    /// A config file that cannot be read or parsed.
+    #[error("config file {path}: {reason}")]
+    File {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
+}
+
+fn all_keys() -> String {
+    keys().map(|k| k.key).collect::<Vec<_>>().join(", ")
+}
+
+fn hint_for(key: &str) -> String {
+    if let Some((_, new)) = RENAMED.iter().find(|(old, _)| *old == key) {
+        return format!(" (it is now '{new}')");
+    }
+    // A bare name that exists in exactly one section.
+    let bare: Vec<&str> = keys()
+        .filter(|k| k.key.split('.').nth(1) == Some(key))
+        .map(|k| k.key)
+        .collect();
+    if bare.len() == 1 {
+        return format!(" (did you mean '{}'?)", bare[0]);
+    }
+    let best = keys()
+        .map(|k| (edit_distance(k.key, key), k.key))
+        .min_by_key(|(d, _)| *d);
+    match best {
+        Some((d, k)) if d <= 3 => format!(" (did you mean '{k}'?)"),
+        _ => String::new(),
+    }
+}
+
+fn unknown(key: &str) -> ConfigError {
+    let section = key.split('.').next().unwrap_or("");
+    let in_section: Vec<&str> = keys()
+        .filter(|s| s.key.starts_with(&format!("{section}.")))
+        .map(|s| s.key)
+        .collect();
+    ConfigError::UnknownKey {
+        key: key.into(),
+        hint: hint_for(key),
+        allowed: if in_section.is_empty() {
+            let s: Vec<String> = SECTIONS.iter().map(|s| format!("[{s}]")).collect();
+            format!("sections {}", s.join(", "))
+        } else {
+            in_section.join(", ")
+        },
+    }
+}
+
+/// Settings being assembled: any value of the right type, not yet checked as a whole.
+/// Turn them into [`Settings`] with [`UncheckedSettings::check`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct UncheckedSettings {
+    /// `[run]`.
+    pub run: RunSettings,
+    /// `[env]`.
+    pub env: EnvSettings,
+    /// `[agent]`.
+    pub agent: AgentSettings,
+    /// `[replay]`.
+    pub replay: ReplaySettings,
+    /// `[noise]`.
+    pub noise: NoiseSettings,
+    /// `[explore]`.
+    pub explore: ExploreSettings,
+    notes: Vec<String>,
+}
+
+impl UncheckedSettings {
+    /// The declared defaults for a task and method (no presets applied; see
+    /// [`crate::experiment::presets::resolve`] for those).
+    pub fn defaults(task: Task, method: Method) -> Self {
+        let mut s = UncheckedSettings {
+            run: RunSettings::default(),
+            env: EnvSettings::default(),
+            agent: AgentSettings::default(),
+            replay: ReplaySettings::default(),
+            noise: NoiseSettings::default(),
+            explore: ExploreSettings::default(),
+            notes: Vec::new(),
+        };
+        s.run.task = task;
+        s.run.method = method;
+        s
+    }
+
+    /// Sets one key (`section.name`) from a TOML value, checking its type and range.
+    /// An old key name ([`RENAMED`]) sets the new key and leaves a note.
+    pub fn set(&mut self, key: &str, v: &Value) -> Result<(), ConfigError> {
+        let key = match RENAMED.iter().find(|(old, _)| *old == key) {
+            Some((old, new)) => {
+                let note = format!("setting '{old}' is now '{new}'; please use the new name");
+                if !self.notes.contains(&note) {
+                    self.notes.push(note);
+                }
+                *new
+            }
+            None => key,
+        };
+        let Some((section, name)) = key.split_once('.') else {
+            return Err(unknown(key));
+        };
+        let found = match section {
+            "run" => self.run.set(name, v)?,
+            "env" => self.env.set(name, v)?,
+            "agent" => self.agent.set(name, v)?,
+            "replay" => self.replay.set(name, v)?,
+            "noise" => self.noise.set(name, v)?,
+            "explore" => self.explore.set(name, v)?,
+            _ => false,
+        };
+        if found {
+            Ok(())
+        } else {
+            Err(unknown(key))
+        }
+    }
+
+    /// A key's current value.
+    pub fn get(&self, key: &str) -> Option<Value> {
+        let (section, name) = key.split_once('.')?;
+        match section {
+            "run" => self.run.get(name),
+            "env" => self.env.get(name),
+            "agent" => self.agent.get(name),
+            "replay" => self.replay.get(name),
+            "noise" => self.noise.get(name),
+            "explore" => self.explore.get(name),
+            _ => None,
+        }
+    }
+
+    /// Applies every key of a TOML table (`[section] name = value`).
+    pub fn apply_table(&mut self, table: &Table) -> Result<(), ConfigError> {
+        for (key, v) in flatten(table)? {
+            self.set(&key, &v)?;
+        }
+        Ok(())
+    }
+
+    /// Applies one `key=value` override (the value read as TOML, else as a string).
+    pub fn apply_override(&mut self, text: &str) -> Result<(), ConfigError> {
+        let (k, v) = parse_override(text)?;
+        self.set(&k, &v)
+    }
+
+    /// Notes collected while applying settings (old key names).
+    pub fn notes(&self) -> &[String] {
+        &self.notes
+    }
+
+    /// Every key with its value, as a TOML table (what `config.toml` holds).
+    pub fn to_table(&self) -> Table {
+        let mut t = Table::new();
+        for k in keys() {
+            let (section, name) = k.key.split_once('.').expect("declared keys have a section");
+            let sec = t
+                .entry(section.to_string())
+                .or_insert_with(|| Value::Table(Table::new()));
+            if let (Value::Table(sec), Some(v)) = (sec, self.get(k.key)) {
+                sec.insert(name.to_string(), v);
+            }
+        }
+        t
+    }
+
+    /// The one validation step: every key's range, then the rules between keys.
+    pub fn check(self) -> Result<Settings, ConfigError> {
+        for k in keys() {
+            let v = self.get(k.key).expect("every declared key has a value");
+            k.check(&v)?;
+        }
+        let task = self.run.task;
+        let obs_dim = task.obs_dim();
+        let bound_scale = self.explore.bound_scale.resolve(obs_dim).ok_or_else(|| {
+            ConfigError::BadValue {
+                key: "explore.bound_scale".into(),
+                value: show(&schema::Setting::to_value(&self.explore.bound_scale)),
+                expected: format!(
+                    "one number, or a list of {obs_dim} numbers (task '{task}' has {obs_dim} state dimensions)"
+                ),
+            }
+        })?;
+        let (e, a) = (&self.explore, &self.agent);
+        use crate::explore::q_max::QMaxKind;
+        if e.q_max_shape != QMaxKind::Constant && task != Task::MountainCar {
+            return Err(ConfigError::Inconsistent(format!(
+                "explore.q_max_shape = \"{}\" is defined for task 'mountaincar' only (task is '{task}'); use \"constant\"",
+                crate::choice::Choice::name(e.q_max_shape)
+            )));
+        }
+        if e.kind == ExploreKind::RewardShaping && task != Task::MountainCar {
+            return Err(ConfigError::Inconsistent(format!(
+                "explore.kind = \"reward_shaping\" has a potential for task 'mountaincar' only (task is '{task}')"
+            )));
+        }
+        if a.kind == AgentKind::Random && e.kind != ExploreKind::None {
+            return Err(ConfigError::Inconsistent(format!(
+                "agent.kind = \"random\" does not learn, so explore.kind must be \"none\" (got \"{}\")",
+                crate::choice::Choice::name(e.kind)
+            )));
+        }
+        if self.env.settle_steps > 0 && !task.is_mujoco() {
+            return Err(ConfigError::Inconsistent(format!(
+                "env.settle_steps applies to MuJoCo tasks only; task '{task}' needs 0"
+            )));
+        }
+        Ok(Settings {
+            s: self,
+            bound_scale,
+        })
+    }
+}
+
+/// Checked settings of a run: every key in range and consistent with the others.
+/// Only [`UncheckedSettings::check`] makes one; the sections are read-only (change a
+/// copy with [`Settings::to_unchecked`] and check it again).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Settings {
+    s: UncheckedSettings,
+    bound_scale: Vec<f64>,
+}
+
+/// Policy noise of training episodes, with its parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Policy {
+    /// Uniform random action with probability `episode^(-1/decay)`.
+    EGreedy {
+        /// The decay exponent's denominator (2.75).
+        decay: f64,
+    },
+    /// Greedy plus N(0, std^2) per dimension.
+    Gaussian {
+        /// Standard deviation.
+        std: f64,
+        /// Clip to the bounds afterwards.
+        clip: bool,
+    },
+    /// Greedy (optimistic where the explorer is).
+    Greedy,
+}
+
+impl Settings {
+    /// `[run]`.
+    pub fn run(&self) -> &RunSettings {
+        &self.s.run
+    }
+    /// `[env]`.
+    pub fn env(&self) -> &EnvSettings {
+        &self.s.env
+    }
+    /// `[agent]`.
+    pub fn agent(&self) -> &AgentSettings {
+        &self.s.agent
+    }
+    /// `[replay]`.
+    pub fn replay(&self) -> &ReplaySettings {
+        &self.s.replay
+    }
+    /// `[noise]`.
+    pub fn noise(&self) -> &NoiseSettings {
+        &self.s.noise
+    }
+    /// `[explore]`.
+    pub fn explore(&self) -> &ExploreSettings {
+        &self.s.explore
+    }
+    /// The task.
+    pub fn task(&self) -> Task {
+        self.s.run.task
+    }
+    /// The method preset.
+    pub fn method(&self) -> Method {
+        self.s.run.method
+    }
+    /// `explore.bound_scale`, one factor per state dimension.
+    pub fn bound_scale(&self) -> &[f64] {
+        &self.bound_scale
+    }
+    /// Notes from assembling the settings (old key names).
+    pub fn notes(&self) -> &[String] {
+        &self.s.notes
+    }
+
+    /// The training episodes' policy noise with its parameters.
+    pub fn policy(&self) -> Policy {
+        let n = &self.s.noise;
+        match n.kind {
+            NoiseKind::EGreedy => Policy::EGreedy {
+                decay: n.epsilon_decay,
+            },
+            NoiseKind::Gaussian => Policy::Gaussian {
+                std: n.gaussian_std,
+                clip: n.gaussian_clip,
+            },
+            NoiseKind::Greedy => Policy::Greedy,
+        }
+    }
+
+    /// The environment options of these settings.
+    pub fn task_options(&self) -> TaskOptions {
+        TaskOptions {
+            max_episode_steps: self.s.env.max_episode_steps,
+            frame_skip: self.s.env.frame_skip,
+            settle_steps: self.s.env.settle_steps,
+        }
+    }
+
+    /// A copy to change and check again.
+    pub fn to_unchecked(&self) -> UncheckedSettings {
+        self.s.clone()
+    }
+
+    /// A key's value.
+    pub fn get(&self, key: &str) -> Option<Value> {
+        self.s.get(key)
+    }
+
+    /// The resolved settings as a TOML table.
+    pub fn to_table(&self) -> Table {
+        self.s.to_table()
+    }
+
+    /// The resolved settings as TOML text (`config.toml`, re-runnable with `--config`).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(&self.to_table()).expect("settings serialise as TOML")
+    }
+}
+
+/// The `(section.name, value)` pairs of a table nested one level.
+pub fn flatten(table: &Table) -> Result<Vec<(String, Value)>, ConfigError> {
+    let mut out = Vec::new();
+    for (section, v) in table {
+        match v {
+            Value::Table(t) => {
+                for (k, v) in t {
+                    if let Value::Table(_) = v {
+                        return Err(ConfigError::UnknownKey {
+                            key: format!("{section}.{k}"),
+                            hint: " (nested tables are not settings)".into(),
+                            allowed: all_keys(),
+                        });
+                    }
+                    out.push((format!("{section}.{k}"), v.clone()));
+                }
+            }
+            _ => return Err(unknown(section)),
+        }
+    }
+    Ok(out)
+}
+
+/// Parses `key=value` (`--set`). The value is read as TOML (numbers, booleans,
+/// strings, lists); anything that does not parse is taken as a string, so
+/// `--set explore.kernel=normal` works without quotes.
+pub fn parse_override(s: &str) -> Result<(String, Value), ConfigError> {
+    let Some((k, v)) = s.split_once('=') else {
+        return Err(ConfigError::BadOverride(s.into()));
+    };
+    let k = k.trim();
+    let v = v.trim();
+    if k.is_empty() || v.is_empty() {
+        return Err(ConfigError::BadOverride(s.into()));
+    }
+    let value = match format!("x = {v}").parse::<Table>() {
+        Ok(mut t) => t.remove("x").unwrap_or_else(|| Value::String(v.into())),
+        Err(_) => Value::String(v.into()),
+    };
+    Ok((k.to_string(), value))
+}
+
+/// Reads a TOML config file into a table.
+pub fn read_file(path: &std::path::Path) -> Result<Table, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::File {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    text.parse::<Table>().map_err(|e| ConfigError::File {
+        path: path.display().to_string(),
+        reason: format!("not valid TOML: {e}"),
+    })
+}
+
+/// Reads a string key (e.g. `run.task`) of a config table, if present.
+pub fn table_str<'a>(table: &'a Table, key: &str) -> Option<&'a str> {
+    let (section, name) = key.split_once('.')?;
+    table.get(section)?.as_table()?.get(name)?.as_str()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_key_round_trips_through_toml() {
+        let s = UncheckedSettings::defaults(Task::MountainCar, Method::DoieShaped);
+        let mut back = UncheckedSettings::defaults(Task::PointMaze, Method::Random);
+        back.apply_table(&s.to_table()).unwrap();
+        assert_eq!(back, s);
+        // Every key is reachable by name, and names are unique.
+        let mut names: Vec<&str> = keys().map(|k| k.key).collect();
+        let n = names.len();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), n, "duplicate key");
+        for k in keys() {
+            assert!(s.get(k.key).is_some(), "{} unreachable", k.key);
+            assert!(!k.doc().is_empty(), "{} undocumented", k.key);
+        }
+    }
+
+    #[test]
+    fn old_names_set_the_new_key_with_a_note() {
+        let mut s = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        s.apply_override("agent.batch_size=7").unwrap();
+        assert_eq!(s.replay.batch_size, 7);
+        assert_eq!(s.notes().len(), 1);
+        assert!(s.notes()[0].contains("replay.batch_size"));
+        s.apply_override("agent.policy=greedy").unwrap();
+        assert_eq!(s.noise.kind, NoiseKind::Greedy);
+    }
+
+    #[test]
+    fn code_built_settings_are_checked_too() {
+        let mut s = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        s.run.episodes = 0;
+        let e = s.check().unwrap_err().to_string();
+        assert!(e.contains("run.episodes") && e.contains(">= 1"), "{e}");
+        let mut s = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        s.agent.temperature = 0.0;
+        assert!(s.check().is_err());
+        let mut s = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        s.agent.reward_clip = f64::INFINITY;
+        assert!(s.check().is_ok(), "no clipping is allowed");
+        s = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        s.agent.lr_value = f64::NAN;
+        assert!(s.check().is_err());
+    }
+}

@@ -1,0 +1,392 @@
+//! The declaration machinery of settings: what kind of value a key takes ([`Kind`]),
+//! one key's declaration ([`KeySpec`]), how a typed field converts from and to TOML
+//! ([`Setting`]), and [`section!`](crate::settings_section), which declares a section's
+//! typed struct, its defaults and its [`KeySpec`]s from one list, so each key is written
+//! once. The sections themselves are in [`super::sections`].
+
+use std::fmt;
+
+use toml::Value;
+
+use super::ConfigError;
+use crate::choice::Choice;
+
+/// What kind of value a setting takes, with its allowed range.
+#[derive(Debug, Clone, Copy)]
+pub enum Kind {
+    /// A real number in `[min, max]` (or `(min, max]` when `min_open`); infinite
+    /// values only when `max` is infinite and `inf_ok`.
+    Float {
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
+        /// Whether `min` itself is excluded.
+        min_open: bool,
+        /// Whether `+inf` is allowed (e.g. "no clipping").
+        inf_ok: bool,
+    },
+    /// An integer in `[min, max]`.
+    Int {
+        /// Lower bound.
+        min: i64,
+        /// Upper bound.
+        max: i64,
+    },
+    /// `true` or `false`.
+    Bool,
+    /// One of a list of names: the canonical names (for messages) and whether a
+    /// name is accepted (canonical or alias).
+    Choice {
+        /// The canonical names.
+        names: fn() -> Vec<&'static str>,
+        /// Whether a name is accepted.
+        accepts: fn(&str) -> bool,
+    },
+    /// A positive real number or a non-empty list of them (one per dimension).
+    PerDim,
+}
+
+impl fmt::Display for Kind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Kind::Float {
+                min,
+                max,
+                min_open,
+                inf_ok,
+            } => {
+                let lo = if min_open { "(" } else { "[" };
+                let hi = if max.is_infinite() && !inf_ok {
+                    ")"
+                } else {
+                    "]"
+                };
+                write!(f, "a number in {lo}{}, {}{hi}", fmt_num(min), fmt_num(max))
+            }
+            Kind::Int { min, max } => {
+                if max == i64::MAX {
+                    write!(f, "an integer >= {min}")
+                } else {
+                    write!(f, "an integer in [{min}, {max}]")
+                }
+            }
+            Kind::Bool => write!(f, "true or false"),
+            Kind::Choice { names, .. } => write!(f, "one of {}", names().join(", ")),
+            Kind::PerDim => write!(f, "a positive number or a list of positive numbers"),
+        }
+    }
+}
+
+fn fmt_num(x: f64) -> String {
+    if x == f64::INFINITY {
+        "inf".into()
+    } else if x == f64::NEG_INFINITY {
+        "-inf".into()
+    } else {
+        format!("{x}")
+    }
+}
+
+/// A real number in `[min, max]`, finite.
+pub const fn float(min: f64, max: f64) -> Kind {
+    Kind::Float {
+        min,
+        max,
+        min_open: false,
+        inf_ok: false,
+    }
+}
+/// A finite real number `> 0`.
+pub const fn pos() -> Kind {
+    Kind::Float {
+        min: 0.0,
+        max: f64::INFINITY,
+        min_open: true,
+        inf_ok: false,
+    }
+}
+/// A real number `> 0`, `inf` allowed.
+pub const fn pos_or_inf() -> Kind {
+    Kind::Float {
+        min: 0.0,
+        max: f64::INFINITY,
+        min_open: true,
+        inf_ok: true,
+    }
+}
+/// A finite real number `>= 0`.
+pub const fn nonneg() -> Kind {
+    float(0.0, f64::INFINITY)
+}
+/// Any finite real number.
+pub const fn real() -> Kind {
+    float(f64::NEG_INFINITY, f64::INFINITY)
+}
+/// An integer `>= min`.
+pub const fn int(min: i64) -> Kind {
+    Kind::Int { min, max: i64::MAX }
+}
+/// One of a choice's names.
+pub const fn choice<C: Choice>() -> Kind {
+    Kind::Choice {
+        names: crate::choice::canonical_names::<C>,
+        accepts: crate::choice::accepts::<C>,
+    }
+}
+
+/// One declared setting.
+#[derive(Debug, Clone, Copy)]
+pub struct KeySpec {
+    /// Full key, `section.name`.
+    pub key: &'static str,
+    /// Type and range.
+    pub kind: Kind,
+    /// What it does (the field's doc comment).
+    pub doc: &'static str,
+}
+
+impl KeySpec {
+    /// Checks one value against the declaration; the error names the key, the value
+    /// and what is allowed.
+    pub fn check(&self, v: &Value) -> Result<(), ConfigError> {
+        let ok = match self.kind {
+            Kind::Float {
+                min,
+                max,
+                min_open,
+                inf_ok,
+            } => match number(v) {
+                Some(x) => {
+                    let lo_ok = if min_open { x > min } else { x >= min };
+                    let finite_ok = x.is_finite() || (inf_ok && x == f64::INFINITY);
+                    finite_ok && lo_ok && x <= max
+                }
+                None => false,
+            },
+            Kind::Int { min, max } => matches!(v, Value::Integer(i) if *i >= min && *i <= max),
+            Kind::Bool => matches!(v, Value::Boolean(_)),
+            Kind::Choice { accepts, .. } => matches!(v, Value::String(s) if accepts(s)),
+            Kind::PerDim => {
+                let one = |x: &Value| number(x).is_some_and(|f| f.is_finite() && f > 0.0);
+                match v {
+                    Value::Array(a) => !a.is_empty() && a.iter().all(one),
+                    x => one(x),
+                }
+            }
+        };
+        if ok {
+            Ok(())
+        } else {
+            Err(self.bad(v))
+        }
+    }
+
+    /// The error for a value that does not fit.
+    pub fn bad(&self, v: &Value) -> ConfigError {
+        ConfigError::BadValue {
+            key: self.key.into(),
+            value: show(v),
+            expected: self.kind.to_string(),
+        }
+    }
+
+    /// The doc comment without its leading space.
+    pub fn doc(&self) -> &'static str {
+        self.doc.trim()
+    }
+}
+
+/// A TOML value as a user wrote it (strings quoted).
+pub fn show(v: &Value) -> String {
+    match v {
+        Value::String(s) => format!("\"{s}\""),
+        other => other.to_string(),
+    }
+}
+
+fn number(v: &Value) -> Option<f64> {
+    match v {
+        Value::Float(x) => Some(*x),
+        Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
+
+/// A typed setting field: converts from a (checked) TOML value and back.
+pub trait Setting: Sized {
+    /// The value, or None when the TOML value has another type.
+    fn from_value(v: &Value) -> Option<Self>;
+    /// The TOML value (what `config.toml` holds).
+    fn to_value(&self) -> Value;
+}
+
+impl Setting for f64 {
+    fn from_value(v: &Value) -> Option<Self> {
+        number(v)
+    }
+    fn to_value(&self) -> Value {
+        Value::Float(*self)
+    }
+}
+
+impl Setting for usize {
+    fn from_value(v: &Value) -> Option<Self> {
+        v.as_integer().and_then(|i| usize::try_from(i).ok())
+    }
+    fn to_value(&self) -> Value {
+        Value::Integer(i64::try_from(*self).unwrap_or(i64::MAX))
+    }
+}
+
+impl Setting for u64 {
+    fn from_value(v: &Value) -> Option<Self> {
+        v.as_integer().and_then(|i| u64::try_from(i).ok())
+    }
+    fn to_value(&self) -> Value {
+        Value::Integer(i64::try_from(*self).unwrap_or(i64::MAX))
+    }
+}
+
+impl Setting for bool {
+    fn from_value(v: &Value) -> Option<Self> {
+        v.as_bool()
+    }
+    fn to_value(&self) -> Value {
+        Value::Boolean(*self)
+    }
+}
+
+impl<C: Choice> Setting for C {
+    fn from_value(v: &Value) -> Option<Self> {
+        v.as_str().and_then(C::from_name)
+    }
+    fn to_value(&self) -> Value {
+        Value::String(self.name().to_string())
+    }
+}
+
+/// A factor per dimension: one number for every dimension, or one each.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PerDim {
+    /// The same factor for every dimension.
+    All(f64),
+    /// One factor per dimension.
+    Each(Vec<f64>),
+}
+
+impl PerDim {
+    /// The factors for `n` dimensions, or None when a list has another length.
+    pub fn resolve(&self, n: usize) -> Option<Vec<f64>> {
+        match self {
+            PerDim::All(x) => Some(vec![*x; n]),
+            PerDim::Each(v) if v.len() == n => Some(v.clone()),
+            PerDim::Each(_) => None,
+        }
+    }
+}
+
+impl Setting for PerDim {
+    fn from_value(v: &Value) -> Option<Self> {
+        match v {
+            Value::Array(a) => a
+                .iter()
+                .map(number)
+                .collect::<Option<_>>()
+                .map(PerDim::Each),
+            x => number(x).map(PerDim::All),
+        }
+    }
+    fn to_value(&self) -> Value {
+        match self {
+            PerDim::All(x) => Value::Float(*x),
+            PerDim::Each(v) => Value::Array(v.iter().map(|&x| Value::Float(x)).collect()),
+        }
+    }
+}
+
+/// Declares a settings section: a struct with one public field per key, its
+/// `Default` (the key's default), its [`KeySpec`]s (`KEYS`, in declaration order) and
+/// by-name access (`set`, `get`) for files and `--set`. Each entry is
+///
+/// ```text
+/// /// doc (the key's description)
+/// name: Type = default, kind;
+/// ```
+#[macro_export]
+#[doc(hidden)]
+macro_rules! settings_section {
+    ($(#[doc = $sdoc:literal])* $Name:ident, $sec:literal {
+        $( #[doc = $doc:literal] $field:ident : $ty:ty = $default:expr, $kind:expr; )*
+    }) => {
+        $(#[doc = $sdoc])*
+        #[derive(Debug, Clone, PartialEq)]
+        pub struct $Name {
+            $( #[doc = $doc] pub $field: $ty, )*
+        }
+
+        impl Default for $Name {
+            fn default() -> Self {
+                $Name { $( $field: $default, )* }
+            }
+        }
+
+        impl $Name {
+            /// The section's name in files and keys.
+            pub const SECTION: &'static str = $sec;
+            /// Every key of the section, in declaration order.
+            pub const KEYS: &'static [$crate::experiment::settings::schema::KeySpec] = &[
+                $( $crate::experiment::settings::schema::KeySpec {
+                    key: concat!($sec, ".", stringify!($field)),
+                    kind: $kind,
+                    doc: $doc,
+                }, )*
+            ];
+
+            /// Sets the field `name` from a TOML value (checked against its
+            /// declaration); `Ok(false)` when the section has no such key.
+            pub fn set(
+                &mut self,
+                name: &str,
+                v: &toml::Value,
+            ) -> Result<bool, $crate::experiment::settings::ConfigError> {
+                use $crate::experiment::settings::schema::Setting as _;
+                let mut i = 0usize;
+                $(
+                    if name == stringify!($field) {
+                        let spec = &Self::KEYS[i];
+                        spec.check(v)?;
+                        self.$field = <$ty>::from_value(v).ok_or_else(|| spec.bad(v))?;
+                        return Ok(true);
+                    }
+                    i += 1;
+                )*
+                let _ = i;
+                Ok(false)
+            }
+
+            /// The field `name` as a TOML value.
+            pub fn get(&self, name: &str) -> Option<toml::Value> {
+                use $crate::experiment::settings::schema::Setting as _;
+                $( if name == stringify!($field) { return Some(self.$field.to_value()); } )*
+                None
+            }
+        }
+    };
+}
+
+/// Levenshtein distance, for "did you mean" hints.
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut prev: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut cur = vec![i + 1; b.len() + 1];
+        for (j, &cb) in b.iter().enumerate() {
+            cur[j + 1] = (prev[j] + usize::from(ca != cb))
+                .min(prev[j + 1] + 1)
+                .min(cur[j] + 1);
+        }
+        prev = cur;
+    }
+    prev[b.len()]
+}

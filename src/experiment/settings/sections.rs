@@ -1,0 +1,255 @@
+//! Every setting of a run, declared once: section, name, type, default, allowed range
+//! and description. The sections are `[run]` (the schedule), `[env]` (the task's
+//! wrappers), `[agent]` (the base agent's networks and update), `[replay]` (the buffer
+//! and its minibatches), `[noise]` (the training episodes' policy noise) and
+//! `[explore]` (the exploration method). Defaults apply before the task and method
+//! presets ([`crate::experiment::presets`]).
+//!
+//! The named choices of settings (agent kinds, explorer kinds, methods, and the names
+//! under which kernels, scalings, `Q_max` shapes and potentials are chosen) are here
+//! too, as enums.
+
+use super::schema::{choice, float, int, nonneg, pos, pos_or_inf, real, PerDim};
+use crate::choices;
+use crate::env::Task;
+use crate::explore::knownness::{Kernel, ScalingMode};
+use crate::explore::q_max::QMaxKind;
+use crate::explore::reward_shaping::Potential;
+
+/// The base agent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AgentKind {
+    /// RBFDQN ([`crate::agent::rbfdqn`]).
+    Rbfdqn,
+    /// Uniform random actions, no learning.
+    Random,
+}
+choices!(AgentKind, "agent kind", { Rbfdqn = "rbfdqn", Random = "random" });
+
+/// The exploration method behind the agent's [`crate::explore::Explorer`] hooks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExploreKind {
+    /// No directed exploration.
+    None,
+    /// DOIE: knownness-weighted optimism.
+    Doie,
+    /// OptBias: `Q_max` added to the value outputs.
+    OptBias,
+    /// Potential-based reward shaping (MountainCar).
+    RewardShaping,
+}
+choices!(ExploreKind, "explorer kind", {
+    None = "none",
+    Doie = "doie",
+    OptBias = "opt_bias",
+    RewardShaping = "reward_shaping",
+});
+
+/// The policy noise of training episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NoiseKind {
+    /// A uniform random action with probability `episode^(-1/epsilon_decay)`.
+    EGreedy,
+    /// The greedy action plus Gaussian noise.
+    Gaussian,
+    /// The (optimistic, where the explorer is) greedy action.
+    Greedy,
+}
+choices!(NoiseKind, "policy noise", {
+    EGreedy = "e_greedy",
+    Gaussian = "gaussian",
+    Greedy = "greedy",
+});
+
+/// A method preset: the named combination of agent and explorer that a run is built
+/// from (see [`crate::experiment::presets::method_preset`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Method {
+    /// RBFDQN with its policy noise, no directed exploration.
+    Rbfdqn,
+    /// Uniform random actions.
+    Random,
+    /// DOIE.
+    Doie,
+    /// DOIE with MountainCar value shaping.
+    DoieShaped,
+    /// DOIE with MountainCar anti-shaping.
+    DoieAntishaped,
+    /// Reward shaping.
+    RewardShaping,
+    /// OptBias.
+    OptBias,
+}
+choices!(Method, "method", {
+    Rbfdqn = "rbfdqn",
+    Random = "random",
+    Doie = "doie",
+    DoieShaped = "doie-shaped",
+    DoieAntishaped = "doie-antishaped",
+    RewardShaping = "reward-shaping",
+    OptBias = "opt-bias",
+});
+
+impl Method {
+    /// One line on what the method does.
+    pub fn doc(self) -> &'static str {
+        match self {
+            Method::Rbfdqn => {
+                "RBFDQN with e-greedy (or the task's Gaussian) noise, no directed exploration"
+            }
+            Method::Random => "uniform random actions, no learning",
+            Method::Doie => {
+                "DOIE: knownness over an epsilon-covering set, optimistic Q+ in bootstrapping and acting"
+            }
+            Method::DoieShaped => {
+                "DOIE with MountainCar value shaping Q_max(s) = 100 gamma^m (mountaincar only)"
+            }
+            Method::DoieAntishaped => {
+                "DOIE with MountainCar anti-shaping Q_max(s) = 100 gamma^-m (mountaincar only)"
+            }
+            Method::RewardShaping => {
+                "RBFDQN with potential-based reward shaping, alpha 10 (mountaincar only)"
+            }
+            Method::OptBias => "OptBias: Q_max added to the value network's outputs",
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(crate::choice::Choice::name(*self))
+    }
+}
+
+choices!(ScalingMode, "scaling", { Fixed = "fixed", Adaptive = "adaptive" });
+choices!(QMaxKind, "Q_max shape", {
+    Constant = "constant",
+    Shaping = "shaped",
+    ShapingStrict = "shaped-strict",
+    AntiShaping = "antishaped",
+});
+choices!(Potential, "shaping potential", { Progress = "progress", PaperLiteral = "paper" });
+
+crate::settings_section! {
+    /// `[run]`: what is run and its schedule.
+    RunSettings, "run" {
+        /// task to train on
+        task: Task = Task::PointMaze, choice::<Task>();
+        /// method preset the run was built from (informational once resolved)
+        method: Method = Method::Doie, choice::<Method>();
+        /// seed of every random stream of the run
+        seed: u64 = 0, int(0);
+        /// training episodes
+        episodes: usize = 300, int(1);
+        /// gradient updates after each training episode
+        updates_per_episode: usize = 100, int(0);
+        /// greedy evaluation episodes (no optimism) after each training episode
+        eval_episodes: usize = 5, int(0);
+        /// radius of the epsilon-cover of visited (scaled) states that measures exploration amount
+        exploration_radius: f64 = 0.05, pos();
+        /// write every visited training state to visited.csv
+        save_visited: bool = true, bool_kind();
+        /// write the agent's parameters to checkpoint.bin at the end
+        checkpoint: bool = true, bool_kind();
+    }
+}
+
+crate::settings_section! {
+    /// `[env]`: the task's wrappers.
+    EnvSettings, "env" {
+        /// episode limit in agent steps (after frame skip)
+        max_episode_steps: usize = 1000, int(1);
+        /// repeat each action this many times, rewards summed
+        frame_skip: usize = 1, int(1);
+        /// no-op settling steps at reset (MuJoCo tasks; 0 disables)
+        settle_steps: usize = 0, int(0);
+    }
+}
+
+crate::settings_section! {
+    /// `[agent]`: the base agent's networks and update.
+    AgentSettings, "agent" {
+        /// base agent
+        kind: AgentKind = AgentKind::Rbfdqn, choice::<AgentKind>();
+        /// hidden width H of the networks
+        hidden: usize = 512, int(1);
+        /// hidden layers of the value network
+        value_layers: usize = 3, int(1);
+        /// RBF centroids N
+        centroids: usize = 20, int(1);
+        /// RBF temperature beta
+        temperature: f64 = 1.0, pos();
+        /// value-side learning rate (RMSprop)
+        lr_value: f64 = 5e-4, pos();
+        /// location-side learning rate (RMSprop)
+        lr_location: f64 = 5e-5, pos();
+        /// dropout probability in the location network
+        dropout: f64 = 0.4, float(0.0, 0.99);
+        /// Polyak rate of the target network
+        tau: f64 = 0.005, float(0.0, 1.0);
+        /// discount factor
+        gamma: f64 = 0.99, float(0.0, 1.0);
+        /// rewards clipped to +-reward_clip in updates (inf: no clipping)
+        reward_clip: f64 = 20.0, pos_or_inf();
+    }
+}
+
+crate::settings_section! {
+    /// `[replay]`: the replay buffer and its minibatches.
+    ReplaySettings, "replay" {
+        /// minibatch size of each update
+        batch_size: usize = 256, int(1);
+        /// replay capacity (transitions)
+        buffer_size: usize = 500_000, int(1);
+    }
+}
+
+crate::settings_section! {
+    /// `[noise]`: the policy noise of training episodes.
+    NoiseSettings, "noise" {
+        /// training-episode policy noise: e_greedy (uniform action with prob episode^(-1/epsilon_decay)), gaussian, or greedy
+        kind: NoiseKind = NoiseKind::EGreedy, choice::<NoiseKind>();
+        /// e-greedy: random-action probability is episode^(-1/epsilon_decay) (release: 2.75)
+        epsilon_decay: f64 = 2.75, pos();
+        /// gaussian noise: standard deviation per action dimension
+        gaussian_std: f64 = 0.05, nonneg();
+        /// gaussian noise: clip noisy actions to the bounds (the release does not)
+        gaussian_clip: bool = false, bool_kind();
+    }
+}
+
+crate::settings_section! {
+    /// `[explore]`: the exploration method (not every kind uses every key).
+    ExploreSettings, "explore" {
+        /// exploration method
+        kind: ExploreKind = ExploreKind::None, choice::<ExploreKind>();
+        /// optimistic envelope Q_max (goal reward, or r_max / (1 - gamma))
+        q_max: f64 = 100.0, real();
+        /// constant Q_max, or MountainCar value shaping 100 gamma^m (shaped: the paper's m; shaped-strict: max(0, m-1), a sound bound) / anti-shaping 100 gamma^-m
+        q_max_shape: QMaxKind = QMaxKind::Constant, choice::<QMaxKind>();
+        /// knownness lengthscale d0
+        d0: f64 = 1.0, pos();
+        /// covering radius epsilon (0 keeps every distinct point: exact knownness)
+        epsilon: f64 = 0.0, nonneg();
+        /// action scaling alpha of the knownness metric
+        alpha: f64 = 1.0, pos();
+        /// knownness kernel of the distance
+        kernel: Kernel = Kernel::Polynomial, choice::<Kernel>();
+        /// knownness scaling: fixed (bound_scale, alpha) or adaptive (appendix 2)
+        scaling: ScalingMode = ScalingMode::Fixed, choice::<ScalingMode>();
+        /// per-state-dimension scale factors of the knownness metric (one number applies to all)
+        bound_scale: PerDim = PerDim::All(1.0), super::schema::Kind::PerDim;
+        /// clip Q to Q_max before the optimistic blend (the release always does)
+        clip_targets: bool = true, bool_kind();
+        /// knownness is 0 everywhere until this many points were observed (release: 10)
+        min_points: usize = 10, int(0);
+        /// reward shaping: weight of the potential-based term
+        shaping_alpha: f64 = 10.0, nonneg();
+        /// reward shaping potential: progress V=-|x-x_g| (rewards progress) or paper V=|x-x_g| (as printed)
+        shaping_potential: Potential = Potential::Progress, choice::<Potential>();
+    }
+}
+
+const fn bool_kind() -> super::schema::Kind {
+    super::schema::Kind::Bool
+}

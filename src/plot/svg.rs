@@ -1,0 +1,453 @@
+//! The SVG writer, without any plotting dependency: line charts with a band per
+//! series ([`LineChart`]), scatters of 2-D points coloured by a value ([`Scatter`],
+//! paper figure 4) and maps of values over a 2-D extent ([`Heatmap`]).
+
+use std::fmt::Write as _;
+
+/// Colours of series, in order (colour-blind-safe palette).
+pub const PALETTE: &[&str] = &[
+    "#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#F0E442", "#000000",
+];
+
+const W: f64 = 720.0;
+const H: f64 = 440.0;
+const ML: f64 = 70.0;
+const MR: f64 = 170.0;
+const MT: f64 = 40.0;
+const MB: f64 = 55.0;
+
+/// One curve: points and an optional band (lower, upper) per point.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+    /// (lower, upper) per point, same length as `points`, or empty.
+    pub band: Vec<(f64, f64)>,
+}
+
+/// A line chart with bands.
+#[derive(Debug, Clone, Default)]
+pub struct LineChart {
+    /// Title.
+    pub title: String,
+    /// X-axis label.
+    pub x_label: String,
+    /// Y-axis label.
+    pub y_label: String,
+    /// Curves.
+    pub series: Vec<Series>,
+}
+
+/// "Nice" tick positions covering `[lo, hi]`.
+pub fn ticks(lo: f64, hi: f64, target: usize) -> Vec<f64> {
+    if hi <= lo || !lo.is_finite() || !hi.is_finite() {
+        return vec![lo];
+    }
+    let raw = (hi - lo) / target.max(1) as f64;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| *s >= raw)
+        .unwrap_or(10.0 * mag);
+    let start = (lo / step).ceil() * step;
+    let mut t = Vec::new();
+    let mut x = start;
+    while x <= hi + step * 1e-9 {
+        t.push(if x.abs() < step * 1e-9 { 0.0 } else { x });
+        x += step;
+    }
+    t
+}
+
+fn fmt_tick(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if x.abs() >= 1e4 || x.abs() < 1e-3 {
+        format!("{x:.0e}")
+    } else {
+        let s = format!("{x:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+struct Frame {
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+}
+
+impl Frame {
+    fn px(&self, x: f64) -> f64 {
+        ML + (x - self.x0) / (self.x1 - self.x0) * (W - ML - MR)
+    }
+    fn py(&self, y: f64) -> f64 {
+        H - MB - (y - self.y0) / (self.y1 - self.y0) * (H - MT - MB)
+    }
+}
+
+fn axes(svg: &mut String, f: &Frame, title: &str, xl: &str, yl: &str) {
+    let _ = write!(
+        svg,
+        r#"<rect x="0" y="0" width="{W}" height="{H}" fill="white"/><text x="{}" y="24" font-size="16" text-anchor="middle">{}</text>"#,
+        (ML + W - MR) / 2.0,
+        esc(title)
+    );
+    let _ = write!(
+        svg,
+        r##"<rect x="{ML}" y="{MT}" width="{}" height="{}" fill="none" stroke="#444"/>"##,
+        W - ML - MR,
+        H - MT - MB
+    );
+    for t in ticks(f.x0, f.x1, 6) {
+        let x = f.px(t);
+        let _ = write!(
+            svg,
+            r##"<line x1="{x}" y1="{}" x2="{x}" y2="{}" stroke="#444"/><text x="{x}" y="{}" font-size="12" text-anchor="middle">{}</text>"##,
+            H - MB,
+            H - MB + 5.0,
+            H - MB + 19.0,
+            fmt_tick(t)
+        );
+    }
+    for t in ticks(f.y0, f.y1, 5) {
+        let y = f.py(t);
+        let _ = write!(
+            svg,
+            r##"<line x1="{}" y1="{y}" x2="{ML}" y2="{y}" stroke="#444"/><line x1="{ML}" y1="{y}" x2="{}" y2="{y}" stroke="#eee"/><text x="{}" y="{}" font-size="12" text-anchor="end">{}</text>"##,
+            ML - 5.0,
+            W - MR,
+            ML - 8.0,
+            y + 4.0,
+            fmt_tick(t)
+        );
+    }
+    let _ = write!(
+        svg,
+        r#"<text x="{}" y="{}" font-size="13" text-anchor="middle">{}</text><text x="16" y="{}" font-size="13" text-anchor="middle" transform="rotate(-90 16 {})">{}</text>"#,
+        (ML + W - MR) / 2.0,
+        H - 14.0,
+        esc(xl),
+        (MT + H - MB) / 2.0,
+        (MT + H - MB) / 2.0,
+        esc(yl)
+    );
+}
+
+impl LineChart {
+    /// Renders the chart as an SVG document.
+    pub fn to_svg(&self) -> String {
+        let all = self.series.iter().flat_map(|s| {
+            s.points
+                .iter()
+                .map(|p| (p.0, p.1, p.1))
+                .chain(s.band.iter().zip(&s.points).map(|(b, p)| (p.0, b.0, b.1)))
+        });
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for (x, lo, hi) in all {
+            if x.is_finite() && lo.is_finite() && hi.is_finite() {
+                x0 = x0.min(x);
+                x1 = x1.max(x);
+                y0 = y0.min(lo);
+                y1 = y1.max(hi);
+            }
+        }
+        if !x0.is_finite() {
+            (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+        }
+        if x1 <= x0 {
+            x1 = x0 + 1.0;
+        }
+        if y1 <= y0 {
+            y1 = y0 + 1.0;
+        }
+        let pad = (y1 - y0) * 0.05;
+        let f = Frame {
+            x0,
+            x1,
+            y0: y0 - pad,
+            y1: y1 + pad,
+        };
+        let mut svg = format!(
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{W}" height="{H}" font-family="sans-serif">"#
+        );
+        axes(&mut svg, &f, &self.title, &self.x_label, &self.y_label);
+        for (i, s) in self.series.iter().enumerate() {
+            let c = PALETTE[i % PALETTE.len()];
+            if s.band.len() == s.points.len() && !s.band.is_empty() {
+                let mut d = String::new();
+                for (p, b) in s.points.iter().zip(&s.band) {
+                    let _ = write!(d, "{:.1},{:.1} ", f.px(p.0), f.py(b.1));
+                }
+                for (p, b) in s.points.iter().zip(&s.band).rev() {
+                    let _ = write!(d, "{:.1},{:.1} ", f.px(p.0), f.py(b.0));
+                }
+                let _ = write!(
+                    svg,
+                    r#"<polygon points="{d}" fill="{c}" fill-opacity="0.18" stroke="none"/>"#
+                );
+            }
+            let mut d = String::new();
+            for p in &s.points {
+                let _ = write!(d, "{:.1},{:.1} ", f.px(p.0), f.py(p.1));
+            }
+            let _ = write!(
+                svg,
+                r#"<polyline points="{d}" fill="none" stroke="{c}" stroke-width="1.8"/>"#
+            );
+            let ly = MT + 14.0 + 20.0 * i as f64;
+            let _ = write!(
+                svg,
+                r#"<line x1="{}" y1="{ly}" x2="{}" y2="{ly}" stroke="{c}" stroke-width="3"/><text x="{}" y="{}" font-size="12">{}</text>"#,
+                W - MR + 12.0,
+                W - MR + 32.0,
+                W - MR + 38.0,
+                ly + 4.0,
+                esc(&s.label)
+            );
+        }
+        svg.push_str("</svg>\n");
+        svg
+    }
+}
+
+/// A scatter of 2-D points coloured by a value (episode), with optional wall segments.
+#[derive(Debug, Clone, Default)]
+pub struct Scatter {
+    /// Title.
+    pub title: String,
+    /// (x, y, colour value) points.
+    pub points: Vec<(f64, f64, f64)>,
+    /// Line segments drawn on top ((x0, y0), (x1, y1)).
+    pub segments: Vec<Segment>,
+    /// Plot extent (x0, x1, y0, y1).
+    pub extent: (f64, f64, f64, f64),
+    /// Label of the colour value.
+    pub colour_label: String,
+}
+
+/// Viridis-like colour for `t` in [0, 1] (blue early, yellow late, as in figure 4).
+pub fn colour(t: f64) -> String {
+    let t = t.clamp(0.0, 1.0);
+    let stops = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let u = t * (stops.len() - 1) as f64;
+    let i = (u.floor() as usize).min(stops.len() - 2);
+    let w = u - i as f64;
+    let (a, b) = (stops[i], stops[i + 1]);
+    let m = |x: f64, y: f64| (x + (y - x) * w).round() as u8;
+    format!("#{:02x}{:02x}{:02x}", m(a.0, b.0), m(a.1, b.1), m(a.2, b.2))
+}
+
+/// A line segment `((x0, y0), (x1, y1))`, e.g. a maze wall.
+pub type Segment = ((f64, f64), (f64, f64));
+
+/// The square plot area shared by the 2-D maps: coordinates, header, walls and the
+/// colour bar.
+struct MapFrame {
+    extent: (f64, f64, f64, f64),
+}
+
+impl MapFrame {
+    const SIZE: f64 = 480.0;
+    const OX: f64 = 40.0;
+    const OY: f64 = 40.0;
+
+    fn px(&self, x: f64) -> f64 {
+        let (x0, x1, _, _) = self.extent;
+        Self::OX + (x - x0) / (x1 - x0) * Self::SIZE
+    }
+
+    fn py(&self, y: f64) -> f64 {
+        let (_, _, y0, y1) = self.extent;
+        Self::OY + Self::SIZE - (y - y0) / (y1 - y0) * Self::SIZE
+    }
+
+    /// The document's opening, background and title.
+    fn open(&self, title: &str) -> String {
+        format!(
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="{}" y="24" font-size="15" text-anchor="middle">{}</text>"#,
+            Self::SIZE + 160.0,
+            Self::SIZE + 80.0,
+            Self::OX + Self::SIZE / 2.0,
+            esc(title)
+        )
+    }
+
+    fn walls(&self, svg: &mut String, segments: &[Segment], stroke: &str) {
+        for ((a, b), (c, d)) in segments {
+            let _ = write!(
+                svg,
+                r#"<line x1="{:.1}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="{stroke}" stroke-width="2.5"/>"#,
+                self.px(*a),
+                self.py(*b),
+                self.px(*c),
+                self.py(*d)
+            );
+        }
+    }
+
+    /// The colour bar with its end labels and title, and the document's close.
+    fn close(&self, svg: &mut String, lo: &str, hi: &str, label: &str) {
+        let (size, ox, oy) = (Self::SIZE, Self::OX, Self::OY);
+        for k in 0..50 {
+            let _ = write!(
+                svg,
+                r#"<rect x="{}" y="{:.1}" width="16" height="{:.1}" fill="{}"/>"#,
+                ox + size + 30.0,
+                oy + size - (k + 1) as f64 * size / 50.0,
+                size / 50.0 + 0.5,
+                colour(k as f64 / 49.0)
+            );
+        }
+        let _ = write!(
+            svg,
+            r#"<text x="{}" y="{}" font-size="12">{}</text><text x="{}" y="{}" font-size="12">{}</text><text x="{}" y="{}" font-size="12">{}</text></svg>"#,
+            ox + size + 52.0,
+            oy + size,
+            esc(lo),
+            ox + size + 52.0,
+            oy + 10.0,
+            esc(hi),
+            ox + size + 22.0,
+            oy + size + 30.0,
+            esc(label)
+        );
+        svg.push('\n');
+    }
+}
+
+impl Scatter {
+    /// Renders the map as an SVG document (square plot area).
+    pub fn to_svg(&self) -> String {
+        let f = MapFrame {
+            extent: self.extent,
+        };
+        let (cmin, cmax) = self
+            .points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+                (a.min(p.2), b.max(p.2))
+            });
+        let span = if cmax > cmin { cmax - cmin } else { 1.0 };
+        let mut svg = f.open(&self.title);
+        for p in &self.points {
+            let _ = write!(
+                svg,
+                r#"<circle cx="{:.1}" cy="{:.1}" r="1.3" fill="{}"/>"#,
+                f.px(p.0),
+                f.py(p.1),
+                colour((p.2 - cmin) / span)
+            );
+        }
+        f.walls(&mut svg, &self.segments, "black");
+        f.close(
+            &mut svg,
+            &fmt_tick(cmin),
+            &fmt_tick(cmax),
+            &self.colour_label,
+        );
+        svg
+    }
+}
+
+/// A map of values on a regular grid over a 2-D extent (e.g. knownness over the maze),
+/// with optional wall segments drawn on top.
+#[derive(Debug, Clone, Default)]
+pub struct Heatmap {
+    /// Title.
+    pub title: String,
+    /// Cells per side.
+    pub n: usize,
+    /// `n * n` values, row `j` (y, bottom first) times `n` plus column `i` (x).
+    pub values: Vec<f64>,
+    /// Extent (x0, x1, y0, y1).
+    pub extent: (f64, f64, f64, f64),
+    /// Wall segments.
+    pub segments: Vec<Segment>,
+    /// Label of the value; the colour scale runs from 0 to 1.
+    pub colour_label: String,
+}
+
+impl Heatmap {
+    /// Renders the map as an SVG document; values are clamped to [0, 1].
+    pub fn to_svg(&self) -> String {
+        let f = MapFrame {
+            extent: self.extent,
+        };
+        let cell = MapFrame::SIZE / self.n.max(1) as f64;
+        let mut svg = f.open(&self.title);
+        for j in 0..self.n {
+            for i in 0..self.n {
+                let v = self.values.get(j * self.n + i).copied().unwrap_or(0.0);
+                let _ = write!(
+                    svg,
+                    r#"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="{}"/>"#,
+                    MapFrame::OX + i as f64 * cell,
+                    MapFrame::OY + MapFrame::SIZE - (j + 1) as f64 * cell,
+                    cell + 0.3,
+                    cell + 0.3,
+                    colour(v)
+                );
+            }
+        }
+        f.walls(&mut svg, &self.segments, "white");
+        f.close(&mut svg, "0", "1", &self.colour_label);
+        svg
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticks_are_round_and_cover_the_range() {
+        assert_eq!(
+            ticks(0.0, 1.0, 5),
+            vec![0.0, 0.2, 0.4, 0.6000000000000001, 0.8, 1.0]
+        );
+        let t = ticks(3.0, 1997.0, 6);
+        assert_eq!(t.first(), Some(&500.0));
+        assert_eq!(t.last(), Some(&1500.0));
+        assert!(ticks(1.0, 1.0, 5).len() == 1);
+    }
+
+    #[test]
+    fn charts_are_well_formed_svg() {
+        let c = LineChart {
+            title: "a <b>".into(),
+            x_label: "episode".into(),
+            y_label: "return".into(),
+            series: vec![Series {
+                label: "doie".into(),
+                points: vec![(1.0, 0.0), (2.0, 1.0)],
+                band: vec![(-0.5, 0.5), (0.5, 1.5)],
+            }],
+        };
+        let s = c.to_svg();
+        assert!(s.starts_with("<svg") && s.trim_end().ends_with("</svg>"));
+        assert!(s.contains("a &lt;b&gt;") && s.contains("<polygon") && s.contains("<polyline"));
+        assert_eq!(colour(0.0), "#440154");
+        assert_eq!(colour(1.0), "#fde725");
+    }
+}

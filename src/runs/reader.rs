@@ -1,0 +1,196 @@
+//! Reading run folders back typed: [`load_runs`] finds every run under a root and
+//! [`load_run`] reads one: its task, method and seed (from `config.toml`), its spec,
+//! its metrics rows and, when it finished, its summary.
+
+use std::path::{Path, PathBuf};
+
+use super::{RunDirError, CONFIG_FILE, METRICS_FILE, SPEC_FILE, SUMMARY_FILE, VISITED_FILE};
+use crate::csv::{self, NumberTable, ReadOptions};
+use crate::env::EnvSpec;
+use crate::metrics::row::{header as metrics_header, FIXED_COLUMNS, TIME_COLUMNS};
+use crate::metrics::{MetricsRow, Summary};
+
+/// One run folder's data.
+#[derive(Debug, Clone)]
+pub struct RunData {
+    /// The folder.
+    pub path: PathBuf,
+    /// Task name.
+    pub task: String,
+    /// Method name.
+    pub method: String,
+    /// Seed.
+    pub seed: u64,
+    /// The task's spec (None for folders written before `spec.json` existed).
+    pub spec: Option<EnvSpec>,
+    /// The explorer's metrics columns (between the fixed and the timing ones).
+    pub explorer_columns: Vec<String>,
+    /// The metrics rows, in episode order.
+    pub rows: Vec<MetricsRow>,
+    /// The summary, when the run finished.
+    pub summary: Option<Summary>,
+}
+
+impl RunData {
+    /// The full metrics header.
+    pub fn header(&self) -> Vec<String> {
+        metrics_header(&self.explorer_columns)
+    }
+
+    /// Whether the metrics have column `name` (with or without its unit).
+    pub fn has_column(&self, name: &str) -> bool {
+        self.header()
+            .iter()
+            .any(|h| crate::metrics::row::names_column(h, name))
+    }
+
+    /// The values of column `name` per episode (NaN for empty cells), or None when
+    /// there is no such column.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        if !self.has_column(name) {
+            return None;
+        }
+        Some(
+            self.rows
+                .iter()
+                .map(|r| r.value(&self.explorer_columns, name).unwrap_or(f64::NAN))
+                .collect(),
+        )
+    }
+
+    /// `visited.csv`: one row per visited state, `episode, step, obs_0, ..`.
+    pub fn visited(&self) -> Result<NumberTable<f64>, RunDirError> {
+        let p = self.path.join(VISITED_FILE);
+        let opts = ReadOptions {
+            require_rows: false,
+            what: "episode,step, then the state",
+            ..ReadOptions::default()
+        };
+        csv::read(&p, &opts).map_err(|e| RunDirError::Format {
+            path: p.display().to_string(),
+            reason: e.to_string(),
+        })
+    }
+}
+
+/// Finds every run folder (one holding `metrics.csv` and `config.toml`) under `root`,
+/// skipping folders set aside by `--force` (`*.replaced-*`); sorted by task, method,
+/// seed.
+pub fn load_runs(root: &Path) -> Result<Vec<RunData>, RunDirError> {
+    let mut out = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        let rd = std::fs::read_dir(&dir).map_err(super::io_err(&dir))?;
+        let mut entries: Vec<_> = rd.filter_map(|e| e.ok()).map(|e| e.path()).collect();
+        entries.sort();
+        if dir.join(METRICS_FILE).is_file() && dir.join(CONFIG_FILE).is_file() {
+            out.push(load_run(&dir)?);
+            continue;
+        }
+        for p in entries {
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            if p.is_dir() && !name.contains(".replaced-") {
+                stack.push(p);
+            }
+        }
+    }
+    out.sort_by(|a, b| (&a.task, &a.method, a.seed).cmp(&(&b.task, &b.method, b.seed)));
+    Ok(out)
+}
+
+/// [`load_runs`], with an error when there is none.
+pub fn load_nonempty(root: &Path) -> Result<Vec<RunData>, RunDirError> {
+    let runs = load_runs(root)?;
+    if runs.is_empty() {
+        return Err(RunDirError::NoRuns(root.display().to_string()));
+    }
+    Ok(runs)
+}
+
+fn format_err(path: &Path, reason: impl std::fmt::Display) -> RunDirError {
+    RunDirError::Format {
+        path: path.display().to_string(),
+        reason: reason.to_string(),
+    }
+}
+
+/// Reads one run folder.
+pub fn load_run(dir: &Path) -> Result<RunData, RunDirError> {
+    let read = |name: &str| {
+        let p = dir.join(name);
+        std::fs::read_to_string(&p).map_err(super::io_err(&p))
+    };
+    let cfg_path = dir.join(CONFIG_FILE);
+    let cfg: toml::Table = read(CONFIG_FILE)?
+        .parse()
+        .map_err(|e| format_err(&cfg_path, format!("not valid TOML: {e}")))?;
+    let run = cfg.get("run").and_then(|r| r.as_table());
+    let text_key = |k: &str| {
+        run.and_then(|r| r.get(k))
+            .and_then(|v| v.as_str())
+            .map(String::from)
+            .ok_or_else(|| format_err(&cfg_path, format!("run.{k} is missing")))
+    };
+    let task = text_key("task")?;
+    let method = text_key("method")?;
+    let seed = run
+        .and_then(|r| r.get("seed"))
+        .and_then(|v| v.as_integer())
+        .and_then(|s| u64::try_from(s).ok())
+        .ok_or_else(|| format_err(&cfg_path, "run.seed is missing"))?;
+    let spec = match read(SPEC_FILE) {
+        Ok(t) => Some(serde_json::from_str(&t).map_err(|e| format_err(&dir.join(SPEC_FILE), e))?),
+        Err(_) => None,
+    };
+    let mpath = dir.join(METRICS_FILE);
+    let mut text = read(METRICS_FILE)?;
+    // A run killed while writing leaves a last line without its newline: not a row.
+    if !text.ends_with('\n') {
+        let keep = text.rfind('\n').map_or(0, |i| i + 1);
+        text.truncate(keep);
+    }
+    let opts = ReadOptions {
+        empty: Some(f64::NAN),
+        require_rows: false,
+        what: "the metrics columns",
+        ..ReadOptions::default()
+    };
+    let table = csv::parse::<f64>(&text, &mpath, &opts).map_err(|e| format_err(&mpath, e))?;
+    let header = table
+        .header
+        .clone()
+        .ok_or_else(|| format_err(&mpath, "no header row"))?;
+    let rows = table
+        .iter_rows()
+        .filter(|_| table.rows() > 0)
+        .map(|cells| MetricsRow::from_cells(&header, cells))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| format_err(&mpath, e))?;
+    let explorer_columns = if header.len() >= FIXED_COLUMNS.len() + TIME_COLUMNS.len() {
+        header[FIXED_COLUMNS.len()..header.len() - TIME_COLUMNS.len()].to_vec()
+    } else {
+        return Err(format_err(
+            &mpath,
+            "header does not have the metrics layout",
+        ));
+    };
+    let summary = match read(SUMMARY_FILE) {
+        Ok(t) => {
+            Some(serde_json::from_str(&t).map_err(|e| format_err(&dir.join(SUMMARY_FILE), e))?)
+        }
+        Err(_) => None,
+    };
+    Ok(RunData {
+        path: dir.to_path_buf(),
+        task,
+        method,
+        seed,
+        spec,
+        explorer_columns,
+        rows,
+        summary,
+    })
+}
