@@ -46,6 +46,11 @@ pub mod report;
 pub mod rng;
 pub mod runs;
 
+/// The README's examples, compiled and run as doc tests.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
+
 /// The names most uses need: settings, the trainer, the parts' traits, the run folder.
 pub mod prelude {
     pub use crate::agent::Agent;

@@ -24,7 +24,7 @@ const TINY: &[&str] = &[
     "--set",
     "agent.hidden=16",
     "--set",
-    "agent.batch_size=8",
+    "replay.batch_size=8",
     "--set",
     "run.updates_per_episode=3",
     "--set",
@@ -686,4 +686,68 @@ fn report_and_plot_read_run_folders() {
         "{}",
         stderr(&o)
     );
+}
+
+#[test]
+fn sweep_runs_every_seed_then_skips_finished_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().to_str().unwrap();
+    let args = [
+        "sweep",
+        "--task",
+        "mountaincar",
+        "--method",
+        "rbfdqn,random",
+        "--seeds",
+        "0-1",
+        "--jobs",
+        "2",
+        "--episodes",
+        "2",
+        "--out",
+        out,
+        "--set",
+        "agent.hidden=16",
+        "--set",
+        "replay.batch_size=8",
+        "--set",
+        "run.updates_per_episode=2",
+    ];
+    let o = doie(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for m in ["rbfdqn", "random"] {
+        for s in 0..2 {
+            let d = tmp.path().join(format!("mountaincar/{m}/seed{s}"));
+            assert!(d.join("summary.json").is_file(), "{}", d.display());
+        }
+    }
+    assert!(stderr(&o).contains("[4/4]"), "{}", stderr(&o));
+    // Again: everything is finished, nothing runs, nothing is overwritten.
+    let before = std::fs::read(tmp.path().join("mountaincar/rbfdqn/seed0/metrics.csv")).unwrap();
+    let o = doie(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("4 of 4 runs already finished"),
+        "{}",
+        stderr(&o)
+    );
+    let after = std::fs::read(tmp.path().join("mountaincar/rbfdqn/seed0/metrics.csv")).unwrap();
+    assert_eq!(before, after);
+    // A bad combination fails before anything runs.
+    let o = doie(&[
+        "sweep",
+        "--task",
+        "pointmaze",
+        "--method",
+        "doie-shaped",
+        "--out",
+        out,
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("for task 'mountaincar' only"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!tmp.path().join("pointmaze").exists());
 }

@@ -728,3 +728,28 @@ fn mountain_car_reset_and_set_state() {
     assert_eq!(s.obs_low, Some(vec![-1.2, -0.07]));
     assert!(s.goal_directed);
 }
+
+#[test]
+fn task_facts_match_the_built_environments() {
+    use doie::choice::Choice;
+    use doie::env::{make_task, Task};
+    let opts = TaskOptions {
+        max_episode_steps: 10,
+        frame_skip: 1,
+        settle_steps: 0,
+    };
+    let mut built = 0;
+    for (name, t) in Task::all() {
+        if !t.is_available() {
+            assert!(make_task(*t, &opts).is_err());
+            continue;
+        }
+        let env = make_task(*t, &opts).unwrap();
+        let s = env.spec();
+        assert_eq!(s.name, *name);
+        assert_eq!((s.obs_dim, s.act_dim), (t.obs_dim(), t.act_dim()), "{name}");
+        assert_eq!(s.floor_plan.is_some(), *t == Task::PointMaze, "{name}");
+        built += 1;
+    }
+    assert!(built >= 2);
+}

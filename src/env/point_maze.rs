@@ -78,7 +78,7 @@ pub const DEFAULT_MAX_STEPS: usize = 50;
 /// A cell `(x, y)`: column `x` (0 = left), row `y` (0 = bottom).
 pub type Cell = (usize, usize);
 
-/// The 99 openings between neighbouring cells (REFERENCE.md, authoritative).
+/// The 99 openings between neighbouring cells (the release's maze map, `rbfdqn/tasks/sibrivmaze/mazes.py`).
 pub const OPENINGS: [(Cell, Cell); 99] = [
     ((0, 0), (0, 1)),
     ((0, 0), (1, 0)),

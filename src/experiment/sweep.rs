@@ -127,7 +127,7 @@ pub fn execute(
                 .map_err(|e| SweepError::Invalid(format!("{t} / {m}: {e}")))?;
         }
     }
-    let runs = plan(&req.tasks, &req.methods, &seeds);
+    let mut runs = plan(&req.tasks, &req.methods, &seeds);
     if let Some(path) = &req.slurm {
         let p = path.display();
         if path.exists() {
@@ -146,6 +146,18 @@ pub fn execute(
             runs.len()
         );
         return Ok(());
+    }
+    let planned = runs.len();
+    runs.retain(|r| {
+        !crate::runs::is_finished(&crate::runs::run_path(&req.out, &r.task, &r.method, r.seed))
+    });
+    if runs.len() < planned {
+        let _ = writeln!(
+            log,
+            "doie: {} of {planned} runs already finished in {}: skipped",
+            planned - runs.len(),
+            req.out.display()
+        );
     }
     let _ = writeln!(
         log,

@@ -1,0 +1,158 @@
+//! The shape of the code: no source file imports one that imports it back, and the
+//! binary stays a thin layer over the library.
+//!
+//! A file's imports are the `crate::`, `super::` and `self::` paths in its code
+//! (comments, unit-test modules and macro paths aside), each resolved to the file of
+//! the longest module prefix that exists.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            rust_files(&p, out);
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+}
+
+/// The module path of a file under `src/` (`src/a/mod.rs` and `src/a.rs` are `a`).
+fn module_of(src: &Path, file: &Path) -> Vec<String> {
+    let rel = file.strip_prefix(src).unwrap().with_extension("");
+    let mut parts: Vec<String> = rel
+        .components()
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect();
+    if matches!(parts.last().map(String::as_str), Some("mod" | "lib")) {
+        parts.pop();
+    }
+    parts
+}
+
+/// The code of a file without comments and without its unit-test module.
+fn code(text: &str) -> String {
+    let text = match text.find("#[cfg(test)]\nmod tests") {
+        Some(i) => &text[..i],
+        None => text,
+    };
+    text.lines()
+        .filter(|l| !l.trim_start().starts_with("//"))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The paths `crate::a::b`, `super::x`, `self::y` in `code`, not macro calls
+/// (`crate::m!`) nor `$crate` paths.
+fn paths(code: &str) -> Vec<Vec<String>> {
+    let bytes = code.as_bytes();
+    let mut out = Vec::new();
+    for start in ["crate::", "super::", "self::"] {
+        let mut from = 0;
+        while let Some(i) = code[from..].find(start) {
+            let at = from + i;
+            from = at + start.len();
+            let before = if at == 0 { b' ' } else { bytes[at - 1] };
+            if before.is_ascii_alphanumeric() || before == b'_' || before == b'$' {
+                continue;
+            }
+            let mut end = at;
+            while end < bytes.len()
+                && (bytes[end].is_ascii_alphanumeric() || bytes[end] == b'_' || bytes[end] == b':')
+            {
+                end += 1;
+            }
+            if end < bytes.len() && bytes[end] == b'!' {
+                continue;
+            }
+            out.push(
+                code[at..end]
+                    .split("::")
+                    .filter(|s| !s.is_empty())
+                    .map(String::from)
+                    .collect(),
+            );
+        }
+    }
+    out
+}
+
+fn resolve(
+    here: &[String],
+    path: &[String],
+    modules: &BTreeMap<Vec<String>, PathBuf>,
+) -> Option<PathBuf> {
+    let mut base: Vec<String> = Vec::new();
+    let mut rest = path;
+    match rest.first().map(String::as_str) {
+        Some("crate") => rest = &rest[1..],
+        Some("self") => {
+            base = here.to_vec();
+            rest = &rest[1..];
+        }
+        Some("super") => {
+            base = here.to_vec();
+            while rest.first().map(String::as_str) == Some("super") {
+                base.pop();
+                rest = &rest[1..];
+            }
+        }
+        _ => return None,
+    }
+    let mut best = None;
+    for i in 0..=rest.len() {
+        let mut m = base.clone();
+        m.extend(rest[..i].iter().cloned());
+        if let Some(f) = modules.get(&m) {
+            best = Some(f.clone());
+        }
+    }
+    best
+}
+
+#[test]
+fn no_file_imports_one_that_imports_it_back() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let mut files = Vec::new();
+    rust_files(&src, &mut files);
+    files.retain(|f| f.file_name().is_some_and(|n| n != "main.rs"));
+    let modules: BTreeMap<Vec<String>, PathBuf> = files
+        .iter()
+        .map(|f| (module_of(&src, f), f.clone()))
+        .collect();
+    let mut imports: BTreeMap<PathBuf, BTreeSet<PathBuf>> = BTreeMap::new();
+    for f in &files {
+        let here = module_of(&src, f);
+        let text = code(&std::fs::read_to_string(f).unwrap());
+        let deps = paths(&text)
+            .iter()
+            .filter_map(|p| resolve(&here, p, &modules))
+            .filter(|d| d != f)
+            .collect();
+        imports.insert(f.clone(), deps);
+    }
+    // The checker itself must see imports: the training loop imports the settings.
+    let train = src.join("experiment/train.rs");
+    assert!(imports[&train].contains(&src.join("experiment/settings/mod.rs")));
+    let mut loops = Vec::new();
+    for (a, deps) in &imports {
+        for b in deps {
+            if a < b && imports.get(b).is_some_and(|d| d.contains(a)) {
+                loops.push(format!("{} <-> {}", a.display(), b.display()));
+            }
+        }
+    }
+    assert!(loops.is_empty(), "files that import each other: {loops:#?}");
+}
+
+#[test]
+fn the_binary_only_parses_and_dispatches() {
+    let main = Path::new(env!("CARGO_MANIFEST_DIR")).join("src/main.rs");
+    let lines = std::fs::read_to_string(main).unwrap().lines().count();
+    assert!(
+        lines <= 300,
+        "src/main.rs has {lines} lines; logic belongs in the library"
+    );
+}

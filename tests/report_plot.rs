@@ -1,0 +1,299 @@
+//! Report and figures as library code, on small run folders written by hand: the
+//! report's numbers against values worked out by hand, and every figure parsed as XML
+//! with its plotted data checked against the metrics it was drawn from.
+
+use std::path::{Path, PathBuf};
+
+use doie::env::point_maze::PointMaze;
+use doie::env::{Env, EnvSpec};
+use doie::metrics::row::header;
+use doie::metrics::summary::RunFacts;
+use doie::metrics::Summary;
+use doie::plot::{draw_all, PlotOptions};
+use doie::report::{column_table, curve, markdown_table, summarise};
+use doie::runs::{load_run, load_runs};
+
+/// One episode's values: (eval_return, eval_success, coverage).
+type Ep = (f64, f64, usize);
+
+fn row_text(episode: usize, e: &Ep) -> String {
+    // episode, env_steps, train_return, train_success, eval_return, eval_success,
+    // exploration, coverage, mean_q, loss, one explorer column, four timings.
+    format!(
+        "{episode},{},0,0,{},{},{episode},{},,,{},0.5,0.25,0,0.125",
+        50 * episode,
+        e.0,
+        e.1,
+        e.2,
+        episode * 3
+    )
+}
+
+fn spec(task: &str) -> EnvSpec {
+    let mut s = PointMaze::new().spec().clone();
+    if task != "pointmaze" {
+        s.name = task.into();
+        s.goal_directed = false;
+        s.floor_plan = None;
+    }
+    s
+}
+
+/// Writes a run folder by hand; a summary (from its own rows) when `wall` is given.
+fn write_run(
+    root: &Path,
+    task: &str,
+    method: &str,
+    seed: u64,
+    eps: &[Ep],
+    wall: Option<f64>,
+) -> PathBuf {
+    let dir = root.join(task).join(method).join(format!("seed{seed}"));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("config.toml"),
+        format!("[run]\ntask = \"{task}\"\nmethod = \"{method}\"\nseed = {seed}\n"),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("spec.json"),
+        serde_json::to_string(&spec(task)).unwrap(),
+    )
+    .unwrap();
+    let mut text = header(&["cover[points]".to_string()]).join(",") + "\n";
+    for (i, e) in eps.iter().enumerate() {
+        text += &(row_text(i + 1, e) + "\n");
+    }
+    std::fs::write(dir.join("metrics.csv"), text).unwrap();
+    let v = "episode,step,obs_0,obs_1\n1,0,0,0\n1,1,4.5,2\n2,0,9.5,9.5\n1001,0,1,1\n";
+    std::fs::write(dir.join("visited.csv"), v).unwrap();
+    if let Some(wall) = wall {
+        let rows = load_run(&dir).unwrap().rows;
+        let facts = RunFacts {
+            task: task.into(),
+            method: method.into(),
+            seed,
+            coverage_cells: Some(1600),
+            wall_seconds: wall,
+            updates: 0,
+            explorer: vec![],
+        };
+        let s = serde_json::to_string(&Summary::from_rows(facts, &rows)).unwrap();
+        std::fs::write(dir.join("summary.json"), s).unwrap();
+    }
+    dir
+}
+
+/// Two DOIE seeds over 10 episodes, one plain seed, one unfinished plain seed, and a
+/// pendulum run (no goal, no floor plan).
+fn fixture(root: &Path) {
+    // doie seed 0: returns 0 (episodes 1-5) then 1, success from episode 6,
+    // coverage 10 per episode.
+    let a: Vec<Ep> = (1..=10)
+        .map(|e| {
+            let ok = e >= 6;
+            (f64::from(u8::from(ok)), f64::from(u8::from(ok)), 10 * e)
+        })
+        .collect();
+    // doie seed 1: return e / 10 except 0.5 at the end, never a success, coverage 5 e.
+    let b: Vec<Ep> = (1..=10)
+        .map(|e| (if e == 10 { 0.5 } else { e as f64 / 10.0 }, 0.0, 5 * e))
+        .collect();
+    write_run(root, "pointmaze", "doie", 0, &a, Some(2.0));
+    write_run(root, "pointmaze", "doie", 1, &b, Some(4.0));
+    // rbfdqn seed 0: 20 episodes, return 2 throughout, success at episode 3 only.
+    let c: Vec<Ep> = (1..=20)
+        .map(|e| (2.0, if e == 3 { 0.2 } else { 0.0 }, 1))
+        .collect();
+    write_run(root, "pointmaze", "rbfdqn", 0, &c, Some(1.0));
+    // rbfdqn seed 1 stopped after 4 episodes (no summary).
+    write_run(root, "pointmaze", "rbfdqn", 1, &c[..4], None);
+    write_run(root, "pendulum", "doie", 0, &b, Some(3.0));
+}
+
+#[test]
+fn report_numbers_match_hand_worked_values() {
+    let tmp = tempfile::tempdir().unwrap();
+    fixture(tmp.path());
+    let runs = load_runs(tmp.path()).unwrap();
+    assert_eq!(runs.len(), 5);
+    let g = summarise(&runs);
+    let doie = g
+        .iter()
+        .find(|g| g.task == "pointmaze" && g.method == "doie")
+        .unwrap();
+    assert_eq!((doie.seeds, doie.unfinished, doie.episodes), (2, 0, 10));
+    assert_eq!(doie.solved, 1);
+    assert_eq!(doie.first_success, vec![Some(6), None]);
+    // Last 10% of 10 evaluated episodes is the last one: 1 and 0.5.
+    let r = doie.last10pct_return.unwrap();
+    assert_eq!((r.mean, r.sd, r.n), (0.75, 0.25, 2));
+    let c = doie.final_coverage.unwrap();
+    assert_eq!((c.mean, c.sd), (75.0, 25.0));
+    let w = doie.wall_seconds.unwrap();
+    assert_eq!((w.mean, w.sd), (3.0, 1.0));
+    let plain = g
+        .iter()
+        .find(|g| g.task == "pointmaze" && g.method == "rbfdqn")
+        .unwrap();
+    assert_eq!((plain.seeds, plain.unfinished, plain.episodes), (2, 1, 4));
+    assert_eq!(plain.solved, 1);
+    assert_eq!(plain.first_success, vec![Some(3), None]);
+    // 20 episodes: the last 2 returns, both 2.
+    assert_eq!(plain.last10pct_return.unwrap().mean, 2.0);
+    let table = markdown_table(&g);
+    assert!(
+        table.contains(
+            "| pointmaze | doie | 2 | 10 | 1/2 | 6 - | 75.000 ± 25.000 | 0.750 ± 0.250 | 3.000 ± 1.000 |"
+        ),
+        "{table}"
+    );
+    assert!(
+        table.contains("| pointmaze | rbfdqn | 2 (1 unfinished) | 4 | 1/2 | 3 - |"),
+        "{table}"
+    );
+    // Curves: episode 1 of doie is (0 + 0.1) / 2 with sd 0.05; episode 10 (1 + 0.5) / 2.
+    let pm: Vec<_> = runs
+        .iter()
+        .filter(|r| r.task == "pointmaze" && r.method == "doie")
+        .collect();
+    let cv = curve(&pm, "eval_return");
+    assert_eq!(cv.len(), 10);
+    assert!((cv[0].mean - 0.05).abs() < 1e-12 && (cv[0].sd - 0.05).abs() < 1e-12);
+    assert_eq!((cv[9].mean, cv[9].sd, cv[9].n), (0.75, 0.25, 2));
+    // The explorer column is reachable by name, with and without its unit.
+    assert_eq!(curve(&pm, "cover")[1].mean, 6.0);
+    assert_eq!(curve(&pm, "cover[points]")[1].mean, 6.0);
+    let t = column_table(&runs, "eval_return", 5).unwrap();
+    assert!(
+        t.contains("- pointmaze / doie: 5: 0.250±0.250, 10: 0.750±0.250"),
+        "{t}"
+    );
+    let e = column_table(&runs, "nonsense", 5).unwrap_err().to_string();
+    assert!(
+        e.contains("nonsense") && e.contains("eval_return[reward]"),
+        "{e}"
+    );
+}
+
+fn svg(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap()
+}
+
+fn points(attr: &str) -> Vec<(f64, f64)> {
+    attr.split_whitespace()
+        .map(|p| {
+            let (x, y) = p.split_once(',').unwrap();
+            (x.parse().unwrap(), y.parse().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn figures_plot_the_runs_data() {
+    let tmp = tempfile::tempdir().unwrap();
+    fixture(tmp.path());
+    let runs = load_runs(tmp.path()).unwrap();
+    let out = tmp.path().join("figs");
+    let opts = PlotOptions {
+        out: out.clone(),
+        smooth: 1,
+    };
+    let written = draw_all(&runs, &opts).unwrap();
+    let names: Vec<String> = written
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    for n in [
+        "pointmaze_eval_return.svg",
+        "pointmaze_eval_success.svg",
+        "pointmaze_coverage.svg",
+        "pointmaze_exploration.svg",
+        "pendulum_eval_return.svg",
+        "pointmaze_doie_seed0_visitation.svg",
+        "pointmaze_rbfdqn_seed0_visitation.svg",
+    ] {
+        assert!(names.iter().any(|x| x == n), "{n} missing from {names:?}");
+    }
+    // The task without a goal or a floor plan gets neither success nor coverage curves.
+    assert!(!names.iter().any(|x| x.starts_with("pendulum_eval_success")));
+    assert!(!names.iter().any(|x| x.starts_with("pendulum_coverage")));
+    assert!(!names
+        .iter()
+        .any(|x| x.starts_with("pendulum_doie_seed0_visitation")));
+
+    // The return chart: one polyline per method, one vertex per episode, the vertices an
+    // affine image of the mean over seeds, the band the image of mean +- sd.
+    let text = svg(&out.join("pointmaze_eval_return.svg"));
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let lines: Vec<_> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("polyline"))
+        .collect();
+    assert_eq!(lines.len(), 2);
+    let labels: Vec<&str> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .filter_map(|n| n.text())
+        .collect();
+    assert!(
+        labels.contains(&"doie (n=2)") && labels.contains(&"rbfdqn (n=2)"),
+        "{labels:?}"
+    );
+    let doie_pts = points(lines[0].attribute("points").unwrap());
+    assert_eq!(doie_pts.len(), 10);
+    let means: Vec<f64> = (1..=10)
+        .map(|e| {
+            let a = if e >= 6 { 1.0 } else { 0.0 };
+            let b = if e == 10 { 0.5 } else { e as f64 / 10.0 };
+            (a + b) / 2.0
+        })
+        .collect();
+    // Fit value -> pixel from episodes 1 and 6 and check every other vertex.
+    let (m0, m1, y0, y1) = (means[0], means[5], doie_pts[0].1, doie_pts[5].1);
+    let to_px = |v: f64| y0 + (v - m0) * (y1 - y0) / (m1 - m0);
+    assert!(y1 < y0, "larger values are drawn higher");
+    for (p, m) in doie_pts.iter().zip(&means) {
+        assert!((p.1 - to_px(*m)).abs() < 0.2, "vertex {p:?} for mean {m}");
+    }
+    let dx = doie_pts[1].0 - doie_pts[0].0;
+    for w in doie_pts.windows(2) {
+        assert!(
+            (w[1].0 - w[0].0 - dx).abs() < 0.15,
+            "episodes evenly spaced"
+        );
+    }
+    let band = doc
+        .descendants()
+        .find(|n| n.has_tag_name("polygon"))
+        .unwrap();
+    let bp = points(band.attribute("points").unwrap());
+    assert_eq!(bp.len(), 20);
+    // Episode 10: mean 0.75, sd 0.25 (upper edge first, lower edge reversed).
+    assert!((bp[9].1 - to_px(1.0)).abs() < 0.2 && (bp[10].1 - to_px(0.5)).abs() < 0.2);
+
+    // The success chart: rbfdqn's curve runs over the longest seed's 20 episodes.
+    let text = svg(&out.join("pointmaze_eval_success.svg"));
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let lines: Vec<_> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("polyline"))
+        .collect();
+    assert_eq!(points(lines[1].attribute("points").unwrap()).len(), 20);
+
+    // The visitation map: the rows of the first 1000 episodes as circles at the maze's
+    // scale (x, y in [-0.5, 9.5] onto 480 px from (40, 40)), and the maze's walls.
+    let text = svg(&out.join("pointmaze_doie_seed0_visitation.svg"));
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let circles: Vec<(f64, f64)> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("circle"))
+        .map(|n| {
+            let f = |a| n.attribute(a).unwrap().parse::<f64>().unwrap();
+            (f("cx"), f("cy"))
+        })
+        .collect();
+    assert_eq!(circles, vec![(64.0, 496.0), (280.0, 400.0), (520.0, 40.0)]);
+    let walls = doc.descendants().filter(|n| n.has_tag_name("line")).count();
+    assert_eq!(walls, spec("pointmaze").floor_plan.unwrap().walls.len());
+}
