@@ -102,7 +102,7 @@ fn main() {
         let mut a = [0f32; 2];
         let obs = [0.3f32, 0.2];
         let t = time(50, 2000, || {
-            agent.act(&obs, Some(&mut x), &mut a);
+            agent.act(&obs, &mut x, Phase::Act, &mut a);
         });
         report(&format!("optimistic act, {n} points"), &t);
     }

@@ -11,6 +11,7 @@ use doie::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use doie::agent::Agent;
 use doie::bench_util::{machine_line, report, time};
 use doie::explore::none::NoExplorer;
+use doie::explore::Phase;
 use doie::replay::Batch;
 use rand::Rng as _;
 
@@ -136,14 +137,24 @@ fn main() {
         let obs = &b.states[..s];
         let mut act = vec![0.0f32; a];
         let t = time(50, 2000, || {
-            agent.act(std::hint::black_box(obs), None, &mut act);
+            agent.act(
+                std::hint::black_box(obs),
+                &mut NoExplorer,
+                Phase::Evaluate,
+                &mut act,
+            );
         });
         let name = format!("rbfdqn act (S {s}, A {a}, N {k}, H 512)");
         report(&name, &t);
         print_cpu(
             &name,
             cpu_median(10, 1000, || {
-                agent.act(std::hint::black_box(obs), None, &mut act);
+                agent.act(
+                    std::hint::black_box(obs),
+                    &mut NoExplorer,
+                    Phase::Evaluate,
+                    &mut act,
+                );
             }),
         );
     }

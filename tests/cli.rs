@@ -751,3 +751,29 @@ fn sweep_runs_every_seed_then_skips_finished_runs() {
     );
     assert!(!tmp.path().join("pointmaze").exists());
 }
+
+#[cfg(feature = "mujoco")]
+#[test]
+fn an_acrobot_episode_is_500_agent_steps() {
+    // 1000 physics steps at frame skip 2, as in the release.
+    let tmp = tempfile::tempdir().unwrap();
+    let o = train(
+        tmp.path(),
+        "acrobot",
+        "rbfdqn",
+        "0",
+        "1",
+        &[
+            "--set",
+            "run.updates_per_episode=0",
+            "--set",
+            "run.eval_episodes=0",
+            "--set",
+            "env.settle_steps=10",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = std::fs::read_to_string(tmp.path().join("acrobot/rbfdqn/seed0/metrics.csv")).unwrap();
+    let row: Vec<&str> = m.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(row[1], "500", "env_steps counts agent steps");
+}

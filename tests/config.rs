@@ -76,6 +76,78 @@ fn overrides_apply_with_types() {
     )
     .unwrap();
     assert_eq!(s.bound_scale(), vec![2.0, 2.0]);
+    assert_eq!(s.action_bound_scale(), vec![2.0, 2.0]);
+    // A list over state then action dimensions; one over the state only (older
+    // files) leaves the actions at 1, with a note.
+    let s = settings_for(
+        "mountaincar",
+        "doie",
+        Profile::Paper,
+        None,
+        &["explore.bound_scale=[0.2, 0.3, 0.4]".into()],
+    )
+    .unwrap();
+    assert_eq!(
+        (s.bound_scale(), s.action_bound_scale()),
+        (&[0.2, 0.3][..], &[0.4][..])
+    );
+    assert!(s.notes().is_empty());
+    let s = settings_for(
+        "mountaincar",
+        "doie",
+        Profile::Paper,
+        None,
+        &["explore.bound_scale=[0.2, 0.3]".into()],
+    )
+    .unwrap();
+    assert_eq!(s.action_bound_scale(), vec![1.0]);
+    assert!(
+        s.notes()[0].contains("action dimensions take 1"),
+        "{:?}",
+        s.notes()
+    );
+}
+
+#[test]
+fn presets_carry_the_releases_details() {
+    let p = |task: &str| settings_for(task, "doie", Profile::Paper, None, &[]).unwrap();
+    // Action bound scales (the knownness metric's action factor is bound scale * alpha).
+    let s = p("pointmaze");
+    assert_eq!(s.action_bound_scale(), vec![0.53, 0.53]);
+    assert!((s.action_bound_scale()[0] * s.explore().alpha - 0.0053).abs() < 1e-12);
+    let s = p("mountaincar");
+    assert_eq!(s.action_bound_scale(), vec![0.5]);
+    assert_eq!(s.action_bound_scale()[0] * s.explore().alpha, 0.5);
+    // Exploration radii (the release's volume_counting_radius).
+    for (task, r) in [
+        ("pointmaze", 0.05),
+        ("mountaincar", 0.05),
+        ("pendulum", 0.1),
+        ("acrobot", 0.1),
+        ("ball_in_cup", 0.4),
+        ("hopper", 3.0),
+    ] {
+        assert_eq!(p(task).run().exploration_radius, r, "{task}");
+    }
+    // Acrobot: 1000 physics steps = 500 agent steps at frame skip 2.
+    let a = p("acrobot");
+    assert_eq!((a.env().max_episode_steps, a.env().frame_skip), (500, 2));
+    assert_eq!(p("hopper").env().max_episode_steps, 1000);
+    // Scaling: the paper says adaptive on every DMC task, the release fixed but Hopper.
+    use doie::explore::knownness::ScalingMode::{Adaptive, Fixed};
+    for (task, paper, release) in [
+        ("pendulum", Adaptive, Fixed),
+        ("acrobot", Adaptive, Fixed),
+        ("ball_in_cup", Adaptive, Fixed),
+        ("hopper", Adaptive, Adaptive),
+    ] {
+        let r = settings_for(task, "doie", Profile::Release, None, &[]).unwrap();
+        assert_eq!(
+            (p(task).explore().scaling, r.explore().scaling),
+            (paper, release),
+            "{task}"
+        );
+    }
 }
 
 #[test]
@@ -124,7 +196,7 @@ fn wrong_types_and_ranges_are_rejected_with_what_is_allowed() {
     let e = err("pointmaze", "doie", &["run.save_visited=yes"]);
     assert!(e.contains("true or false"), "{e}");
     let e = err("pointmaze", "doie", &["explore.bound_scale=[1, 2, 3]"]);
-    assert!(e.contains("2 state dimensions"), "{e}");
+    assert!(e.contains("2 state then 2 action dimensions"), "{e}");
     let e = err("pointmaze", "doie", &["agent.tau=1.5"]);
     assert!(e.contains("[0, 1]"), "{e}");
     let e = err("pointmaze", "doie", &["explore.d0=nan"]);

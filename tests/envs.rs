@@ -304,17 +304,35 @@ fn goal_test_at_the_radius() {
 
 #[test]
 fn start_distribution_and_seeding() {
+    // The release's sampler: uniform on the start cell's area at least 0.05 from its
+    // walls along the probe, i.e. [-0.45, 0.5]^2 minus the top-right corner
+    // (0.45, 0.5]^2: area 0.95^2 - 0.05^2 = 0.9.
     let mut e = PointMaze::new();
     let mut starts = Vec::new();
-    for seed in 0..2000 {
+    for seed in 0..20000 {
         let o = e.reset(Some(seed));
-        assert!(o[0] >= -0.45 && o[0] <= 0.45 && o[1] >= -0.45 && o[1] <= 0.45);
+        assert!(
+            o[0] >= -0.45 && o[0] <= 0.5 && o[1] >= -0.45 && o[1] <= 0.5,
+            "{o:?}"
+        );
+        assert!(!(o[0] > 0.45 && o[1] > 0.45), "{o:?} in the corner");
         starts.push(o);
     }
-    // Spread over the allowed square.
+    // Uniform: the strip x in (0.45, 0.5], y <= 0.45 holds 0.05 * 0.9 / 0.9 = 5%, the
+    // quarter x < 0 and y < 0 holds 0.45^2 / 0.9 = 22.5%; within 5 standard errors.
+    let n = starts.len() as f64;
+    let share = |f: &dyn Fn(&Vec<f64>) -> bool| starts.iter().filter(|o| f(o)).count() as f64 / n;
+    for (got, p) in [
+        (share(&|o| o[0] > 0.45), 0.05),
+        (share(&|o| o[1] > 0.45), 0.05),
+        (share(&|o| o[0] < 0.0 && o[1] < 0.0), 0.225),
+    ] {
+        let se = (p * (1.0 - p) / n).sqrt();
+        assert!((got - p).abs() < 5.0 * se, "share {got} vs {p}");
+    }
     let max_x = starts.iter().map(|o| o[0]).fold(f64::MIN, f64::max);
     let min_y = starts.iter().map(|o| o[1]).fold(f64::MAX, f64::min);
-    assert!(max_x > 0.4 && min_y < -0.4);
+    assert!(max_x > 0.49 && min_y < -0.44);
     let a = e.reset(Some(17));
     let b = e.reset(None);
     let c = e.reset(Some(17));

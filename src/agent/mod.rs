@@ -8,7 +8,7 @@
 pub mod random;
 pub mod rbfdqn;
 
-use crate::explore::Explorer;
+use crate::explore::{Explorer, Phase};
 use crate::replay::Batch;
 
 /// What one update reports.
@@ -28,10 +28,10 @@ pub trait Agent: Send {
     fn name(&self) -> &str;
 
     /// Writes the greedy action for `obs` into `action` (length = action dimension,
-    /// within the task's bounds). With `explorer`, the action maximises the explorer's
-    /// optimistic values (phase [`crate::explore::Phase::Act`]); without it, plain Q
-    /// (evaluation).
-    fn act(&mut self, obs: &[f32], explorer: Option<&mut dyn Explorer>, action: &mut [f32]);
+    /// within the task's bounds): the action maximising the explorer's values of the
+    /// phase, [`Phase::Act`] in training episodes (optimistic, with the value bias) or
+    /// [`Phase::Evaluate`] in greedy evaluation.
+    fn act(&mut self, obs: &[f32], explorer: &mut dyn Explorer, phase: Phase, action: &mut [f32]);
 
     /// One gradient update on `batch`. The agent calls the explorer's hooks
     /// (value bias, reward shaping, bootstrap bonus, optimistic bootstrap values,

@@ -4,7 +4,7 @@
 use rand::Rng as _;
 
 use super::{Agent, UpdateStats};
-use crate::explore::Explorer;
+use crate::explore::{Explorer, Phase};
 use crate::replay::Batch;
 use crate::rng::Rng;
 
@@ -32,7 +32,7 @@ impl Agent for RandomAgent {
         "random"
     }
 
-    fn act(&mut self, _obs: &[f32], _explorer: Option<&mut dyn Explorer>, action: &mut [f32]) {
+    fn act(&mut self, _obs: &[f32], _e: &mut dyn Explorer, _p: Phase, action: &mut [f32]) {
         for (i, a) in action.iter_mut().enumerate() {
             *a = self.rng.gen_range(self.low[i]..=self.high[i]);
         }
@@ -66,7 +66,7 @@ mod tests {
         let mut out = [0.0f32; 2];
         let mut first = Vec::new();
         for i in 0..1000 {
-            a.act(&[0.0], None, &mut out);
+            a.act(&[0.0], &mut NoExplorer, Phase::Act, &mut out);
             assert!((-1.0..=1.0).contains(&out[0]) && (0.0..=0.5).contains(&out[1]));
             if i < 2 {
                 first.push(out);

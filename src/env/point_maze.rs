@@ -19,8 +19,8 @@
 //! perpendicular to it, into the cell it came from, by a uniform random amount in
 //! `[0, 0.01)` drawn from the environment's generator, and the rest of the motion continues
 //! with only the component parallel to the wall. At most [`MAX_SLIDES`] wall contacts
-//! continue the motion; at a further contact the point stops (pushed back) and the rest is
-//! dropped. With axis-aligned walls a move touches at most two walls in practice.
+//! continue the motion; at a further contact the point stops on the wall without a
+//! push-back and the rest is dropped (the release's fourth contact). With axis-aligned walls a move touches at most two walls in practice.
 //!
 //! Decisions where the description is silent:
 //! - Walls are closed segments: reaching a wall exactly at the end of the motion is a
@@ -43,11 +43,13 @@
 //! - A state set by [`Env::set_state`] may lie on a wall line; its first move leaves it
 //!   towards the side the action points to (along each axis; for a zero component the
 //!   cell below/left of the line), which crosses no wall.
-//! - The start is uniform on `[-0.45, 0.45]^2`, i.e. cell (0, 0) shrunk by 0.05 on every
-//!   side, which keeps it at least 0.05 from every wall (walls lie on cell edges only).
+//! - The start is the release's rejection sampler: a point uniform on the start cell,
+//!   kept when a probe move of [`START_MARGIN`] towards its nearest corner (along each
+//!   axis, the sign of its offset from the centre) touches no wall. In cell (0, 0), whose
+//!   east and north sides are open, that is uniform on `[-0.45, 0.5]^2` minus the
+//!   top-right corner `(0.45, 0.5]^2` (there the probe crosses into cell (1, 1), walled off
+//!   from both neighbours).
 //! - The goal test uses the position at the end of the step only (not the path).
-
-use rand::Rng as _;
 
 use super::{check_state, Env, EnvError, EnvSpec, FloorPlan, StepResult};
 use crate::rng::Rng;
@@ -296,6 +298,24 @@ impl MazeMap {
         ))
     }
 
+    /// A start position: uniform on cell (0, 0), kept when a probe move of
+    /// [`START_MARGIN`] per axis towards the sign of its offset reaches its end without a
+    /// wall contact (the release's `sample_start`). Probes draw no random numbers.
+    pub fn sample_start<R: rand::Rng>(&self, rng: &mut R) -> [f64; 2] {
+        // Probes that touch a wall are rejected whatever their push-back, so they use a
+        // fixed stream of their own.
+        let mut probe_rng = crate::rng::stream(0, "pointmaze-start-probe");
+        loop {
+            let p = [rng.gen_range(-0.5..0.5), rng.gen_range(-0.5..0.5)];
+            let d = [START_MARGIN * sign(p[0]), START_MARGIN * sign(p[1])];
+            let q = self.move_point(p, d, &mut probe_rng);
+            let target = [p[0] + d[0], p[1] + d[1]];
+            if (q[0] - target[0]).abs() + (q[1] - target[1]).abs() == 0.0 {
+                return p;
+            }
+        }
+    }
+
     /// Moves the point `p` by the displacement `d` (already clipped) with the wall
     /// contacts described in the module docs; push-backs are drawn from `rng`. `p` must lie
     /// in the extent. Returns the new position, strictly inside a cell.
@@ -395,6 +415,13 @@ impl MazeMap {
                 ];
                 let rest = 1.0 - t;
                 let mut nd = [rest * d[0], rest * d[1]];
+                contacts += 1;
+                if contacts > MAX_SLIDES {
+                    // The release's last contact: stop on the wall, no push-back (the
+                    // final clamp keeps the point inside its cell).
+                    base = q;
+                    break 'segments;
+                }
                 if hit_x {
                     q[0] = pushed_back(line_x, sx, push(rng));
                     nd[0] = 0.0;
@@ -404,12 +431,7 @@ impl MazeMap {
                     nd[1] = 0.0;
                 }
                 base = q;
-                contacts += 1;
-                d = if contacts > MAX_SLIDES {
-                    [0.0, 0.0]
-                } else {
-                    nd
-                };
+                d = nd;
                 continue 'segments;
             }
         }
@@ -481,6 +503,17 @@ fn strictly_inside(v: f64, c: i32) -> f64 {
         next_down(hi)
     } else {
         v
+    }
+}
+
+/// numpy's `sign`: -1, 0 or 1.
+fn sign(v: f64) -> f64 {
+    if v > 0.0 {
+        1.0
+    } else if v < 0.0 {
+        -1.0
+    } else {
+        0.0
     }
 }
 
@@ -600,8 +633,7 @@ impl Env for PointMaze {
         if let Some(s) = seed {
             self.rng = seeded(s);
         }
-        let h = 0.5 - START_MARGIN;
-        self.pos = [self.rng.gen_range(-h..=h), self.rng.gen_range(-h..=h)];
+        self.pos = self.map.sample_start(&mut self.rng);
         self.pos.to_vec()
     }
 

@@ -84,7 +84,7 @@ pub fn doie_config(s: &Settings) -> DoieConfig {
         kernel: e.kernel,
         scaling: e.scaling,
         bound_scale: s.bound_scale().to_vec(),
-        action_bound_scale: None,
+        action_bound_scale: Some(s.action_bound_scale().to_vec()),
         clip_targets: e.clip_targets,
         min_points: e.min_points as u64,
         delta: 1e-6,

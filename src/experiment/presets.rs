@@ -66,7 +66,8 @@ pub fn task_preset(s: &mut UncheckedSettings, task: Task, profile: Profile) {
             agent.temperature = 0.2;
             agent.reward_clip = 1.0;
             explore.q_max = 1.0;
-            explore.bound_scale = PerDim::Each(vec![0.1, 0.1]);
+            // State then action dimensions (the release's bound scale for actions: 0.53).
+            explore.bound_scale = PerDim::Each(vec![0.1, 0.1, 0.53, 0.53]);
             explore.d0 = 0.1;
             explore.epsilon = 0.001;
             explore.alpha = 0.01;
@@ -82,7 +83,8 @@ pub fn task_preset(s: &mut UncheckedSettings, task: Task, profile: Profile) {
             agent.temperature = 1.0;
             agent.reward_clip = 100.0;
             explore.q_max = 100.0;
-            explore.bound_scale = PerDim::Each(vec![0.55, 7.14]);
+            // State then action dimensions (the release's bound scale for actions: 0.50).
+            explore.bound_scale = PerDim::Each(vec![0.55, 7.14, 0.50]);
             explore.d0 = if paper { 0.3 } else { 0.25 };
             explore.epsilon = 0.0;
             explore.alpha = 1.0;
@@ -102,8 +104,15 @@ pub fn task_preset(s: &mut UncheckedSettings, task: Task, profile: Profile) {
             };
             run.episodes = 300;
             run.updates_per_episode = if paper { up } else { ur };
-            run.exploration_radius = 0.1;
-            env.max_episode_steps = 1000;
+            // The release's `volume_counting_radius`.
+            run.exploration_radius = match task {
+                Task::BallInCup => 0.4,
+                Task::Hopper => 3.0,
+                _ => 0.1,
+            };
+            // 1000 physics steps; Acrobot's frame skip of 2 sits outside the limit in
+            // the release, so 500 agent steps.
+            env.max_episode_steps = if task == Task::Acrobot { 500 } else { 1000 };
             env.settle_steps = 1000;
             env.frame_skip = if task == Task::Acrobot { 2 } else { 1 };
             agent.lr_value = lv;

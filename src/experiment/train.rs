@@ -15,7 +15,7 @@ use rand::Rng as _;
 
 use crate::agent::Agent;
 use crate::env::Env;
-use crate::explore::Explorer;
+use crate::explore::{Explorer, Phase};
 use crate::metrics::row::header;
 use crate::metrics::summary::RunFacts;
 use crate::metrics::{CoverageGrid, MetricsRow, Sink, StateCover, Summary, Tee};
@@ -198,7 +198,7 @@ impl Trainer {
                     }
                 } else {
                     self.agent
-                        .act(&obs32, Some(self.explorer.as_mut()), &mut action);
+                        .act(&obs32, self.explorer.as_mut(), Phase::Act, &mut action);
                     if let Policy::Gaussian { std, clip } = policy {
                         for i in 0..act_dim {
                             action[i] += (std * normal(&mut self.policy_rng)) as f32;
@@ -303,7 +303,8 @@ impl Trainer {
             let obs = self.eval_env.reset(self.eval_seed.take());
             to_f32(&obs, &mut obs32);
             loop {
-                self.agent.act(&obs32, None, &mut action);
+                self.agent
+                    .act(&obs32, self.explorer.as_mut(), Phase::Evaluate, &mut action);
                 for i in 0..spec.act_dim {
                     action64[i] = f64::from(action[i]);
                 }
@@ -430,10 +431,10 @@ mod tests {
         fn name(&self) -> &str {
             "spy"
         }
-        fn act(&mut self, _o: &[f32], e: Option<&mut dyn Explorer>, a: &mut [f32]) {
+        fn act(&mut self, _o: &[f32], _e: &mut dyn Explorer, p: Phase, a: &mut [f32]) {
             let mut l = self.log.lock().unwrap();
-            match e {
-                Some(_) => {
+            match p {
+                Phase::Act => {
                     // Episode index is tracked by the explorer's observe calls.
                     let ep = self.episode;
                     if l.greedy_with_explorer.len() <= ep {
@@ -441,7 +442,7 @@ mod tests {
                     }
                     l.greedy_with_explorer[ep] += 1;
                 }
-                None => l.greedy_without += 1,
+                _ => l.greedy_without += 1,
             }
             a[0] = 0.5;
         }

@@ -107,14 +107,28 @@ impl Explorer for DoieExplorer {
         self.window_calls = 0;
     }
 
-    fn is_optimistic(&self, _phase: Phase) -> bool {
-        true
+    fn is_optimistic(&self, phase: Phase) -> bool {
+        phase != Phase::Evaluate || self.clip_targets
     }
 
     fn optimistic_values(&mut self, phase: Phase, c: &Candidates<'_>, q: &mut [f32]) {
         let t0 = Instant::now();
         let nk = c.n * c.k;
         assert_eq!(q.len(), nk, "Q-values must be n * k");
+        if phase == Phase::Evaluate {
+            // No optimism in evaluation; the release still clips at Q_max(s).
+            if self.clip_targets {
+                for i in 0..c.n {
+                    let qm = self
+                        .q_max
+                        .value(&c.states[i * c.obs_dim..(i + 1) * c.obs_dim]);
+                    for qv in &mut q[i * c.k..(i + 1) * c.k] {
+                        *qv = qv.min(qm);
+                    }
+                }
+            }
+            return;
+        }
         self.k_buf.resize(nk, 0.0);
         self.knownness
             .knownness_candidates(c.n, c.k, c.states, c.actions, &mut self.k_buf);
@@ -178,6 +192,35 @@ mod tests {
             ..DoieConfig::default()
         };
         DoieExplorer::new(&cfg, 1, 1, Box::new(ConstantQMax(10.0))).unwrap()
+    }
+
+    #[test]
+    fn evaluation_only_clips_at_q_max() {
+        // Nothing seen: acting would be fully optimistic (Q_max = 10 everywhere),
+        // evaluating is not: it clips at Q_max (ties then go to the first centroid), and
+        // without clipping leaves Q alone.
+        let states = [5.0f32];
+        let actions = [0.0f32, 0.5, -0.5];
+        let c = Candidates {
+            n: 1,
+            k: 3,
+            obs_dim: 1,
+            act_dim: 1,
+            states: &states,
+            actions: &actions,
+        };
+        let mut ex = explorer(true);
+        assert!(ex.is_optimistic(Phase::Evaluate));
+        let mut q = [20.0f32, 5.0, 30.0];
+        ex.optimistic_values(Phase::Evaluate, &c, &mut q);
+        assert_eq!(q, [10.0, 5.0, 10.0]);
+        let mut acting = [20.0f32, 5.0, 30.0];
+        ex.optimistic_values(Phase::Act, &c, &mut acting);
+        assert_eq!(acting, [10.0, 10.0, 10.0]);
+        assert_eq!(crate::nn::rbf::argmax(&q).0, 0);
+        let mut ex = explorer(false);
+        assert!(!ex.is_optimistic(Phase::Evaluate));
+        assert!(ex.is_optimistic(Phase::Act) && ex.is_optimistic(Phase::Bootstrap));
     }
 
     #[test]

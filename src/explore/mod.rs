@@ -13,7 +13,8 @@
 //! | [`Explorer::optimistic_values`] | DOIE (`Q+`), OPIQ (`Q + C (N+1)^-M`) |
 //! | [`Explorer::train`] | RND, MPE (their predictors) |
 //!
-//! Evaluation episodes act without any of them.
+//! Evaluation episodes act with [`Phase::Evaluate`], where no method adds optimism
+//! (DOIE clips at `Q_max`, as the release does) and no value bias applies.
 
 pub mod doie;
 pub mod knownness;
@@ -29,8 +30,13 @@ use crate::replay::{Batch, Episode};
 pub enum Phase {
     /// In the TD target, at the target network's candidate actions of each next state.
     Bootstrap,
-    /// In action selection, at the online network's candidate actions.
+    /// In action selection of training episodes, at the online network's candidate
+    /// actions.
     Act,
+    /// In greedy evaluation, at the online network's candidate actions: no optimism
+    /// (DOIE only clips `Q` at `Q_max(s)` when target clipping is on, as the release
+    /// does).
+    Evaluate,
 }
 
 /// Candidate actions of a batch of states and their Q-values, in the layout every

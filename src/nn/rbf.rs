@@ -1,7 +1,9 @@
 //! The RBF head of RBFDQN: `Q(s, a) = sum_i w_i v_i(s)` with
-//! `w = softmax_i(-beta * ||a - c_i(s)||)`, where the norm is smoothed as
-//! `sqrt(sum of squares + NORM_SMOOTHING)` (the release's training forward; the same
-//! smoothing is used when evaluating `Q` at the centroids, as the release does).
+//! `w = softmax_i(-beta * ||a - c_i(s)||)`. As in the release, the training forward at
+//! the batch's actions ([`forward`]) smooths the norm as
+//! `sqrt(sum of squares + NORM_SMOOTHING)` (its gradient stays finite at a centroid),
+//! while `Q` at the centroids for acting and for the TD target ([`centroid_values`]) uses
+//! the plain Euclidean norm (`torch.cdist` in the release).
 //!
 //! Layouts, for `n` states, `k` centroids and action dimension `d`: centroids are
 //! `n * k * d` (centroid `i` of state `j` at row `j * k + i`), values `n * k`, actions
@@ -125,9 +127,9 @@ pub fn centroid_scratch_len(k: usize) -> usize {
 /// centroids evaluated at each centroid; writes `q` (`n * k`). `scratch` needs
 /// [`centroid_scratch_len`] values.
 ///
-/// The kernel matrix `exp(-beta * (||c_i - c_l|| - d0))` is symmetric and every row's
-/// smallest distance is the self-distance `d0 = sqrt(NORM_SMOOTHING)`, so only the
-/// upper triangle is computed and `d0` is the (stable) softmax shift of every row.
+/// The norm is the plain Euclidean one. The kernel matrix `exp(-beta * ||c_i - c_l||)`
+/// is symmetric and every row's smallest distance is the self-distance 0, so only the
+/// upper triangle is computed and no softmax shift is needed.
 pub fn centroid_values(
     sh: RbfShape,
     centroids: &[f32],
@@ -138,7 +140,6 @@ pub fn centroid_values(
 ) {
     let RbfShape { n, k, d, beta } = sh;
     let e = &mut scratch[..k * k];
-    let d0 = NORM_SMOOTHING.sqrt();
     simd::vectorized(
         #[inline(always)]
         || {
@@ -151,7 +152,7 @@ pub fn centroid_values(
                     row[i] = 1.0;
                     for (l, x) in row.iter_mut().enumerate().skip(i + 1) {
                         let cl = &cs[l * d..(l + 1) * d];
-                        let mut s = NORM_SMOOTHING;
+                        let mut s = 0.0f32;
                         for (a, b) in ci.iter().zip(cl) {
                             let t = a - b;
                             s += t * t;
@@ -159,7 +160,7 @@ pub fn centroid_values(
                         *x = s;
                     }
                     for x in row[i + 1..].iter_mut() {
-                        *x = simd::exp(-beta * (x.sqrt() - d0));
+                        *x = simd::exp(-beta * x.sqrt());
                     }
                 }
                 for i in 0..k {
@@ -197,8 +198,11 @@ pub fn argmax(row: &[f32]) -> (usize, f32) {
 #[cfg(test)]
 pub(crate) mod reference {
     /// `Q(s, a)` for one state: centroids `c` (`k * d`), values `v` (`k`), the value
-    /// bias, the training norm `sqrt(sum sq + 1e-5)` and temperature `beta`.
+    /// bias, the norm `sqrt(sum sq + smoothing)` (training: 1e-5; at the centroids: 0)
+    /// and temperature `beta`.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn q_ref(
+        smoothing: f64,
         beta: f64,
         c: &[f64],
         v: &[f64],
@@ -210,7 +214,7 @@ pub(crate) mod reference {
         let z: Vec<f64> = (0..k)
             .map(|i| {
                 let s: f64 = (0..d).map(|t| (a[t] - c[i * d + t]).powi(2)).sum();
-                -beta * (s + 1e-5).sqrt()
+                -beta * (s + smoothing).sqrt()
             })
             .collect();
         let m = z.iter().cloned().fold(f64::MIN, f64::max);
@@ -256,6 +260,7 @@ mod tests {
                 .map(|j| {
                     f64::from(u[j])
                         * q_ref(
+                            1e-5,
                             f64::from(sh.beta),
                             &c[j * k * d..(j + 1) * k * d],
                             &v[j * k..(j + 1) * k],
@@ -269,6 +274,7 @@ mod tests {
         };
         for j in 0..n {
             let want = q_ref(
+                1e-5,
                 f64::from(sh.beta),
                 &c64[j * k * d..(j + 1) * k * d],
                 &v64[j * k..(j + 1) * k],
@@ -314,7 +320,7 @@ mod tests {
             // Brute force: evaluate the reference Q at each centroid, pick the best.
             let mut best = (usize::MAX, f64::MIN);
             for i in 0..k {
-                let qi = q_ref(2.5, &cj, &vj, -0.5, &cj[i * d..(i + 1) * d], k, d);
+                let qi = q_ref(0.0, 2.5, &cj, &vj, -0.5, &cj[i * d..(i + 1) * d], k, d);
                 assert!((f64::from(q[j * k + i]) - qi).abs() < 1e-5);
                 if qi > best.1 {
                     best = (i, qi);
@@ -325,5 +331,24 @@ mod tests {
             assert!((f64::from(bv) - best.1).abs() < 1e-5);
         }
         assert_eq!(argmax(&[1.0, 3.0, 3.0, -1.0]), (1, 3.0));
+    }
+
+    #[test]
+    fn centroid_values_use_the_plain_norm() {
+        // Two centroids 0.001 apart, values 0 and 1, beta 10. Plain norm at centroid 0:
+        // weights 1 and e^-0.01, so Q = e^-0.01 / (1 + e^-0.01) = 0.497500; the smoothed
+        // norm would give distances 0.0031623 and 0.0033166, Q = 0.499614.
+        let sh = RbfShape {
+            n: 1,
+            k: 2,
+            d: 1,
+            beta: 10.0,
+        };
+        let mut q = [0.0f32; 2];
+        let mut scratch = vec![0.0; centroid_scratch_len(2)];
+        centroid_values(sh, &[0.0, 0.001], &[0.0, 1.0], 0.0, &mut q, &mut scratch);
+        let e = (-0.01f64).exp();
+        assert!((f64::from(q[0]) - e / (1.0 + e)).abs() < 2e-6, "{q:?}");
+        assert!((f64::from(q[1]) - 1.0 / (1.0 + e)).abs() < 2e-6, "{q:?}");
     }
 }

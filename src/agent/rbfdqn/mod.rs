@@ -146,25 +146,27 @@ impl Agent for Rbfdqn {
         "rbfdqn"
     }
 
-    fn act(&mut self, obs: &[f32], explorer: Option<&mut dyn Explorer>, action: &mut [f32]) {
+    fn act(&mut self, obs: &[f32], explorer: &mut dyn Explorer, phase: Phase, action: &mut [f32]) {
         let (s, k, d) = (self.cfg.obs_dim, self.cfg.centroids, self.cfg.act_dim);
         assert_eq!(obs.len(), s, "observation length");
         assert_eq!(action.len(), d, "action length");
-        let bias = explorer.as_ref().map_or(0.0, |e| e.value_bias());
+        let bias = if phase == Phase::Act {
+            explorer.value_bias()
+        } else {
+            0.0
+        };
         self.nets
             .centroid_q(&self.online, obs, 1, bias, &mut self.one);
-        if let Some(e) = explorer {
-            if e.is_optimistic(Phase::Act) {
-                let cands = Candidates {
-                    n: 1,
-                    k,
-                    obs_dim: s,
-                    act_dim: d,
-                    states: obs,
-                    actions: &self.one.centroids[..k * d],
-                };
-                e.optimistic_values(Phase::Act, &cands, &mut self.one.q[..k]);
-            }
+        if explorer.is_optimistic(phase) {
+            let cands = Candidates {
+                n: 1,
+                k,
+                obs_dim: s,
+                act_dim: d,
+                states: obs,
+                actions: &self.one.centroids[..k * d],
+            };
+            explorer.optimistic_values(phase, &cands, &mut self.one.q[..k]);
         }
         let (i, _) = rbf::argmax(&self.one.q[..k]);
         action.copy_from_slice(&self.one.centroids[i * d..(i + 1) * d]);

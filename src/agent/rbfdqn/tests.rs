@@ -93,6 +93,7 @@ impl Nets<'_> {
             let cj = &c[j * k * d..(j + 1) * k * d];
             for i in 0..k {
                 q[j * k + i] = softmax_q(
+                    0.0, // the plain norm at the centroids
                     beta,
                     cj,
                     &v[j * k..(j + 1) * k],
@@ -114,6 +115,7 @@ impl Nets<'_> {
         (0..n)
             .map(|j| {
                 let q = softmax_q(
+                    1e-5, // the smoothed norm of the training loss
                     beta,
                     &c[j * k * d..(j + 1) * k * d],
                     &v[j * k..(j + 1) * k],
@@ -279,7 +281,12 @@ fn act_and_greedy_values_pick_the_brute_force_best_centroid() {
             }
         }
         let mut a = [0.0f32; 2];
-        agent.act(&states[j * 2..j * 2 + 2], None, &mut a);
+        agent.act(
+            &states[j * 2..j * 2 + 2],
+            &mut NoExplorer,
+            Phase::Evaluate,
+            &mut a,
+        );
         for t in 0..d {
             assert!((f64::from(a[t]) - c[(j * k + bi) * d + t]).abs() < 1e-5);
             assert!(a[t].abs() <= cfg.action_bound[t]);
@@ -317,7 +324,7 @@ fn act_uses_optimistic_values() {
     let s = [0.3f32, -0.7];
     let (c, _) = nets.heads(&f64s(&s), 1, None);
     let mut a = [0.0f32; 2];
-    agent.act(&s, Some(&mut PickLast), &mut a);
+    agent.act(&s, &mut PickLast, Phase::Act, &mut a);
     let last = cfg.centroids - 1;
     for t in 0..2 {
         assert!((f64::from(a[t]) - c[last * 2 + t]).abs() < 1e-5);

@@ -264,17 +264,37 @@ impl UncheckedSettings {
             k.check(&v)?;
         }
         let task = self.run.task;
-        let obs_dim = task.obs_dim();
-        let bound_scale = self.explore.bound_scale.resolve(obs_dim).ok_or_else(|| {
-            ConfigError::BadValue {
-                key: "explore.bound_scale".into(),
-                value: show(&schema::Setting::to_value(&self.explore.bound_scale)),
-                expected: format!(
-                    "one number, or a list of {obs_dim} numbers (task '{task}' has {obs_dim} state dimensions)"
-                ),
-            }
-        })?;
-        let (e, a) = (&self.explore, &self.agent);
+        let (obs_dim, act_dim) = (task.obs_dim(), task.act_dim());
+        let mut s = self;
+        let scale = &s.explore.bound_scale;
+        let factors = match scale.resolve(obs_dim + act_dim) {
+            Some(f) => f,
+            // A list over the state only (files of older versions): the action
+            // dimensions take 1, as they did then.
+            None => match scale.resolve(obs_dim) {
+                Some(mut f) => {
+                    let note = format!(
+                        "explore.bound_scale lists the {obs_dim} state dimensions only; the {act_dim} action dimensions take 1 (list state then action dimensions to set them)"
+                    );
+                    s.notes.push(note);
+                    f.extend(std::iter::repeat_n(1.0, act_dim));
+                    f
+                }
+                None => {
+                    return Err(ConfigError::BadValue {
+                        key: "explore.bound_scale".into(),
+                        value: show(&schema::Setting::to_value(scale)),
+                        expected: format!(
+                            "one number, or a list of {} numbers: task '{task}' has {obs_dim} state then {act_dim} action dimensions",
+                            obs_dim + act_dim
+                        ),
+                    })
+                }
+            },
+        };
+        let bound_scale = factors[..obs_dim].to_vec();
+        let action_bound_scale = factors[obs_dim..].to_vec();
+        let (e, a) = (&s.explore, &s.agent);
         use crate::explore::q_max::QMaxKind;
         if e.q_max_shape != QMaxKind::Constant && task != Task::MountainCar {
             return Err(ConfigError::Inconsistent(format!(
@@ -293,14 +313,15 @@ impl UncheckedSettings {
                 crate::choice::Choice::name(e.kind)
             )));
         }
-        if self.env.settle_steps > 0 && !task.is_mujoco() {
+        if s.env.settle_steps > 0 && !task.is_mujoco() {
             return Err(ConfigError::Inconsistent(format!(
                 "env.settle_steps applies to MuJoCo tasks only; task '{task}' needs 0"
             )));
         }
         Ok(Settings {
-            s: self,
+            s,
             bound_scale,
+            action_bound_scale,
         })
     }
 }
@@ -312,6 +333,7 @@ impl UncheckedSettings {
 pub struct Settings {
     s: UncheckedSettings,
     bound_scale: Vec<f64>,
+    action_bound_scale: Vec<f64>,
 }
 
 /// Policy noise of training episodes, with its parameters.
@@ -366,9 +388,13 @@ impl Settings {
     pub fn method(&self) -> Method {
         self.s.run.method
     }
-    /// `explore.bound_scale`, one factor per state dimension.
+    /// The state part of `explore.bound_scale`, one factor per state dimension.
     pub fn bound_scale(&self) -> &[f64] {
         &self.bound_scale
+    }
+    /// The action part of `explore.bound_scale`, one factor per action dimension.
+    pub fn action_bound_scale(&self) -> &[f64] {
+        &self.action_bound_scale
     }
     /// Notes from assembling the settings (old key names).
     pub fn notes(&self) -> &[String] {

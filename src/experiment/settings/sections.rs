@@ -237,7 +237,7 @@ crate::settings_section! {
         kernel: Kernel = Kernel::Polynomial, choice::<Kernel>();
         /// knownness scaling: fixed (bound_scale, alpha) or adaptive (appendix 2)
         scaling: ScalingMode = ScalingMode::Fixed, choice::<ScalingMode>();
-        /// per-state-dimension scale factors of the knownness metric (one number applies to all)
+        /// scale factors of the knownness metric per state then action dimension (action ones are multiplied by alpha; one number applies to all)
         bound_scale: PerDim = PerDim::All(1.0), super::schema::Kind::PerDim;
         /// clip Q to Q_max before the optimistic blend (the release always does)
         clip_targets: bool = true, bool_kind();

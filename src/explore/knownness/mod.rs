@@ -243,9 +243,16 @@ impl Knownness {
         &self.cover
     }
 
-    /// True while fewer than `min_points` points have been observed (all knownness 0).
+    /// True while the warm-up lasts (all knownness 0), as in the release: fewer than
+    /// `min_points` covering-set points when `epsilon > 0`, fewer than `min_points`
+    /// observed points when `epsilon = 0` (where the release keeps every point).
     pub fn warming_up(&self) -> bool {
-        self.cover.observed() < self.min_points
+        let have = if self.cover.epsilon() > 0.0 {
+            self.cover.len() as u64
+        } else {
+            self.cover.observed()
+        };
+        have < self.min_points
     }
 
     /// Adds one episode's state-actions: `states` (`T * obs_dim`) and `actions`
@@ -453,6 +460,45 @@ mod tests {
         kn.observe(&[0.0], &[0.0]);
         kn.knownness_candidates(1, 1, &[0.0], &[0.0], &mut out);
         assert_eq!(out[0], 1.0);
+    }
+
+    #[test]
+    fn with_epsilon_the_warm_up_counts_covering_points() {
+        // epsilon 0.5: 20 points at 0 and 0.1 are covered by one point; 10 points 1 apart
+        // make 10 covering points, so the warm-up ends at the 10th of those, not at the
+        // 10th point observed.
+        let c = DoieConfig {
+            min_points: 10,
+            ..cfg(1.0, 0.5)
+        };
+        let mut kn = Knownness::new(&c, 1, 1).unwrap();
+        kn.observe(&[0.0; 20], &[0.1; 20]);
+        assert_eq!((kn.cover().observed(), kn.cover().len()), (20, 1));
+        assert!(kn.warming_up());
+        let xs: Vec<f32> = (1..=8).map(|i| i as f32).collect();
+        kn.observe(&xs, &[0.0; 8]);
+        assert_eq!(kn.cover().len(), 9);
+        assert!(kn.warming_up());
+        let mut out = [1.0f32];
+        kn.knownness_candidates(1, 1, &[0.0], &[0.1], &mut out);
+        assert_eq!(out[0], 0.0);
+        kn.observe(&[9.0], &[0.0]);
+        assert!(!kn.warming_up());
+        kn.knownness_candidates(1, 1, &[0.0], &[0.1], &mut out);
+        assert_eq!(out[0], 1.0);
+        // With epsilon 0 every observed point counts, duplicates too.
+        let mut exact = Knownness::new(
+            &DoieConfig {
+                min_points: 10,
+                ..cfg(1.0, 0.0)
+            },
+            1,
+            1,
+        )
+        .unwrap();
+        exact.observe(&[0.0; 10], &[0.0; 10]);
+        assert_eq!(exact.cover().len(), 1);
+        assert!(!exact.warming_up());
     }
 
     #[test]
