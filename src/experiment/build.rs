@@ -5,7 +5,9 @@ use crate::agent::{random::RandomAgent, Agent};
 use crate::env::{Env, EnvError, EnvSpec};
 use crate::explore::doie::DoieExplorer;
 use crate::explore::knownness::{DoieConfig, IndexKind};
+use crate::explore::counts::{CountsConfig, Opiq};
 use crate::explore::opt_bias::OptBias;
+use crate::explore::prediction::{Mpe, PredictionConfig, Rnd};
 use crate::explore::q_max::QMax;
 use crate::explore::reward_shaping::RewardShaping;
 use crate::explore::{none::NoExplorer, Explorer};
@@ -115,6 +117,39 @@ pub fn build_explorer(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Explorer>,
             Ok(Box::new(x))
         }
         ExploreKind::OptBias => Ok(Box::new(OptBias::new(e.q_max as f32))),
+        ExploreKind::Rnd | ExploreKind::Mpe => {
+            let cfg = PredictionConfig {
+                scaling: if e.kind == ExploreKind::Rnd {
+                    e.rnd_scaling
+                } else {
+                    e.mpe_scaling
+                } as f32,
+                hidden: e.bonus_hidden,
+                lr: e.bonus_lr as f32,
+                normalize: e.mpe_normalize,
+            };
+            let seed = rng::splitmix(s.run().seed ^ 0xb0_7a5);
+            Ok(if e.kind == ExploreKind::Rnd {
+                Box::new(Rnd::new(cfg, spec.obs_dim, seed))
+            } else {
+                Box::new(Mpe::new(cfg, spec.obs_dim, spec.act_dim, seed))
+            })
+        }
+        ExploreKind::Opiq => {
+            let mut factors = s.bound_scale().to_vec();
+            factors.extend(s.action_bound_scale().iter().map(|x| x * e.alpha));
+            let cfg = CountsConfig {
+                cell: e.d0,
+                beta: e.count_beta as f32,
+                c: e.count_c as f32,
+                exponent: e.count_exponent as f32,
+                bonus_in_bootstrap: e.count_bonus_in_bootstrap,
+                scaling: e.scaling,
+                factors,
+                min_points: e.min_points,
+            };
+            Ok(Box::new(Opiq::new(cfg, spec.obs_dim, spec.act_dim)))
+        }
         ExploreKind::RewardShaping => {
             let mut r = RewardShaping::new(s.agent().gamma as f32);
             r.alpha = e.shaping_alpha as f32;

@@ -137,8 +137,8 @@ pub fn task_preset(s: &mut UncheckedSettings, task: Task, profile: Profile) {
     }
 }
 
-/// Applies the method preset.
-pub fn method_preset(s: &mut UncheckedSettings, method: Method) {
+/// Applies the method preset (some methods' numbers depend on the task and profile).
+pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile) {
     s.run.method = method;
     let e = &mut s.explore;
     match method {
@@ -160,6 +160,48 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method) {
         }
         Method::RewardShaping => e.kind = ExploreKind::RewardShaping,
         Method::OptBias => e.kind = ExploreKind::OptBias,
+        Method::Rnd => {
+            e.kind = ExploreKind::Rnd;
+            // The paper's table 3 (bold values; Pendulum's is the release's).
+            e.rnd_scaling = match s.run.task {
+                Task::Pendulum => 1.0,
+                Task::Acrobot => 0.03,
+                Task::BallInCup => 0.1,
+                _ => 0.01,
+            };
+        }
+        Method::Mpe => {
+            e.kind = ExploreKind::Mpe;
+            // The paper's table 4; normalised on Hopper only.
+            e.mpe_scaling = match s.run.task {
+                Task::Pendulum => 3000.0,
+                Task::Acrobot => 3.0,
+                Task::BallInCup => 10.0,
+                Task::Hopper => 0.003,
+                _ => 0.01,
+            };
+            e.mpe_normalize = s.run.task == Task::Hopper;
+        }
+        Method::Opiq => {
+            e.kind = ExploreKind::Opiq;
+            // The paper's table 2 (cell side d0, beta, C, action scaling alpha); adaptive
+            // normalisation on the DMC tasks. Hopper's C is not marked in the table:
+            // the smaller value swept is taken.
+            let (d0, beta, c, alpha) = match s.run.task {
+                Task::PointMaze | Task::MountainCar => (0.1, 0.001, 0.001, 0.01),
+                Task::Pendulum | Task::Acrobot | Task::BallInCup => (0.3, 0.1, 0.01, 1.0),
+                Task::Hopper => (0.5, 0.001, 0.001, 0.5),
+            };
+            (e.d0, e.count_beta, e.count_c, e.alpha) = (d0, beta, c, alpha);
+            if s.run.task.is_mujoco() {
+                e.scaling = ScalingMode::Adaptive;
+            }
+            if profile == Profile::Release {
+                // The release's exponent, and its bonus inside the bootstrap term.
+                e.count_exponent = 5.0;
+                e.count_bonus_in_bootstrap = true;
+            }
+        }
     }
 }
 
@@ -167,6 +209,6 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method) {
 pub fn resolve(task: Task, method: Method, profile: Profile) -> UncheckedSettings {
     let mut s = UncheckedSettings::defaults(task, method);
     task_preset(&mut s, task, profile);
-    method_preset(&mut s, method);
+    method_preset(&mut s, method, profile);
     s
 }

@@ -218,7 +218,7 @@ mod tests {
         ex.optimistic_values(Phase::Act, &c, &mut acting);
         assert_eq!(acting, [10.0, 10.0, 10.0]);
         assert_eq!(crate::nn::rbf::argmax(&q).0, 0);
-        let mut ex = explorer(false);
+        let ex = explorer(false);
         assert!(!ex.is_optimistic(Phase::Evaluate));
         assert!(ex.is_optimistic(Phase::Act) && ex.is_optimistic(Phase::Bootstrap));
     }

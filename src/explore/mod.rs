@@ -16,10 +16,13 @@
 //! Evaluation episodes act with [`Phase::Evaluate`], where no method adds optimism
 //! (DOIE clips at `Q_max`, as the release does) and no value bias applies.
 
+pub mod counts;
 pub mod doie;
 pub mod knownness;
 pub mod none;
+pub mod normalizer;
 pub mod opt_bias;
+pub mod prediction;
 pub mod q_max;
 pub mod reward_shaping;
 

@@ -37,12 +37,21 @@ pub enum ExploreKind {
     OptBias,
     /// Potential-based reward shaping (MountainCar).
     RewardShaping,
+    /// Random network distillation: a bonus in the bootstrap.
+    Rnd,
+    /// Model prediction error: a bonus in the bootstrap.
+    Mpe,
+    /// OPIQ: count bonus and count-based optimism.
+    Opiq,
 }
 choices!(ExploreKind, "explorer kind", {
     None = "none",
     Doie = "doie",
     OptBias = "opt_bias",
     RewardShaping = "reward_shaping",
+    Rnd = "rnd",
+    Mpe = "mpe",
+    Opiq = "opiq",
 });
 
 /// The policy noise of training episodes.
@@ -79,6 +88,12 @@ pub enum Method {
     RewardShaping,
     /// OptBias.
     OptBias,
+    /// RND.
+    Rnd,
+    /// MPE.
+    Mpe,
+    /// OPIQ.
+    Opiq,
 }
 choices!(Method, "method", {
     Rbfdqn = "rbfdqn",
@@ -88,6 +103,9 @@ choices!(Method, "method", {
     DoieAntishaped = "doie-antishaped",
     RewardShaping = "reward-shaping",
     OptBias = "opt-bias",
+    Rnd = "rnd",
+    Mpe = "mpe",
+    Opiq = "opiq",
 });
 
 impl Method {
@@ -111,6 +129,11 @@ impl Method {
                 "RBFDQN with potential-based reward shaping, alpha 10 (mountaincar only)"
             }
             Method::OptBias => "OptBias: Q_max added to the value network's outputs",
+            Method::Rnd => "RND: random network distillation error of s' added in the bootstrap",
+            Method::Mpe => "MPE: error of a learned residual dynamics model added in the bootstrap",
+            Method::Opiq => {
+                "OPIQ: count bonus beta/sqrt(N) and optimism C/(N+1)^M on hypercube counts"
+            }
         }
     }
 }
@@ -247,6 +270,24 @@ crate::settings_section! {
         shaping_alpha: f64 = 10.0, nonneg();
         /// reward shaping potential: progress V=-|x-x_g| (rewards progress) or paper V=|x-x_g| (as printed)
         shaping_potential: Potential = Potential::Progress, choice::<Potential>();
+        /// RND: multiplier of the normalised prediction error added in the bootstrap
+        rnd_scaling: f64 = 0.01, nonneg();
+        /// MPE: multiplier of the model's prediction error added in the bootstrap
+        mpe_scaling: f64 = 0.01, nonneg();
+        /// MPE: normalise the errors per dimension by running statistics (the paper: Hopper only)
+        mpe_normalize: bool = false, bool_kind();
+        /// RND and MPE: hidden width of their networks (release: 128)
+        bonus_hidden: usize = 128, int(1);
+        /// RND and MPE: Adam learning rate of their predictors (release: PyTorch's 1e-3)
+        bonus_lr: f64 = 1e-3, pos();
+        /// OPIQ: weight beta of the count bonus beta / sqrt(N(s, a)); cells of side explore.d0
+        count_beta: f64 = 0.001, nonneg();
+        /// OPIQ: weight C of the optimism C / (N + 1)^M in bootstrapping and acting
+        count_c: f64 = 0.001, nonneg();
+        /// OPIQ: exponent M of the optimism (paper 2, release 5)
+        count_exponent: f64 = 2.0, pos();
+        /// OPIQ: add the count bonus inside the bootstrap term (release) instead of to the reward (paper)
+        count_bonus_in_bootstrap: bool = false, bool_kind();
     }
 }
 
