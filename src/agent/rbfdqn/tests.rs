@@ -1,7 +1,9 @@
 //! Unit tests of the RBFDQN agent: targets, loss and gradients against an f64
 //! reference of the whole update (with every explorer hook), acting and greedy values
-//! against brute force, determinism, Polyak averaging, learning a constant reward,
-//! checkpoints and configuration validation.
+//! against brute force, determinism, Polyak averaging of both targets, learning a
+//! constant reward, checkpoints and configuration validation; DOIE wired in (targets
+//! far from and at observed state-actions, the candidates each phase sees, clipped
+//! acting with ties) and each learning rate's first RMSprop step on its own network.
 
 use super::*;
 use crate::explore::none::NoExplorer;
@@ -456,4 +458,376 @@ fn invalid_config_is_rejected_with_the_field_name() {
     let mut c = tiny(1);
     c.reward_clip = f32::INFINITY;
     assert!(c.validate().is_ok());
+}
+
+// ---------------------------------------------------------------------------------
+// DOIE wired into RBFDQN, the per-group learning rates, Polyak averaging of both
+// targets.
+
+use crate::explore::doie::DoieExplorer;
+use crate::explore::knownness::DoieConfig;
+use crate::explore::q_max::ConstantQMax;
+use crate::replay::Episode;
+
+/// Moves every target parameter by up to 0.05 so target and online networks differ
+/// (a test that confuses them then fails).
+fn perturb_target(agent: &mut Rbfdqn, seed: u64) {
+    let mut rng = crate::rng::stream(seed, "perturb");
+    for x in agent
+        .target
+        .value
+        .iter_mut()
+        .chain(agent.target.loc.iter_mut())
+    {
+        *x += rng.gen_range(-0.05..0.05);
+    }
+}
+
+/// The real DOIE explorer for the 2-D tiny task with exact knownness (epsilon 0, no
+/// warm-up) and a tiny lengthscale: a candidate equal (to f32 rounding) to an observed
+/// state-action has knownness 1, one farther than ~1 has knownness below 1e-4.
+fn exact_doie(q_max: f32, clip: bool) -> DoieExplorer {
+    let cfg = DoieConfig {
+        d0: 1e-2,
+        epsilon: 0.0,
+        min_points: 0,
+        clip_targets: clip,
+        ..DoieConfig::default()
+    };
+    DoieExplorer::new(&cfg, 2, 2, Box::new(ConstantQMax(q_max))).unwrap()
+}
+
+/// An episode holding `(s_j, c_ji)` for every state `s_j` of `states` and each of its
+/// centroids `c_ji` (`centroids`: `n * k * d`, f64 from the reference).
+fn centroid_episode(states: &[f32], centroids: &[f64], k: usize) -> Episode {
+    let mut ep = Episode::new(2, 2);
+    for (j, s) in states.chunks_exact(2).enumerate() {
+        for i in 0..k {
+            let row = (j * k + i) * 2;
+            let a = [centroids[row] as f32, centroids[row + 1] as f32];
+            ep.push(s, &a, 0.0, s, false);
+        }
+    }
+    ep
+}
+
+#[test]
+fn doie_targets_are_q_max_far_from_data_and_the_clipped_network_value_where_known() {
+    let cfg = tiny(21);
+    let (k, gamma) = (cfg.centroids, f64::from(cfg.gamma));
+    let mut agent = Rbfdqn::new(cfg.clone());
+    perturb_target(&mut agent, 6);
+    // The target networks (the TD target uses them, not the online ones), in f64.
+    let tnets = Nets {
+        cfg: &cfg,
+        vp: f64s(&agent.target.value),
+        lp: f64s(&agent.target.loc),
+    };
+    // Two next states that DOIE has observed at each of their target centroids.
+    let known = [0.2f32, -0.4, -0.6, 0.5];
+    let (kc, _) = tnets.heads(&f64s(&known), 2, None);
+    let kq = tnets.centroid_q(&f64s(&known), 2, 0.0);
+    let max_q: Vec<f64> = (0..2)
+        .map(|j| {
+            kq[j * k..(j + 1) * k]
+                .iter()
+                .copied()
+                .fold(f64::MIN, f64::max)
+        })
+        .collect();
+    assert!(
+        (max_q[0] - max_q[1]).abs() > 0.02,
+        "setup: the two known states need distinct max Q, got {max_q:?}"
+    );
+    // Q_max between the two maxima: at the lower state every Q is below Q_max (the
+    // target is the network's own max Q), at the higher one the best Q is clipped to
+    // Q_max (without the clip the target would be that larger Q).
+    let q_max = ((max_q[0] + max_q[1]) / 2.0) as f32;
+    let q_max64 = f64::from(q_max);
+    let mut ex = exact_doie(q_max, true);
+    ex.observe_episode(&centroid_episode(&known, &kc, k));
+    assert_eq!(ex.knownness().cover().len(), 2 * k);
+
+    // Transitions 0 and 1 lead far from every observed state-action (1 is terminal),
+    // 2 and 3 to the known states (3's reward 2 is clipped to 1).
+    let mut b = random_batch(17, 4, 2, 2);
+    b.next_states = vec![
+        40.0, -40.0, -35.0, 45.0, known[0], known[1], known[2], known[3],
+    ];
+    b.rewards = vec![0.3, -0.5, 0.1, 2.0];
+    b.terminals = vec![0.0, 1.0, 0.0, 0.0];
+    agent.update(&b, &mut ex);
+
+    // Hand-worked targets: r + gamma (1 - t) max_i Q+(s', c_i), with Q+ = Q_max where
+    // knownness is 0 and Q+ = min(Q, Q_max) where it is 1.
+    let known_value = |j: usize| max_q[j].min(q_max64);
+    let want = [
+        0.3 + gamma * q_max64,
+        -0.5,
+        0.1 + gamma * known_value(0),
+        1.0 + gamma * known_value(1),
+    ];
+    for (j, &w) in want.iter().enumerate() {
+        let y = f64::from(agent.work.y[j]);
+        assert!((y - w).abs() < 1e-4, "target {j}: {y} vs {w}");
+    }
+    // The knownness behind them: ~0 at the far next states, 1 at the observed ones.
+    let kn = ex.last_knownness();
+    assert_eq!(kn.len(), 4 * k);
+    assert!(kn[..2 * k].iter().all(|&v| v < 1e-6), "{kn:?}");
+    assert!(kn[2 * k..].iter().all(|&v| v > 1.0 - 1e-6), "{kn:?}");
+}
+
+/// Records the candidates of every optimistic-value call, by phase; changes nothing.
+#[derive(Default)]
+struct CandidateRecorder {
+    bootstrap: Vec<(usize, usize, Vec<f32>, Vec<f32>)>,
+    act: Vec<(usize, usize, Vec<f32>, Vec<f32>)>,
+}
+
+impl Explorer for CandidateRecorder {
+    fn name(&self) -> &str {
+        "candidate-recorder"
+    }
+    fn is_optimistic(&self, _p: Phase) -> bool {
+        true
+    }
+    fn optimistic_values(&mut self, p: Phase, c: &Candidates<'_>, q: &mut [f32]) {
+        assert_eq!((c.obs_dim, c.act_dim, q.len()), (2, 2, c.n * c.k));
+        let rec = (c.n, c.k, c.states.to_vec(), c.actions.to_vec());
+        match p {
+            Phase::Bootstrap => self.bootstrap.push(rec),
+            Phase::Act => self.act.push(rec),
+        }
+    }
+}
+
+fn assert_all_close(got: &[f32], want: &[f64], tol: f64, what: &str) {
+    assert_eq!(got.len(), want.len(), "{what}: length");
+    for (i, (&g, &w)) in got.iter().zip(want).enumerate() {
+        assert!((f64::from(g) - w).abs() < tol, "{what}[{i}]: {g} vs {w}");
+    }
+}
+
+#[test]
+fn bootstrap_candidates_are_the_next_states_and_act_candidates_the_observation() {
+    let cfg = tiny(12);
+    let mut agent = Rbfdqn::new(cfg.clone());
+    perturb_target(&mut agent, 3);
+    let batch = random_batch(4, 5, 2, 2);
+    assert!(batch.states != batch.next_states);
+    let tnets = Nets {
+        cfg: &cfg,
+        vp: f64s(&agent.target.value),
+        lp: f64s(&agent.target.loc),
+    };
+    let mut rec = CandidateRecorder::default();
+    agent.update(&batch, &mut rec);
+    assert_eq!((rec.bootstrap.len(), rec.act.len()), (1, 0));
+    let (n, k, states, actions) = &rec.bootstrap[0];
+    assert_eq!((*n, *k), (5, cfg.centroids));
+    // The next states, not the current ones ...
+    assert_eq!(states, &batch.next_states);
+    // ... with the target network's centroids there (no dropout).
+    let (want, _) = tnets.heads(&f64s(&batch.next_states), 5, None);
+    assert_all_close(actions, &want, 1e-5, "bootstrap candidates");
+    let (at_states, _) = tnets.heads(&f64s(&batch.states), 5, None);
+    assert!(actions
+        .iter()
+        .zip(&at_states)
+        .any(|(&a, &w)| (f64::from(a) - w).abs() > 1e-3));
+
+    // Acting: the observation itself with the online network's centroids (after the
+    // update's step).
+    let onets = Nets {
+        cfg: &cfg,
+        vp: f64s(&agent.online.value),
+        lp: f64s(&agent.online.loc),
+    };
+    let obs = [0.3f32, -0.8];
+    let mut a = [0.0f32; 2];
+    agent.act(&obs, Some(&mut rec), &mut a);
+    assert_eq!((rec.bootstrap.len(), rec.act.len()), (1, 1));
+    let (n, k, states, actions) = &rec.act[0];
+    assert_eq!((*n, *k), (1, cfg.centroids));
+    assert_eq!(states.as_slice(), &obs);
+    let (want, _) = onets.heads(&f64s(&obs), 1, None);
+    assert_all_close(actions, &want, 1e-5, "act candidates");
+}
+
+#[test]
+fn doie_act_clips_q_to_q_max_and_breaks_ties_to_the_first_centroid() {
+    let mut cfg = tiny(31);
+    cfg.centroids = 6;
+    let (k, d) = (cfg.centroids, cfg.act_dim);
+    let mut agent = Rbfdqn::new(cfg.clone());
+    let nets = Nets {
+        cfg: &cfg,
+        vp: f64s(&agent.online.value),
+        lp: f64s(&agent.online.loc),
+    };
+    // A state whose best centroid comes after its second best (so "ties to the first
+    // centroid" and "argmax of the unclipped Q" pick different centroids), with clear
+    // gaps between the three best values and distinct centroids.
+    let mut rng = crate::rng::stream(2, "states");
+    let (obs, q, c, i1, i2, i3) = (0..500)
+        .find_map(|_| {
+            let s = [rng.gen_range(-2.0f32..2.0), rng.gen_range(-2.0f32..2.0)];
+            let q = nets.centroid_q(&f64s(&s), 1, 0.0);
+            let (c, _) = nets.heads(&f64s(&s), 1, None);
+            let mut order: Vec<usize> = (0..k).collect();
+            order.sort_by(|&a, &b| q[b].total_cmp(&q[a]));
+            let (i1, i2, i3) = (order[0], order[1], order[2]);
+            let apart = (0..d).any(|t| (c[i1 * d + t] - c[i2 * d + t]).abs() > 1e-2);
+            (i1 > i2 && q[i1] - q[i2] > 1e-3 && q[i2] - q[i3] > 1e-2 && apart)
+                .then_some((s, q, c, i1, i2, i3))
+        })
+        .expect("setup: no suitable state found");
+    // Q_max between the second and third best: the two best clip to Q_max and tie.
+    let q_max = ((q[i2] + q[i3]) / 2.0) as f32;
+    let ep = centroid_episode(&obs, &c, k);
+    let mut a = [0.0f32; 2];
+
+    let mut ex = exact_doie(q_max, true);
+    ex.observe_episode(&ep);
+    agent.act(&obs, Some(&mut ex), &mut a);
+    assert!(
+        ex.last_knownness().iter().all(|&v| v == 1.0),
+        "setup: knownness 1"
+    );
+    // The values acted on are min(Q, Q_max) at every centroid ...
+    let clipped: Vec<f64> = q.iter().map(|&v| v.min(f64::from(q_max))).collect();
+    assert_all_close(&agent.one.q[..k], &clipped, 1e-5, "optimistic values");
+    // ... and the action is the first of the tied best: i2 < i1.
+    assert_all_close(&a, &c[i2 * d..(i2 + 1) * d], 1e-5, "clipped action");
+
+    // Contrast: without the clip the blend is Q itself (knownness 1) and i1 wins, as it
+    // does without any explorer.
+    let mut ex = exact_doie(q_max, false);
+    ex.observe_episode(&ep);
+    agent.act(&obs, Some(&mut ex), &mut a);
+    assert_all_close(&a, &c[i1 * d..(i1 + 1) * d], 1e-5, "unclipped action");
+    agent.act(&obs, None, &mut a);
+    assert_all_close(&a, &c[i1 * d..(i1 + 1) * d], 1e-5, "plain action");
+}
+
+/// The first RMSprop step from a zero square average, in f64:
+/// `-lr g / (sqrt((1 - alpha) g^2) + eps)` with alpha 0.99, eps 1e-8.
+fn first_rmsprop_step(lr: f32, g: f32) -> f64 {
+    let (lr, g) = (f64::from(lr), f64::from(g));
+    -lr * g / ((0.01 * g * g).sqrt() + 1e-8)
+}
+
+/// Checks one group's first step against [`first_rmsprop_step`] and, where the gradient
+/// dwarfs eps, against its closed form `-10 lr sign(g)`. Returns the steps.
+fn check_first_step(before: &[f32], after: &[f32], grad: &[f32], lr: f32, what: &str) -> Vec<f64> {
+    let mut steps = Vec::with_capacity(before.len());
+    let mut sized = 0;
+    for (i, ((&p0, &p1), &g)) in before.iter().zip(after).zip(grad).enumerate() {
+        let step = f64::from(p1) - f64::from(p0);
+        let want = first_rmsprop_step(lr, g);
+        assert!(
+            (step - want).abs() <= 2e-7 + 1e-4 * want.abs(),
+            "{what}[{i}]: step {step} vs {want} (g {g})"
+        );
+        if g.abs() > 1e-3 {
+            let ten_lr = 10.0 * f64::from(lr);
+            assert!(
+                (step.abs() / ten_lr - 1.0).abs() < 1e-3 && step.signum() == -f64::from(g).signum(),
+                "{what}[{i}]: step {step}, expected -10 lr sign(g) = {}",
+                -ten_lr * f64::from(g).signum()
+            );
+            sized += 1;
+        }
+        steps.push(step);
+    }
+    assert!(
+        sized >= 5,
+        "{what}: only {sized} parameters with |g| > 1e-3"
+    );
+    steps
+}
+
+#[test]
+fn each_learning_rate_reaches_its_own_network() {
+    let (a, b) = (2e-3f32, 3e-4f32);
+    let batch = random_batch(5, 5, 2, 2);
+    let run = |lr_value: f32, lr_location: f32| {
+        let mut cfg = tiny(13);
+        cfg.lr_value = lr_value;
+        cfg.lr_location = lr_location;
+        let mut agent = Rbfdqn::new(cfg);
+        let before = agent.online.clone();
+        agent.update(&batch, &mut NoExplorer);
+        (before, agent)
+    };
+    let (before1, ag1) = run(a, b);
+    let (before2, ag2) = run(b, a);
+    // Same initialisation, dropout and batch: the same gradient, only the rates differ.
+    assert_eq!(before1, before2);
+    assert_eq!(ag1.grad, ag2.grad);
+    let v1 = check_first_step(
+        &before1.value,
+        &ag1.online.value,
+        &ag1.grad.value,
+        a,
+        "value",
+    );
+    let l1 = check_first_step(&before1.loc, &ag1.online.loc, &ag1.grad.loc, b, "location");
+    let v2 = check_first_step(
+        &before2.value,
+        &ag2.online.value,
+        &ag2.grad.value,
+        b,
+        "value",
+    );
+    let l2 = check_first_step(&before2.loc, &ag2.online.loc, &ag2.grad.loc, a, "location");
+    // Swapping the rates swaps the step sizes: ratio a/b in the value group, b/a in the
+    // location group, wherever the gradient dwarfs eps.
+    let ratio = f64::from(a) / f64::from(b);
+    for (s1, s2, g, want, what) in [
+        (&v1, &v2, &ag1.grad.value, ratio, "value"),
+        (&l1, &l2, &ag1.grad.loc, 1.0 / ratio, "location"),
+    ] {
+        for i in (0..g.len()).filter(|&i| g[i].abs() > 1e-3) {
+            let r = s1[i] / s2[i];
+            assert!(
+                (r / want - 1.0).abs() < 2e-3,
+                "{what}[{i}]: ratio {r} vs {want}"
+            );
+        }
+    }
+}
+
+#[test]
+fn polyak_averages_both_target_networks() {
+    let mut cfg = tiny(14);
+    cfg.tau = 0.25;
+    let mut agent = Rbfdqn::new(cfg);
+    // Old targets differ from the old online parameters, so blending the wrong pair fails.
+    perturb_target(&mut agent, 9);
+    let (old_v, old_l) = {
+        let (v, l) = agent.target_params();
+        (v.to_vec(), l.to_vec())
+    };
+    let (pre_v, pre_l) = {
+        let (v, l) = agent.params();
+        (v.to_vec(), l.to_vec())
+    };
+    agent.update(&random_batch(6, 5, 2, 2), &mut NoExplorer);
+    let (on_v, on_l) = agent.params();
+    let (tg_v, tg_l) = agent.target_params();
+    for (old, pre, online, target, what) in [
+        (&old_v, &pre_v, on_v, tg_v, "value"),
+        (&old_l, &pre_l, on_l, tg_l, "location"),
+    ] {
+        assert!(online != pre.as_slice(), "{what}: the update moved nothing");
+        for (i, ((&t, &o), &t0)) in target.iter().zip(online).zip(old).enumerate() {
+            let want = 0.75 * f64::from(t0) + 0.25 * f64::from(o);
+            assert!(
+                (f64::from(t) - want).abs() < 1e-6,
+                "{what}[{i}]: {t} vs {want}"
+            );
+        }
+    }
 }
