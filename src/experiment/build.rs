@@ -3,9 +3,9 @@
 use crate::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use crate::agent::{random::RandomAgent, Agent};
 use crate::env::{Env, EnvError, EnvSpec};
+use crate::explore::counts::{CountsConfig, Opiq};
 use crate::explore::doie::DoieExplorer;
 use crate::explore::knownness::{DoieConfig, IndexKind};
-use crate::explore::counts::{CountsConfig, Opiq};
 use crate::explore::opt_bias::OptBias;
 use crate::explore::prediction::{Mpe, PredictionConfig, Rnd};
 use crate::explore::q_max::QMax;

@@ -562,7 +562,7 @@ mod tests {
         fn name(&self) -> &str {
             "constant"
         }
-        fn act(&mut self, _o: &[f32], _e: Option<&mut dyn Explorer>, a: &mut [f32]) {
+        fn act(&mut self, _o: &[f32], _e: &mut dyn Explorer, _p: Phase, a: &mut [f32]) {
             a.copy_from_slice(&self.0);
         }
         fn update(&mut self, _b: &Batch, _e: &mut dyn Explorer) -> UpdateStats {

@@ -605,6 +605,7 @@ impl Explorer for CandidateRecorder {
         match p {
             Phase::Bootstrap => self.bootstrap.push(rec),
             Phase::Act => self.act.push(rec),
+            Phase::Evaluate => panic!("no evaluation in this test"),
         }
     }
 }
@@ -653,7 +654,7 @@ fn bootstrap_candidates_are_the_next_states_and_act_candidates_the_observation()
     };
     let obs = [0.3f32, -0.8];
     let mut a = [0.0f32; 2];
-    agent.act(&obs, Some(&mut rec), &mut a);
+    agent.act(&obs, &mut rec, Phase::Act, &mut a);
     assert_eq!((rec.bootstrap.len(), rec.act.len()), (1, 1));
     let (n, k, states, actions) = &rec.act[0];
     assert_eq!((*n, *k), (1, cfg.centroids));
@@ -697,7 +698,7 @@ fn doie_act_clips_q_to_q_max_and_breaks_ties_to_the_first_centroid() {
 
     let mut ex = exact_doie(q_max, true);
     ex.observe_episode(&ep);
-    agent.act(&obs, Some(&mut ex), &mut a);
+    agent.act(&obs, &mut ex, Phase::Act, &mut a);
     assert!(
         ex.last_knownness().iter().all(|&v| v == 1.0),
         "setup: knownness 1"
@@ -712,9 +713,9 @@ fn doie_act_clips_q_to_q_max_and_breaks_ties_to_the_first_centroid() {
     // does without any explorer.
     let mut ex = exact_doie(q_max, false);
     ex.observe_episode(&ep);
-    agent.act(&obs, Some(&mut ex), &mut a);
+    agent.act(&obs, &mut ex, Phase::Act, &mut a);
     assert_all_close(&a, &c[i1 * d..(i1 + 1) * d], 1e-5, "unclipped action");
-    agent.act(&obs, None, &mut a);
+    agent.act(&obs, &mut NoExplorer, Phase::Evaluate, &mut a);
     assert_all_close(&a, &c[i1 * d..(i1 + 1) * d], 1e-5, "plain action");
 }
 
