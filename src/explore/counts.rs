@@ -88,8 +88,8 @@ impl Counts {
     }
 
     fn fill_key(&mut self, x: &[f32]) {
-        for i in 0..self.dim {
-            self.key[i] = (self.normalized(i, x[i]) / self.cfg.cell).floor() as i64;
+        for (i, &v) in x.iter().enumerate().take(self.dim) {
+            self.key[i] = (self.normalized(i, v) / self.cfg.cell).floor() as i64;
         }
     }
 
@@ -99,8 +99,8 @@ impl Counts {
         self.points.extend_from_slice(points);
         let mut moved = false;
         for x in points.chunks_exact(self.dim) {
-            for i in 0..self.dim {
-                let v = f64::from(x[i]);
+            for (i, &xi) in x.iter().enumerate() {
+                let v = f64::from(xi);
                 if v < self.lo[i] {
                     (self.lo[i], moved) = (v, true);
                 }
