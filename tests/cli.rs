@@ -777,3 +777,55 @@ fn an_acrobot_episode_is_500_agent_steps() {
     let row: Vec<&str> = m.lines().nth(1).unwrap().split(',').collect();
     assert_eq!(row[1], "500", "env_steps counts agent steps");
 }
+
+#[test]
+fn every_baseline_trains_on_pointmaze_deterministically() {
+    for (method, column) in [
+        ("rnd", "rnd_bonus[normalised error]"),
+        ("mpe", "mpe_bonus[error]"),
+        ("opiq", "count_cells[cells]"),
+    ] {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut runs = Vec::new();
+        for out in ["a", "b"] {
+            let root = tmp.path().join(out);
+            let o = train(&root, "pointmaze", method, "3", "3", &[]);
+            assert!(o.status.success(), "{method}: {}", stderr(&o));
+            let dir = root.join("pointmaze").join(method).join("seed3");
+            assert!(dir.join("summary.json").is_file(), "{method}");
+            let m = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+            assert!(m.lines().next().unwrap().contains(column), "{method}: {m}");
+            runs.push(metrics_without_timing(&dir));
+        }
+        assert_eq!(runs[0], runs[1], "{method}: same seed, same metrics");
+        // The bonus columns hold numbers once updates ran.
+        let last = runs[0].last().unwrap().join(",");
+        assert!(!last.contains(",,,"), "{method}: {last}");
+    }
+}
+
+#[cfg(feature = "mujoco")]
+#[test]
+fn every_baseline_trains_on_a_mujoco_task() {
+    for method in ["rnd", "mpe", "opiq"] {
+        let tmp = tempfile::tempdir().unwrap();
+        let o = train(
+            tmp.path(),
+            "pendulum",
+            method,
+            "0",
+            "2",
+            &[
+                "--set",
+                "env.max_episode_steps=30",
+                "--set",
+                "env.settle_steps=20",
+            ],
+        );
+        assert!(o.status.success(), "{method}: {}", stderr(&o));
+        assert!(tmp
+            .path()
+            .join(format!("pendulum/{method}/seed0/summary.json"))
+            .is_file());
+    }
+}
