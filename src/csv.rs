@@ -123,6 +123,16 @@ pub enum CsvError {
     },
 }
 
+/// `text` without a last line that lacks its newline (what a process killed while
+/// writing leaves behind).
+pub fn complete_lines(text: &str) -> &str {
+    if text.is_empty() || text.ends_with('\n') {
+        text
+    } else {
+        &text[..text.rfind('\n').map_or(0, |i| i + 1)]
+    }
+}
+
 /// Number types the reader can check for finiteness.
 pub trait Finite {
     /// Whether the value is finite.
@@ -265,6 +275,24 @@ mod tests {
         let t = p::<f64>("x,y\n1,\n", &o).unwrap();
         assert!(t.row(0)[1].is_nan());
         assert!(p::<f64>("x,y\n1,\n", &ReadOptions::default()).is_err());
+    }
+
+    #[test]
+    fn partial_last_lines_and_crlf() {
+        assert_eq!(complete_lines("a,b\n1,2\n3,"), "a,b\n1,2\n");
+        assert_eq!(complete_lines("a,b\n1,2\n"), "a,b\n1,2\n");
+        assert_eq!(complete_lines("1,2"), "");
+        let t = p::<f64>("a,b\r\n1,2\r\n", &ReadOptions::default()).unwrap();
+        assert_eq!((t.rows(), t.row(0)), (1, &[1.0, 2.0][..]));
+        // A header of another width than the data is allowed; the data must agree.
+        let t = p::<f64>("a,b,c\n1,2\n", &ReadOptions::default()).unwrap();
+        assert_eq!(t.cols, 2);
+        // A fixed width holds for the data rows, not the header.
+        let o = ReadOptions {
+            width: Some(2),
+            ..ReadOptions::default()
+        };
+        assert!(p::<f64>("x\n1,2\n", &o).is_ok());
     }
 
     #[test]

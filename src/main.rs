@@ -1,12 +1,8 @@
 //! The `doie` command-line tool: argument definitions and dispatch to the library.
 //! Logs go to stderr, data to files (or stdout for `rollout`, `knownness`, `report`).
 
-use std::io::Write;
-use std::path::PathBuf;
-
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
-
 use doie::experiment::presets::Profile;
 use doie::experiment::rollout::{rollout, RolloutRequest};
 use doie::experiment::sweep::{self, PlannedRun, SweepRequest};
@@ -15,6 +11,8 @@ use doie::explore::knownness::io::{inspect_to_csv, InspectSource};
 use doie::explore::knownness::Kernel;
 use doie::plot::{draw_folder, PlotOptions};
 use doie::report::report_text;
+use std::io::Write;
+use std::path::PathBuf;
 
 /// Deep Optimistic Initialization for Exploration (DOIE) in sparse-reward control.
 #[derive(Parser)]
@@ -34,7 +32,7 @@ enum Command {
         #[arg(long)]
         task: Option<String>,
         /// Method for --task.
-        #[arg(long, default_value = "doie")]
+        #[arg(long, default_value = "doie", requires = "task")]
         method: String,
         /// Numbers from the paper's tables or the authors' release files.
         #[arg(long, default_value = "paper")]
@@ -124,8 +122,8 @@ struct SweepArgs {
     #[arg(long, default_value = "0-4")]
     seeds: String,
     /// Runs at once (each run uses one core).
-    #[arg(long, default_value_t = 2)]
-    jobs: usize,
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u64).range(1..))]
+    jobs: u64,
     #[command(flatten)]
     c: Common,
     /// Write a Slurm array script to this file instead of running.
@@ -148,8 +146,8 @@ struct ReportArgs {
     #[arg(long)]
     column: Option<String>,
     /// ... at every K-th episode.
-    #[arg(long, default_value_t = 100)]
-    every: usize,
+    #[arg(long, default_value_t = 100, value_parser = clap::value_parser!(u64).range(1..))]
+    every: u64,
 }
 
 #[derive(clap::Args)]
@@ -172,9 +170,10 @@ struct KnownnessArgs {
     /// Per-dimension factors A_i (distances are measured between A x), comma-separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
     scale: Option<Vec<f64>>,
-    /// Kernel: polynomial, exponential, normal, inverse-square, inverse, step, step-release.
-    #[arg(long, default_value = "polynomial")]
-    kernel: Kernel,
+    /// Kernel (with --points; default polynomial): polynomial, exponential, normal,
+    /// inverse-square, inverse, step, step-release.
+    #[arg(long)]
+    kernel: Option<Kernel>,
 }
 
 #[derive(clap::Args)]
@@ -245,7 +244,7 @@ fn dispatch(command: Command) -> Result<()> {
                 tasks: a.task,
                 methods: a.method,
                 seeds: a.seeds,
-                jobs: a.jobs,
+                jobs: a.jobs as usize,
                 out: a.c.out,
                 episodes: a.c.episodes,
                 profile: a.c.profile,
@@ -257,7 +256,10 @@ fn dispatch(command: Command) -> Result<()> {
             sweep::execute(&req, &exe, |r| train_args(&req, r), &mut log)?;
         }
         Command::Report(a) => {
-            let text = report_text(&a.runs, a.column.as_deref(), a.every)?;
+            let (text, skipped) = report_text(&a.runs, a.column.as_deref(), a.every as usize)?;
+            skipped
+                .iter()
+                .for_each(|e| eprintln!("doie: warning: skipped {e}"));
             write!(out, "{text}")?;
         }
         Command::Knownness(a) => {
@@ -266,11 +268,11 @@ fn dispatch(command: Command) -> Result<()> {
             write!(out, "{}", inspect_to_csv(&source, &a.queries)?)?;
         }
         Command::Plot(a) => {
-            let opts = PlotOptions {
-                out: a.out,
-                smooth: a.smooth,
-            };
-            for p in draw_folder(&a.runs, &opts)? {
+            let (written, skipped) = draw_folder(&a.runs, &PlotOptions::new(a.out, a.smooth))?;
+            skipped
+                .iter()
+                .for_each(|e| eprintln!("doie: warning: skipped {e}"));
+            for p in written {
                 writeln!(out, "{}", p.display())?;
             }
         }

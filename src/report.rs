@@ -11,18 +11,20 @@ use std::fmt::Write as _;
 use crate::runs::{RunData, RunDirError};
 
 /// The text of `doie report` for the runs under `root`: the table, and `column`
-/// every `every` episodes when asked for.
+/// every `every` episodes when asked for; and the folders skipped because they could
+/// not be read.
 pub fn report_text(
     root: &std::path::Path,
     column: Option<&str>,
     every: usize,
-) -> Result<String, ReportError> {
-    let runs = crate::runs::load_nonempty(root)?;
-    let mut out = markdown_table(&summarise(&runs));
+) -> Result<(String, Vec<RunDirError>), ReportError> {
+    let loaded = crate::runs::load_nonempty(root)?;
+    let runs = &loaded.runs;
+    let mut out = markdown_table(&summarise(runs));
     if let Some(col) = column {
-        out.push_str(&column_table(&runs, col, every)?);
+        out.push_str(&column_table(runs, col, every)?);
     }
-    Ok(out)
+    Ok((out, loaded.skipped))
 }
 
 /// Errors of the report.
@@ -229,7 +231,7 @@ pub fn markdown_table(groups: &[GroupSummary]) -> String {
 
 /// A column that no run of a group has.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("no column '{column}' in the runs of {task}/{method}; columns: {columns}")]
+#[error("no column '{column}' in any run (e.g. {task}/{method}); columns: {columns}")]
 pub struct NoSuchColumn {
     /// The column asked for.
     pub column: String,
@@ -241,22 +243,31 @@ pub struct NoSuchColumn {
     pub columns: String,
 }
 
-/// `column` (mean ± sd over seeds) at every `every`-th episode, one line per group.
+/// `column` (mean ± sd over seeds, and how many seeds) at every `every`-th episode,
+/// one line per group; "-" for a group without the column (an error only when no run
+/// has it).
 pub fn column_table(runs: &[RunData], column: &str, every: usize) -> Result<String, NoSuchColumn> {
+    if let Some(r) = runs
+        .first()
+        .filter(|_| runs.iter().all(|r| !r.has_column(column)))
+    {
+        return Err(NoSuchColumn {
+            column: column.into(),
+            columns: r.header().join(", "),
+            task: r.task.clone(),
+            method: r.method.clone(),
+        });
+    }
     let mut out = format!("\n{column} (mean ± sd over seeds) every {every} episodes:\n\n");
     for ((task, method), rs) in group(runs) {
         if rs.iter().all(|r| !r.has_column(column)) {
-            return Err(NoSuchColumn {
-                column: column.into(),
-                columns: rs[0].header().join(", "),
-                task,
-                method,
-            });
+            let _ = writeln!(out, "- {task} / {method}: -");
+            continue;
         }
         let cells: Vec<String> = curve(&rs, column)
             .iter()
             .filter(|p| p.episode.is_multiple_of(every.max(1)))
-            .map(|p| format!("{}: {:.3}±{:.3}", p.episode, p.mean, p.sd))
+            .map(|p| format!("{}: {:.3}±{:.3} (n={})", p.episode, p.mean, p.sd, p.n))
             .collect();
         let _ = writeln!(out, "- {task} / {method}: {}", cells.join(", "));
     }
@@ -282,4 +293,80 @@ pub fn finished_line(s: &crate::metrics::Summary) -> String {
         "done in {:.1} s ({:.0} steps/s); final eval return {ret}, coverage {cov}, first success {first}",
         s.wall_seconds, s.steps_per_second
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metrics::MetricsRow;
+
+    fn row(episode: usize, eval_return: f64) -> MetricsRow {
+        MetricsRow {
+            episode,
+            env_steps: 0,
+            train_return: 0.0,
+            train_success: false,
+            eval_return,
+            eval_success: f64::NAN,
+            exploration: 0,
+            coverage: None,
+            mean_q: f64::NAN,
+            loss: f64::NAN,
+            explorer: vec![],
+            time_interaction: 0.0,
+            time_updates: 0.0,
+            time_optimism: 0.0,
+            time_eval: 0.0,
+        }
+    }
+
+    fn run(returns: &[f64]) -> RunData {
+        RunData {
+            path: std::path::PathBuf::new(),
+            task: "t".into(),
+            method: "m".into(),
+            seed: 0,
+            spec: None,
+            explorer_columns: vec![],
+            rows: returns
+                .iter()
+                .enumerate()
+                .map(|(i, &r)| row(i + 1, r))
+                .collect(),
+            summary: None,
+        }
+    }
+
+    #[test]
+    fn curve_is_mean_and_std_over_runs() {
+        let a = run(&[1.0, 3.0]);
+        let b = run(&[3.0, f64::NAN, 5.0]);
+        let c = curve(&[&a, &b], "eval_return");
+        let p = |c: &CurvePoint| (c.episode, c.mean, c.sd, c.n);
+        assert_eq!(c.len(), 3);
+        assert_eq!(p(&c[0]), (1, 2.0, 1.0, 2));
+        assert_eq!(p(&c[1]), (2, 3.0, 0.0, 1));
+        assert_eq!(p(&c[2]), (3, 5.0, 0.0, 1));
+        assert!(
+            a.column("eval").is_none(),
+            "prefix must be followed by a unit"
+        );
+        assert!(curve(&[&a], "nonsense").is_empty());
+    }
+
+    #[test]
+    fn smoothing_averages_a_trailing_window() {
+        assert_eq!(smooth(&[1.0, 2.0, 3.0, 4.0], 2), vec![1.0, 1.5, 2.5, 3.5]);
+        assert_eq!(smooth(&[1.0, 2.0], 0), vec![1.0, 2.0]);
+    }
+
+    #[test]
+    fn mean_sd_is_the_population_one() {
+        let m = mean_sd(&[1.0, 2.0, 3.0, 4.0]).unwrap();
+        assert_eq!((m.mean, m.n), (2.5, 4));
+        assert!((m.sd - 1.25f64.sqrt()).abs() < 1e-15);
+        assert_eq!(m.to_string(), "2.500 ± 1.118");
+        assert_eq!(mean_sd(&[2.0]).unwrap().to_string(), "2.000");
+        assert!(mean_sd(&[]).is_none());
+    }
 }

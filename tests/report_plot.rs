@@ -166,7 +166,7 @@ fn report_numbers_match_hand_worked_values() {
     assert_eq!(curve(&pm, "cover[points]")[1].mean, 6.0);
     let t = column_table(&runs, "eval_return", 5).unwrap();
     assert!(
-        t.contains("- pointmaze / doie: 5: 0.250±0.250, 10: 0.750±0.250"),
+        t.contains("- pointmaze / doie: 5: 0.250±0.250 (n=2), 10: 0.750±0.250 (n=2)"),
         "{t}"
     );
     let e = column_table(&runs, "nonsense", 5).unwrap_err().to_string();
@@ -296,4 +296,40 @@ fn figures_plot_the_runs_data() {
     assert_eq!(circles, vec![(64.0, 496.0), (280.0, 400.0), (520.0, 40.0)]);
     let walls = doc.descendants().filter(|n| n.has_tag_name("line")).count();
     assert_eq!(walls, spec("pointmaze").floor_plan.unwrap().walls.len());
+}
+
+#[test]
+fn a_broken_run_folder_is_skipped_with_its_reason_and_partial_lines_are_dropped() {
+    let tmp = tempfile::tempdir().unwrap();
+    fixture(tmp.path());
+    // A corrupt summary, and a run killed mid-line in both of its files.
+    let bad = tmp.path().join("pointmaze/doie/seed1/summary.json");
+    std::fs::write(&bad, "{ not json").unwrap();
+    let cut = tmp.path().join("pointmaze/rbfdqn/seed1");
+    let mut m = std::fs::read_to_string(cut.join("metrics.csv")).unwrap();
+    m.push_str("5,250,0,0,2");
+    std::fs::write(cut.join("metrics.csv"), m).unwrap();
+    std::fs::write(
+        cut.join("visited.csv"),
+        "episode,step,obs_0,obs_1\n1,0,0,0\n1,1,0.",
+    )
+    .unwrap();
+    let (text, skipped) = doie::report::report_text(tmp.path(), None, 5).unwrap();
+    assert_eq!(skipped.len(), 1);
+    assert!(
+        skipped[0].to_string().contains("seed1/summary.json"),
+        "{}",
+        skipped[0]
+    );
+    assert!(text.contains("| pointmaze | doie | 1 | 10 |"), "{text}");
+    let runs = doie::runs::load_all(tmp.path()).unwrap().runs;
+    let r = runs
+        .iter()
+        .find(|r| r.method == "rbfdqn" && r.seed == 1)
+        .unwrap();
+    assert_eq!(r.rows.len(), 4, "the cut row is not a row");
+    assert_eq!(r.visited().unwrap().rows(), 1);
+    // Strict loading names the bad file too.
+    let e = load_runs(tmp.path()).unwrap_err().to_string();
+    assert!(e.contains("summary.json"), "{e}");
 }

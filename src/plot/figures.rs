@@ -57,6 +57,13 @@ pub struct PlotOptions {
     pub smooth: usize,
 }
 
+impl PlotOptions {
+    /// Figures into `out`, return and success curves smoothed over `smooth` episodes.
+    pub fn new(out: PathBuf, smooth: usize) -> Self {
+        PlotOptions { out, smooth }
+    }
+}
+
 /// The spec of a run: saved in its folder, or (older folders) the task's own when it
 /// can be built here.
 pub fn spec_of(run: &RunData) -> Option<EnvSpec> {
@@ -89,9 +96,13 @@ fn write(path: PathBuf, svg: String, written: &mut Vec<PathBuf>) -> Result<(), P
 }
 
 /// Draws every figure of the runs under `root` into `opts.out`; returns the files
-/// written.
-pub fn draw_folder(root: &Path, opts: &PlotOptions) -> Result<Vec<PathBuf>, PlotError> {
-    draw_all(&crate::runs::load_nonempty(root)?, opts)
+/// written and the folders skipped because they could not be read.
+pub fn draw_folder(
+    root: &Path,
+    opts: &PlotOptions,
+) -> Result<(Vec<PathBuf>, Vec<crate::runs::RunDirError>), PlotError> {
+    let loaded = crate::runs::load_nonempty(root)?;
+    Ok((draw_all(&loaded.runs, opts)?, loaded.skipped))
 }
 
 /// Draws every figure of `runs` into `opts.out`; returns the files written.

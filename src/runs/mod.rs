@@ -16,72 +16,13 @@
 //! (finished or not); with `force` the old folder is kept, renamed to
 //! `<name>.replaced-<unix seconds>`, so no data is lost.
 
+mod layout;
 mod reader;
 mod writer;
 
-pub use reader::{load_nonempty, load_run, load_runs, RunData};
+pub use layout::{
+    is_finished, run_path, RunDirError, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE, SPEC_FILE,
+    SUMMARY_FILE, VISITED_FILE,
+};
+pub use reader::{load_all, load_nonempty, load_run, load_runs, Loaded, RunData};
 pub use writer::RunDir;
-
-use std::path::{Path, PathBuf};
-
-/// The resolved settings.
-pub const CONFIG_FILE: &str = "config.toml";
-/// The task's spec.
-pub const SPEC_FILE: &str = "spec.json";
-/// Per-episode metrics.
-pub const METRICS_FILE: &str = "metrics.csv";
-/// Visited training states.
-pub const VISITED_FILE: &str = "visited.csv";
-/// The agent's parameters.
-pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
-/// The summary, written last.
-pub const SUMMARY_FILE: &str = "summary.json";
-
-/// The conventional folder of a run: `<out>/<task>/<method>/seed<seed>`.
-pub fn run_path(out: &Path, task: &str, method: &str, seed: u64) -> PathBuf {
-    out.join(task).join(method).join(format!("seed{seed}"))
-}
-
-/// Whether the run in `dir` finished (its summary exists).
-pub fn is_finished(dir: &Path) -> bool {
-    dir.join(SUMMARY_FILE).is_file()
-}
-
-/// Errors of the run folder.
-#[derive(Debug, thiserror::Error)]
-pub enum RunDirError {
-    /// The folder exists and `force` was not given.
-    #[error("run folder {path} already exists ({state}); pass --force to start again (the old folder is kept as {path}.replaced-<time>), or choose another --out")]
-    Exists {
-        /// The folder.
-        path: String,
-        /// "finished" or "unfinished".
-        state: String,
-    },
-    /// Filesystem error.
-    #[error("run folder {path}: {source}")]
-    Io {
-        /// Path involved.
-        path: String,
-        /// Cause.
-        source: std::io::Error,
-    },
-    /// No run folder under a root.
-    #[error("no run folders (with metrics.csv and config.toml) under {0}")]
-    NoRuns(String),
-    /// A file of the folder is malformed.
-    #[error("{path}: {reason}")]
-    Format {
-        /// The file.
-        path: String,
-        /// What is wrong.
-        reason: String,
-    },
-}
-
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunDirError + '_ {
-    move |source| RunDirError::Io {
-        path: path.display().to_string(),
-        source,
-    }
-}

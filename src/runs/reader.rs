@@ -4,7 +4,8 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{RunDirError, CONFIG_FILE, METRICS_FILE, SPEC_FILE, SUMMARY_FILE, VISITED_FILE};
+use super::layout::VISITED_FILE;
+use super::layout::{io_err, RunDirError, CONFIG_FILE, METRICS_FILE, SPEC_FILE, SUMMARY_FILE};
 use crate::csv::{self, NumberTable, ReadOptions};
 use crate::env::EnvSpec;
 use crate::metrics::row::{header as metrics_header, FIXED_COLUMNS, TIME_COLUMNS};
@@ -66,25 +67,49 @@ impl RunData {
             what: "episode,step, then the state",
             ..ReadOptions::default()
         };
-        csv::read(&p, &opts).map_err(|e| RunDirError::Format {
+        let text = std::fs::read_to_string(&p).map_err(io_err(&p))?;
+        csv::parse(csv::complete_lines(&text), &p, &opts).map_err(|e| RunDirError::Format {
             path: p.display().to_string(),
             reason: e.to_string(),
         })
     }
 }
 
+/// Every run folder under a root that could be read, and the ones that could not.
+#[derive(Debug)]
+pub struct Loaded {
+    /// The runs, sorted by task, method, seed.
+    pub runs: Vec<RunData>,
+    /// Folders skipped, each with the reason (naming the file).
+    pub skipped: Vec<RunDirError>,
+}
+
 /// Finds every run folder (one holding `metrics.csv` and `config.toml`) under `root`,
 /// skipping folders set aside by `--force` (`*.replaced-*`); sorted by task, method,
-/// seed.
+/// seed. Any folder that cannot be read is an error.
 pub fn load_runs(root: &Path) -> Result<Vec<RunData>, RunDirError> {
+    let loaded = load_all(root)?;
+    match loaded.skipped.into_iter().next() {
+        Some(e) => Err(e),
+        None => Ok(loaded.runs),
+    }
+}
+
+/// [`load_runs`], skipping (and listing) the folders that cannot be read; an error only
+/// when the root itself cannot be read.
+pub fn load_all(root: &Path) -> Result<Loaded, RunDirError> {
     let mut out = Vec::new();
+    let mut skipped = Vec::new();
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
-        let rd = std::fs::read_dir(&dir).map_err(super::io_err(&dir))?;
+        let rd = std::fs::read_dir(&dir).map_err(io_err(&dir))?;
         let mut entries: Vec<_> = rd.filter_map(|e| e.ok()).map(|e| e.path()).collect();
         entries.sort();
         if dir.join(METRICS_FILE).is_file() && dir.join(CONFIG_FILE).is_file() {
-            out.push(load_run(&dir)?);
+            match load_run(&dir) {
+                Ok(r) => out.push(r),
+                Err(e) => skipped.push(e),
+            }
             continue;
         }
         for p in entries {
@@ -98,16 +123,19 @@ pub fn load_runs(root: &Path) -> Result<Vec<RunData>, RunDirError> {
         }
     }
     out.sort_by(|a, b| (&a.task, &a.method, a.seed).cmp(&(&b.task, &b.method, b.seed)));
-    Ok(out)
+    Ok(Loaded { runs: out, skipped })
 }
 
-/// [`load_runs`], with an error when there is none.
-pub fn load_nonempty(root: &Path) -> Result<Vec<RunData>, RunDirError> {
-    let runs = load_runs(root)?;
-    if runs.is_empty() {
-        return Err(RunDirError::NoRuns(root.display().to_string()));
+/// [`load_all`], with an error when no run could be read.
+pub fn load_nonempty(root: &Path) -> Result<Loaded, RunDirError> {
+    let loaded = load_all(root)?;
+    if loaded.runs.is_empty() {
+        return Err(match loaded.skipped.into_iter().next() {
+            Some(e) => e,
+            None => RunDirError::NoRuns(root.display().to_string()),
+        });
     }
-    Ok(runs)
+    Ok(loaded)
 }
 
 fn format_err(path: &Path, reason: impl std::fmt::Display) -> RunDirError {
@@ -121,7 +149,7 @@ fn format_err(path: &Path, reason: impl std::fmt::Display) -> RunDirError {
 pub fn load_run(dir: &Path) -> Result<RunData, RunDirError> {
     let read = |name: &str| {
         let p = dir.join(name);
-        std::fs::read_to_string(&p).map_err(super::io_err(&p))
+        std::fs::read_to_string(&p).map_err(io_err(&p))
     };
     let cfg_path = dir.join(CONFIG_FILE);
     let cfg: toml::Table = read(CONFIG_FILE)?
@@ -136,29 +164,27 @@ pub fn load_run(dir: &Path) -> Result<RunData, RunDirError> {
     };
     let task = text_key("task")?;
     let method = text_key("method")?;
-    let seed = run
-        .and_then(|r| r.get("seed"))
-        .and_then(|v| v.as_integer())
-        .and_then(|s| u64::try_from(s).ok())
-        .ok_or_else(|| format_err(&cfg_path, "run.seed is missing"))?;
+    let seed = match run.and_then(|r| r.get("seed")) {
+        None => return Err(format_err(&cfg_path, "run.seed is missing")),
+        Some(v) => v
+            .as_integer()
+            .and_then(|s| u64::try_from(s).ok())
+            .ok_or_else(|| format_err(&cfg_path, format!("run.seed = {v} is not a seed")))?,
+    };
     let spec = match read(SPEC_FILE) {
         Ok(t) => Some(serde_json::from_str(&t).map_err(|e| format_err(&dir.join(SPEC_FILE), e))?),
         Err(_) => None,
     };
     let mpath = dir.join(METRICS_FILE);
-    let mut text = read(METRICS_FILE)?;
-    // A run killed while writing leaves a last line without its newline: not a row.
-    if !text.ends_with('\n') {
-        let keep = text.rfind('\n').map_or(0, |i| i + 1);
-        text.truncate(keep);
-    }
+    let full = read(METRICS_FILE)?;
+    let text = csv::complete_lines(&full);
     let opts = ReadOptions {
         empty: Some(f64::NAN),
         require_rows: false,
         what: "the metrics columns",
         ..ReadOptions::default()
     };
-    let table = csv::parse::<f64>(&text, &mpath, &opts).map_err(|e| format_err(&mpath, e))?;
+    let table = csv::parse::<f64>(text, &mpath, &opts).map_err(|e| format_err(&mpath, e))?;
     let header = table
         .header
         .clone()

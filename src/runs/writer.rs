@@ -6,8 +6,8 @@ use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-use super::{io_err, RunDirError, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE, SPEC_FILE};
-use super::{SUMMARY_FILE, VISITED_FILE};
+use super::layout::{io_err, is_finished, RunDirError, CHECKPOINT_FILE, CONFIG_FILE};
+use super::layout::{METRICS_FILE, SPEC_FILE, SUMMARY_FILE, VISITED_FILE};
 use crate::env::EnvSpec;
 use crate::metrics::{MetricsRow, Sink, Summary};
 use crate::replay::Episode;
@@ -30,7 +30,7 @@ impl RunDir {
         save_visited: bool,
     ) -> Result<RunDir, RunDirError> {
         if path.exists() {
-            let state = if super::is_finished(path) {
+            let state = if is_finished(path) {
                 "finished"
             } else {
                 "unfinished"
@@ -94,9 +94,12 @@ impl RunDir {
         if let Some(v) = &mut self.visited {
             v.flush().map_err(io_err(&self.path))?;
         }
+        // Written to a temporary file and renamed: a summary is whole or absent.
         let p = self.path.join(SUMMARY_FILE);
+        let tmp = self.path.join(format!("{SUMMARY_FILE}.tmp"));
         let text = serde_json::to_string_pretty(summary).expect("a summary serialises");
-        fs::write(&p, text + "\n").map_err(io_err(&p))
+        fs::write(&tmp, text + "\n").map_err(io_err(&tmp))?;
+        fs::rename(&tmp, &p).map_err(io_err(&p))
     }
 }
 
@@ -138,6 +141,8 @@ impl Sink for RunDir {
                 }
                 writeln!(v)?;
             }
+            // In step with metrics.csv after every episode.
+            v.flush()?;
         }
         Ok(())
     }

@@ -264,21 +264,25 @@ pub enum InspectSource {
 
 impl InspectSource {
     /// The source the command-line flags name: a run folder, or points with `d0`
-    /// and `epsilon` (and optionally `scale` and the kernel).
+    /// and `epsilon` (and optionally `scale` and the kernel, polynomial by default).
     pub fn from_flags(
         run: Option<PathBuf>,
         points: Option<PathBuf>,
         d0: Option<f64>,
         epsilon: Option<f64>,
         scale: Option<Vec<f64>>,
-        kernel: Kernel,
+        kernel: Option<Kernel>,
     ) -> Result<Self, KnownnessIoError> {
         match (run, points, d0, epsilon) {
-            (Some(run), None, None, None) if scale.is_none() => Ok(InspectSource::Run(run)),
+            (Some(run), None, None, None) if scale.is_none() && kernel.is_none() => {
+                Ok(InspectSource::Run(run))
+            }
             (Some(_), ..) => Err(KnownnessIoError::Invalid(
-                "--points, --d0, --epsilon and --scale cannot be combined with --run: the run's saved settings apply".into(),
+                "--points, --d0, --epsilon, --scale and --kernel cannot be combined with --run: the run's saved settings apply".into(),
             )),
-            (None, Some(p), Some(d0), Some(e)) => Ok(Self::points(p, d0, e, scale, kernel)),
+            (None, Some(p), Some(d0), Some(e)) => {
+                Ok(Self::points(p, d0, e, scale, kernel.unwrap_or_default()))
+            }
             _ => Err(KnownnessIoError::Invalid(
                 "give --run DIR, or --points FILE with --d0 and --epsilon".into(),
             )),
