@@ -32,9 +32,10 @@ fn module_of(src: &Path, file: &Path) -> Vec<String> {
     parts
 }
 
-/// The code of a file without comments and without its unit-test module.
+/// The code of a file without comments and without its inline unit-test module
+/// (`#[cfg(test)] mod tests { .. }`, the last item of a file by convention).
 fn code(text: &str) -> String {
-    let text = match text.find("#[cfg(test)]\nmod tests") {
+    let text = match text.find("#[cfg(test)]\nmod tests {") {
         Some(i) => &text[..i],
         None => text,
     };
@@ -44,11 +45,44 @@ fn code(text: &str) -> String {
         .join("\n")
 }
 
-/// The paths `crate::a::b`, `super::x`, `self::y` in `code`, not macro calls
-/// (`crate::m!`) nor `$crate` paths.
+/// The child modules a file declares (`mod x;`, `pub mod x;`).
+fn children(code: &str) -> Vec<String> {
+    code.lines()
+        .filter_map(|l| {
+            let l = l.trim();
+            let l = l.strip_prefix("pub ").unwrap_or(l);
+            let l = l.strip_prefix("pub(crate) ").unwrap_or(l);
+            l.strip_prefix("mod ")?
+                .strip_suffix(';')
+                .map(|m| m.trim().to_string())
+        })
+        .collect()
+}
+
+/// The paths `crate::a::b`, `super::x`, `self::y` in `code`, and `use child::..` of a
+/// declared child module (as `self::child::..`); not macro calls (`crate::m!`) nor
+/// `$crate` paths.
 fn paths(code: &str) -> Vec<Vec<String>> {
     let bytes = code.as_bytes();
     let mut out = Vec::new();
+    for child in children(code) {
+        for l in code.lines() {
+            let l = l.trim();
+            let l = l.strip_prefix("pub ").unwrap_or(l);
+            if let Some(rest) = l.strip_prefix(&format!("use {child}::")) {
+                let mut p = vec!["self".to_string(), child.clone()];
+                p.extend(
+                    rest.split(|c: char| !(c.is_alphanumeric() || c == '_' || c == ':'))
+                        .next()
+                        .unwrap_or("")
+                        .split("::")
+                        .filter(|s| !s.is_empty())
+                        .map(String::from),
+                );
+                out.push(p);
+            }
+        }
+    }
     for start in ["crate::", "super::", "self::"] {
         let mut from = 0;
         while let Some(i) = code[from..].find(start) {
@@ -133,9 +167,12 @@ fn no_file_imports_one_that_imports_it_back() {
             .collect();
         imports.insert(f.clone(), deps);
     }
-    // The checker itself must see imports: the training loop imports the settings.
+    // The checker itself must see imports: the training loop imports the settings, and
+    // a parent its child through a bare `use child::..`.
     let train = src.join("experiment/train.rs");
     assert!(imports[&train].contains(&src.join("experiment/settings/mod.rs")));
+    let settings = src.join("experiment/settings/mod.rs");
+    assert!(imports[&settings].contains(&src.join("experiment/settings/schema.rs")));
     let mut loops = Vec::new();
     for (a, deps) in &imports {
         for b in deps {

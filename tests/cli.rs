@@ -733,6 +733,36 @@ fn sweep_runs_every_seed_then_skips_finished_runs() {
     );
     let after = std::fs::read(tmp.path().join("mountaincar/rbfdqn/seed0/metrics.csv")).unwrap();
     assert_eq!(before, after);
+    // The same runs with other settings are not "finished": the sweep refuses.
+    let mut other: Vec<&str> = args.to_vec();
+    other.extend(["--set", "agent.gamma=0.9"]);
+    let o = doie(&other);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("finished with other settings"),
+        "{}",
+        stderr(&o)
+    );
+    // --episodes is checked up front too.
+    let mut zero: Vec<&str> = args.to_vec();
+    zero[10] = "0";
+    assert_eq!(zero[9], "--episodes");
+    let o = doie(&zero);
+    assert!(stderr(&o).contains("run.episodes"), "{}", stderr(&o));
+    let o = doie(&[
+        "sweep",
+        "--task",
+        "mountaincar",
+        "--method",
+        "rbfdqn",
+        "--jobs",
+        "0",
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("--jobs"),
+        "{}",
+        stderr(&o)
+    );
     // A bad combination fails before anything runs.
     let o = doie(&[
         "sweep",

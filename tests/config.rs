@@ -218,6 +218,28 @@ fn inconsistent_settings_are_rejected() {
     assert!(e.contains("--task"), "{e}");
     let e = err("pointmaze", "doie", &["run.method=opt-bias"]);
     assert!(e.contains("--method"), "{e}");
+    // A method preset that does not apply names the method, not a setting the user
+    // never wrote.
+    let e = err("pointmaze", "doie-shaped", &[]);
+    assert!(
+        e.contains("method 'doie-shaped'") && e.contains("mountaincar"),
+        "{e}"
+    );
+    // A batch larger than the buffer would never update.
+    let e = err("pointmaze", "doie", &["replay.buffer_size=100"]);
+    assert!(
+        e.contains("replay.batch_size") && e.contains("never update"),
+        "{e}"
+    );
+    // A seed beyond what a config file can hold is refused, not capped.
+    let r = doie::experiment::SettingsRequest {
+        task: Some("pointmaze".into()),
+        method: Some("doie".into()),
+        seed: Some(u64::MAX),
+        ..Default::default()
+    };
+    let e = r.resolve().unwrap_err().to_string();
+    assert!(e.contains("run.seed"), "{e}");
     // Enum settings have no fallback: an unknown name is an error listing the names.
     let e = err("pointmaze", "doie", &["noise.kind=loud"]);
     assert!(

@@ -49,7 +49,7 @@ pub struct FloorPlan {
     /// Wall segments `[x0, y0, x1, y1]`.
     pub walls: Vec<[f64; 4]>,
     /// Cells per side of the coverage grid over `extent` (the paper: 40).
-    pub coverage_cells: usize,
+    pub grid_side: usize,
 }
 
 /// Result of one environment step.
@@ -180,7 +180,7 @@ pub fn check_state(spec: &EnvSpec, state: &[f64], bounds: &[(f64, f64)]) -> Resu
     Ok(())
 }
 
-/// Options that shape how a task is built (the `task.*` settings of a run).
+/// Options that shape how a task is built (the `env.*` settings of a run).
 #[derive(Debug, Clone, PartialEq)]
 pub struct TaskOptions {
     /// Episode limit in agent steps (after frame skip).

@@ -551,7 +551,7 @@ impl PointMaze {
                 .iter()
                 .map(|w| [w.a[0], w.a[1], w.b[0], w.b[1]])
                 .collect(),
-            coverage_cells: COVERAGE_CELLS,
+            grid_side: COVERAGE_CELLS,
         };
         PointMaze {
             spec: EnvSpec {

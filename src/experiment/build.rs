@@ -139,7 +139,7 @@ pub fn build_explorer(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Explorer>,
             let mut factors = s.bound_scale().to_vec();
             factors.extend(s.action_bound_scale().iter().map(|x| x * e.alpha));
             let cfg = CountsConfig {
-                cell: e.d0,
+                cell: e.count_cell,
                 beta: e.count_beta as f32,
                 c: e.count_c as f32,
                 exponent: e.count_exponent as f32,
@@ -155,6 +155,62 @@ pub fn build_explorer(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Explorer>,
             r.alpha = e.shaping_alpha as f32;
             r.potential = e.shaping_potential;
             Ok(Box::new(r))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::agent::rbfdqn::RbfdqnConfig;
+    use crate::experiment::presets::Profile;
+    use crate::experiment::settings_for;
+
+    #[test]
+    fn the_agents_checks_agree_with_the_schema_at_the_edges() {
+        // Each value is either accepted by both the settings and RBFDQN or by neither.
+        let cases: &[(&str, f64)] = &[
+            ("agent.temperature", 0.0),
+            ("agent.temperature", 1e-3),
+            ("agent.lr_value", 0.0),
+            ("agent.lr_value", 1e-6),
+            ("agent.lr_location", 0.0),
+            ("agent.dropout", 0.0),
+            ("agent.dropout", 0.99),
+            ("agent.dropout", 0.995),
+            ("agent.tau", 0.0),
+            ("agent.tau", 1.0),
+            ("agent.tau", 1.5),
+            ("agent.gamma", 1.0),
+            ("agent.reward_clip", f64::INFINITY),
+            ("agent.reward_clip", 0.0),
+        ];
+        for &(key, v) in cases {
+            let text = if v.is_infinite() {
+                "inf".to_string()
+            } else {
+                format!("{v:?}")
+            };
+            let schema_ok = settings_for(
+                "pointmaze",
+                "doie",
+                Profile::Paper,
+                None,
+                &[format!("{key}={text}")],
+            )
+            .is_ok();
+            let mut c = RbfdqnConfig::release(2, 2, vec![0.95, 0.95], 0);
+            let v32 = v as f32;
+            match key {
+                "agent.temperature" => c.temperature = v32,
+                "agent.lr_value" => c.lr_value = v32,
+                "agent.lr_location" => c.lr_location = v32,
+                "agent.dropout" => c.dropout = v32,
+                "agent.tau" => c.tau = v32,
+                "agent.gamma" => c.gamma = v32,
+                "agent.reward_clip" => c.reward_clip = v32,
+                _ => unreachable!(),
+            }
+            assert_eq!(schema_ok, c.validate().is_ok(), "{key} = {v}");
         }
     }
 }

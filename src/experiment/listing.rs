@@ -44,7 +44,7 @@ pub fn presets(task: Option<&str>, method: &str, profile: Profile) -> Result<Str
     let _ = writeln!(
         out,
         "\nPer-task presets ({} profile), keys that differ from the default:",
-        Profile::Paper
+        profile
     );
     let tasks = canonical_names::<Task>();
     let _ = write!(out, "  {:<26}", "");
@@ -54,7 +54,7 @@ pub fn presets(task: Option<&str>, method: &str, profile: Profile) -> Result<Str
     out.push('\n');
     let resolved: Vec<UncheckedSettings> = Task::all()
         .iter()
-        .map(|(_, t)| presets::resolve(*t, Method::Doie, Profile::Paper))
+        .map(|(_, t)| presets::resolve(*t, Method::Doie, profile))
         .collect();
     for k in settings::keys().filter(|k| k.key != "run.task") {
         let values: Vec<String> = resolved
@@ -76,4 +76,35 @@ pub fn presets(task: Option<&str>, method: &str, profile: Profile) -> Result<Str
     }
     out.push_str("\n`doie presets --task T --method M [--profile release]` prints a run's resolved settings.\n");
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_listing_holds_every_key_and_the_profiles_numbers() {
+        let paper = presets(None, "doie", Profile::Paper).unwrap();
+        for k in settings::keys() {
+            assert!(paper.contains(k.key), "{} missing", k.key);
+        }
+        for (name, _) in Method::all() {
+            assert!(paper.contains(name), "method {name} missing");
+        }
+        // MountainCar's d0 differs between the profiles (0.3 paper, 0.25 release).
+        let release = presets(None, "doie", Profile::Release).unwrap();
+        // The per-task table comes after the list of settings: its row is the last.
+        let d0_row = |t: &str| {
+            t.lines()
+                .filter(|l| l.trim_start().starts_with("explore.d0 "))
+                .next_back()
+                .unwrap()
+                .to_string()
+        };
+        assert!(d0_row(&paper).contains("0.3") && !d0_row(&paper).contains("0.25"));
+        assert!(d0_row(&release).contains("0.25"));
+        let one = presets(Some("mountaincar"), "doie-shaped", Profile::Paper).unwrap();
+        assert!(one.contains("q_max_shape = \"shaped\""), "{one}");
+        assert!(presets(Some("nowhere"), "doie", Profile::Paper).is_err());
+    }
 }

@@ -112,11 +112,12 @@ impl SettingsRequest {
                 },
             })?;
         }
+        // Through the declarations, so the flags' values are checked as `--set` ones.
         if let Some(seed) = self.seed {
-            s.run.seed = seed;
+            s.set("run.seed", &settings::schema::Setting::to_value(&seed))?;
         }
         if let Some(e) = self.episodes {
-            s.run.episodes = usize::try_from(e).unwrap_or(usize::MAX);
+            s.set("run.episodes", &settings::schema::Setting::to_value(&e))?;
         }
         for o in &self.overrides {
             s.apply_override(o)?;

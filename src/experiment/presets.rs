@@ -192,7 +192,7 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
                 Task::Pendulum | Task::Acrobot | Task::BallInCup => (0.3, 0.1, 0.01, 1.0),
                 Task::Hopper => (0.5, 0.001, 0.001, 0.5),
             };
-            (e.d0, e.count_beta, e.count_c, e.alpha) = (d0, beta, c, alpha);
+            (e.count_cell, e.count_beta, e.count_c, e.alpha) = (d0, beta, c, alpha);
             if s.run.task.is_mujoco() {
                 e.scaling = ScalingMode::Adaptive;
             }

@@ -57,14 +57,14 @@ pub fn rollout(
     let task: Task = req.task.parse()?;
     let mut s = presets::resolve(task, Method::Rbfdqn, Profile::Paper);
     for o in req.overrides {
-        let (k, _) = super::settings::parse_override(o)?;
+        let (k, v) = super::settings::parse_override(o)?;
         if !k.starts_with("env.") {
             return Err(ConfigError::Inconsistent(format!(
                 "rollout takes env.* settings only (got '{k}'); e.g. --set env.max_episode_steps=100"
             ))
             .into());
         }
-        s.apply_override(o)?;
+        s.set(&k, &v)?;
     }
     let s = s.check()?;
     let mut env = make_task(task, &s.task_options())?;

@@ -121,13 +121,23 @@ pub fn execute(
     log: &mut dyn std::io::Write,
 ) -> Result<(), SweepError> {
     let seeds = parse_seeds(&req.seeds).map_err(SweepError::Invalid)?;
-    for t in &req.tasks {
-        for m in &req.methods {
-            super::settings_for(t, m, req.profile, None, &req.overrides)
-                .map_err(|e| SweepError::Invalid(format!("{t} / {m}: {e}")))?;
-        }
-    }
     let mut runs = plan(&req.tasks, &req.methods, &seeds);
+    // Every run's settings, checked before anything starts.
+    let mut configs = Vec::with_capacity(runs.len());
+    for r in &runs {
+        let s = super::SettingsRequest {
+            task: Some(r.task.clone()),
+            method: Some(r.method.clone()),
+            profile: req.profile,
+            config: None,
+            seed: Some(r.seed),
+            episodes: req.episodes,
+            overrides: req.overrides.clone(),
+        }
+        .resolve()
+        .map_err(|e| SweepError::Invalid(format!("{} / {}: {e}", r.task, r.method)))?;
+        configs.push(s.to_toml());
+    }
     if let Some(path) = &req.slurm {
         let p = path.display();
         if path.exists() {
@@ -148,9 +158,24 @@ pub fn execute(
         return Ok(());
     }
     let planned = runs.len();
-    runs.retain(|r| {
-        !crate::runs::is_finished(&crate::runs::run_path(&req.out, &r.task, &r.method, r.seed))
-    });
+    // A finished run is skipped when it ran these settings; one that ran others is an
+    // error (it would be reported as this sweep's).
+    let mut keep = Vec::with_capacity(runs.len());
+    for (r, cfg) in runs.into_iter().zip(&configs) {
+        let dir = crate::runs::run_path(&req.out, &r.task, &r.method, r.seed);
+        if !crate::runs::is_finished(&dir) {
+            keep.push(r);
+            continue;
+        }
+        let old = std::fs::read_to_string(dir.join(crate::runs::CONFIG_FILE)).unwrap_or_default();
+        if old != *cfg {
+            return Err(SweepError::Invalid(format!(
+                "{} finished with other settings than this sweep's (its config.toml differs); choose another --out",
+                dir.display()
+            )));
+        }
+    }
+    runs = keep;
     if runs.len() < planned {
         let _ = writeln!(
             log,

@@ -1,7 +1,7 @@
 //! The training loop. Per episode: one training episode with the exploration policy
 //! (the agent's optimistic greedy action plus the policy noise), the episode's
 //! transitions into the replay buffer and the explorer, `updates_per_episode` updates,
-//! then `eval_episodes` greedy evaluation episodes without optimism; one
+//! then `eval_episodes` greedy evaluation episodes ([`Phase::Evaluate`]: no optimism); one
 //! [`MetricsRow`] per episode goes to a [`Sink`] (the run folder, a progress bar).
 //!
 //! The loop owns saving, as Stable-Baselines3's base algorithm does:
@@ -63,24 +63,34 @@ impl Trainer {
         let spec = env.spec().clone();
         let agent = build_agent(&settings, &spec)?;
         let explorer = build_explorer(&settings, &spec)?;
-        Ok(Trainer::with_parts(
-            settings, env, eval_env, agent, explorer,
-        ))
+        Trainer::with_parts(settings, env, eval_env, agent, explorer)
     }
 
     /// Assembles a trainer from pieces built elsewhere (your own environment, agent or
-    /// explorer); the schedule and the policy noise come from `settings`.
+    /// explorer); the schedule, the policy noise and the exploration metric come from
+    /// `settings`, whose task must have the environment's state dimension (the metric's
+    /// scale, `explore.bound_scale`, has one factor per state dimension).
     pub fn with_parts(
         settings: Settings,
         env: Box<dyn Env>,
         eval_env: Box<dyn Env>,
         agent: Box<dyn Agent>,
         explorer: Box<dyn Explorer>,
-    ) -> Trainer {
+    ) -> Result<Trainer, TrainError> {
         let spec = env.spec().clone();
+        let want = settings.bound_scale().len();
+        if spec.obs_dim != want || eval_env.spec().obs_dim != spec.obs_dim {
+            return Err(BuildError::Invalid(format!(
+                "environment '{}' has {} state dimensions, the settings' task '{}' {want}: give settings of a task of the same dimension",
+                spec.name,
+                spec.obs_dim,
+                settings.task()
+            ))
+            .into());
+        }
         let replay = ReplayBuffer::new(settings.replay().buffer_size, spec.obs_dim, spec.act_dim);
         let seed = settings.run().seed;
-        Trainer {
+        Ok(Trainer {
             env,
             eval_env,
             agent,
@@ -91,7 +101,7 @@ impl Trainer {
             env_seed: Some(rng::splitmix(seed ^ 0xe)),
             eval_seed: Some(rng::splitmix(seed ^ 0xe7a1)),
             settings,
-        }
+        })
     }
 
     /// The settings.
@@ -173,7 +183,7 @@ impl Trainer {
         let batch_size = s.replay().batch_size;
         let mut env_steps = 0usize;
         let mut updates = 0usize;
-        let mut rows: Vec<MetricsRow> = Vec::with_capacity(run.episodes);
+        let mut rows: Vec<MetricsRow> = Vec::new();
         let low: Vec<f32> = spec.action_low.iter().map(|&x| x as f32).collect();
         let high: Vec<f32> = spec.action_high.iter().map(|&x| x as f32).collect();
         let mut action = vec![0f32; act_dim];
@@ -288,7 +298,7 @@ impl Trainer {
         Ok(Summary::from_rows(facts, &rows))
     }
 
-    /// Runs `n` greedy episodes without optimism; returns (mean return, success rate),
+    /// Runs `n` greedy episodes ([`Phase::Evaluate`]: no optimism, DOIE clips at `Q_max`); returns (mean return, success rate),
     /// NaN for both when `n = 0`.
     pub fn evaluate(&mut self, n: usize) -> (f64, f64) {
         if n == 0 {
@@ -517,7 +527,8 @@ mod tests {
                 episode: 0,
             }),
             Box::new(SpyExplorer(log.clone())),
-        );
+        )
+        .unwrap();
         let summary = t.run(&mut NullSink).unwrap();
         assert_eq!(summary.env_steps, episodes * len);
         let l = log.lock().unwrap();
@@ -643,7 +654,8 @@ mod tests {
             mountaincar(5),
             Box::new(Constant(vec![0.5])),
             Box::new(NoExplorer),
-        );
+        )
+        .unwrap();
         let mut sink = EpisodeSink::default();
         t.run(&mut sink).unwrap();
         (sink.0, t)
@@ -788,7 +800,8 @@ mod tests {
             Box::new(ActionLog::new(100, unused)),
             Box::new(Constant(greedy.to_vec())),
             Box::new(NoExplorer),
-        );
+        )
+        .unwrap();
         let mut sink = EpisodeSink::default();
         t.run(&mut sink).unwrap();
         let actions = log.lock().unwrap().clone();

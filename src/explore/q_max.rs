@@ -137,8 +137,8 @@ impl QMax for MountainCarQMax {
     }
 }
 
-/// Which provider, by name: `constant` (needs a value), `shaping`, `anti-shaping`,
-/// `shaping-strict`.
+/// Which provider, by name (the `explore.q_max_shape` setting): `constant` (needs a
+/// value), `shaped`, `shaped-strict`, `antishaped`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum QMaxKind {
     /// [`ConstantQMax`].
@@ -152,24 +152,18 @@ pub enum QMaxKind {
     ShapingStrict,
 }
 
-/// Allowed [`QMaxKind`] names.
-pub const QMAX_KINDS: &str = "constant, shaping, anti-shaping, shaping-strict";
-
-/// An unknown `Q_max` provider name.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown Q_max provider '{0}'; allowed: {QMAX_KINDS}")]
-pub struct UnknownQMax(pub String);
+crate::choices!(QMaxKind, "Q_max shape", {
+    Constant = "constant",
+    Shaping = "shaped",
+    ShapingStrict = "shaped-strict",
+    AntiShaping = "antishaped",
+});
 
 impl FromStr for QMaxKind {
-    type Err = UnknownQMax;
+    type Err = crate::choice::UnknownChoice;
+    /// The exact name (as in settings files): one parser, [`crate::choice::Choice`].
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.trim().to_ascii_lowercase().replace('_', "-").as_str() {
-            "constant" => Ok(QMaxKind::Constant),
-            "shaping" | "value-shaping" => Ok(QMaxKind::Shaping),
-            "anti-shaping" => Ok(QMaxKind::AntiShaping),
-            "shaping-strict" => Ok(QMaxKind::ShapingStrict),
-            _ => Err(UnknownQMax(s.to_string())),
-        }
+        <QMaxKind as crate::choice::Choice>::parse_choice(s)
     }
 }
 
@@ -303,13 +297,13 @@ mod tests {
         }
         assert_eq!(ConstantQMax(1.0).value(&[5.0]), 1.0);
         assert_eq!(
-            "anti_shaping".parse::<QMaxKind>().unwrap(),
+            "antishaped".parse::<QMaxKind>().unwrap(),
             QMaxKind::AntiShaping
         );
         assert!("foo"
             .parse::<QMaxKind>()
             .unwrap_err()
             .to_string()
-            .contains("shaping"));
+            .contains("shaped, shaped-strict, antishaped"));
     }
 }

@@ -37,6 +37,8 @@ pub enum Potential {
     PaperLiteral,
 }
 
+crate::choices!(Potential, "shaping potential", { Progress = "progress", PaperLiteral = "paper" });
+
 impl Potential {
     /// `V(s)` at a state (position = `state[0]`).
     pub fn value(self, state: &[f32]) -> f32 {

@@ -74,11 +74,11 @@ impl CoverageGrid {
         }
     }
 
-    /// The grid of a floor plan: `coverage_cells` per side over its extent (PointMaze:
+    /// The grid of a floor plan: `grid_side` cells per side over its extent (PointMaze:
     /// the paper's 40 x 40 over `[-0.5, 9.5]^2`).
     pub fn for_floor(plan: &FloorPlan) -> Self {
         let [x0, x1, y0, y1] = plan.extent;
-        CoverageGrid::new([x0, y0], [x1, y1], plan.coverage_cells)
+        CoverageGrid::new([x0, y0], [x1, y1], plan.grid_side)
     }
 
     /// Index of the cell holding `(x, y)` (points on the upper boundary belong to the

@@ -4,7 +4,7 @@
 
 use serde::{Deserialize, Deserializer, Serialize};
 
-use super::MetricsRow;
+use super::row::MetricsRow;
 
 /// What a finished run reports.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -34,7 +34,7 @@ pub struct Summary {
     pub final_exploration: usize,
     /// Coverage at the end (tasks on a plane), in cells of `coverage_cells`.
     pub final_coverage: Option<usize>,
-    /// Cells of the coverage grid (PointMaze: 1600).
+    /// Cells of the coverage grid in all (PointMaze: 40 x 40 = 1600).
     #[serde(default)]
     pub coverage_cells: Option<usize>,
     /// Wall-clock seconds of the whole run.

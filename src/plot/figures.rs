@@ -170,7 +170,7 @@ fn curves(
         let cells = spec
             .as_ref()
             .and_then(|s| s.floor_plan.as_ref())
-            .map(|p| p.coverage_cells);
+            .map(|p| p.grid_side);
         let mut columns = vec![("eval_return", "mean evaluation return".to_string())];
         if goal {
             columns.push(("eval_success", "evaluation success rate".into()));

@@ -1,6 +1,6 @@
 //! The agent's hyperparameters ([`RbfdqnConfig`]), their release defaults and their
 //! validation ([`RbfdqnConfig::validate`], [`RbfdqnConfigError`]). The allowed ranges
-//! agree with the crate's settings schema (`src/experiment/config.rs`).
+//! agree with the crate's settings schema (`src/experiment/settings/`).
 
 /// RBFDQN hyperparameters; [`RbfdqnConfig::release`] gives the authors' release
 /// settings (`rbfdqn/RBFDQN.py`).
@@ -114,8 +114,8 @@ impl RbfdqnConfig {
                 "finite and > 0",
             );
         }
-        if !(0.0..1.0).contains(&self.dropout) {
-            return bad("dropout", self.dropout.to_string(), "in [0, 1)");
+        if !(0.0..=0.99).contains(&self.dropout) {
+            return bad("dropout", self.dropout.to_string(), "in [0, 0.99]");
         }
         if !(0.0..=1.0).contains(&self.tau) {
             return bad("tau", self.tau.to_string(), "in [0, 1]");

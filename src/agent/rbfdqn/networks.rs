@@ -10,7 +10,7 @@
 //! `S -> H (x value_layers) -> N` with ReLU hidden layers and a linear output;
 //! location `S -> H`, dropout, ReLU, `H -> N * A`, tanh, times the action bound.
 
-use super::RbfdqnConfig;
+use super::config::RbfdqnConfig;
 use crate::nn::init;
 use crate::nn::rbf::{self, RbfShape};
 use crate::nn::{Activation, Mlp, MlpWork};

@@ -14,8 +14,11 @@
 //! Keys that moved to another section are still accepted in files and overrides, with
 //! a note saying the new name ([`RENAMED`]).
 
+pub mod error;
 pub mod schema;
 pub mod sections;
+
+pub use error::ConfigError;
 
 use toml::{Table, Value};
 
@@ -56,45 +59,6 @@ pub fn keys() -> impl Iterator<Item = &'static KeySpec> {
 /// A key's declaration.
 pub fn spec_of(key: &str) -> Option<&'static KeySpec> {
     keys().find(|k| k.key == key)
-}
-
-/// Errors of configuration: unknown keys, wrong types, values out of range, bad files.
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    /// A key that is not declared.
-    #[error("unknown setting '{key}'{hint}; settings are: {allowed}")]
-    UnknownKey {
-        /// The key.
-        key: String,
-        /// ", did you mean ...?" or empty.
-        hint: String,
-        /// All keys of the section (or all sections).
-        allowed: String,
-    },
-    /// A value of the wrong type or out of range.
-    #[error("setting '{key}' = {value} is invalid: expected {expected}")]
-    BadValue {
-        /// The key.
-        key: String,
-        /// The value as written.
-        value: String,
-        /// What is allowed.
-        expected: String,
-    },
-    /// Settings that are individually valid but not together.
-    #[error("{0}")]
-    Inconsistent(String),
-    /// A `--set` argument that is not `key=value`.
-    #[error("--set '{0}' is not of the form key=value (e.g. --set explore.d0=0.3)")]
-    BadOverride(String),
-    /// A config file that cannot be read or parsed.
-    #[error("config file {path}: {reason}")]
-    File {
-        /// The file.
-        path: String,
-        /// What went wrong.
-        reason: String,
-    },
 }
 
 fn all_keys() -> String {
@@ -285,7 +249,7 @@ impl UncheckedSettings {
                         key: "explore.bound_scale".into(),
                         value: show(&schema::Setting::to_value(scale)),
                         expected: format!(
-                            "one number, or a list of {} numbers: task '{task}' has {obs_dim} state then {act_dim} action dimensions",
+                            "one number, or a list of {} numbers: task '{task}' has {obs_dim} state then {act_dim} action dimensions (a list of the {obs_dim} state ones leaves the actions at 1)",
                             obs_dim + act_dim
                         ),
                     })
@@ -296,6 +260,22 @@ impl UncheckedSettings {
         let action_bound_scale = factors[obs_dim..].to_vec();
         let (e, a) = (&s.explore, &s.agent);
         use crate::explore::q_max::QMaxKind;
+        let method = s.run.method;
+        if matches!(
+            method,
+            Method::DoieShaped | Method::DoieAntishaped | Method::RewardShaping
+        ) && task != Task::MountainCar
+        {
+            return Err(ConfigError::Inconsistent(format!(
+                "method '{method}' is defined for task 'mountaincar' only (task is '{task}'): it shapes with MountainCar's goal position"
+            )));
+        }
+        if s.replay.batch_size > s.replay.buffer_size {
+            return Err(ConfigError::Inconsistent(format!(
+                "replay.batch_size = {} is larger than replay.buffer_size = {}: the agent would never update",
+                s.replay.batch_size, s.replay.buffer_size
+            )));
+        }
         if e.q_max_shape != QMaxKind::Constant && task != Task::MountainCar {
             return Err(ConfigError::Inconsistent(format!(
                 "explore.q_max_shape = \"{}\" is defined for task 'mountaincar' only (task is '{task}'); use \"constant\"",

@@ -8,7 +8,7 @@ use std::fmt;
 
 use toml::Value;
 
-use super::ConfigError;
+use super::error::ConfigError;
 use crate::choice::Choice;
 
 /// What kind of value a setting takes, with its allowed range.
@@ -73,7 +73,10 @@ impl fmt::Display for Kind {
             }
             Kind::Bool => write!(f, "true or false"),
             Kind::Choice { names, .. } => write!(f, "one of {}", names().join(", ")),
-            Kind::PerDim => write!(f, "a positive number or a list of positive numbers"),
+            Kind::PerDim => write!(
+                f,
+                "a positive number or a list of positive numbers, e.g. [0.1, 0.1, 0.53, 0.53]"
+            ),
         }
     }
 }
@@ -230,12 +233,21 @@ impl Setting for f64 {
     }
 }
 
+/// An integer as TOML holds it; one beyond TOML's range becomes a float, which no
+/// integer setting accepts, so checking names it instead of capping it silently.
+fn integer_value(x: u64) -> Value {
+    match i64::try_from(x) {
+        Ok(i) => Value::Integer(i),
+        Err(_) => Value::Float(x as f64),
+    }
+}
+
 impl Setting for usize {
     fn from_value(v: &Value) -> Option<Self> {
         v.as_integer().and_then(|i| usize::try_from(i).ok())
     }
     fn to_value(&self) -> Value {
-        Value::Integer(i64::try_from(*self).unwrap_or(i64::MAX))
+        integer_value(*self as u64)
     }
 }
 
@@ -244,7 +256,7 @@ impl Setting for u64 {
         v.as_integer().and_then(|i| u64::try_from(i).ok())
     }
     fn to_value(&self) -> Value {
-        Value::Integer(i64::try_from(*self).unwrap_or(i64::MAX))
+        integer_value(*self)
     }
 }
 
@@ -349,7 +361,7 @@ macro_rules! settings_section {
                 &mut self,
                 name: &str,
                 v: &toml::Value,
-            ) -> Result<bool, $crate::experiment::settings::ConfigError> {
+            ) -> Result<bool, $crate::experiment::settings::error::ConfigError> {
                 use $crate::experiment::settings::schema::Setting as _;
                 let mut i = 0usize;
                 $(
@@ -389,4 +401,65 @@ pub fn edit_distance(a: &str, b: &str) -> usize {
         prev = cur;
     }
     prev[b.len()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(kind: Kind) -> KeySpec {
+        KeySpec {
+            key: "s.k",
+            kind,
+            doc: " doc",
+        }
+    }
+
+    #[test]
+    fn kinds_check_their_edges_and_say_what_is_allowed() {
+        let f = |x: f64| Value::Float(x);
+        let p = spec(pos());
+        assert!(p.check(&f(1e-300)).is_ok() && p.check(&f(0.0)).is_err());
+        assert!(p.check(&f(f64::INFINITY)).is_err() && p.check(&f(f64::NAN)).is_err());
+        assert_eq!(pos().to_string(), "a number in (0, inf)");
+        let pi = spec(pos_or_inf());
+        assert!(pi.check(&f(f64::INFINITY)).is_ok() && pi.check(&f(f64::NEG_INFINITY)).is_err());
+        assert_eq!(pos_or_inf().to_string(), "a number in (0, inf]");
+        let u = spec(float(0.0, 1.0));
+        assert!(u.check(&f(0.0)).is_ok() && u.check(&f(1.0)).is_ok() && u.check(&f(1.01)).is_err());
+        assert!(u.check(&Value::Integer(1)).is_ok(), "integers are numbers");
+        assert!(u.check(&Value::String("0.5".into())).is_err());
+        let i = spec(int(1));
+        assert!(i.check(&Value::Integer(1)).is_ok() && i.check(&Value::Integer(0)).is_err());
+        assert!(i.check(&f(2.0)).is_err(), "a float is not an integer");
+        assert_eq!(int(1).to_string(), "an integer >= 1");
+        let d = spec(Kind::PerDim);
+        assert!(d
+            .check(&Value::Array(vec![f(0.1), Value::Integer(2)]))
+            .is_ok());
+        assert!(d.check(&Value::Array(vec![])).is_err() && d.check(&f(-1.0)).is_err());
+        let e = d
+            .check(&Value::String("1,2".into()))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("s.k") && e.contains("\"1,2\"") && e.contains("[0.1, 0.1"),
+            "{e}"
+        );
+        assert_eq!(spec(Kind::Bool).doc(), "doc");
+    }
+
+    #[test]
+    fn per_dimension_factors_resolve_or_refuse() {
+        assert_eq!(PerDim::All(2.0).resolve(3), Some(vec![2.0; 3]));
+        assert_eq!(
+            PerDim::Each(vec![1.0, 2.0]).resolve(2),
+            Some(vec![1.0, 2.0])
+        );
+        assert_eq!(PerDim::Each(vec![1.0, 2.0]).resolve(3), None);
+        // Counts beyond TOML's integers do not pass as integers.
+        assert_eq!(u64::MAX.to_value(), Value::Float(u64::MAX as f64));
+        assert!(spec(int(0)).check(&u64::MAX.to_value()).is_err());
+        assert_eq!(7u64.to_value(), Value::Integer(7));
+    }
 }

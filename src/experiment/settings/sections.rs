@@ -144,15 +144,6 @@ impl std::fmt::Display for Method {
     }
 }
 
-choices!(ScalingMode, "scaling", { Fixed = "fixed", Adaptive = "adaptive" });
-choices!(QMaxKind, "Q_max shape", {
-    Constant = "constant",
-    Shaping = "shaped",
-    ShapingStrict = "shaped-strict",
-    AntiShaping = "antishaped",
-});
-choices!(Potential, "shaping potential", { Progress = "progress", PaperLiteral = "paper" });
-
 crate::settings_section! {
     /// `[run]`: what is run and its schedule.
     RunSettings, "run" {
@@ -166,7 +157,7 @@ crate::settings_section! {
         episodes: usize = 300, int(1);
         /// gradient updates after each training episode
         updates_per_episode: usize = 100, int(0);
-        /// greedy evaluation episodes (no optimism) after each training episode
+        /// greedy evaluation episodes after each training episode (no optimism; DOIE clips at Q_max as the release does)
         eval_episodes: usize = 5, int(0);
         /// radius of the epsilon-cover of visited (scaled) states that measures exploration amount
         exploration_radius: f64 = 0.05, pos();
@@ -264,7 +255,7 @@ crate::settings_section! {
         bound_scale: PerDim = PerDim::All(1.0), super::schema::Kind::PerDim;
         /// clip Q to Q_max before the optimistic blend (the release always does)
         clip_targets: bool = true, bool_kind();
-        /// knownness is 0 everywhere until this many points were observed (release: 10)
+        /// warm-up: knownness (and OPIQ's counts) are 0 until this many covering-set points (epsilon > 0) or observed points (epsilon = 0) exist (release: 10)
         min_points: usize = 10, int(0);
         /// reward shaping: weight of the potential-based term
         shaping_alpha: f64 = 10.0, nonneg();
@@ -280,7 +271,9 @@ crate::settings_section! {
         bonus_hidden: usize = 128, int(1);
         /// RND and MPE: Adam learning rate of their predictors (release: PyTorch's 1e-3)
         bonus_lr: f64 = 1e-3, pos();
-        /// OPIQ: weight beta of the count bonus beta / sqrt(N(s, a)); cells of side explore.d0
+        /// OPIQ: side of the hypercubes counts are kept in (the paper's d0 for OPIQ), in the normalised space of explore.bound_scale, explore.alpha and explore.scaling
+        count_cell: f64 = 0.1, pos();
+        /// OPIQ: weight beta of the count bonus beta / sqrt(N(s, a))
         count_beta: f64 = 0.001, nonneg();
         /// OPIQ: weight C of the optimism C / (N + 1)^M in bootstrapping and acting
         count_c: f64 = 0.001, nonneg();

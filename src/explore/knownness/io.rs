@@ -106,12 +106,12 @@ pub struct SavedKnownness {
     /// Action dimension.
     pub act_dim: usize,
     /// Kernel name.
-    pub kernel: String,
+    pub kernel: Kernel,
     /// Lengthscale.
     pub d0: f32,
     /// Covering radius.
     pub epsilon: f32,
-    /// Knownness is 0 until this many points were observed.
+    /// The warm-up threshold (see [`super::Knownness::warming_up`]).
     pub min_points: u64,
     /// Points observed when saved.
     pub observed: u64,
@@ -149,7 +149,7 @@ pub fn save(kn: &Knownness, dir: &Path) -> std::io::Result<()> {
         format_version: FORMAT_VERSION,
         obs_dim: o,
         act_dim: a,
-        kernel: kn.kernel().name().to_string(),
+        kernel: kn.kernel(),
         d0: kn.d0(),
         epsilon: c.epsilon(),
         min_points: kn.min_points(),
@@ -179,7 +179,7 @@ pub fn load(dir: &Path, kind: IndexKind) -> Result<Knownness, KnownnessIoError> 
             meta.format_version
         )));
     }
-    let kernel: Kernel = meta.kernel.parse().map_err(|e| meta_err(format!("{e}")))?;
+    let kernel = meta.kernel;
     let dim = meta.obs_dim + meta.act_dim;
     let s = &meta.scaling;
     if s.base.len() != dim || s.factors.len() != dim || s.min.len() != dim || s.max.len() != dim {

@@ -50,16 +50,6 @@ impl crate::choice::Choice for Kernel {
     }
 }
 
-/// An unknown kernel name.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("unknown kernel '{name}'; allowed kernels: {allowed}")]
-pub struct UnknownKernel {
-    /// The name given.
-    pub name: String,
-    /// Comma-separated allowed names.
-    pub allowed: String,
-}
-
 impl Kernel {
     /// The kernel's name (the string [`str::parse`] accepts).
     pub fn name(self) -> &'static str {
@@ -113,7 +103,7 @@ impl fmt::Display for Kernel {
 }
 
 impl TryFrom<String> for Kernel {
-    type Error = UnknownKernel;
+    type Error = crate::choice::UnknownChoice;
 
     fn try_from(s: String) -> Result<Self, Self::Error> {
         s.parse()
@@ -127,22 +117,11 @@ impl From<Kernel> for String {
 }
 
 impl FromStr for Kernel {
-    type Err = UnknownKernel;
+    type Err = crate::choice::UnknownChoice;
 
+    /// The exact name (as in settings files): one parser, [`crate::choice::Choice`].
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let t = s.trim().to_ascii_lowercase().replace('_', "-");
-        KERNELS
-            .iter()
-            .find(|(n, _)| *n == t)
-            .map(|(_, k)| *k)
-            .ok_or_else(|| UnknownKernel {
-                name: s.to_string(),
-                allowed: KERNELS
-                    .iter()
-                    .map(|(n, _)| *n)
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })
+        <Kernel as crate::choice::Choice>::parse_choice(s)
     }
 }
 
@@ -207,10 +186,8 @@ mod tests {
             assert_eq!(n.parse::<Kernel>().unwrap(), *k);
             assert_eq!(k.to_string(), *n);
         }
-        assert_eq!(
-            "Step_Release".parse::<Kernel>().unwrap(),
-            Kernel::StepRelease
-        );
+        // Names are exact, as in settings files.
+        assert!("Step_Release".parse::<Kernel>().is_err());
         let e = "gaussian".parse::<Kernel>().unwrap_err().to_string();
         assert!(e.contains("gaussian") && e.contains("polynomial") && e.contains("step-release"));
     }

@@ -4,8 +4,9 @@
 //! [`kernel::Kernel`] of lengthscale `d0` and `d_hat` the approximate distance to the
 //! observed state-actions (paper eq. 5 to 10): the scaled Euclidean distance
 //! ([`scaling`]) to the nearest point of an epsilon-covering set ([`cover`]) minus
-//! `epsilon`, floored at 0, found with a nearest-neighbour [`index`]. While fewer than
-//! `min_points` points have been observed every knownness is 0 (as in the release).
+//! `epsilon`, floored at 0, found with a nearest-neighbour [`index`]. While the warm-up
+//! lasts every knownness is 0, as in the release: fewer than `min_points` covering-set
+//! points when `epsilon > 0`, fewer than `min_points` observed points when `epsilon = 0`.
 //!
 //! [`Knownness`] bundles these; [`DoieConfig`] holds and validates its settings;
 //! [`io`] reads point files, saves and loads a covering set, and implements the
@@ -44,7 +45,8 @@ pub struct DoieConfig {
     /// Clip `Q` to at most `Q_max(s)` before blending (the release enables it in every
     /// DOIE run).
     pub clip_targets: bool,
-    /// Knownness is 0 everywhere until this many points have been observed (release: 10).
+    /// Knownness is 0 everywhere until this many covering-set points (`epsilon > 0`) or
+    /// observed points (`epsilon = 0`) exist (release: 10).
     pub min_points: u64,
     /// `delta` of the adaptive denominator (> 0; paper `1e-6`).
     pub delta: f64,

@@ -20,6 +20,8 @@ pub enum ScalingMode {
     Adaptive,
 }
 
+crate::choices!(ScalingMode, "scaling", { Fixed = "fixed", Adaptive = "adaptive" });
+
 /// The scaling state: mode, base factors, observed ranges and the current factors.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scaling {
