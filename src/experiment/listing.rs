@@ -96,8 +96,7 @@ mod tests {
         // The per-task table comes after the list of settings: its row is the last.
         let d0_row = |t: &str| {
             t.lines()
-                .filter(|l| l.trim_start().starts_with("explore.d0 "))
-                .next_back()
+                .rfind(|l| l.trim_start().starts_with("explore.d0 "))
                 .unwrap()
                 .to_string()
         };
