@@ -44,3 +44,11 @@ mod tests {
         assert_ne!(a, d);
     }
 }
+
+/// A standard normal draw (Box-Muller, one draw from two uniforms).
+pub fn normal(rng: &mut Rng) -> f64 {
+    use rand::Rng as _;
+    let u1: f64 = rng.gen_range(f64::MIN_POSITIVE..1.0);
+    let u2: f64 = rng.gen();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}

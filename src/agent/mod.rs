@@ -1,4 +1,4 @@
-//! Agents: the [`Agent`] trait and its implementations (RBFDQN, random).
+//! Agents: the [`Agent`] trait and its implementations (RBFDQN, TD3, random).
 //!
 //! An agent owns its networks and optimisers. It sees exploration only through the
 //! [`Explorer`] hooks passed into [`Agent::act`] and [`Agent::update`]; the training
@@ -7,6 +7,7 @@
 
 pub mod random;
 pub mod rbfdqn;
+pub mod td3;
 
 use crate::explore::{Explorer, Phase};
 use crate::replay::Batch;

@@ -354,12 +354,7 @@ fn visit(grid: Option<&mut CoverageGrid>, s: &[f32]) {
     }
 }
 
-/// A standard normal draw (Box-Muller).
-pub fn normal(rng: &mut Rng) -> f64 {
-    let u1: f64 = rng.gen_range(f64::MIN_POSITIVE..1.0);
-    let u2: f64 = rng.gen();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
+pub use crate::rng::normal;
 
 #[cfg(test)]
 mod tests {
