@@ -89,6 +89,9 @@ struct Common {
     /// Presets from the paper's tables (default) or the authors' release files.
     #[arg(long, default_value = "paper")]
     profile: Profile,
+    /// Base agent: rbfdqn (default) or td3 (sets agent.kind and its presets).
+    #[arg(long)]
+    agent: Option<String>,
 }
 
 #[derive(clap::Args)]
@@ -205,6 +208,7 @@ fn dispatch(command: Command) -> Result<()> {
                 settings: SettingsRequest {
                     task: a.task,
                     method: a.method,
+                    agent: a.c.agent,
                     profile: a.c.profile,
                     config: a.config,
                     seed: a.seed,
@@ -227,15 +231,7 @@ fn dispatch(command: Command) -> Result<()> {
             write!(out, "{text}")?;
         }
         Command::Rollout(a) => {
-            let (task, actions, start) = (&a.task, &a.actions, a.start.as_deref());
-            let (seed, overrides) = (a.seed, &a.set);
-            let req = RolloutRequest {
-                task,
-                actions,
-                start,
-                seed,
-                overrides,
-            };
+            let req = RolloutRequest::new(a.task, a.actions, a.start, a.seed, a.set);
             rollout(&req, &mut out, &mut log)?;
         }
         Command::Sweep(a) => {
@@ -245,6 +241,7 @@ fn dispatch(command: Command) -> Result<()> {
                 methods: a.method,
                 seeds: a.seeds,
                 jobs: a.jobs as usize,
+                agent: a.c.agent,
                 out: a.c.out,
                 episodes: a.c.episodes,
                 profile: a.c.profile,
@@ -283,16 +280,19 @@ fn dispatch(command: Command) -> Result<()> {
 
 /// The `doie train` arguments of one run of a sweep (the flags are the ones above).
 fn train_args(a: &SweepRequest, r: &PlannedRun) -> Vec<String> {
-    let (seed, profile) = (r.seed.to_string(), a.profile.to_string());
-    let out = a.out.display().to_string();
-    let mut v = vec!["train".to_string(), "--quiet".into()];
-    v.extend(["--task", &r.task, "--method", &r.method].map(String::from));
-    v.extend(["--seed", &seed, "--profile", &profile, "--out", &out].map(String::from));
-    if let Some(e) = a.episodes {
-        v.extend(["--episodes".into(), e.to_string()]);
-    }
-    for s in &a.overrides {
-        v.extend(["--set".into(), s.clone()]);
-    }
-    v
+    let mut pairs = vec![("--task", r.task.clone()), ("--method", r.method.clone())];
+    pairs.extend([
+        ("--seed", r.seed.to_string()),
+        ("--profile", a.profile.to_string()),
+    ]);
+    pairs.push(("--out", a.out.display().to_string()));
+    pairs.extend(a.agent.iter().map(|x| ("--agent", x.clone())));
+    pairs.extend(a.episodes.iter().map(|e| ("--episodes", e.to_string())));
+    pairs.extend(a.overrides.iter().map(|s| ("--set", s.clone())));
+    let flags = pairs.into_iter().flat_map(|(f, x)| [f.to_string(), x]);
+    ["train", "--quiet"]
+        .map(String::from)
+        .into_iter()
+        .chain(flags)
+        .collect()
 }

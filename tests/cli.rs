@@ -859,3 +859,80 @@ fn every_baseline_trains_on_a_mujoco_task() {
             .is_file());
     }
 }
+
+#[test]
+fn td3_runs_every_method_that_applies_and_is_filed_apart() {
+    let tmp = tempfile::tempdir().unwrap();
+    for method in ["rbfdqn", "doie", "rnd", "mpe", "opiq", "opt-bias"] {
+        let o = train(
+            tmp.path(),
+            "pointmaze",
+            method,
+            "0",
+            "3",
+            &["--agent", "td3"],
+        );
+        assert!(o.status.success(), "td3 {method}: {}", stderr(&o));
+        let dir = tmp.path().join(format!("pointmaze/td3-{method}/seed0"));
+        assert!(dir.join("summary.json").is_file(), "{}", dir.display());
+        let cfg = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+        assert!(cfg.contains("kind = \"td3\""), "{cfg}");
+    }
+    // The RBFDQN run of the same method has its own folder, and report tells them apart.
+    let o = train(tmp.path(), "pointmaze", "doie", "0", "3", &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r = doie(&["report", "--runs", tmp.path().to_str().unwrap()]);
+    let text = stdout(&r);
+    assert!(
+        text.contains("| pointmaze | doie |") && text.contains("| pointmaze | td3-doie |"),
+        "{text}"
+    );
+    // A method without a base agent says so.
+    let o = train(
+        tmp.path(),
+        "pointmaze",
+        "random",
+        "0",
+        "1",
+        &["--agent", "td3"],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("method 'random'"), "{}", stderr(&o));
+    let o = train(
+        tmp.path(),
+        "pointmaze",
+        "doie",
+        "0",
+        "1",
+        &["--agent", "sac"],
+    );
+    assert!(stderr(&o).contains("rbfdqn, td3"), "{}", stderr(&o));
+}
+
+#[cfg(feature = "mujoco")]
+#[test]
+fn td3_trains_on_hopper() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = train(
+        tmp.path(),
+        "hopper",
+        "doie",
+        "0",
+        "2",
+        &[
+            "--agent",
+            "td3",
+            "--set",
+            "env.max_episode_steps=30",
+            "--set",
+            "env.settle_steps=20",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let cfg =
+        std::fs::read_to_string(tmp.path().join("hopper/td3-doie/seed0/config.toml")).unwrap();
+    assert!(
+        cfg.contains("epsilon = 0.5"),
+        "the TD3 Hopper preset: {cfg}"
+    );
+}

@@ -1,6 +1,7 @@
 //! Factories: checked [`Settings`] -> environment, agent, explorer.
 
 use crate::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
+use crate::agent::td3::{Td3, Td3Config};
 use crate::agent::{random::RandomAgent, Agent};
 use crate::env::{Env, EnvError, EnvSpec};
 use crate::explore::counts::{CountsConfig, Opiq};
@@ -72,7 +73,44 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
             .map_err(|err| BuildError::Invalid(err.to_string()))?;
             Ok(Box::new(agent))
         }
+        AgentKind::Td3 => {
+            let a = s.agent();
+            let bound = symmetric_bounds(spec, "TD3")?;
+            let agent = Td3::try_new(Td3Config {
+                obs_dim: spec.obs_dim,
+                act_dim: spec.act_dim,
+                action_bound: bound,
+                hidden: a.hidden,
+                critic_layers: a.value_layers,
+                lr_critic: a.lr_value as f32,
+                lr_actor: a.lr_actor as f32,
+                tau: a.tau as f32,
+                gamma: a.gamma as f32,
+                reward_clip: a.reward_clip as f32,
+                policy_noise: a.policy_noise as f32,
+                noise_clip: a.noise_clip as f32,
+                batch_size: s.replay().batch_size,
+                seed: rng::splitmix(seed ^ 0x7d3),
+            })
+            .map_err(BuildError::Invalid)?;
+            Ok(Box::new(agent))
+        }
     }
+}
+
+/// The action bounds of a task whose actions are symmetric, `[-b, b]`.
+fn symmetric_bounds(spec: &EnvSpec, agent: &str) -> Result<Vec<f32>, BuildError> {
+    let mut bound = Vec::with_capacity(spec.act_dim);
+    for (lo, hi) in spec.action_low.iter().zip(&spec.action_high) {
+        if (lo + hi).abs() > 1e-9 {
+            return Err(BuildError::Invalid(format!(
+                "{agent} needs symmetric action bounds; task '{}' has [{lo}, {hi}]",
+                spec.name
+            )));
+        }
+        bound.push(*hi as f32);
+    }
+    Ok(bound)
 }
 
 /// The DOIE settings of a run (knownness and blend), validated by the knownness

@@ -33,6 +33,8 @@ pub struct SettingsRequest {
     pub task: Option<String>,
     /// Method name (None: the config file's `run.method`).
     pub method: Option<String>,
+    /// Base agent (`agent.kind`; None: the method's, RBFDQN for every learning one).
+    pub agent: Option<String>,
     /// Paper or release numbers.
     pub profile: Profile,
     /// A TOML config file applied over the presets.
@@ -103,6 +105,10 @@ impl SettingsRequest {
         let task: Task = parse_name(&task, "run.task")?;
         let method: Method = parse_name(&method, "run.method")?;
         let mut s = presets::resolve(task, method, self.profile);
+        if let Some(agent) = &self.agent {
+            let kind: settings::AgentKind = parse_name(agent, "agent.kind")?;
+            presets::agent_preset(&mut s, kind, self.profile);
+        }
         if let Some(t) = &table {
             s.apply_table(t).map_err(|e| match e {
                 ConfigError::File { .. } => e,
@@ -163,7 +169,7 @@ pub fn train_run(
     observer: &mut dyn Sink,
 ) -> Result<(PathBuf, Summary), TrainError> {
     let run = settings.run();
-    let path = run_path(out, run.task.name(), run.method.name(), run.seed);
+    let path = run_path(out, run.task.name(), &settings.label(), run.seed);
     let mut trainer = Trainer::new(settings.clone())?;
     let mut dir = RunDir::create(
         &path,

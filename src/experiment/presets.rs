@@ -205,6 +205,28 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
     }
 }
 
+/// Applies the base agent's preset: `agent.kind` and, for TD3, the paper's TD3 Hopper
+/// column (tables 1 to 4) where it differs from RBFDQN's, and the release's
+/// `40_TD3.hyper` (critic learning rate 2.5e-4, actor 1e-4).
+pub fn agent_preset(s: &mut UncheckedSettings, agent: AgentKind, _profile: Profile) {
+    s.agent.kind = agent;
+    if agent != AgentKind::Td3 {
+        return;
+    }
+    s.agent.lr_value = 2.5e-4;
+    s.agent.lr_actor = 1e-4;
+    if s.run.task == Task::Hopper {
+        let e = &mut s.explore;
+        match s.run.method {
+            // DOIE, TD3 Hopper: d0 1.0, epsilon 0.5 (alpha not marked: Hopper's 2.0).
+            Method::Doie => (e.d0, e.epsilon) = (1.0, 0.5),
+            Method::Rnd => e.rnd_scaling = 0.003,
+            Method::Mpe => e.mpe_scaling = 0.1,
+            _ => {}
+        }
+    }
+}
+
 /// A run's settings from the defaults and the presets (before any file or override).
 pub fn resolve(task: Task, method: Method, profile: Profile) -> UncheckedSettings {
     let mut s = UncheckedSettings::defaults(task, method);

@@ -3,7 +3,7 @@
 //! from the task preset and `env.*` overrides.
 
 use std::io::Write;
-use std::path::Path;
+use std::path::PathBuf;
 
 use crate::csv::{self, CsvError, ReadOptions};
 use crate::env::{check_action, make_task, EnvError, Task};
@@ -33,30 +33,49 @@ pub enum RolloutError {
 
 /// What to roll out.
 #[derive(Debug, Clone)]
-pub struct RolloutRequest<'a> {
+pub struct RolloutRequest {
     /// The task.
-    pub task: &'a str,
+    pub task: String,
     /// The action file: one row per step, one column per action dimension.
-    pub actions: &'a Path,
+    pub actions: PathBuf,
     /// The start state as comma-separated numbers (None: a reset with `seed`).
-    pub start: Option<&'a str>,
+    pub start: Option<String>,
     /// Seed of the reset.
     pub seed: u64,
     /// `env.*` overrides (`key=value`).
-    pub overrides: &'a [String],
+    pub overrides: Vec<String>,
+}
+
+impl RolloutRequest {
+    /// A request from its parts, in field order.
+    pub fn new(
+        task: String,
+        actions: PathBuf,
+        start: Option<String>,
+        seed: u64,
+        overrides: Vec<String>,
+    ) -> Self {
+        RolloutRequest {
+            task,
+            actions,
+            start,
+            seed,
+            overrides,
+        }
+    }
 }
 
 /// Rolls the task out, writing `step,obs_0..,reward,terminated,truncated` rows to
 /// `out` until the actions run out or the episode ends, and the start state's
 /// observation to `log`; returns that observation.
 pub fn rollout(
-    req: &RolloutRequest<'_>,
+    req: &RolloutRequest,
     out: &mut dyn Write,
     log: &mut dyn Write,
 ) -> Result<Vec<f64>, RolloutError> {
     let task: Task = req.task.parse()?;
     let mut s = presets::resolve(task, Method::Rbfdqn, Profile::Paper);
-    for o in req.overrides {
+    for o in &req.overrides {
         let (k, v) = super::settings::parse_override(o)?;
         if !k.starts_with("env.") {
             return Err(ConfigError::Inconsistent(format!(
@@ -70,7 +89,7 @@ pub fn rollout(
     let mut env = make_task(task, &s.task_options())?;
     let spec = env.spec().clone();
     let actions = csv::read::<f64>(
-        req.actions,
+        &req.actions,
         &ReadOptions {
             width: Some(spec.act_dim),
             finite: true,
@@ -78,7 +97,7 @@ pub fn rollout(
             ..ReadOptions::default()
         },
     )?;
-    let mut obs = match req.start {
+    let mut obs = match &req.start {
         Some(text) => {
             let v: Result<Vec<f64>, _> = text.split(',').map(|x| x.trim().parse::<f64>()).collect();
             let v = v.map_err(|_| {

@@ -72,6 +72,8 @@ pub struct SweepRequest {
     pub seeds: String,
     /// Runs at once.
     pub jobs: usize,
+    /// Base agent of every run (None: RBFDQN).
+    pub agent: Option<String>,
     /// Output root of every run.
     pub out: std::path::PathBuf,
     /// Training episodes of every run (None: the presets').
@@ -128,6 +130,7 @@ pub fn execute(
         let s = super::SettingsRequest {
             task: Some(r.task.clone()),
             method: Some(r.method.clone()),
+            agent: req.agent.clone(),
             profile: req.profile,
             config: None,
             seed: Some(r.seed),
@@ -136,7 +139,7 @@ pub fn execute(
         }
         .resolve()
         .map_err(|e| SweepError::Invalid(format!("{} / {}: {e}", r.task, r.method)))?;
-        configs.push(s.to_toml());
+        configs.push((s.to_toml(), s.label()));
     }
     if let Some(path) = &req.slurm {
         let p = path.display();
@@ -161,8 +164,8 @@ pub fn execute(
     // A finished run is skipped when it ran these settings; one that ran others is an
     // error (it would be reported as this sweep's).
     let mut keep = Vec::with_capacity(runs.len());
-    for (r, cfg) in runs.into_iter().zip(&configs) {
-        let dir = crate::runs::run_path(&req.out, &r.task, &r.method, r.seed);
+    for (r, (cfg, label)) in runs.into_iter().zip(&configs) {
+        let dir = crate::runs::run_path(&req.out, &r.task, label, r.seed);
         if !crate::runs::is_finished(&dir) {
             keep.push(r);
             continue;

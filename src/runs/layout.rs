@@ -21,6 +21,16 @@ pub fn run_path(out: &Path, task: &str, method: &str, seed: u64) -> PathBuf {
     out.join(task).join(method).join(format!("seed{seed}"))
 }
 
+/// The name runs of `agent` and `method` are filed and reported under: the method,
+/// prefixed by the agent when it is neither RBFDQN nor random (`td3-doie`).
+pub fn label(agent: &str, method: &str) -> String {
+    if agent == "rbfdqn" || agent == "random" {
+        method.to_string()
+    } else {
+        format!("{agent}-{method}")
+    }
+}
+
 /// Whether the run in `dir` finished (its summary exists).
 pub fn is_finished(dir: &Path) -> bool {
     dir.join(SUMMARY_FILE).is_file()

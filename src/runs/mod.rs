@@ -16,13 +16,13 @@
 //! (finished or not); with `force` the old folder is kept, renamed to
 //! `<name>.replaced-<unix seconds>`, so no data is lost.
 
-mod layout;
+pub(crate) mod layout;
 mod reader;
 mod writer;
 
 pub use layout::{
-    is_finished, run_path, RunDirError, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE, SPEC_FILE,
-    SUMMARY_FILE, VISITED_FILE,
+    is_finished, label, run_path, RunDirError, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE,
+    SPEC_FILE, SUMMARY_FILE, VISITED_FILE,
 };
 pub use reader::{load_all, load_nonempty, load_run, load_runs, Loaded, RunData};
 pub use writer::RunDir;

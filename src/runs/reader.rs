@@ -18,7 +18,8 @@ pub struct RunData {
     pub path: PathBuf,
     /// Task name.
     pub task: String,
-    /// Method name.
+    /// Method label: the method, prefixed by the base agent unless it is RBFDQN
+    /// (`td3-doie`).
     pub method: String,
     /// Seed.
     pub seed: u64,
@@ -163,7 +164,13 @@ pub fn load_run(dir: &Path) -> Result<RunData, RunDirError> {
             .ok_or_else(|| format_err(&cfg_path, format!("run.{k} is missing")))
     };
     let task = text_key("task")?;
-    let method = text_key("method")?;
+    // Runs of other base agents are told apart by their label (`td3-doie`).
+    let agent = cfg
+        .get("agent")
+        .and_then(|a| a.get("kind"))
+        .and_then(|k| k.as_str())
+        .unwrap_or("rbfdqn");
+    let method = crate::runs::layout::label(agent, &text_key("method")?);
     let seed = match run.and_then(|r| r.get("seed")) {
         None => return Err(format_err(&cfg_path, "run.seed is missing")),
         Some(v) => v

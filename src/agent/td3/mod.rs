@@ -125,10 +125,8 @@ impl Td3Config {
                 self.reward_clip
             ));
         }
-        if !(self.policy_noise >= 0.0 && self.noise_clip >= 0.0)
-            || !self.policy_noise.is_finite()
-            || !self.noise_clip.is_finite()
-        {
+        let finite_nonneg = |x: f32| x.is_finite() && x >= 0.0;
+        if !(finite_nonneg(self.policy_noise) && finite_nonneg(self.noise_clip)) {
             return Err(
                 "invalid TD3 setting: policy_noise and noise_clip must be finite and >= 0".into(),
             );

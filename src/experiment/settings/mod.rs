@@ -287,6 +287,12 @@ impl UncheckedSettings {
                 "explore.kind = \"reward_shaping\" has a potential for task 'mountaincar' only (task is '{task}')"
             )));
         }
+        if method == Method::Random && a.kind != AgentKind::Random {
+            return Err(ConfigError::Inconsistent(format!(
+                "method 'random' acts at random without a base agent; agent.kind = \"{}\" does not apply to it",
+                crate::choice::Choice::name(a.kind)
+            )));
+        }
         if a.kind == AgentKind::Random && e.kind != ExploreKind::None {
             return Err(ConfigError::Inconsistent(format!(
                 "agent.kind = \"random\" does not learn, so explore.kind must be \"none\" (got \"{}\")",
@@ -367,6 +373,12 @@ impl Settings {
     /// The method preset.
     pub fn method(&self) -> Method {
         self.s.run.method
+    }
+    /// The name a run is filed and reported under: the method, prefixed by the base
+    /// agent when it is not RBFDQN (`td3-doie`).
+    pub fn label(&self) -> String {
+        use crate::choice::Choice;
+        crate::runs::label(self.s.agent.kind.name(), self.s.run.method.name())
     }
     /// The state part of `explore.bound_scale`, one factor per state dimension.
     pub fn bound_scale(&self) -> &[f64] {

@@ -21,10 +21,12 @@ use crate::explore::reward_shaping::Potential;
 pub enum AgentKind {
     /// RBFDQN ([`crate::agent::rbfdqn`]).
     Rbfdqn,
+    /// TD3 ([`crate::agent::td3`]).
+    Td3,
     /// Uniform random actions, no learning.
     Random,
 }
-choices!(AgentKind, "agent kind", { Rbfdqn = "rbfdqn", Random = "random" });
+choices!(AgentKind, "agent kind", { Rbfdqn = "rbfdqn", Td3 = "td3", Random = "random" });
 
 /// The exploration method behind the agent's [`crate::explore::Explorer`] hooks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -187,13 +189,13 @@ crate::settings_section! {
         kind: AgentKind = AgentKind::Rbfdqn, choice::<AgentKind>();
         /// hidden width H of the networks
         hidden: usize = 512, int(1);
-        /// hidden layers of the value network
+        /// hidden layers of the value network (RBFDQN) or of each critic (TD3)
         value_layers: usize = 3, int(1);
         /// RBF centroids N
         centroids: usize = 20, int(1);
         /// RBF temperature beta
         temperature: f64 = 1.0, pos();
-        /// value-side learning rate (RMSprop)
+        /// value-side learning rate (RMSprop; RBFDQN's value network, TD3's critics)
         lr_value: f64 = 5e-4, pos();
         /// location-side learning rate (RMSprop)
         lr_location: f64 = 5e-5, pos();
@@ -205,6 +207,12 @@ crate::settings_section! {
         gamma: f64 = 0.99, float(0.0, 1.0);
         /// rewards clipped to +-reward_clip in updates (inf: no clipping)
         reward_clip: f64 = 20.0, pos_or_inf();
+        /// TD3: the actor's learning rate (RMSprop; release 1e-4)
+        lr_actor: f64 = 1e-4, pos();
+        /// TD3: standard deviation of the target policy smoothing noise
+        policy_noise: f64 = 0.2, nonneg();
+        /// TD3: the target policy noise is clipped to +-noise_clip
+        noise_clip: f64 = 0.5, nonneg();
     }
 }
 
