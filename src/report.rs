@@ -156,6 +156,8 @@ pub struct GroupSummary {
     pub solved: usize,
     /// First successful evaluation episode, per seed.
     pub first_success: Vec<Option<usize>>,
+    /// First training episode that reached the goal, per seed.
+    pub first_train_success: Vec<Option<usize>>,
     /// Coverage at the end, over finished runs.
     pub final_coverage: Option<MeanSd>,
     /// Mean evaluation return of the last 10% of episodes, over finished runs.
@@ -185,6 +187,10 @@ pub fn summarise(runs: &[RunData]) -> Vec<GroupSummary> {
                     .iter()
                     .map(|r| r.summary.as_ref().and_then(|s| s.first_eval_success))
                     .collect(),
+                first_train_success: rs
+                    .iter()
+                    .map(|r| r.summary.as_ref().and_then(|s| s.first_train_success))
+                    .collect(),
                 final_coverage: over(&|s| s.final_coverage.map(|c| c as f64)),
                 last10pct_return: over(&|s| s.last10pct_eval_return),
                 wall_seconds: over(&|s| Some(s.wall_seconds)),
@@ -198,29 +204,31 @@ pub fn summarise(runs: &[RunData]) -> Vec<GroupSummary> {
 /// The report as a Markdown table.
 pub fn markdown_table(groups: &[GroupSummary]) -> String {
     let mut out = String::new();
-    out.push_str("| task | method | seeds | episodes | solved | first eval success (per seed) | final coverage | last-10% eval return | wall s |\n");
-    out.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    out.push_str("| task | method | seeds | episodes | solved | first eval success (per seed) | first train success (per seed) | final coverage | last-10% eval return | wall s |\n");
+    out.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
     for g in groups {
         let note = if g.unfinished > 0 {
             format!(" ({} unfinished)", g.unfinished)
         } else {
             String::new()
         };
-        let firsts: Vec<String> = g
-            .first_success
-            .iter()
-            .map(|f| f.map(|e| e.to_string()).unwrap_or_else(|| "-".into()))
-            .collect();
+        let per_seed = |v: &[Option<usize>]| {
+            v.iter()
+                .map(|f| f.map(|e| e.to_string()).unwrap_or_else(|| "-".into()))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
         let _ = writeln!(
             out,
-            "| {} | {} | {}{note} | {} | {}/{} | {} | {} | {} | {} |",
+            "| {} | {} | {}{note} | {} | {}/{} | {} | {} | {} | {} | {} |",
             g.task,
             g.method,
             g.seeds,
             g.episodes,
             g.solved,
             g.seeds,
-            firsts.join(" "),
+            per_seed(&g.first_success),
+            per_seed(&g.first_train_success),
             show(g.final_coverage),
             show(g.last10pct_return),
             show(g.wall_seconds)

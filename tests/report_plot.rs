@@ -144,12 +144,12 @@ fn report_numbers_match_hand_worked_values() {
     let table = markdown_table(&g);
     assert!(
         table.contains(
-            "| pointmaze | doie | 2 | 10 | 1/2 | 6 - | 75.000 ± 25.000 | 0.750 ± 0.250 | 3.000 ± 1.000 |"
+            "| pointmaze | doie | 2 | 10 | 1/2 | 6 - | - - | 75.000 ± 25.000 | 0.750 ± 0.250 | 3.000 ± 1.000 |"
         ),
         "{table}"
     );
     assert!(
-        table.contains("| pointmaze | rbfdqn | 2 (1 unfinished) | 4 | 1/2 | 3 - |"),
+        table.contains("| pointmaze | rbfdqn | 2 (1 unfinished) | 4 | 1/2 | 3 - | - - |"),
         "{table}"
     );
     // Curves: episode 1 of doie is (0 + 0.1) / 2 with sd 0.05; episode 10 (1 + 0.5) / 2.
