@@ -240,6 +240,16 @@ fn inconsistent_settings_are_rejected() {
     };
     let e = r.resolve().unwrap_err().to_string();
     assert!(e.contains("run.seed"), "{e}");
+    // Sizes that cannot fit in memory are refused before anything is allocated, naming
+    // the setting.
+    for (set, key) in [
+        ("agent.hidden=100000", "agent.hidden"),
+        ("replay.buffer_size=1000000000000", "replay.buffer_size"),
+        ("agent.centroids=1000000000", "agent.centroids"),
+    ] {
+        let e = err("pointmaze", "doie", &[set, "replay.batch_size=256"]);
+        assert!(e.contains(key) && e.contains("GiB"), "{set}: {e}");
+    }
     // Enum settings have no fallback: an unknown name is an error listing the names.
     let e = err("pointmaze", "doie", &["noise.kind=loud"]);
     assert!(

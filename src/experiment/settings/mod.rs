@@ -276,6 +276,9 @@ impl UncheckedSettings {
                 s.replay.batch_size, s.replay.buffer_size
             )));
         }
+        if let Some(msg) = memory_check(&s, obs_dim, act_dim) {
+            return Err(ConfigError::Inconsistent(msg));
+        }
         if e.q_max_shape != QMaxKind::Constant && task != Task::MountainCar {
             return Err(ConfigError::Inconsistent(format!(
                 "explore.q_max_shape = \"{}\" is defined for task 'mountaincar' only (task is '{task}'); use \"constant\"",
@@ -436,6 +439,73 @@ impl Settings {
     pub fn to_toml(&self) -> String {
         toml::to_string(&self.to_table()).expect("settings serialise as TOML")
     }
+}
+
+/// Bytes a run's largest allocations take, by the setting that sizes them (a rough
+/// estimate, to refuse sizes that cannot fit before anything is allocated): the replay
+/// buffer (`replay.buffer_size` transitions of `2 S + A + 2` floats), the networks'
+/// hidden layers (parameters, targets, gradients and optimiser state: four copies), the
+/// centroid heads and the `N x N` kernel scratch (`agent.centroids`), and one batch's
+/// activations (`replay.batch_size`).
+pub fn memory_estimate(
+    s: &UncheckedSettings,
+    obs_dim: usize,
+    act_dim: usize,
+) -> Vec<(&'static str, f64)> {
+    let f = 4.0; // bytes per f32
+    let (o, a) = (obs_dim as f64, act_dim as f64);
+    let (h, l, k) = (
+        s.agent.hidden as f64,
+        s.agent.value_layers as f64,
+        s.agent.centroids as f64,
+    );
+    let batch = s.replay.batch_size as f64;
+    let copies = 4.0 * f;
+    vec![
+        (
+            "replay.buffer_size",
+            s.replay.buffer_size as f64 * (2.0 * o + a + 2.0) * f,
+        ),
+        (
+            "agent.hidden",
+            copies * (2.0 * (o + a + 1.0) * h + l * (h * h + h)),
+        ),
+        (
+            "agent.centroids",
+            copies * h * k * (1.0 + a) + k * k * f + batch * k * (4.0 * a + 8.0) * f,
+        ),
+        ("replay.batch_size", batch * (3.0 * l * h + 3.0 * h) * f),
+    ]
+}
+
+/// Physical memory of this machine in bytes (Linux; None elsewhere).
+fn physical_memory() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
+}
+
+/// An error when the run's estimated memory exceeds this machine's, naming the setting
+/// that needs the most.
+fn memory_check(s: &UncheckedSettings, obs_dim: usize, act_dim: usize) -> Option<String> {
+    let parts = memory_estimate(s, obs_dim, act_dim);
+    let total: f64 = parts.iter().map(|p| p.1).sum();
+    let limit = physical_memory()?;
+    if total <= limit {
+        return None;
+    }
+    let (key, bytes) = parts
+        .iter()
+        .copied()
+        .fold(("", 0.0), |b, p| if p.1 > b.1 { p } else { b });
+    let value = s.get(key).map(|v| v.to_string()).unwrap_or_default();
+    Some(format!(
+        "the run needs about {:.1} GiB, more than this machine's {:.1} GiB; most of it for {key} = {value} ({:.1} GiB): lower it",
+        total / 1073741824.0,
+        limit / 1073741824.0,
+        bytes / 1073741824.0
+    ))
 }
 
 /// The `(section.name, value)` pairs of a table nested one level.
