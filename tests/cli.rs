@@ -80,7 +80,7 @@ fn train_writes_a_complete_run_folder() {
     let tmp = tempfile::tempdir().unwrap();
     let o = train(tmp.path(), "pointmaze", "rbfdqn", "3", "4", &[]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let dir = tmp.path().join("pointmaze/rbfdqn/seed3");
+    let dir = tmp.path().join("pointmaze/e-greedy/seed3");
     assert_eq!(stdout(&o).trim(), dir.display().to_string());
     for f in [
         "config.toml",
@@ -127,7 +127,7 @@ fn train_writes_a_complete_run_folder() {
     assert!(o2.status.success(), "{}", stderr(&o2));
     assert_eq!(
         metrics_without_timing(&dir),
-        metrics_without_timing(&tmp.path().join("again/pointmaze/rbfdqn/seed3"))
+        metrics_without_timing(&tmp.path().join("again/pointmaze/e-greedy/seed3"))
     );
     // A flag that contradicts the config file is an error, not a silent mix.
     let o3 = doie(&[
@@ -192,13 +192,13 @@ fn same_seed_same_metrics_other_seed_other_metrics() {
         let o = train(out, "pointmaze", "rbfdqn", seed, "3", &[]);
         assert!(o.status.success(), "{}", stderr(&o));
     }
-    let ma = metrics_without_timing(&a.join("pointmaze/rbfdqn/seed5"));
-    let mb = metrics_without_timing(&b.join("pointmaze/rbfdqn/seed5"));
-    let mc = metrics_without_timing(&tmp.path().join("c/pointmaze/rbfdqn/seed6"));
+    let ma = metrics_without_timing(&a.join("pointmaze/e-greedy/seed5"));
+    let mb = metrics_without_timing(&b.join("pointmaze/e-greedy/seed5"));
+    let mc = metrics_without_timing(&tmp.path().join("c/pointmaze/e-greedy/seed6"));
     assert_eq!(ma, mb);
     assert_ne!(ma, mc);
-    let va = std::fs::read_to_string(a.join("pointmaze/rbfdqn/seed5/visited.csv")).unwrap();
-    let vb = std::fs::read_to_string(b.join("pointmaze/rbfdqn/seed5/visited.csv")).unwrap();
+    let va = std::fs::read_to_string(a.join("pointmaze/e-greedy/seed5/visited.csv")).unwrap();
+    let vb = std::fs::read_to_string(b.join("pointmaze/e-greedy/seed5/visited.csv")).unwrap();
     assert_eq!(va, vb);
 }
 
@@ -715,7 +715,7 @@ fn sweep_runs_every_seed_then_skips_finished_runs() {
     ];
     let o = doie(&args);
     assert!(o.status.success(), "{}", stderr(&o));
-    for m in ["rbfdqn", "random"] {
+    for m in ["e-greedy", "random"] {
         for s in 0..2 {
             let d = tmp.path().join(format!("mountaincar/{m}/seed{s}"));
             assert!(d.join("summary.json").is_file(), "{}", d.display());
@@ -723,7 +723,7 @@ fn sweep_runs_every_seed_then_skips_finished_runs() {
     }
     assert!(stderr(&o).contains("[4/4]"), "{}", stderr(&o));
     // Again: everything is finished, nothing runs, nothing is overwritten.
-    let before = std::fs::read(tmp.path().join("mountaincar/rbfdqn/seed0/metrics.csv")).unwrap();
+    let before = std::fs::read(tmp.path().join("mountaincar/e-greedy/seed0/metrics.csv")).unwrap();
     let o = doie(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
@@ -731,7 +731,7 @@ fn sweep_runs_every_seed_then_skips_finished_runs() {
         "{}",
         stderr(&o)
     );
-    let after = std::fs::read(tmp.path().join("mountaincar/rbfdqn/seed0/metrics.csv")).unwrap();
+    let after = std::fs::read(tmp.path().join("mountaincar/e-greedy/seed0/metrics.csv")).unwrap();
     assert_eq!(before, after);
     // The same runs with other settings are not "finished": the sweep refuses.
     let mut other: Vec<&str> = args.to_vec();
@@ -803,7 +803,7 @@ fn an_acrobot_episode_is_500_agent_steps() {
         ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    let m = std::fs::read_to_string(tmp.path().join("acrobot/rbfdqn/seed0/metrics.csv")).unwrap();
+    let m = std::fs::read_to_string(tmp.path().join("acrobot/e-greedy/seed0/metrics.csv")).unwrap();
     let row: Vec<&str> = m.lines().nth(1).unwrap().split(',').collect();
     assert_eq!(row[1], "500", "env_steps counts agent steps");
 }
@@ -863,7 +863,8 @@ fn every_baseline_trains_on_a_mujoco_task() {
 #[test]
 fn td3_runs_every_method_that_applies_and_is_filed_apart() {
     let tmp = tempfile::tempdir().unwrap();
-    for method in ["rbfdqn", "doie", "rnd", "mpe", "opiq", "opt-bias"] {
+    // The plain method is e-greedy (rbfdqn, its old name, is still accepted).
+    for method in ["e-greedy", "doie", "rnd", "mpe", "opiq", "opt-bias"] {
         let o = train(
             tmp.path(),
             "pointmaze",

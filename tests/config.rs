@@ -250,6 +250,20 @@ fn inconsistent_settings_are_rejected() {
         let e = err("pointmaze", "doie", &[set, "replay.batch_size=256"]);
         assert!(e.contains(key) && e.contains("GiB"), "{set}: {e}");
     }
+    // The plain method's old name is an alias: it resolves to e-greedy, and a file
+    // naming one agrees with a flag naming the other.
+    let s = settings_for("pointmaze", "rbfdqn", Profile::Paper, None, &[]).unwrap();
+    assert_eq!(s.method(), Method::EGreedy);
+    assert!(s.to_toml().contains("method = \"e-greedy\""));
+    let dir = tempfile::tempdir().unwrap();
+    let f = dir.path().join("old.toml");
+    std::fs::write(&f, "[run]\ntask = \"pointmaze\"\nmethod = \"rbfdqn\"\n").unwrap();
+    let r = doie::experiment::SettingsRequest {
+        method: Some("e-greedy".into()),
+        config: Some(f),
+        ..Default::default()
+    };
+    assert_eq!(r.resolve().unwrap().method(), Method::EGreedy);
     // Enum settings have no fallback: an unknown name is an error listing the names.
     let e = err("pointmaze", "doie", &["noise.kind=loud"]);
     assert!(

@@ -74,11 +74,17 @@ impl SettingsRequest {
                 .map(|p| p.display().to_string())
                 .unwrap_or_default()
         };
-        let pick = |flag: &str, key: &str, given: &Option<String>, all: Vec<&str>| match (
+        // A name given both as a flag and in the file must name the same choice
+        // (an alias agrees with its canonical name).
+        fn same<C: Choice>(a: &str, b: &str) -> bool {
+            a == b || matches!((C::from_name(a), C::from_name(b)), (Some(x), Some(y)) if x == y)
+        }
+        type Same = fn(&str, &str) -> bool;
+        let pick = |flag: &str, key: &str, given: &Option<String>, all: Vec<&str>, eq: Same| match (
             given,
             from_file(key),
         ) {
-            (Some(g), Some(f)) if *g != f => Err(ConfigError::Inconsistent(format!(
+            (Some(g), Some(f)) if !eq(g, &f) => Err(ConfigError::Inconsistent(format!(
                 "{flag} {g} disagrees with {key} = \"{f}\" in {}; give one or the other",
                 file_name()
             ))),
@@ -90,17 +96,15 @@ impl SettingsRequest {
                 all.join(", ")
             ))),
         };
-        let task = pick(
-            "--task",
-            "run.task",
-            &self.task,
-            crate::choice::canonical_names::<Task>(),
-        )?;
+        let tasks = crate::choice::canonical_names::<Task>();
+        let task = pick("--task", "run.task", &self.task, tasks, same::<Task>)?;
+        let methods = crate::choice::canonical_names::<Method>();
         let method = pick(
             "--method",
             "run.method",
             &self.method,
-            crate::choice::canonical_names::<Method>(),
+            methods,
+            same::<Method>,
         )?;
         let task: Task = parse_name(&task, "run.task")?;
         let method: Method = parse_name(&method, "run.method")?;

@@ -142,7 +142,7 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
     s.run.method = method;
     let e = &mut s.explore;
     match method {
-        Method::Rbfdqn => e.kind = ExploreKind::None,
+        Method::EGreedy => e.kind = ExploreKind::None,
         Method::Random => {
             s.agent.kind = AgentKind::Random;
             e.kind = ExploreKind::None;

@@ -74,7 +74,7 @@ pub fn rollout(
     log: &mut dyn Write,
 ) -> Result<Vec<f64>, RolloutError> {
     let task: Task = req.task.parse()?;
-    let mut s = presets::resolve(task, Method::Rbfdqn, Profile::Paper);
+    let mut s = presets::resolve(task, Method::EGreedy, Profile::Paper);
     for o in &req.overrides {
         let (k, v) = super::settings::parse_override(o)?;
         if !k.starts_with("env.") {

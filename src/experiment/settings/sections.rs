@@ -76,8 +76,9 @@ choices!(NoiseKind, "policy noise", {
 /// from (see [`crate::experiment::presets::method_preset`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Method {
-    /// RBFDQN with its policy noise, no directed exploration.
-    Rbfdqn,
+    /// The base agent with its policy noise (e-greedy, or the task's Gaussian), no
+    /// directed exploration. Also accepted as `rbfdqn`.
+    EGreedy,
     /// Uniform random actions.
     Random,
     /// DOIE.
@@ -98,7 +99,7 @@ pub enum Method {
     Opiq,
 }
 choices!(Method, "method", {
-    Rbfdqn = "rbfdqn",
+    EGreedy = "e-greedy",
     Random = "random",
     Doie = "doie",
     DoieShaped = "doie-shaped",
@@ -108,13 +109,13 @@ choices!(Method, "method", {
     Rnd = "rnd",
     Mpe = "mpe",
     Opiq = "opiq",
-});
+} aliases { EGreedy = "rbfdqn" });
 
 impl Method {
     /// One line on what the method does.
     pub fn doc(self) -> &'static str {
         match self {
-            Method::Rbfdqn => {
+            Method::EGreedy => {
                 "RBFDQN with e-greedy (or the task's Gaussian) noise, no directed exploration"
             }
             Method::Random => "uniform random actions, no learning",
