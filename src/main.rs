@@ -37,8 +37,11 @@ enum Command {
         /// Numbers from the paper's tables or the authors' release files.
         #[arg(long, default_value = "paper")]
         profile: Profile,
+        /// Base agent for --task (rbfdqn or td3).
+        #[arg(long, requires = "task")]
+        agent: Option<String>,
     },
-    /// Step a task with actions from a CSV file and print the trajectory as CSV.
+    /// Step a task with actions from a CSV file; prints the trajectory as CSV.
     Rollout(RolloutArgs),
     /// Many runs: every (task, method, seed), in parallel locally or as a Slurm array.
     Sweep(SweepArgs),
@@ -226,10 +229,8 @@ fn dispatch(command: Command) -> Result<()> {
             task,
             method,
             profile,
-        } => {
-            let text = listing::presets(task.as_deref(), &method, profile)?;
-            write!(out, "{text}")?;
-        }
+            agent,
+        } => write!(out, "{}", listing::presets(task, method, agent, profile)?)?,
         Command::Rollout(a) => {
             let req = RolloutRequest::new(a.task, a.actions, a.start, a.seed, a.set);
             rollout(&req, &mut out, &mut log)?;

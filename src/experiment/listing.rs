@@ -10,12 +10,26 @@ use crate::env::Task;
 use super::presets::{self, Profile};
 use super::settings::{self, ConfigError, Method, UncheckedSettings};
 
-/// The listing; with a task, that task's (and method's) resolved settings as TOML.
-pub fn presets(task: Option<&str>, method: &str, profile: Profile) -> Result<String, ConfigError> {
+/// The listing; with a task, that task's (and method's and agent's) resolved settings
+/// as TOML.
+pub fn presets(
+    task: Option<String>,
+    method: String,
+    agent: Option<String>,
+    profile: Profile,
+) -> Result<String, ConfigError> {
     let mut out = String::new();
     if let Some(task) = task {
-        let s = super::settings_for(task, method, profile, None, &[])?;
-        let _ = writeln!(out, "# {task} / {method} ({profile} profile)");
+        let s = super::SettingsRequest {
+            task: Some(task.clone()),
+            method: Some(method.clone()),
+            agent,
+            profile,
+            ..Default::default()
+        }
+        .resolve()?;
+        let label = s.label();
+        let _ = writeln!(out, "# {task} / {label} ({profile} profile)");
         out.push_str(&s.to_toml());
         return Ok(out);
     }
@@ -84,7 +98,7 @@ mod tests {
 
     #[test]
     fn the_listing_holds_every_key_and_the_profiles_numbers() {
-        let paper = presets(None, "doie", Profile::Paper).unwrap();
+        let paper = presets(None, "doie".into(), None, Profile::Paper).unwrap();
         for k in settings::keys() {
             assert!(paper.contains(k.key), "{} missing", k.key);
         }
@@ -92,7 +106,7 @@ mod tests {
             assert!(paper.contains(name), "method {name} missing");
         }
         // MountainCar's d0 differs between the profiles (0.3 paper, 0.25 release).
-        let release = presets(None, "doie", Profile::Release).unwrap();
+        let release = presets(None, "doie".into(), None, Profile::Release).unwrap();
         // The per-task table comes after the list of settings: its row is the last.
         let d0_row = |t: &str| {
             t.lines()
@@ -102,8 +116,24 @@ mod tests {
         };
         assert!(d0_row(&paper).contains("0.3") && !d0_row(&paper).contains("0.25"));
         assert!(d0_row(&release).contains("0.25"));
-        let one = presets(Some("mountaincar"), "doie-shaped", Profile::Paper).unwrap();
-        assert!(one.contains("q_max_shape = \"shaped\""), "{one}");
-        assert!(presets(Some("nowhere"), "doie", Profile::Paper).is_err());
+        let one = presets(
+            Some("mountaincar".into()),
+            "doie-shaped".into(),
+            None,
+            Profile::Paper,
+        );
+        assert!(one.unwrap().contains("q_max_shape = \"shaped\""));
+        let td3 = presets(
+            Some("hopper".into()),
+            "rnd".into(),
+            Some("td3".into()),
+            Profile::Paper,
+        );
+        let td3 = td3.unwrap();
+        assert!(
+            td3.contains("# hopper / td3-rnd") && td3.contains("rnd_scaling = 0.003"),
+            "{td3}"
+        );
+        assert!(presets(Some("nowhere".into()), "doie".into(), None, Profile::Paper).is_err());
     }
 }
