@@ -48,7 +48,9 @@ pub struct FloorPlan {
     pub extent: [f64; 4],
     /// Wall segments `[x0, y0, x1, y1]`.
     pub walls: Vec<[f64; 4]>,
-    /// Cells per side of the coverage grid over `extent` (the paper: 40).
+    /// Cells per side of the coverage grid over `extent` (the paper: 40). Read also
+    /// under its first name, `coverage_cells`.
+    #[serde(alias = "coverage_cells")]
     pub grid_side: usize,
 }
 
