@@ -77,6 +77,7 @@ fn write_run(
             wall_seconds: wall,
             updates: 0,
             explorer: vec![],
+            diverged_at: None,
         };
         let s = serde_json::to_string(&Summary::from_rows(facts, &rows)).unwrap();
         std::fs::write(dir.join("summary.json"), s).unwrap();

@@ -24,7 +24,7 @@ use crate::rng::{self, Rng};
 use crate::runs::{RunDir, RunDirError};
 
 use super::build::{build_agent, build_env, build_explorer, BuildError};
-use super::settings::{Policy, Settings};
+use super::settings::{OnDivergence, Policy, Settings};
 
 /// Errors of a training run.
 #[derive(Debug, thiserror::Error)]
@@ -38,6 +38,16 @@ pub enum TrainError {
     /// The run folder could not be written.
     #[error(transparent)]
     RunDir(#[from] RunDirError),
+    /// The loss or Q became non-finite (with `run.on_divergence = "stop"`).
+    #[error("training diverged at episode {episode}: mean loss {loss}, mean Q {q}; lower agent.lr_value or agent.lr_location, or clip rewards harder (agent.reward_clip); --set run.on_divergence=warn goes on and marks the run")]
+    Diverged {
+        /// The episode.
+        episode: usize,
+        /// Its mean loss.
+        loss: f64,
+        /// Its mean Q.
+        q: f64,
+    },
 }
 
 /// Everything a run owns: settings, the training and evaluation environments, the
@@ -184,6 +194,7 @@ impl Trainer {
         let mut env_steps = 0usize;
         let mut updates = 0usize;
         let mut rows: Vec<MetricsRow> = Vec::new();
+        let mut diverged_at = None;
         let low: Vec<f32> = spec.action_low.iter().map(|&x| x as f32).collect();
         let high: Vec<f32> = spec.action_high.iter().map(|&x| x as f32).collect();
         let mut action = vec![0f32; act_dim];
@@ -283,6 +294,17 @@ impl Trainer {
                 time_eval,
             };
             sink.episode(&row, &ep)?;
+            let diverged = n_up > 0 && !(row.loss.is_finite() && row.mean_q.is_finite());
+            if diverged && diverged_at.is_none() {
+                if run.on_divergence == OnDivergence::Stop {
+                    return Err(TrainError::Diverged {
+                        episode,
+                        loss: row.loss,
+                        q: row.mean_q,
+                    });
+                }
+                diverged_at = Some(episode);
+            }
             rows.push(row);
         }
 
@@ -294,6 +316,7 @@ impl Trainer {
             wall_seconds: start.elapsed().as_secs_f64(),
             updates,
             explorer: self.explorer.episode_stats(),
+            diverged_at,
         };
         Ok(Summary::from_rows(facts, &rows))
     }
@@ -887,5 +910,70 @@ mod tests {
         );
         // P(noise > 1.5 std) = 0.0668: about 267 of 4000 beyond 1.45.
         assert!(raw.iter().filter(|a| a[0] > 1.45).count() > 150);
+    }
+
+    /// Learns nothing; its loss becomes NaN from the third update on.
+    struct Diverging(usize);
+
+    impl Agent for Diverging {
+        fn name(&self) -> &str {
+            "diverging"
+        }
+        fn act(&mut self, _o: &[f32], _e: &mut dyn Explorer, _p: Phase, a: &mut [f32]) {
+            a[0] = 0.0;
+        }
+        fn update(&mut self, _b: &Batch, _e: &mut dyn Explorer) -> UpdateStats {
+            self.0 += 1;
+            UpdateStats {
+                loss: if self.0 >= 3 { f64::NAN } else { 1.0 },
+                mean_q: 0.0,
+                explore_seconds: 0.0,
+            }
+        }
+        fn save(&self, _w: &mut dyn std::io::Write) -> std::io::Result<()> {
+            Ok(())
+        }
+        fn load(&mut self, _r: &mut dyn std::io::Read) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn divergence_stops_the_run_naming_the_episode_or_marks_it() {
+        let run = |mode: &str| {
+            let s = settings_for(
+                "mountaincar",
+                "e-greedy",
+                Profile::Paper,
+                None,
+                &[
+                    "run.episodes=6".into(),
+                    "run.updates_per_episode=2".into(),
+                    "run.eval_episodes=0".into(),
+                    "replay.batch_size=8".into(),
+                    format!("run.on_divergence={mode}"),
+                ],
+            )
+            .unwrap();
+            let mut t = Trainer::with_parts(
+                s,
+                Box::new(Clock::new(10)),
+                Box::new(Clock::new(10)),
+                Box::new(Diverging(0)),
+                Box::new(crate::explore::none::NoExplorer),
+            )
+            .unwrap();
+            t.run(&mut NullSink)
+        };
+        // Updates 1 and 2 in episode 1 are finite; update 3, in episode 2, is not.
+        let e = run("stop").unwrap_err();
+        assert!(matches!(e, TrainError::Diverged { episode: 2, .. }), "{e}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("episode 2") && msg.contains("agent.lr_value"),
+            "{msg}"
+        );
+        let summary = run("warn").unwrap();
+        assert_eq!((summary.episodes, summary.diverged_at), (6, Some(2)));
     }
 }

@@ -45,6 +45,10 @@ pub struct Summary {
     pub update_seconds: f64,
     /// Number of updates.
     pub updates: usize,
+    /// First episode whose loss or mean Q was not finite (with `run.on_divergence =
+    /// "warn"`; a stopped run has no summary).
+    #[serde(default)]
+    pub diverged_at: Option<usize>,
     /// Explorer statistics at the end (NaN written as null).
     #[serde(deserialize_with = "stats_with_nulls")]
     pub explorer: Vec<(String, f64)>,
@@ -74,6 +78,8 @@ pub struct RunFacts {
     pub updates: usize,
     /// Explorer statistics at the end.
     pub explorer: Vec<(String, f64)>,
+    /// First episode whose loss or mean Q was not finite.
+    pub diverged_at: Option<usize>,
 }
 
 impl Summary {
@@ -108,6 +114,7 @@ impl Summary {
             steps_per_second: env_steps as f64 / facts.wall_seconds.max(1e-9),
             update_seconds: rows.iter().map(|r| r.time_updates).sum(),
             updates: facts.updates,
+            diverged_at: facts.diverged_at,
             explorer: facts.explorer,
         }
     }
@@ -146,6 +153,7 @@ mod tests {
             wall_seconds: 4.0,
             updates: 9,
             explorer: vec![("x".into(), f64::NAN)],
+            diverged_at: None,
         }
     }
 

@@ -26,7 +26,7 @@ use crate::env::{Task, TaskOptions};
 use schema::{edit_distance, show, KeySpec};
 pub use sections::{
     AgentKind, AgentSettings, EnvSettings, ExploreKind, ExploreSettings, Method, NoiseKind,
-    NoiseSettings, ReplaySettings, RunSettings,
+    NoiseSettings, OnDivergence, ReplaySettings, RunSettings,
 };
 
 /// Keys that moved, `(old, new)`: accepted under the old name with a note.

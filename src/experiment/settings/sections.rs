@@ -72,6 +72,16 @@ choices!(NoiseKind, "policy noise", {
     Greedy = "greedy",
 });
 
+/// What a run does when its loss or Q becomes non-finite.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnDivergence {
+    /// Stop with an error naming the episode (the rows so far are kept).
+    Stop,
+    /// Go on and mark the run (`diverged_at` in the summary).
+    Warn,
+}
+choices!(OnDivergence, "divergence handling", { Stop = "stop", Warn = "warn" });
+
 /// A method preset: the named combination of agent and explorer that a run is built
 /// from (see [`crate::experiment::presets::method_preset`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -168,6 +178,8 @@ crate::settings_section! {
         save_visited: bool = true, bool_kind();
         /// write the agent's parameters to checkpoint.bin at the end
         checkpoint: bool = true, bool_kind();
+        /// a non-finite loss or Q: stop with an error naming the episode, or warn (go on and mark the run's summary)
+        on_divergence: OnDivergence = OnDivergence::Stop, choice::<OnDivergence>();
     }
 }
 
