@@ -62,8 +62,8 @@ struct TrainArgs {
     #[arg(long)]
     method: Option<String>,
     /// Seed.
-    #[arg(long)]
-    seed: Option<u64>,
+    #[arg(long, allow_negative_numbers = true)]
+    seed: Option<i64>,
     /// TOML config file applied over the presets (e.g. a run's config.toml).
     #[arg(long)]
     config: Option<PathBuf>,
@@ -84,8 +84,8 @@ struct Common {
     #[arg(long, default_value = "runs")]
     out: PathBuf,
     /// Training episodes (overrides the preset's run.episodes).
-    #[arg(long)]
-    episodes: Option<u64>,
+    #[arg(long, allow_negative_numbers = true)]
+    episodes: Option<i64>,
     /// Override a setting: --set section.key=value (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,

@@ -8,7 +8,10 @@ use std::process::Command;
 /// temporary folder; `{bad}` a file of non-numbers there, `{empty}` an empty file,
 /// `{toml}` a config file with an unknown key.
 const CASES: &[(&str, &str)] = &[
-    ("train --task nowhere --method doie", "\"nowhere\" is invalid: expected one of pointmaze"),
+    (
+        "train --task nowhere --method doie",
+        "\"nowhere\" is invalid: expected one of pointmaze",
+    ),
     ("train --task pointmaze --method magic", "magic"),
     ("train --task pointmaze", "--method is required"),
     ("train --method doie", "--task is required"),
@@ -16,8 +19,18 @@ const CASES: &[(&str, &str)] = &[
         "train --task pointmaze --method doie --episodes 0",
         "run.episodes",
     ),
-    ("train --task pointmaze --method doie --episodes -1", "-1"),
-    ("train --task pointmaze --method doie --seed -3", "-3"),
+    (
+        "train --task pointmaze --method doie --episodes -1",
+        "'run.episodes' = -1 is invalid",
+    ),
+    (
+        "train --task pointmaze --method doie --seed -3",
+        "'run.seed' = -3 is invalid",
+    ),
+    (
+        "sweep --task pointmaze --method doie --episodes -1",
+        "'run.episodes' = -1 is invalid",
+    ),
     (
         "train --task pointmaze --method doie --set explore.d0=0",
         "explore.d0",
@@ -134,6 +147,14 @@ const CASES: &[(&str, &str)] = &[
     (
         "sweep --task pointmaze --method doie,magic --out {dir}",
         "magic",
+    ),
+    (
+        "sweep --task pointmaze --method doie --slurm {dir}/s.sh --slurm-time 6h",
+        "--slurm-time '6h'",
+    ),
+    (
+        "sweep --task pointmaze --method doie --slurm {dir}/s.sh --slurm-mem 4GB",
+        "--slurm-mem '4GB'",
     ),
     ("report --runs {dir}", "no run folders"),
     ("report --runs {dir} --every 0", "--every"),

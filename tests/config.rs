@@ -231,11 +231,11 @@ fn inconsistent_settings_are_rejected() {
         e.contains("replay.batch_size") && e.contains("never update"),
         "{e}"
     );
-    // A seed beyond what a config file can hold is refused, not capped.
+    // A negative seed from a flag gets the setting's range error.
     let r = doie::experiment::SettingsRequest {
         task: Some("pointmaze".into()),
         method: Some("doie".into()),
-        seed: Some(u64::MAX),
+        seed: Some(-1),
         ..Default::default()
     };
     let e = r.resolve().unwrap_err().to_string();

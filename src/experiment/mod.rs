@@ -40,9 +40,9 @@ pub struct SettingsRequest {
     /// A TOML config file applied over the presets.
     pub config: Option<PathBuf>,
     /// `run.seed`, applied after the file.
-    pub seed: Option<u64>,
+    pub seed: Option<i64>,
     /// `run.episodes`, applied after the file.
-    pub episodes: Option<u64>,
+    pub episodes: Option<i64>,
     /// `key=value` overrides, applied last.
     pub overrides: Vec<String>,
 }
@@ -123,11 +123,12 @@ impl SettingsRequest {
             })?;
         }
         // Through the declarations, so the flags' values are checked as `--set` ones.
+        // As integers, so a negative flag gets the setting's range error.
         if let Some(seed) = self.seed {
-            s.set("run.seed", &settings::schema::Setting::to_value(&seed))?;
+            s.set("run.seed", &toml::Value::Integer(seed))?;
         }
         if let Some(e) = self.episodes {
-            s.set("run.episodes", &settings::schema::Setting::to_value(&e))?;
+            s.set("run.episodes", &toml::Value::Integer(e))?;
         }
         for o in &self.overrides {
             s.apply_override(o)?;

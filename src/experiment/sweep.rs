@@ -77,7 +77,7 @@ pub struct SweepRequest {
     /// Output root of every run.
     pub out: std::path::PathBuf,
     /// Training episodes of every run (None: the presets').
-    pub episodes: Option<u64>,
+    pub episodes: Option<i64>,
     /// Preset profile.
     pub profile: super::presets::Profile,
     /// Overrides of every run.
@@ -133,7 +133,13 @@ pub fn execute(
             agent: req.agent.clone(),
             profile: req.profile,
             config: None,
-            seed: Some(r.seed),
+            seed: Some(i64::try_from(r.seed).map_err(|_| {
+                SweepError::Invalid(format!(
+                    "seed {} is beyond the largest seed, {}",
+                    r.seed,
+                    i64::MAX
+                ))
+            })?),
             episodes: req.episodes,
             overrides: req.overrides.clone(),
         }
@@ -142,6 +148,8 @@ pub fn execute(
         configs.push((s.to_toml(), s.label()));
     }
     if let Some(path) = &req.slurm {
+        check_slurm_time(&req.slurm_time).map_err(SweepError::Invalid)?;
+        check_slurm_mem(&req.slurm_mem).map_err(SweepError::Invalid)?;
         let p = path.display();
         if path.exists() {
             return Err(SweepError::Invalid(format!(
@@ -209,6 +217,37 @@ pub fn execute(
             failed,
             total: outcomes.len(),
         });
+    }
+    Ok(())
+}
+
+/// Checks a Slurm `--time` value: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M` or `D-H:M:S`.
+pub fn check_slurm_time(t: &str) -> Result<(), String> {
+    let bad =
+        || format!("--slurm-time '{t}' is not a Slurm time limit (e.g. 90, 06:00:00, 1-12:00:00)");
+    let (days, rest) = match t.split_once('-') {
+        Some((d, r)) => (Some(d), r),
+        None => (None, t),
+    };
+    let num = |s: &str| !s.is_empty() && s.chars().all(|c| c.is_ascii_digit());
+    if days.is_some_and(|d| !num(d)) {
+        return Err(bad());
+    }
+    let parts: Vec<&str> = rest.split(':').collect();
+    if parts.len() > 3 || !parts.iter().all(|p| num(p)) {
+        return Err(bad());
+    }
+    Ok(())
+}
+
+/// Checks a Slurm `--mem` value: a whole number with an optional unit K, M, G or T.
+pub fn check_slurm_mem(m: &str) -> Result<(), String> {
+    let digits = m.trim_end_matches(['K', 'M', 'G', 'T']);
+    let unit_len = m.len() - digits.len();
+    if digits.is_empty() || unit_len > 1 || !digits.chars().all(|c| c.is_ascii_digit()) {
+        return Err(format!(
+            "--slurm-mem '{m}' is not a Slurm memory size (a whole number with K, M, G or T, e.g. 4G)"
+        ));
     }
     Ok(())
 }
@@ -351,6 +390,22 @@ mod tests {
         assert!(parse_seeds("3-1").is_err());
         assert!(parse_seeds("a").unwrap_err().contains("'a'"));
         assert!(parse_seeds("").is_err());
+    }
+
+    #[test]
+    fn slurm_limits_are_checked() {
+        for ok in ["90", "30:00", "06:00:00", "1-12", "2-00:30", "1-12:00:00"] {
+            assert!(check_slurm_time(ok).is_ok(), "{ok}");
+        }
+        for bad in ["", "6h", "1:2:3:4", "a-1", "-5", "06::00"] {
+            assert!(check_slurm_time(bad).is_err(), "{bad}");
+        }
+        for ok in ["4G", "4096", "512M"] {
+            assert!(check_slurm_mem(ok).is_ok(), "{ok}");
+        }
+        for bad in ["", "G", "4GB", "1.5G", "-4G"] {
+            assert!(check_slurm_mem(bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

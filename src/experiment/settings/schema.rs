@@ -200,11 +200,18 @@ impl KeySpec {
     }
 }
 
-/// A TOML value as a user wrote it (strings quoted).
+/// A TOML value as a user wrote it (strings quoted), cut to a readable length.
 pub fn show(v: &Value) -> String {
-    match v {
+    let text = match v {
         Value::String(s) => format!("\"{s}\""),
         other => other.to_string(),
+    };
+    const MAX: usize = 60;
+    if text.chars().count() > MAX {
+        let cut: String = text.chars().take(MAX - 1).collect();
+        format!("{cut}… ({} characters)", text.chars().count())
+    } else {
+        text
     }
 }
 
@@ -447,6 +454,10 @@ mod tests {
             "{e}"
         );
         assert_eq!(spec(Kind::Bool).doc(), "doc");
+        // Echoed values are cut to a readable length.
+        let long = Value::String("x".repeat(5000));
+        let e = spec(Kind::Bool).check(&long).unwrap_err().to_string();
+        assert!(e.len() < 200 && e.contains("5002 characters"), "{e}");
     }
 
     #[test]
