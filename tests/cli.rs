@@ -337,6 +337,11 @@ fn rollout_stops_at_the_end_of_the_episode_and_checks_its_inputs() {
         last.starts_with("50,") && last.ends_with(",false,true"),
         "{last}"
     );
+    assert!(
+        stderr(&o).contains("time limit at step 50; the 10 action rows after it were not used"),
+        "{}",
+        stderr(&o)
+    );
     // Wrong width, bad numbers, bad starts.
     let bad = write(tmp.path(), "b.csv", "0.1\n");
     let o = doie(&["rollout", "--task", "pointmaze", "--actions", &bad]);

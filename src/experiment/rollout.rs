@@ -129,6 +129,19 @@ pub fn rollout(
         }
         writeln!(out, ",{},{},{}", r.reward, r.terminated, r.truncated)?;
         if r.terminated || r.truncated {
+            let left = actions.rows() - (t + 1);
+            if left > 0 {
+                let why = if r.terminated {
+                    "terminated"
+                } else {
+                    "hit its time limit"
+                };
+                writeln!(
+                    log,
+                    "doie: the episode {why} at step {}; the {left} action rows after it were not used",
+                    t + 1
+                )?;
+            }
             break;
         }
     }
