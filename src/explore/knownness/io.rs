@@ -92,7 +92,7 @@ const POINTS: crate::csv::ReadOptions<f32> = crate::csv::ReadOptions {
     empty: None,
     width: None,
     require_rows: true,
-    finite: false,
+    finite: true,
     what: "one point per row, numbers separated by commas",
 };
 
@@ -194,6 +194,17 @@ pub fn load(dir: &Path, kind: IndexKind) -> Result<Knownness, KnownnessIoError> 
             meta.d0, meta.epsilon
         )));
     }
+    if let Some(f) = s
+        .factors
+        .iter()
+        .chain(&s.base)
+        .find(|f| !(f.is_finite() && **f > 0.0))
+    {
+        return Err(meta_err(format!(
+            "scaling factor {f} is not a finite number > 0 (factors {:?})",
+            s.factors
+        )));
+    }
     let cpath = dir.join(COVER_FILE);
     let mut points = crate::csv::read(
         &cpath,
@@ -220,6 +231,14 @@ pub fn load(dir: &Path, kind: IndexKind) -> Result<Knownness, KnownnessIoError> 
             col: i % dim + 1,
             value: points.values[i],
         });
+    }
+    if points.rows() != meta.covering_points {
+        return Err(meta_err(format!(
+            "covering_points = {} but {} holds {} points",
+            meta.covering_points,
+            cpath.display(),
+            points.rows()
+        )));
     }
     let cover = CoveringSet::restore(
         meta.epsilon,
@@ -513,5 +532,23 @@ mod tests {
             header: None,
         };
         assert_eq!(inspect_run(dir.path(), &qf).unwrap().len(), 100);
+        // A corrupted saved state is refused, naming what is wrong.
+        let meta = dir.path().join(META_FILE);
+        let good = std::fs::read_to_string(&meta).unwrap();
+        let mut bad: serde_json::Value = serde_json::from_str(&good).unwrap();
+        bad["scaling"]["factors"][0] = serde_json::json!("-1");
+        std::fs::write(&meta, bad.to_string()).unwrap();
+        let e = load(dir.path(), IndexKind::Auto).unwrap_err().to_string();
+        assert!(e.contains("scaling factor -1"), "{e}");
+        let mut bad: serde_json::Value = serde_json::from_str(&good).unwrap();
+        bad["covering_points"] = serde_json::json!(3);
+        std::fs::write(&meta, bad.to_string()).unwrap();
+        let e = load(dir.path(), IndexKind::Auto).unwrap_err().to_string();
+        assert!(e.contains("covering_points = 3"), "{e}");
+        // Non-finite points or queries are an error, not knownness 0.
+        let e = parse_points("1,2\nnan,3\n", Path::new("q.csv"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("row 2, column 1: nan is not finite"), "{e}");
     }
 }
