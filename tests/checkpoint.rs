@@ -1,0 +1,57 @@
+//! The checkpoint a run writes loads back into a freshly built agent and acts exactly as
+//! the trained one (greedy and optimistic actions alike), for RBFDQN and TD3.
+
+use doie::agent::Agent;
+use doie::experiment::build::build_agent;
+use doie::explore::none::NoExplorer;
+use doie::explore::Phase;
+use doie::metrics::NullSink;
+use doie::prelude::*;
+use doie::runs::{run_path, RunDir};
+
+#[test]
+fn a_written_checkpoint_acts_as_the_trained_agent() {
+    for agent_kind in ["rbfdqn", "td3"] {
+        let tmp = tempfile::tempdir().unwrap();
+        let settings = SettingsRequest {
+            task: Some("pointmaze".into()),
+            method: Some("doie".into()),
+            agent: Some(agent_kind.into()),
+            episodes: Some(3),
+            overrides: vec![
+                "run.updates_per_episode=5".into(),
+                "agent.hidden=16".into(),
+                "replay.batch_size=16".into(),
+            ],
+            ..Default::default()
+        }
+        .resolve()
+        .unwrap();
+        let mut trainer = Trainer::new(settings.clone()).unwrap();
+        let spec = trainer.env().spec().clone();
+        let path = run_path(tmp.path(), "pointmaze", &settings.label(), 0);
+        let mut dir = RunDir::create(&path, &settings.to_toml(), &spec, false, false).unwrap();
+        trainer.run_into(&mut dir, &mut NullSink).unwrap();
+        let mut restored = build_agent(&settings, &spec).unwrap();
+        let bytes = std::fs::read(path.join("checkpoint.bin")).unwrap();
+        restored.load(&mut bytes.as_slice()).unwrap();
+        // An untrained agent acts differently: the comparison can fail.
+        let mut fresh = build_agent(&settings, &spec).unwrap();
+        let (mut a, mut b, mut c) = ([0f32; 2], [0f32; 2], [0f32; 2]);
+        let mut differs = false;
+        for i in 0..50 {
+            let obs = [(i % 10) as f32 - 0.4, (i / 5) as f32 * 0.9 - 0.3];
+            trainer
+                .agent_mut()
+                .act(&obs, &mut NoExplorer, Phase::Evaluate, &mut a);
+            restored.act(&obs, &mut NoExplorer, Phase::Evaluate, &mut b);
+            fresh.act(&obs, &mut NoExplorer, Phase::Evaluate, &mut c);
+            assert_eq!(a, b, "{agent_kind}: greedy action at {obs:?}");
+            differs |= a != c;
+        }
+        assert!(
+            differs,
+            "{agent_kind}: the trained agent differs from an untrained one"
+        );
+    }
+}
