@@ -1,7 +1,6 @@
 //! The checkpoint a run writes loads back into a freshly built agent and acts exactly as
 //! the trained one (greedy and optimistic actions alike), for RBFDQN and TD3.
 
-use doie::agent::Agent;
 use doie::experiment::build::build_agent;
 use doie::explore::none::NoExplorer;
 use doie::explore::Phase;
