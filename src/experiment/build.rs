@@ -42,16 +42,7 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
             rng::stream(seed, "random-agent"),
         ))),
         AgentKind::Rbfdqn => {
-            let mut bound = Vec::with_capacity(spec.act_dim);
-            for (lo, hi) in spec.action_low.iter().zip(&spec.action_high) {
-                if (lo + hi).abs() > 1e-9 {
-                    return Err(BuildError::Invalid(format!(
-                        "RBFDQN needs symmetric action bounds; task '{}' has [{lo}, {hi}]",
-                        spec.name
-                    )));
-                }
-                bound.push(*hi as f32);
-            }
+            let bound = symmetric_bounds(spec, "RBFDQN")?;
             let a = s.agent();
             let agent = Rbfdqn::try_new(RbfdqnConfig {
                 obs_dim: spec.obs_dim,

@@ -13,6 +13,7 @@
 use std::collections::HashMap;
 
 use super::knownness::ScalingMode;
+use super::prediction::BonusStats;
 use super::{Candidates, Explorer, Phase};
 use crate::replay::{Batch, Episode};
 
@@ -143,9 +144,9 @@ pub struct Opiq {
     obs_dim: usize,
     act_dim: usize,
     x: Vec<f32>,
-    bonus_sum: f64,
-    bonus_n: usize,
-    last_bonus: f64,
+    /// The batch's count bonuses (reused across updates).
+    bonus_buf: Vec<f32>,
+    stats: BonusStats,
 }
 
 impl Opiq {
@@ -156,9 +157,8 @@ impl Opiq {
             obs_dim,
             act_dim,
             x: Vec::new(),
-            bonus_sum: 0.0,
-            bonus_n: 0,
-            last_bonus: f64::NAN,
+            bonus_buf: Vec::new(),
+            stats: BonusStats::default(),
         }
     }
 
@@ -184,9 +184,8 @@ impl Opiq {
             let x = std::mem::take(&mut self.x);
             *b = self.counts.cfg.beta / self.counts.count(&x).sqrt();
             self.x = x;
-            self.bonus_sum += f64::from(*b);
         }
-        self.bonus_n += batch.size;
+        self.stats.add(&out[..batch.size]);
     }
 }
 
@@ -203,21 +202,18 @@ impl Explorer for Opiq {
             pts.extend_from_slice(&episode.actions[t * d..(t + 1) * d]);
         }
         self.counts.add(&pts);
-        self.last_bonus = if self.bonus_n > 0 {
-            self.bonus_sum / self.bonus_n as f64
-        } else {
-            f64::NAN
-        };
-        (self.bonus_sum, self.bonus_n) = (0.0, 0);
+        self.stats.close_episode();
     }
 
     fn shape_rewards(&mut self, batch: &Batch, rewards: &mut [f32]) {
         if !self.counts.cfg.bonus_in_bootstrap {
-            let mut b = vec![0.0; batch.size];
+            let mut b = std::mem::take(&mut self.bonus_buf);
+            b.resize(batch.size, 0.0);
             self.count_bonus(batch, &mut b);
             for (r, b) in rewards.iter_mut().zip(&b) {
                 *r += b;
             }
+            self.bonus_buf = b;
         }
     }
 
@@ -259,7 +255,7 @@ impl Explorer for Opiq {
     fn episode_stats(&self) -> Vec<(String, f64)> {
         vec![
             ("count_cells[cells]".into(), self.counts.cells() as f64),
-            ("count_bonus[reward]".into(), self.last_bonus),
+            ("count_bonus[reward]".into(), self.stats.last()),
         ]
     }
 }

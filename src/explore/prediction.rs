@@ -70,6 +70,43 @@ impl Predictor {
     }
 }
 
+/// The mean unscaled bonus of the updates of one episode (the explorers' logged
+/// statistic): summed as bonuses are computed, closed after each episode.
+#[derive(Debug, Clone, Default)]
+pub struct BonusStats {
+    sum: f64,
+    n: usize,
+    last: Option<f64>,
+}
+
+impl BonusStats {
+    /// Adds the unscaled `bonus` values, then multiplies them by `scaling` in place.
+    pub fn add_and_scale(&mut self, bonus: &mut [f32], scaling: f32) {
+        for b in bonus.iter_mut() {
+            self.sum += f64::from(*b);
+            *b *= scaling;
+        }
+        self.n += bonus.len();
+    }
+
+    /// Adds unscaled bonus values.
+    pub fn add(&mut self, bonus: &[f32]) {
+        self.sum += bonus.iter().map(|&b| f64::from(b)).sum::<f64>();
+        self.n += bonus.len();
+    }
+
+    /// Ends an episode: its mean becomes [`BonusStats::last`] (NaN without updates).
+    pub fn close_episode(&mut self) {
+        self.last = (self.n > 0).then(|| self.sum / self.n as f64);
+        (self.sum, self.n) = (0.0, 0);
+    }
+
+    /// The mean of the last closed episode (NaN before any, or without updates).
+    pub fn last(&self) -> f64 {
+        self.last.unwrap_or(f64::NAN)
+    }
+}
+
 /// Squared errors `(a - b)^2`, elementwise, into `out`.
 fn squared_errors(a: &[f32], b: &[f32], out: &mut Vec<f32>) {
     out.clear();
@@ -89,9 +126,7 @@ pub struct Rnd {
     err: Vec<f32>,
     d_out: Vec<f32>,
     target_out: Vec<f32>,
-    bonus_sum: f64,
-    bonus_n: usize,
-    last_bonus: f64,
+    stats: BonusStats,
 }
 
 /// RND's output dimension (the release's 2).
@@ -117,9 +152,7 @@ impl Rnd {
             err: Vec::new(),
             d_out: Vec::new(),
             target_out: Vec::new(),
-            bonus_sum: 0.0,
-            bonus_n: 0,
-            last_bonus: f64::NAN,
+            stats: BonusStats::default(),
             obs_dim,
             cfg,
         }
@@ -205,22 +238,13 @@ impl Explorer for Rnd {
     }
 
     fn observe_episode(&mut self, _episode: &Episode) {
-        self.last_bonus = if self.bonus_n > 0 {
-            self.bonus_sum / self.bonus_n as f64
-        } else {
-            f64::NAN
-        };
-        (self.bonus_sum, self.bonus_n) = (0.0, 0);
+        self.stats.close_episode();
     }
 
     fn bootstrap_bonus(&mut self, batch: &Batch, bonus: &mut [f32]) -> bool {
         let n = batch.size;
         self.bonus_of(&batch.next_states, n, bonus);
-        for b in bonus[..n].iter_mut() {
-            self.bonus_sum += f64::from(*b);
-            *b *= self.cfg.scaling;
-        }
-        self.bonus_n += n;
+        self.stats.add_and_scale(&mut bonus[..n], self.cfg.scaling);
         true
     }
 
@@ -233,7 +257,7 @@ impl Explorer for Rnd {
     }
 
     fn episode_stats(&self) -> Vec<(String, f64)> {
-        vec![("rnd_bonus[normalised error]".into(), self.last_bonus)]
+        vec![("rnd_bonus[normalised error]".into(), self.stats.last())]
     }
 }
 
@@ -250,9 +274,7 @@ pub struct Mpe {
     next: Vec<f32>,
     err: Vec<f32>,
     d_out: Vec<f32>,
-    bonus_sum: f64,
-    bonus_n: usize,
-    last_bonus: f64,
+    stats: BonusStats,
 }
 
 impl Mpe {
@@ -268,9 +290,7 @@ impl Mpe {
             next: Vec::new(),
             err: Vec::new(),
             d_out: Vec::new(),
-            bonus_sum: 0.0,
-            bonus_n: 0,
-            last_bonus: f64::NAN,
+            stats: BonusStats::default(),
             obs_dim,
             act_dim,
             cfg,
@@ -361,22 +381,13 @@ impl Explorer for Mpe {
     }
 
     fn observe_episode(&mut self, _episode: &Episode) {
-        self.last_bonus = if self.bonus_n > 0 {
-            self.bonus_sum / self.bonus_n as f64
-        } else {
-            f64::NAN
-        };
-        (self.bonus_sum, self.bonus_n) = (0.0, 0);
+        self.stats.close_episode();
     }
 
     fn bootstrap_bonus(&mut self, batch: &Batch, bonus: &mut [f32]) -> bool {
         let n = batch.size;
         self.bonus_of(&batch.states, &batch.actions, &batch.next_states, n, bonus);
-        for b in bonus[..n].iter_mut() {
-            self.bonus_sum += f64::from(*b);
-            *b *= self.cfg.scaling;
-        }
-        self.bonus_n += n;
+        self.stats.add_and_scale(&mut bonus[..n], self.cfg.scaling);
         true
     }
 
@@ -394,7 +405,7 @@ impl Explorer for Mpe {
     }
 
     fn episode_stats(&self) -> Vec<(String, f64)> {
-        vec![("mpe_bonus[error]".into(), self.last_bonus)]
+        vec![("mpe_bonus[error]".into(), self.stats.last())]
     }
 }
 

@@ -217,8 +217,11 @@ pub struct Td3 {
     c2: Net,
     pi: Net,
     noise_rng: Rng,
-    work: Work,
-    one: Work,
+    /// The update's buffers (taken out while an update runs, so the helpers can
+    /// borrow the agent; never reallocated below the batch capacity).
+    work: Option<Work>,
+    /// The action's buffers (one state).
+    one: Option<Work>,
     /// Gradient of the critic's parameters in the actor's pass (not used).
     scratch: Vec<f32>,
     updates: u64,
@@ -256,8 +259,8 @@ impl Td3 {
         let c2 = Net::new(&critic, &mut rng, cfg.lr_critic);
         let pi = Net::new(&actor, &mut rng, cfg.lr_actor);
         Ok(Td3 {
-            work: Work::new(&critic, &actor, cfg.batch_size, s, a),
-            one: Work::new(&critic, &actor, 1, s, a),
+            work: Some(Work::new(&critic, &actor, cfg.batch_size, s, a)),
+            one: Some(Work::new(&critic, &actor, 1, s, a)),
             noise_rng: crate::rng::stream(cfg.seed, "td3-target-noise"),
             scratch: vec![0.0; c1.p.len()],
             critic,
@@ -305,10 +308,14 @@ impl Td3 {
         }
     }
 
-    fn ensure_capacity(&mut self, n: usize) {
-        if n > self.work.cap {
-            let (s, a) = (self.cfg.obs_dim, self.cfg.act_dim);
-            self.work = Work::new(&self.critic, &self.actor, n, s, a);
+    /// The update's buffers, grown once for a larger batch than configured.
+    fn take_work(&mut self, n: usize) -> Work {
+        match self.work.take() {
+            Some(w) if w.cap >= n => w,
+            _ => {
+                let (s, a) = (self.cfg.obs_dim, self.cfg.act_dim);
+                Work::new(&self.critic, &self.actor, n, s, a)
+            }
         }
     }
 
@@ -335,17 +342,15 @@ impl Td3 {
         if n == 0 {
             return UpdateStats::default();
         }
-        self.ensure_capacity(n);
         let (s, a) = (self.cfg.obs_dim, self.cfg.act_dim);
         assert_eq!((batch.obs_dim, batch.act_dim), (s, a), "batch dimensions");
-        let mut w = std::mem::replace(
-            &mut self.work,
-            Work::new(&self.critic, &self.actor, 0, s, a),
-        );
-        let cfg = self.cfg.clone();
+        let mut w = self.take_work(n);
+        let c = &self.cfg;
+        let (clip, gamma, tau) = (c.reward_clip, c.gamma, c.tau);
+        let (policy_noise, noise_clip) = (c.policy_noise, c.noise_clip);
         // 1. Rewards and bonus.
         for (r, &b) in w.rewards[..n].iter_mut().zip(&batch.rewards[..n]) {
-            *r = b.clamp(-cfg.reward_clip, cfg.reward_clip);
+            *r = b.clamp(-clip, clip);
         }
         explorer.shape_rewards(batch, &mut w.rewards[..n]);
         w.bonus[..n].fill(0.0);
@@ -354,9 +359,9 @@ impl Td3 {
         let next = &batch.next_states[..n * s];
         self.actions(Which::Target, next, n, &mut w);
         for (i, v) in w.act[..n * a].iter_mut().enumerate() {
-            let noise = (crate::rng::normal(&mut self.noise_rng) as f32 * cfg.policy_noise)
-                .clamp(-cfg.noise_clip, cfg.noise_clip);
-            let b = cfg.action_bound[i % a];
+            let noise = (crate::rng::normal(&mut self.noise_rng) as f32 * policy_noise)
+                .clamp(-noise_clip, noise_clip);
+            let b = self.cfg.action_bound[i % a];
             *v = (*v + noise).clamp(-b, b);
         }
         let mut sa = std::mem::take(&mut w.sa);
@@ -383,7 +388,7 @@ impl Td3 {
         }
         for j in 0..n {
             let v = w.y[j] + if has_bonus { w.bonus[j] } else { 0.0 };
-            w.y[j] = w.rewards[j] + cfg.gamma * (1.0 - batch.terminals[j]) * v;
+            w.y[j] = w.rewards[j] + gamma * (1.0 - batch.terminals[j]) * v;
         }
         // 3. Critics at (s, a).
         let states = &batch.states[..n * s];
@@ -420,10 +425,10 @@ impl Td3 {
         self.pi.opt.step(&mut self.pi.p, &self.pi.g);
         // Polyak averaging of every target.
         for net in [&mut self.c1, &mut self.c2, &mut self.pi] {
-            crate::nn::polyak(&mut net.t, &net.p, cfg.tau);
+            crate::nn::polyak(&mut net.t, &net.p, tau);
         }
         self.updates += 1;
-        self.work = w;
+        self.work = Some(w);
         // 5. Explorer training.
         explorer.train(batch);
         UpdateStats {
@@ -488,11 +493,13 @@ impl Agent for Td3 {
     ) {
         assert_eq!(obs.len(), self.cfg.obs_dim, "observation length");
         let d = self.cfg.act_dim;
-        let mut one =
-            std::mem::replace(&mut self.one, Work::new(&self.critic, &self.actor, 0, 0, 0));
+        let mut one = self
+            .one
+            .take()
+            .expect("the action buffers are back after each act");
         self.actions(Which::Online, obs, 1, &mut one);
         action.copy_from_slice(&one.act[..d]);
-        self.one = one;
+        self.one = Some(one);
     }
 
     fn update(&mut self, batch: &Batch, explorer: &mut dyn Explorer) -> UpdateStats {

@@ -37,10 +37,7 @@ fn the_actor_gradient_flows_through_the_critic_and_matches_finite_differences() 
     let mut agent = Td3::try_new(tiny(3)).unwrap();
     let b = batch(1, 6, false);
     let states = b.states.clone();
-    let mut w = std::mem::replace(
-        &mut agent.work,
-        Work::new(&agent.critic, &agent.actor, 0, 3, 2),
-    );
+    let mut w = agent.work.take().unwrap();
     agent.actor_gradient(&states, 6, &mut w);
     let analytic = agent.pi.g.clone();
     let p0: Vec<f64> = agent.pi.p.iter().map(|&v| f64::from(v)).collect();
@@ -141,7 +138,7 @@ fn targets_bootstrap_the_explorers_value_at_the_next_state_and_target_action() {
         ex.actions, target_actions,
         "no noise: exactly the target actor's action"
     );
-    for (j, &y) in agent.work.y[..6].iter().enumerate() {
+    for (j, &y) in agent.work.as_ref().unwrap().y[..6].iter().enumerate() {
         let r = b.rewards[j].clamp(-20.0, 20.0);
         let want = if j == 1 { r } else { r + 0.99 * 7.0 };
         assert!((y - want).abs() < 1e-5, "target {j}: {y} vs {want}");
