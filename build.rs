@@ -10,10 +10,20 @@ use std::path::PathBuf;
 fn main() {
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
+    println!("cargo:rerun-if-env-changed=DOIE_REQUIRE_DM_CONTROL");
+    println!("cargo::rustc-check-cfg=cfg(doie_dm_control)");
     if std::env::var_os("CARGO_FEATURE_MUJOCO").is_none() {
         return;
     }
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").expect("set by cargo"));
+    // The dm_control agreement test runs when `.venv` exists (else it is reported as
+    // ignored) or when DOIE_REQUIRE_DM_CONTROL asks for it (CI: then a missing `.venv`
+    // fails it instead of hiding it).
+    let python = manifest.join(".venv").join("bin").join("python");
+    println!("cargo:rerun-if-changed={}", python.display());
+    if python.exists() || std::env::var_os("DOIE_REQUIRE_DM_CONTROL").is_some() {
+        println!("cargo:rustc-cfg=doie_dm_control");
+    }
     // `.cargo/config.toml` sets MUJOCO_DYNAMIC_LINK_DIR to this folder (absolute).
     let dir = std::env::var_os("MUJOCO_DYNAMIC_LINK_DIR")
         .map(PathBuf::from)

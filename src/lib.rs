@@ -40,6 +40,7 @@ pub mod experiment;
 pub mod explore;
 pub mod metrics;
 pub mod nn;
+pub mod persist;
 pub mod plot;
 pub mod replay;
 pub mod report;

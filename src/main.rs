@@ -5,8 +5,8 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use doie::experiment::presets::Profile;
 use doie::experiment::rollout::{rollout, RolloutRequest};
-use doie::experiment::sweep::{self, PlannedRun, SweepRequest};
-use doie::experiment::{listing, train_command, SettingsRequest, TrainRequest};
+use doie::experiment::sweep::{self, SweepRequest};
+use doie::experiment::{interrupt, listing, train_command, SettingsRequest, TrainRequest};
 use doie::explore::knownness::io::{inspect_to_csv, InspectSource};
 use doie::explore::knownness::Kernel;
 use doie::plot::{draw_folder, PlotOptions};
@@ -75,6 +75,9 @@ struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Continue the interrupted run in this folder from its checkpoint (its own settings).
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["task", "method", "seed", "config", "force", "episodes", "set", "profile", "agent", "out"])]
+    resume: Option<PathBuf>,
 }
 
 /// Flags of `train` and `sweep`.
@@ -196,9 +199,14 @@ struct PlotArgs {
 }
 
 fn main() {
-    if let Err(e) = dispatch(Cli::parse().command) {
+    let command = Cli::parse().command;
+    if matches!(command, Command::Train(_) | Command::Sweep(_)) {
+        interrupt::install();
+    }
+    if let Err(e) = dispatch(command) {
         eprintln!("error: {e:#}");
-        std::process::exit(2);
+        // Stopped by a signal: the shell's convention, 128 + the signal.
+        std::process::exit(interrupt::requested().map_or(2, |s| 128 + s));
     }
 }
 
@@ -221,6 +229,7 @@ fn dispatch(command: Command) -> Result<()> {
                 out: a.c.out,
                 force: a.force,
                 quiet: a.quiet,
+                resume: a.resume,
             };
             let path = train_command(&req, &mut log).map_err(|e| anyhow::anyhow!(e))?;
             writeln!(out, "{}", path.display())?;
@@ -251,7 +260,7 @@ fn dispatch(command: Command) -> Result<()> {
                 slurm_time: a.slurm_time,
                 slurm_mem: a.slurm_mem,
             };
-            sweep::execute(&req, &exe, |r| train_args(&req, r), &mut log)?;
+            sweep::execute(&req, &exe, &mut log)?;
         }
         Command::Report(a) => {
             let (text, skipped) = report_text(&a.runs, a.column.as_deref(), a.every as usize)?;
@@ -277,23 +286,4 @@ fn dispatch(command: Command) -> Result<()> {
     }
     out.flush()?;
     Ok(())
-}
-
-/// The `doie train` arguments of one run of a sweep (the flags are the ones above).
-fn train_args(a: &SweepRequest, r: &PlannedRun) -> Vec<String> {
-    let mut pairs = vec![("--task", r.task.clone()), ("--method", r.method.clone())];
-    pairs.extend([
-        ("--seed", r.seed.to_string()),
-        ("--profile", a.profile.to_string()),
-    ]);
-    pairs.push(("--out", a.out.display().to_string()));
-    pairs.extend(a.agent.iter().map(|x| ("--agent", x.clone())));
-    pairs.extend(a.episodes.iter().map(|e| ("--episodes", e.to_string())));
-    pairs.extend(a.overrides.iter().map(|s| ("--set", s.clone())));
-    let flags = pairs.into_iter().flat_map(|(f, x)| [f.to_string(), x]);
-    ["train", "--quiet"]
-        .map(String::from)
-        .into_iter()
-        .chain(flags)
-        .collect()
 }

@@ -4,6 +4,8 @@
 //! Everything the learner sees is `f32`, row-major: a batch of `n` states of dimension
 //! `s` is one slice of `n * s` values.
 
+use crate::persist::{invalid, Decoder, Encoder};
+
 /// The transitions of one finished episode, row-major `f32`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Episode {
@@ -194,6 +196,54 @@ impl ReplayBuffer {
         }
         self.next = (self.next + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
+    }
+
+    /// Writes the buffer (its contents and the position of the next write) for a
+    /// checkpoint.
+    pub fn save_state(&self, out: &mut Encoder) {
+        for v in [
+            self.capacity,
+            self.obs_dim,
+            self.act_dim,
+            self.len,
+            self.next,
+        ] {
+            out.usize(v);
+        }
+        for x in [
+            &self.states,
+            &self.actions,
+            &self.rewards,
+            &self.next_states,
+            &self.terminals,
+        ] {
+            out.f32s(x);
+        }
+    }
+
+    /// Restores what [`ReplayBuffer::save_state`] wrote into a buffer of the same
+    /// capacity and dimensions; changes nothing on error.
+    pub fn load_state(&mut self, inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        inp.expect_usize("the replay capacity", self.capacity)?;
+        inp.expect_usize("the state dimension", self.obs_dim)?;
+        inp.expect_usize("the action dimension", self.act_dim)?;
+        let (len, next) = (inp.usize()?, inp.usize()?);
+        if len > self.capacity || next >= self.capacity || (len < self.capacity && next != len) {
+            return Err(invalid(format!(
+                "the replay section holds {len} transitions with the next write at {next}, for a capacity of {}",
+                self.capacity
+            )));
+        }
+        let (o, d) = (self.obs_dim, self.act_dim);
+        let states = inp.f32s_of("the replay states", len * o)?;
+        let actions = inp.f32s_of("the replay actions", len * d)?;
+        let rewards = inp.f32s_of("the replay rewards", len)?;
+        let next_states = inp.f32s_of("the replay next states", len * o)?;
+        let terminals = inp.f32s_of("the replay terminal flags", len)?;
+        (self.len, self.next) = (len, next);
+        (self.states, self.actions, self.rewards) = (states, actions, rewards);
+        (self.next_states, self.terminals) = (next_states, terminals);
+        Ok(())
     }
 
     /// Adds every transition of an episode.

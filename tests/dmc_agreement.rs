@@ -10,8 +10,9 @@
 //! twice through `make_env`'s frame skip (100 agent steps), and 200 steps from a state
 //! in the rewarding region (so that non-zero rewards are compared too).
 //!
-//! Without `.venv` the test is skipped with a loud message (set
-//! `DOIE_REQUIRE_DM_CONTROL=1` to make that a failure).
+//! Without `.venv` the test is reported as ignored (the build script sets the
+//! `doie_dm_control` cfg only when `.venv` exists); with `DOIE_REQUIRE_DM_CONTROL=1` (as
+//! in CI) it always runs, and a missing `.venv` fails it.
 #![cfg(feature = "mujoco")]
 
 use std::path::PathBuf;
@@ -40,23 +41,16 @@ const REWARDING_STARTS: [(&[f64], &[f64]); 4] = [
     (&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0873, 0.0], &[0.0; 7]),
 ];
 
-fn venv_python() -> Option<PathBuf> {
+/// The `.venv` Python; a missing one fails the test (it runs only when `.venv` existed
+/// at build time, or when CI requires it).
+fn venv_python() -> PathBuf {
     let py = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(".venv/bin/python");
-    if py.exists() {
-        return Some(py);
-    }
-    let msg = format!(
-        "\n\n************************************************************************\n\
-         dmc_agreement SKIPPED: {} not found.\n\
-         Run `scripts/setup-mujoco` to create it (dm-control==1.0.50, mujoco==3.17.0).\n\
-         ************************************************************************\n",
+    assert!(
+        py.exists(),
+        "dmc_agreement: {} not found. Run `scripts/setup-mujoco` to create it (dm-control==1.0.50, mujoco==3.17.0).",
         py.display()
     );
-    if std::env::var_os("DOIE_REQUIRE_DM_CONTROL").is_some() {
-        panic!("{msg}");
-    }
-    eprintln!("{msg}");
-    None
+    py
 }
 
 fn floats(v: &Value) -> Vec<f64> {
@@ -141,10 +135,12 @@ fn replay(name: &str, run: &Value) -> (f64, f64, f64, usize) {
 }
 
 #[test]
+#[cfg_attr(
+    not(doie_dm_control),
+    ignore = "needs .venv with dm_control: run scripts/setup-mujoco"
+)]
 fn tasks_agree_with_dm_control() {
-    let Some(python) = venv_python() else {
-        return;
-    };
+    let python = venv_python();
     let mut jobs = Vec::new();
     for (i, (_, domain, task)) in TASKS.iter().enumerate() {
         let i = i as u64;

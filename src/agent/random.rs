@@ -46,11 +46,20 @@ impl Agent for RandomAgent {
         false
     }
 
-    fn save(&self, _w: &mut dyn std::io::Write) -> std::io::Result<()> {
-        Ok(())
+    /// The random stream's position (all a random agent has).
+    fn save(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        let mut e = crate::persist::Encoder::new();
+        e.rng(&self.rng);
+        w.write_all(&e.into_bytes())
     }
 
-    fn load(&mut self, _r: &mut dyn std::io::Read) -> std::io::Result<()> {
+    fn load(&mut self, r: &mut dyn std::io::Read) -> std::io::Result<()> {
+        let mut b = Vec::new();
+        r.read_to_end(&mut b)?;
+        let mut d = crate::persist::Decoder::new(&b, "the random agent's checkpoint");
+        let rng = d.rng()?;
+        d.finish()?;
+        self.rng = rng;
         Ok(())
     }
 }

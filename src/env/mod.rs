@@ -6,6 +6,8 @@
 //! only. Tasks do not count steps themselves: the [`wrappers::TimeLimit`] wrapper does.
 //! [`make_env`] builds a task with its wrappers from [`TaskOptions`].
 
+use crate::persist::{Decoder, Encoder};
+
 pub mod mountain_car;
 pub mod point_maze;
 pub mod wrappers;
@@ -126,6 +128,13 @@ pub trait Env: Send {
     /// position, speed; MuJoCo: qpos then qvel) as the start of a new episode, and
     /// returns the observation there.
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f64>, EnvError>;
+    /// Writes what carries over from one episode to the next (the random stream of
+    /// the start states), for a checkpoint taken between episodes. Wrappers forward it.
+    fn save_state(&self, _out: &mut Encoder) {}
+    /// Restores what [`Env::save_state`] wrote.
+    fn load_state(&mut self, _inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        Ok(())
+    }
 }
 
 impl<E: Env + ?Sized> Env for Box<E> {
@@ -140,6 +149,12 @@ impl<E: Env + ?Sized> Env for Box<E> {
     }
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f64>, EnvError> {
         (**self).set_state(state)
+    }
+    fn save_state(&self, out: &mut Encoder) {
+        (**self).save_state(out)
+    }
+    fn load_state(&mut self, inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        (**self).load_state(inp)
     }
 }
 

@@ -93,6 +93,14 @@ impl Env for MountainCar {
         &self.spec
     }
 
+    fn save_state(&self, out: &mut crate::persist::Encoder) {
+        out.rng(&self.rng);
+    }
+    fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
+        self.rng = inp.rng()?;
+        Ok(())
+    }
+
     fn reset(&mut self, seed: Option<u64>) -> Vec<f64> {
         if let Some(s) = seed {
             self.rng = seeded(s);

@@ -52,6 +52,12 @@ impl<E: Env> Env for TimeLimit<E> {
         self.t = 0;
         self.inner.set_state(state)
     }
+    fn save_state(&self, out: &mut crate::persist::Encoder) {
+        self.inner.save_state(out)
+    }
+    fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
+        self.inner.load_state(inp)
+    }
 }
 
 /// Repeats each action `skip` times; rewards are summed, the last observation is
@@ -96,6 +102,12 @@ impl<E: Env> Env for FrameSkip<E> {
     }
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f64>, EnvError> {
         self.inner.set_state(state)
+    }
+    fn save_state(&self, out: &mut crate::persist::Encoder) {
+        self.inner.save_state(out)
+    }
+    fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
+        self.inner.load_state(inp)
     }
 }
 

@@ -5,6 +5,7 @@
 //! seeds ([`sweep`]).
 
 pub mod build;
+pub mod interrupt;
 pub mod listing;
 pub mod presets;
 pub mod progress;
@@ -187,6 +188,54 @@ pub fn train_run(
     Ok((path, summary))
 }
 
+/// Continues the interrupted run in `dir` from its `checkpoint.bin`, under the
+/// settings of its `config.toml`, to the end of its schedule; the folder ends as an
+/// uninterrupted run's would. Fails, saying why, when the run finished, has no
+/// checkpoint yet, or its files disagree with the checkpoint.
+pub fn resume_run(dir: &Path, observer: &mut dyn Sink) -> Result<Summary, TrainError> {
+    let (trainer, mut run_dir) = reopen(dir)?;
+    let mut trainer = trainer;
+    trainer.run_into(&mut run_dir, observer)
+}
+
+/// The trainer and folder of an interrupted run, ready to continue.
+fn reopen(dir: &Path) -> Result<(Trainer, RunDir), TrainError> {
+    use crate::runs::{is_finished, load_run, Checkpoint, CHECKPOINT_FILE, CONFIG_FILE};
+    let bad = |reason: String| TrainError::Resume {
+        path: dir.display().to_string(),
+        reason,
+    };
+    if !dir.join(CONFIG_FILE).is_file() {
+        return Err(bad(format!("it is not a run folder (no {CONFIG_FILE})")));
+    }
+    if is_finished(dir) {
+        return Err(bad(
+            "the run finished (summary.json exists); start a new one with another --out or --seed"
+                .into(),
+        ));
+    }
+    let ck_path = dir.join(CHECKPOINT_FILE);
+    if !ck_path.is_file() {
+        return Err(bad(format!(
+            "it has no {CHECKPOINT_FILE} yet (the run stopped before its first checkpoint, run.checkpoint_every episodes in); start it again with --force"
+        )));
+    }
+    let settings = SettingsRequest {
+        config: Some(dir.join(CONFIG_FILE)),
+        ..SettingsRequest::default()
+    }
+    .resolve()
+    .map_err(|e| bad(e.to_string()))?;
+    let checkpoint = Checkpoint::read(&ck_path)?;
+    let episodes = checkpoint.episode as usize;
+    let mut data = load_run(dir)?;
+    data.rows.truncate(episodes);
+    let what = ck_path.display().to_string();
+    let trainer = Trainer::resume(settings.clone(), &checkpoint, data.rows, &what)?;
+    let run_dir = RunDir::reopen(dir, episodes, settings.run().save_visited)?;
+    Ok((trainer, run_dir))
+}
+
 /// What `doie train` is asked for.
 #[derive(Debug, Clone, Default)]
 pub struct TrainRequest {
@@ -198,6 +247,8 @@ pub struct TrainRequest {
     pub force: bool,
     /// No progress bar.
     pub quiet: bool,
+    /// Continue this interrupted run folder instead (the other fields are unused).
+    pub resume: Option<PathBuf>,
 }
 
 /// `doie train`: resolves the settings, trains with a progress bar and logs to
@@ -206,6 +257,25 @@ pub fn train_command(
     req: &TrainRequest,
     log: &mut dyn std::io::Write,
 ) -> Result<PathBuf, Box<dyn std::error::Error + Send + Sync>> {
+    if let Some(dir) = &req.resume {
+        let (mut trainer, mut run_dir) = reopen(dir)?;
+        let run = trainer.settings().run().clone();
+        writeln!(
+            log,
+            "doie: resuming {} / {} / seed {} in {} after episode {} of {}",
+            run.task,
+            run.method,
+            run.seed,
+            dir.display(),
+            trainer.episodes_done(),
+            run.episodes
+        )?;
+        let mut bar = progress::Progress::new(run.episodes as u64, req.quiet);
+        let summary = trainer.run_into(&mut run_dir, &mut bar)?;
+        bar.done();
+        writeln!(log, "doie: {}", crate::report::finished_line(&summary))?;
+        return Ok(dir.clone());
+    }
     let settings = req.settings.resolve()?;
     for note in settings.notes() {
         writeln!(log, "doie: note: {note}")?;

@@ -104,6 +104,8 @@ pub fn task_preset(s: &mut UncheckedSettings, task: Task, profile: Profile) {
             };
             run.episodes = 300;
             run.updates_per_episode = if paper { up } else { ur };
+            // Episodes of 1000 steps and updates take a minute or more: checkpoint often.
+            run.checkpoint_every = 5;
             // The release's `volume_counting_radius`.
             run.exploration_radius = match task {
                 Task::BallInCup => 0.4,
@@ -147,7 +149,9 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
             s.agent.kind = AgentKind::Random;
             e.kind = ExploreKind::None;
             s.run.updates_per_episode = 0;
+            // A random run takes a fraction of a second: nothing to resume.
             s.run.checkpoint = false;
+            s.run.checkpoint_every = 0;
         }
         Method::Doie => e.kind = ExploreKind::Doie,
         Method::DoieShaped => {

@@ -1,10 +1,15 @@
 //! Sweeps: many (task, method, seed) runs, either as parallel local processes (each run
 //! single-threaded, so `jobs` runs use `jobs` cores) or as a Slurm job array script.
 //!
-//! A sweep is a list of runs ([`plan`]); [`run_local`] runs them as child processes
-//! with at most `jobs` at a time, and [`slurm_script`] writes them as an array job.
-//! How a run becomes a command line is the caller's: the binary, which defines the
-//! flags, passes a function from a [`PlannedRun`] to its arguments.
+//! A sweep is a list of runs ([`plan`]); each becomes a `doie train` command line
+//! ([`train_args`]); [`run_local`] runs them as child processes with at most `jobs` at
+//! a time, and [`slurm_script`] writes them as an array job.
+//!
+//! Running a sweep again continues it: finished runs are skipped, interrupted ones
+//! resume from their checkpoint (`train --resume`), and one that stopped before its
+//! first checkpoint starts again (its folder kept aside). On SIGINT or SIGTERM the
+//! sweep starts no new run, passes the signal on to the running ones (each writes a
+//! checkpoint and stops) and waits for them.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -90,6 +95,35 @@ pub struct SweepRequest {
     pub slurm_mem: String,
 }
 
+/// The `doie train` arguments of a fresh run of the sweep.
+pub fn train_args(a: &SweepRequest, r: &PlannedRun) -> Vec<String> {
+    let mut pairs = vec![("--task", r.task.clone()), ("--method", r.method.clone())];
+    pairs.extend([
+        ("--seed", r.seed.to_string()),
+        ("--profile", a.profile.to_string()),
+    ]);
+    pairs.push(("--out", a.out.display().to_string()));
+    pairs.extend(a.agent.iter().map(|x| ("--agent", x.clone())));
+    pairs.extend(a.episodes.iter().map(|e| ("--episodes", e.to_string())));
+    pairs.extend(a.overrides.iter().map(|s| ("--set", s.clone())));
+    let flags = pairs.into_iter().flat_map(|(f, x)| [f.to_string(), x]);
+    ["train", "--quiet"]
+        .map(String::from)
+        .into_iter()
+        .chain(flags)
+        .collect()
+}
+
+/// The `doie train` arguments that continue the interrupted run in `dir`.
+pub fn resume_args(dir: &Path) -> Vec<String> {
+    vec![
+        "train".into(),
+        "--quiet".into(),
+        "--resume".into(),
+        dir.display().to_string(),
+    ]
+}
+
 /// Errors of a sweep.
 #[derive(Debug, thiserror::Error)]
 pub enum SweepError {
@@ -103,6 +137,16 @@ pub enum SweepError {
         path: String,
         /// The cause.
         source: std::io::Error,
+    },
+    /// A signal stopped the sweep.
+    #[error("{} stopped the sweep: {stopped} runs wrote a checkpoint and stopped, {not_started} did not start; run the same command again to continue", super::interrupt::name(*signal))]
+    Interrupted {
+        /// The signal.
+        signal: i32,
+        /// Runs that were running.
+        stopped: usize,
+        /// Runs that were waiting.
+        not_started: usize,
     },
     /// Some runs failed.
     #[error("{failed} of {total} runs failed")]
@@ -119,11 +163,11 @@ pub enum SweepError {
 pub fn execute(
     req: &SweepRequest,
     exe: &Path,
-    args: impl Fn(&PlannedRun) -> Vec<String>,
     log: &mut dyn std::io::Write,
 ) -> Result<(), SweepError> {
+    let args = |r: &PlannedRun| train_args(req, r);
     let seeds = parse_seeds(&req.seeds).map_err(SweepError::Invalid)?;
-    let mut runs = plan(&req.tasks, &req.methods, &seeds);
+    let runs = plan(&req.tasks, &req.methods, &seeds);
     // Every run's settings, checked before anything starts.
     let mut configs = Vec::with_capacity(runs.len());
     for r in &runs {
@@ -169,29 +213,47 @@ pub fn execute(
         return Ok(());
     }
     let planned = runs.len();
-    // A finished run is skipped when it ran these settings; one that ran others is an
-    // error (it would be reported as this sweep's).
+    // A run whose folder exists continues when it ran these settings: skipped when it
+    // finished, resumed from its checkpoint, or started again (folder kept aside) when
+    // it has none. One that ran other settings is an error (it would be reported as
+    // this sweep's).
     let mut keep = Vec::with_capacity(runs.len());
+    let (mut resumed, mut restarted) = (0, 0);
     for (r, (cfg, label)) in runs.into_iter().zip(&configs) {
         let dir = crate::runs::run_path(&req.out, &r.task, label, r.seed);
-        if !crate::runs::is_finished(&dir) {
-            keep.push(r);
+        if !dir.exists() {
+            let a = args(&r);
+            keep.push((r, a));
             continue;
         }
+        let finished = crate::runs::is_finished(&dir);
         let old = std::fs::read_to_string(dir.join(crate::runs::CONFIG_FILE)).unwrap_or_default();
         if old != *cfg {
             return Err(SweepError::Invalid(format!(
-                "{} finished with other settings than this sweep's (its config.toml differs); choose another --out",
-                dir.display()
+                "{} {} with other settings than this sweep's (its config.toml differs); choose another --out",
+                dir.display(),
+                if finished { "finished" } else { "ran" }
             )));
         }
+        if finished {
+            continue;
+        }
+        if dir.join(crate::runs::CHECKPOINT_FILE).is_file() {
+            resumed += 1;
+            keep.push((r, resume_args(&dir)));
+        } else {
+            restarted += 1;
+            let mut a = args(&r);
+            a.push("--force".into());
+            keep.push((r, a));
+        }
     }
-    runs = keep;
-    if runs.len() < planned {
+    let runs = keep;
+    let skipped = planned - runs.len();
+    if skipped + resumed + restarted > 0 {
         let _ = writeln!(
             log,
-            "doie: {} of {planned} runs already finished in {}: skipped",
-            planned - runs.len(),
+            "doie: in {}: {skipped} of {planned} runs finished (skipped), {resumed} resume from their checkpoint, {restarted} stopped before their first checkpoint and start again (old folders kept as *.replaced-*)",
             req.out.display()
         );
     }
@@ -202,7 +264,7 @@ pub fn execute(
         req.jobs,
         req.out.display()
     );
-    let outcomes = run_local(exe, &runs, req.jobs, args, |o, i, n| {
+    let outcomes = run_local(exe, &runs, req.jobs, |o, i, n| {
         let status = if o.ok { "ok" } else { "FAILED" };
         let r = &o.run;
         let _ = writeln!(
@@ -211,6 +273,13 @@ pub fn execute(
             r.task, r.method, r.seed, o.message
         );
     });
+    if let Some(signal) = super::interrupt::requested() {
+        return Err(SweepError::Interrupted {
+            signal,
+            stopped: outcomes.iter().filter(|o| o.started && !o.ok).count(),
+            not_started: runs.len() - outcomes.len(),
+        });
+    }
     let failed = outcomes.iter().filter(|o| !o.ok).count();
     if failed > 0 {
         return Err(SweepError::Failed {
@@ -259,37 +328,51 @@ pub struct RunOutcome {
     pub run: PlannedRun,
     /// Whether it exited successfully.
     pub ok: bool,
+    /// Whether it started.
+    pub started: bool,
     /// Its stderr's last line (the error, when it failed).
     pub message: String,
 }
 
-/// Runs the planned runs as child processes `exe args(run)`, at most `jobs` at a
-/// time; `on_done` is called as each finishes.
+/// Runs each `(run, arguments)` as a child process `exe arguments`, at most `jobs` at
+/// a time; `on_done` is called as each finishes. Each child runs in its own process
+/// group, so a terminal's Ctrl-C reaches the sweep only: once
+/// [`super::interrupt::requested`] is set, no new run starts and the signal is passed
+/// on once to each running one.
 pub fn run_local(
     exe: &Path,
-    runs: &[PlannedRun],
+    runs: &[(PlannedRun, Vec<String>)],
     jobs: usize,
-    args: impl Fn(&PlannedRun) -> Vec<String>,
     mut on_done: impl FnMut(&RunOutcome, usize, usize),
 ) -> Vec<RunOutcome> {
+    use super::interrupt;
     let jobs = jobs.max(1);
     let mut pending = runs.iter().cloned();
     let mut active: Vec<(PlannedRun, std::process::Child)> = Vec::new();
     let mut done = Vec::new();
+    let mut forwarded = false;
     loop {
-        while active.len() < jobs {
-            let Some(r) = pending.next() else { break };
-            match Command::new(exe)
-                .args(args(&r))
-                .stdout(Stdio::null())
-                .stderr(Stdio::piped())
-                .spawn()
-            {
+        if let (Some(sig), false) = (interrupt::requested(), forwarded) {
+            for (_, c) in &active {
+                interrupt::forward(c.id(), sig);
+            }
+            forwarded = true;
+        }
+        while active.len() < jobs && interrupt::requested().is_none() {
+            let Some((r, args)) = pending.next() else {
+                break;
+            };
+            let mut cmd = Command::new(exe);
+            cmd.args(&args).stdout(Stdio::null()).stderr(Stdio::piped());
+            #[cfg(unix)]
+            std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+            match cmd.spawn() {
                 Ok(c) => active.push((r, c)),
                 Err(e) => {
                     let o = RunOutcome {
                         run: r,
                         ok: false,
+                        started: false,
                         message: format!("could not start: {e}"),
                     };
                     on_done(&o, done.len() + 1, runs.len());
@@ -321,6 +404,7 @@ pub fn run_local(
                 let o = RunOutcome {
                     run: r,
                     ok,
+                    started: true,
                     message,
                 };
                 on_done(&o, done.len() + 1, runs.len());

@@ -15,6 +15,7 @@ use std::collections::HashMap;
 use super::knownness::ScalingMode;
 use super::prediction::BonusStats;
 use super::{Candidates, Explorer, Phase};
+use crate::persist::{Decoder, Encoder};
 use crate::replay::{Batch, Episode};
 
 /// Settings of the count explorer.
@@ -124,6 +125,40 @@ impl Counts {
             *self.counts.entry(self.key.clone()).or_insert(0) += 1;
         }
         self.points = all;
+    }
+
+    /// Writes the observed points and ranges for a checkpoint (the counts follow from
+    /// them).
+    pub fn save_state(&self, out: &mut Encoder) {
+        out.usize(self.dim);
+        out.f32s(&self.points);
+        out.f64s(&self.lo);
+        out.f64s(&self.hi);
+    }
+
+    /// Restores what [`Counts::save_state`] wrote and counts the points again under
+    /// the restored ranges (the counts an uninterrupted run holds: every point counted
+    /// in the cells of the current ranges).
+    pub fn load_state(&mut self, inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        inp.expect_usize("the count dimension", self.dim)?;
+        let points = inp.f32s()?;
+        if points.len() % self.dim.max(1) != 0 {
+            return Err(crate::persist::invalid(format!(
+                "the counts hold {} values, not a multiple of their dimension {}",
+                points.len(),
+                self.dim
+            )));
+        }
+        let lo = inp.f64s_of("the count minima", self.dim)?;
+        let hi = inp.f64s_of("the count maxima", self.dim)?;
+        (self.lo, self.hi) = (lo, hi);
+        self.counts.clear();
+        for x in points.chunks_exact(self.dim) {
+            self.fill_key(x);
+            *self.counts.entry(self.key.clone()).or_insert(0) += 1;
+        }
+        self.points = points;
+        Ok(())
     }
 
     /// `N(x) + 0.01`: the count of `x`'s cell (0 during the warm-up) plus the release's
@@ -257,6 +292,16 @@ impl Explorer for Opiq {
             ("count_cells[cells]".into(), self.counts.cells() as f64),
             ("count_bonus[reward]".into(), self.stats.last()),
         ]
+    }
+
+    fn save_state(&self, out: &mut Encoder) {
+        self.counts.save_state(out);
+        self.stats.save_state(out);
+    }
+
+    fn load_state(&mut self, inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        self.counts.load_state(inp)?;
+        self.stats.load_state(inp)
     }
 }
 

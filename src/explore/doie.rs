@@ -175,6 +175,14 @@ impl Explorer for DoieExplorer {
     fn save(&self, dir: &Path) -> std::io::Result<()> {
         io::save(&self.knownness, dir)
     }
+
+    fn save_state(&self, out: &mut crate::persist::Encoder) {
+        self.knownness.save_state(out);
+    }
+
+    fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
+        self.knownness.load_state(inp)
+    }
 }
 
 #[cfg(test)]

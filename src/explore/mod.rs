@@ -26,6 +26,7 @@ pub mod prediction;
 pub mod q_max;
 pub mod reward_shaping;
 
+use crate::persist::{Decoder, Encoder};
 use crate::replay::{Batch, Episode};
 
 /// Where optimistic values are asked for.
@@ -112,6 +113,18 @@ pub trait Explorer: Send {
     /// Saves whatever a later inspection needs (e.g. the covering set and its scaling)
     /// into the run folder at the end of a run.
     fn save(&self, _dir: &std::path::Path) -> std::io::Result<()> {
+        Ok(())
+    }
+
+    /// Writes everything the method learned or counted so far (models, optimisers,
+    /// running statistics, covering sets, counts), for a checkpoint taken between
+    /// episodes. A method with such state must write it: a resumed run must continue
+    /// exactly as an uninterrupted one (the resume tests check every method).
+    fn save_state(&self, _out: &mut Encoder) {}
+
+    /// Restores what [`Explorer::save_state`] wrote, for an explorer built from the
+    /// same settings.
+    fn load_state(&mut self, _inp: &mut Decoder<'_>) -> std::io::Result<()> {
         Ok(())
     }
 }

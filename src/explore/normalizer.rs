@@ -16,6 +16,22 @@ pub struct RunningMeanStd {
 }
 
 impl RunningMeanStd {
+    /// Writes the statistics for a checkpoint.
+    pub fn save_state(&self, out: &mut crate::persist::Encoder) {
+        out.f64s(&self.mean);
+        out.f64s(&self.var);
+        out.f64(self.count);
+    }
+
+    /// Restores what [`RunningMeanStd::save_state`] wrote, for the same column count.
+    pub fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
+        let mean = inp.f64s_of("the running means", self.mean.len())?;
+        let var = inp.f64s_of("the running variances", self.var.len())?;
+        let count = inp.f64()?;
+        (self.mean, self.var, self.count) = (mean, var, count);
+        Ok(())
+    }
+
     /// Statistics over `cols` columns.
     pub fn new(cols: usize) -> Self {
         RunningMeanStd {

@@ -17,6 +17,7 @@
 use super::normalizer::RunningMeanStd;
 use super::Explorer;
 use crate::nn::{init, Activation, Adam, Mlp, MlpWork};
+use crate::persist::{Decoder, Encoder};
 use crate::replay::{Batch, Episode};
 use crate::rng::Rng;
 
@@ -63,6 +64,18 @@ impl Predictor {
         }
     }
 
+    fn save_state(&self, out: &mut Encoder) {
+        out.f32s(&self.params);
+        self.opt.save_state(out);
+    }
+
+    fn load_state(&mut self, inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        let params = inp.f32s_of("the predictor's parameters", self.params.len())?;
+        self.opt.load_state(inp)?;
+        self.params = params;
+        Ok(())
+    }
+
     fn ensure(&mut self, n: usize) {
         if self.work.capacity() < n {
             self.work = self.net.work(n);
@@ -80,6 +93,25 @@ pub struct BonusStats {
 }
 
 impl BonusStats {
+    /// Writes the running sums and the last episode's mean for a checkpoint.
+    pub fn save_state(&self, out: &mut Encoder) {
+        out.f64(self.sum);
+        out.usize(self.n);
+        out.bool(self.last.is_some());
+        out.f64(self.last.unwrap_or(0.0));
+    }
+
+    /// Restores what [`BonusStats::save_state`] wrote.
+    pub fn load_state(&mut self, inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        let (sum, n, some, last) = (inp.f64()?, inp.usize()?, inp.bool()?, inp.f64()?);
+        *self = BonusStats {
+            sum,
+            n,
+            last: some.then_some(last),
+        };
+        Ok(())
+    }
+
     /// Adds the unscaled `bonus` values, then multiplies them by `scaling` in place.
     pub fn add_and_scale(&mut self, bonus: &mut [f32], scaling: f32) {
         for b in bonus.iter_mut() {
@@ -259,6 +291,20 @@ impl Explorer for Rnd {
     fn episode_stats(&self) -> Vec<(String, f64)> {
         vec![("rnd_bonus[normalised error]".into(), self.stats.last())]
     }
+
+    fn save_state(&self, out: &mut Encoder) {
+        out.f32s(&self.target_params);
+        self.predictor.save_state(out);
+        self.norm.save_state(out);
+        self.stats.save_state(out);
+    }
+
+    fn load_state(&mut self, inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        self.target_params = inp.f32s_of("RND's target network", self.target_params.len())?;
+        self.predictor.load_state(inp)?;
+        self.norm.load_state(inp)?;
+        self.stats.load_state(inp)
+    }
 }
 
 /// Model prediction error.
@@ -406,6 +452,18 @@ impl Explorer for Mpe {
 
     fn episode_stats(&self) -> Vec<(String, f64)> {
         vec![("mpe_bonus[error]".into(), self.stats.last())]
+    }
+
+    fn save_state(&self, out: &mut Encoder) {
+        self.model.save_state(out);
+        self.norm.save_state(out);
+        self.stats.save_state(out);
+    }
+
+    fn load_state(&mut self, inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        self.model.load_state(inp)?;
+        self.norm.load_state(inp)?;
+        self.stats.load_state(inp)
     }
 }
 

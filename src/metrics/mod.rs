@@ -11,6 +11,7 @@ pub use summary::Summary;
 
 use crate::env::FloorPlan;
 use crate::explore::knownness::{CoveringSet, IndexKind, Scaling};
+use crate::persist::{Decoder, Encoder};
 use crate::replay::Episode;
 
 /// What the training loop reports to after each episode (the run folder, a progress
@@ -110,6 +111,27 @@ impl CoverageGrid {
     pub fn total(&self) -> usize {
         self.n * self.n
     }
+
+    /// Writes the visited cells for a checkpoint.
+    pub fn save_state(&self, out: &mut Encoder) {
+        out.usize(self.n);
+        let bits: Vec<u8> = self.visited.iter().map(|&v| u8::from(v)).collect();
+        out.bytes(&bits);
+    }
+
+    /// Restores what [`CoverageGrid::save_state`] wrote into a grid of the same side.
+    pub fn load_state(&mut self, inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        inp.expect_usize("the coverage grid's side", self.n)?;
+        let bits = inp.bytes()?;
+        if bits.len() != self.visited.len() || bits.iter().any(|&b| b > 1) {
+            return Err(crate::persist::invalid(
+                "the coverage grid's cells are malformed",
+            ));
+        }
+        self.visited = bits.iter().map(|&b| b == 1).collect();
+        self.count = self.visited.iter().filter(|&&v| v).count();
+        Ok(())
+    }
 }
 
 /// An epsilon-cover of visited states in a scaled state space (`x -> scale * x`):
@@ -149,6 +171,16 @@ impl StateCover {
     /// The radius.
     pub fn radius(&self) -> f64 {
         self.radius
+    }
+
+    /// Writes the cover for a checkpoint.
+    pub fn save_state(&self, out: &mut Encoder) {
+        self.set.save_state(out);
+    }
+
+    /// Restores what [`StateCover::save_state`] wrote.
+    pub fn load_state(&mut self, inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        self.set.load_state(inp)
     }
 }
 

@@ -8,7 +8,7 @@
 //! | `spec.json` | the task's [`EnvSpec`](crate::env::EnvSpec): dimensions, bounds, floor plan |
 //! | `metrics.csv` | one row per episode, header with units, flushed every episode |
 //! | `visited.csv` | every visited training state: `episode,step,obs_0..` |
-//! | `checkpoint.bin` | the agent's parameters at the end |
+//! | `checkpoint.bin` | the whole run's state after the last checkpointed episode ([`checkpoint`]) |
 //! | explorer files | e.g. DOIE's `covering_set.csv` and `knownness.json` |
 //! | `summary.json` | written last: its presence marks a finished run |
 //!
@@ -16,10 +16,12 @@
 //! (finished or not); with `force` the old folder is kept, renamed to
 //! `<name>.replaced-<unix seconds>`, so no data is lost.
 
+pub mod checkpoint;
 pub(crate) mod layout;
 mod reader;
 mod writer;
 
+pub use checkpoint::Checkpoint;
 pub use layout::{
     is_finished, label, run_path, RunDirError, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE,
     SPEC_FILE, SUMMARY_FILE, VISITED_FILE,

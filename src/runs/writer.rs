@@ -6,6 +6,7 @@ use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use super::checkpoint::{write_atomic, Checkpoint};
 use super::layout::{io_err, is_finished, RunDirError, CHECKPOINT_FILE, CONFIG_FILE};
 use super::layout::{METRICS_FILE, SPEC_FILE, SUMMARY_FILE, VISITED_FILE};
 use crate::env::EnvSpec;
@@ -77,15 +78,52 @@ impl RunDir {
         &self.path
     }
 
-    /// Writes `checkpoint.bin` with `write`.
-    pub fn write_checkpoint(
-        &self,
-        write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-    ) -> Result<(), RunDirError> {
-        let p = self.path.join(CHECKPOINT_FILE);
-        let mut f = BufWriter::new(File::create(&p).map_err(io_err(&p))?);
-        write(&mut f).map_err(io_err(&p))?;
-        f.flush().map_err(io_err(&p))
+    /// Reopens the folder of an interrupted run to continue after `episodes` episodes:
+    /// `metrics.csv` keeps its header and first `episodes` rows and `visited.csv` the
+    /// states of those episodes (what a kill after the checkpoint added is cut, so
+    /// the files end as an uninterrupted run's would); both then take new rows.
+    pub fn reopen(path: &Path, episodes: usize, save_visited: bool) -> Result<RunDir, RunDirError> {
+        let m = path.join(METRICS_FILE);
+        let keep = kept_prefix(&m, |i, _| i <= episodes, episodes + 1)?;
+        let metrics = BufWriter::new(truncate_for_append(&m, keep)?);
+        let visited = if save_visited {
+            let v = path.join(VISITED_FILE);
+            let first = |line: &str| line.split(',').next().and_then(|c| c.parse::<usize>().ok());
+            let keep = kept_prefix(
+                &v,
+                |i, line| i == 0 || first(line).is_some_and(|e| e <= episodes),
+                0,
+            )?;
+            Some(BufWriter::new(truncate_for_append(&v, keep)?))
+        } else {
+            None
+        };
+        Ok(RunDir {
+            path: path.to_path_buf(),
+            metrics,
+            visited,
+        })
+    }
+
+    /// Syncs `metrics.csv` and `visited.csv` to disk (before a checkpoint that counts
+    /// their rows is written).
+    pub fn sync(&mut self) -> Result<(), RunDirError> {
+        self.metrics.flush().map_err(io_err(&self.path))?;
+        self.metrics
+            .get_ref()
+            .sync_data()
+            .map_err(io_err(&self.path))?;
+        if let Some(v) = &mut self.visited {
+            v.flush().map_err(io_err(&self.path))?;
+            v.get_ref().sync_data().map_err(io_err(&self.path))?;
+        }
+        Ok(())
+    }
+
+    /// Writes `checkpoint.bin` atomically, after syncing the rows it counts.
+    pub fn write_checkpoint(&mut self, checkpoint: &Checkpoint) -> Result<(), RunDirError> {
+        self.sync()?;
+        checkpoint.write(&self.path.join(CHECKPOINT_FILE))
     }
 
     /// Writes `summary.json` (marking the run finished) after flushing everything.
@@ -94,13 +132,53 @@ impl RunDir {
         if let Some(v) = &mut self.visited {
             v.flush().map_err(io_err(&self.path))?;
         }
+        self.sync()?;
         // Written to a temporary file and renamed: a summary is whole or absent.
-        let p = self.path.join(SUMMARY_FILE);
-        let tmp = self.path.join(format!("{SUMMARY_FILE}.tmp"));
         let text = serde_json::to_string_pretty(summary).expect("a summary serialises");
-        fs::write(&tmp, text + "\n").map_err(io_err(&tmp))?;
-        fs::rename(&tmp, &p).map_err(io_err(&p))
+        write_atomic(&self.path.join(SUMMARY_FILE), (text + "\n").as_bytes())
     }
+}
+
+/// The byte length of the first lines of `path` that `keep(index, line)` accepts (index
+/// 0 is the header), stopping at the first refused or incomplete line; fails when fewer
+/// than `at_least` lines are kept.
+fn kept_prefix(
+    path: &Path,
+    keep: impl Fn(usize, &str) -> bool,
+    at_least: usize,
+) -> Result<u64, RunDirError> {
+    let text = fs::read(path).map_err(io_err(path))?;
+    let (mut end, mut lines) = (0usize, 0usize);
+    for (i, line) in text.split_inclusive(|&b| b == b'\n').enumerate() {
+        let Some(body) = line.strip_suffix(b"\n") else {
+            break;
+        };
+        if !keep(i, &String::from_utf8_lossy(body)) {
+            break;
+        }
+        end += line.len();
+        lines += 1;
+    }
+    if lines < at_least {
+        return Err(RunDirError::Format {
+            path: path.display().to_string(),
+            reason: format!(
+                "holds {} complete lines, the checkpoint counts {at_least} (header included): the file was changed after the checkpoint",
+                lines
+            ),
+        });
+    }
+    Ok(end as u64)
+}
+
+/// Cuts `path` to `len` bytes and opens it to append.
+fn truncate_for_append(path: &Path, len: u64) -> Result<File, RunDirError> {
+    let f = fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .map_err(io_err(path))?;
+    f.set_len(len).map_err(io_err(path))?;
+    Ok(f)
 }
 
 impl Sink for RunDir {

@@ -118,6 +118,14 @@ impl<E: Env> Env for Settle<E> {
     fn set_state(&mut self, state: &[f64]) -> Result<Vec<f64>, EnvError> {
         self.inner.set_state(state)
     }
+
+    fn save_state(&self, out: &mut crate::persist::Encoder) {
+        self.inner.save_state(out)
+    }
+
+    fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
+        self.inner.load_state(inp)
+    }
 }
 
 #[cfg(test)]

@@ -302,6 +302,12 @@ impl UncheckedSettings {
                 crate::choice::Choice::name(e.kind)
             )));
         }
+        if s.run.checkpoint_every > 0 && !s.run.checkpoint {
+            return Err(ConfigError::Inconsistent(format!(
+                "run.checkpoint_every = {} asks for checkpoints but run.checkpoint = false turns them off; set run.checkpoint_every = 0 or run.checkpoint = true",
+                s.run.checkpoint_every
+            )));
+        }
         if s.env.settle_steps > 0 && !task.is_mujoco() {
             return Err(ConfigError::Inconsistent(format!(
                 "env.settle_steps applies to MuJoCo tasks only; task '{task}' needs 0"

@@ -176,8 +176,10 @@ crate::settings_section! {
         exploration_radius: f64 = 0.05, pos();
         /// write every visited training state to visited.csv
         save_visited: bool = true, bool_kind();
-        /// write the agent's parameters to checkpoint.bin at the end
+        /// write checkpoint.bin (the whole run's state: networks, optimisers, replay, explorer, random streams) at the end
         checkpoint: bool = true, bool_kind();
+        /// also write checkpoint.bin every this many episodes, so `doie train --resume` can continue an interrupted run (0: only at the end)
+        checkpoint_every: usize = 50, int(0);
         /// a non-finite loss or Q: stop with an error naming the episode, or warn (go on and mark the run's summary)
         on_divergence: OnDivergence = OnDivergence::Stop, choice::<OnDivergence>();
     }

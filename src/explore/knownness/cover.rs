@@ -17,6 +17,7 @@
 
 use super::index::{IndexKind, NearestIndex};
 use super::scaling::Scaling;
+use crate::persist::{invalid, Decoder, Encoder};
 
 /// An epsilon-covering set with its scaling and nearest-neighbour index.
 #[derive(Debug)]
@@ -170,6 +171,48 @@ impl CoveringSet {
         }
         c.index.compact();
         c
+    }
+
+    /// Writes the set for a checkpoint: the covering points, the counters and the
+    /// scaling's observed ranges and factors.
+    pub fn save_state(&self, out: &mut Encoder) {
+        out.usize(self.dim);
+        out.f32s(&self.raw);
+        for v in [self.observed, self.skipped, self.rebuilds] {
+            out.u64(v);
+        }
+        out.f64s(&self.scaling.min);
+        out.f64s(&self.scaling.max);
+        out.f64s(&self.scaling.factors);
+    }
+
+    /// Restores what [`CoveringSet::save_state`] wrote into a set of the same
+    /// dimension, radius and scaling mode, and rebuilds the index (the nearest
+    /// distances are exact, so they do not depend on how the index was grown).
+    pub fn load_state(&mut self, inp: &mut Decoder<'_>) -> std::io::Result<()> {
+        let d = self.dim;
+        inp.expect_usize("the covering-set dimension", d)?;
+        let raw = inp.f32s()?;
+        if d > 0 && raw.len() % d != 0 {
+            return Err(invalid(format!(
+                "the covering set holds {} values, not a multiple of its dimension {d}",
+                raw.len()
+            )));
+        }
+        let (observed, skipped, rebuilds) = (inp.u64()?, inp.u64()?, inp.u64()?);
+        let min = inp.f64s_of("the scaling minima", d)?;
+        let max = inp.f64s_of("the scaling maxima", d)?;
+        let factors = inp.f64s_of("the scaling factors", d)?;
+        (self.scaling.min, self.scaling.max, self.scaling.factors) = (min, max, factors);
+        self.raw = raw;
+        (self.observed, self.skipped) = (observed, skipped);
+        self.index.clear();
+        if !self.raw.is_empty() {
+            self.rebuild_index();
+        }
+        self.index.compact();
+        self.rebuilds = rebuilds;
+        Ok(())
     }
 
     /// Approximate distances `max(d_nearest - epsilon, 0)` of already *scaled* queries

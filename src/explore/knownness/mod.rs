@@ -240,6 +240,16 @@ impl Knownness {
         self.min_points
     }
 
+    /// Writes the covering set and scaling for a checkpoint.
+    pub fn save_state(&self, out: &mut crate::persist::Encoder) {
+        self.cover.save_state(out);
+    }
+
+    /// Restores what [`Knownness::save_state`] wrote.
+    pub fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
+        self.cover.load_state(inp)
+    }
+
     /// The covering set.
     pub fn cover(&self) -> &CoveringSet {
         &self.cover

@@ -1,0 +1,92 @@
+//! Clean interruption: after [`install`], SIGINT and SIGTERM only raise a flag, and the
+//! training loop stops at the next safe point (the end of the current episode's
+//! updates and evaluation), writes a checkpoint and returns
+//! [`TrainError::Interrupted`](super::TrainError::Interrupted). A second signal exits
+//! at once (status 128 + the signal), as a user pressing Ctrl-C twice expects.
+//!
+//! Without [`install`] (a library user's process) nothing changes: the signals keep
+//! their default action and [`requested`] stays `None`.
+
+use std::sync::atomic::{AtomicI32, Ordering};
+
+static SIGNAL: AtomicI32 = AtomicI32::new(0);
+
+/// SIGINT's number.
+pub const SIGINT: i32 = 2;
+/// SIGTERM's number.
+pub const SIGTERM: i32 = 15;
+
+/// The signal received, if any.
+pub fn requested() -> Option<i32> {
+    match SIGNAL.load(Ordering::SeqCst) {
+        0 => None,
+        s => Some(s),
+    }
+}
+
+/// Raises the flag as a signal would (for callers that stop a run themselves, and
+/// tests).
+pub fn request(signal: i32) {
+    SIGNAL.store(signal, Ordering::SeqCst);
+}
+
+/// Lowers the flag.
+pub fn clear() {
+    SIGNAL.store(0, Ordering::SeqCst);
+}
+
+/// The signal's name.
+pub fn name(signal: i32) -> &'static str {
+    match signal {
+        SIGINT => "SIGINT",
+        SIGTERM => "SIGTERM",
+        _ => "a signal",
+    }
+}
+
+#[cfg(unix)]
+extern "C" fn on_signal(sig: libc::c_int) {
+    // Only async-signal-safe calls here: an atomic swap, write(2) and _exit(2).
+    if SIGNAL.swap(sig, Ordering::SeqCst) != 0 {
+        // SAFETY: _exit is async-signal-safe and takes any status.
+        unsafe { libc::_exit(128 + sig) };
+    }
+    let msg: &[u8] =
+        b"\ndoie: interrupted: finishing this episode, then writing a checkpoint (signal again to quit at once)\n";
+    // SAFETY: write(2) on stderr with a valid buffer and length; the result is ignored
+    // as nothing can be done about it here.
+    unsafe {
+        libc::write(2, msg.as_ptr().cast(), msg.len());
+    }
+}
+
+/// Installs the handler for SIGINT and SIGTERM (a no-op off Unix).
+pub fn install() {
+    #[cfg(unix)]
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        let handler = on_signal as extern "C" fn(libc::c_int);
+        // SAFETY: `handler` is an `extern "C" fn(c_int)` doing only async-signal-safe
+        // work; `signal` installs it for a valid signal number.
+        unsafe {
+            libc::signal(sig, handler as libc::sighandler_t);
+        }
+    }
+}
+
+/// Forwards `signal` to the child process `pid` (a sweep passing an interruption on to
+/// its runs); false when it could not be sent.
+pub fn forward(pid: u32, signal: i32) -> bool {
+    #[cfg(unix)]
+    {
+        let Ok(pid) = libc::pid_t::try_from(pid) else {
+            return false;
+        };
+        // SAFETY: kill(2) with a child's pid and a valid signal number.
+        unsafe { libc::kill(pid, signal) == 0 }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (pid, signal);
+        false
+    }
+}

@@ -1,0 +1,345 @@
+//! Interrupted runs continue exactly: a run stopped at any point (a crash after a row
+//! was written, SIGKILL, SIGTERM) and resumed from its checkpoint ends with the files an
+//! uninterrupted run writes: the same `metrics.csv` (timing columns aside) and
+//! byte-identical `visited.csv`, `checkpoint.bin` and explorer files. Checkpoints that
+//! are corrupted, truncated, of other settings or of a finished run are refused with a
+//! message naming the problem.
+
+use std::path::{Path, PathBuf};
+
+use doie::experiment::{resume_run, train_run, SettingsRequest};
+use doie::prelude::*;
+
+/// Tiny settings of a run: 7 episodes, a checkpoint every 2.
+fn settings(task: &str, method: &str, agent: Option<&str>, extra: &[&str]) -> Settings {
+    let mut overrides: Vec<String> = [
+        "run.episodes=7",
+        "run.checkpoint_every=2",
+        "run.updates_per_episode=6",
+        "run.eval_episodes=1",
+        "agent.hidden=16",
+        "replay.batch_size=16",
+    ]
+    .iter()
+    .chain(extra)
+    .map(|s| s.to_string())
+    .collect();
+    if task == "mountaincar" || task == "pendulum" {
+        overrides.push("env.max_episode_steps=30".into());
+    }
+    SettingsRequest {
+        task: Some(task.into()),
+        method: Some(method.into()),
+        agent: agent.map(String::from),
+        overrides,
+        ..SettingsRequest::default()
+    }
+    .resolve()
+    .unwrap()
+}
+
+/// An observer that fails at one episode, after the run folder took its row: a crash
+/// between the row and that episode's checkpoint.
+struct CrashAt(usize);
+
+impl Sink for CrashAt {
+    fn episode(&mut self, row: &MetricsRow, _t: &Episode) -> std::io::Result<()> {
+        if row.episode == self.0 {
+            return Err(std::io::Error::other("simulated crash"));
+        }
+        Ok(())
+    }
+}
+
+/// `metrics.csv` without its timing columns (they end in `[s]`).
+fn untimed_metrics(dir: &Path) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let rows: Vec<Vec<String>> = text
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    let keep: Vec<usize> = (0..rows[0].len())
+        .filter(|&i| !rows[0][i].ends_with("[s]"))
+        .collect();
+    rows.iter()
+        .map(|r| keep.iter().map(|&i| r[i].clone()).collect())
+        .collect()
+}
+
+/// Fails unless two finished run folders hold the same files with the same contents
+/// (metrics timing aside; the summary holds wall times).
+fn assert_same_run(a: &Path, b: &Path, what: &str) {
+    let names = |d: &Path| {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    assert_eq!(names(a), names(b), "{what}: the folders hold other files");
+    assert!(b.join("summary.json").is_file(), "{what}: not finished");
+    assert_eq!(
+        untimed_metrics(a),
+        untimed_metrics(b),
+        "{what}: metrics.csv"
+    );
+    assert_eq!(untimed_metrics(a).len(), 8, "{what}: header and 7 rows");
+    for f in names(a) {
+        if f == "metrics.csv" || f == "summary.json" {
+            continue;
+        }
+        let (x, y) = (
+            std::fs::read(a.join(&f)).unwrap(),
+            std::fs::read(b.join(&f)).unwrap(),
+        );
+        assert!(x == y, "{what}: {f} differs");
+    }
+}
+
+/// Trains `s` uninterrupted into `root/a`, and into `root/b` with crashes after rows 3
+/// (checkpoint of episode 2 on disk) and 5 (checkpoint of 4), resuming after each;
+/// returns both folders.
+fn interrupted_and_not(s: &Settings, root: &Path) -> (PathBuf, PathBuf) {
+    let (a, _) = train_run(s.clone(), &root.join("a"), false, &mut NullSink).unwrap();
+    let err = train_run(s.clone(), &root.join("b"), false, &mut CrashAt(3)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"), "{err}");
+    let b = a.to_str().unwrap().replacen("/a/", "/b/", 1);
+    let b = PathBuf::from(b);
+    let err = resume_run(&b, &mut CrashAt(5)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"), "{err}");
+    resume_run(&b, &mut NullSink).unwrap();
+    (a, b)
+}
+
+#[test]
+fn every_agent_and_method_resumes_to_the_uninterrupted_run() {
+    let root = tempfile::tempdir().unwrap();
+    let mut cases: Vec<(&str, &str, Option<&str>, Vec<&str>)> = Vec::new();
+    for agent in [None, Some("td3")] {
+        for m in ["e-greedy", "doie", "opt-bias", "rnd", "mpe", "opiq"] {
+            cases.push(("pointmaze", m, agent, vec![]));
+        }
+    }
+    for m in ["doie-shaped", "doie-antishaped", "reward-shaping"] {
+        cases.push(("mountaincar", m, None, vec![]));
+    }
+    // Adaptive scaling and epsilon = 0 for DOIE and OPIQ, Gaussian noise, and random
+    // actions (checkpoints on).
+    let adaptive = vec!["explore.scaling=adaptive", "explore.epsilon=0"];
+    cases.push(("pointmaze", "doie", None, adaptive.clone()));
+    cases.push(("pointmaze", "opiq", None, adaptive));
+    cases.push(("pointmaze", "doie", None, vec!["noise.kind=gaussian"]));
+    cases.push((
+        "pointmaze",
+        "random",
+        None,
+        vec!["run.checkpoint=true", "run.checkpoint_every=2"],
+    ));
+    #[cfg(feature = "mujoco")]
+    cases.push(("pendulum", "doie", None, vec!["env.settle_steps=0"]));
+    for (i, (task, method, agent, extra)) in cases.iter().enumerate() {
+        let s = settings(task, method, *agent, extra);
+        let what = format!("{task} / {method} / {agent:?} / {extra:?}");
+        let (a, b) = interrupted_and_not(&s, &root.path().join(i.to_string()));
+        assert_same_run(&a, &b, &what);
+    }
+}
+
+#[test]
+fn bad_checkpoints_and_finished_runs_are_refused_by_name() {
+    let root = tempfile::tempdir().unwrap();
+    let s = settings("pointmaze", "doie", None, &[]);
+    let err = train_run(s.clone(), root.path(), false, &mut CrashAt(3)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"));
+    let dir = root.path().join("pointmaze/doie/seed0");
+    let ck = dir.join("checkpoint.bin");
+    let good = std::fs::read(&ck).unwrap();
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    let refuse = |want: &str| {
+        let e = resume_run(&dir, &mut NullSink).unwrap_err().to_string();
+        assert!(e.contains(want), "wanted '{want}' in: {e}");
+    };
+
+    let mut flipped = good.clone();
+    let mid = flipped.len() / 2;
+    flipped[mid] ^= 1;
+    std::fs::write(&ck, &flipped).unwrap();
+    refuse("checksum");
+    std::fs::write(&ck, &good[..good.len() - 100]).unwrap();
+    refuse("truncated or corrupted");
+    let mut other_version = good.clone();
+    other_version[8] = 9;
+    std::fs::write(&ck, &other_version).unwrap();
+    refuse("format version 9");
+    std::fs::write(&ck, &good).unwrap();
+
+    std::fs::write(
+        dir.join("config.toml"),
+        config.replace("d0 = 0.1", "d0 = 0.2"),
+    )
+    .unwrap();
+    refuse("other settings than config.toml (line");
+    std::fs::write(dir.join("config.toml"), &config).unwrap();
+
+    // metrics.csv cut below the checkpoint's episode.
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let two_lines: String = metrics.lines().take(2).map(|l| format!("{l}\n")).collect();
+    std::fs::write(dir.join("metrics.csv"), two_lines).unwrap();
+    refuse("the checkpoint counts 2");
+    std::fs::write(dir.join("metrics.csv"), &metrics).unwrap();
+
+    std::fs::remove_file(&ck).unwrap();
+    refuse("no checkpoint.bin yet");
+    std::fs::write(&ck, &good).unwrap();
+
+    resume_run(&dir, &mut NullSink).unwrap();
+    refuse("the run finished");
+}
+
+#[cfg(unix)]
+mod signals {
+    use super::*;
+    use std::process::{Child, Command, Stdio};
+    use std::time::{Duration, Instant};
+
+    const ARGS: &[&str] = &[
+        "train",
+        "--task",
+        "pointmaze",
+        "--method",
+        "doie",
+        "--quiet",
+        "--episodes",
+        "14",
+        "--set",
+        "run.checkpoint_every=3",
+        "--set",
+        "run.updates_per_episode=60",
+        "--set",
+        "agent.hidden=48",
+    ];
+
+    fn doie(args: &[&str]) -> Command {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_doie"));
+        c.args(args).stdout(Stdio::null()).stderr(Stdio::piped());
+        c
+    }
+
+    fn rows(dir: &Path) -> usize {
+        std::fs::read_to_string(dir.join("metrics.csv"))
+            .map(|t| t.lines().count().saturating_sub(1))
+            .unwrap_or(0)
+    }
+
+    /// Waits until the run in `dir` has written `n` rows (or the child ended).
+    fn wait_rows(child: &mut Child, dir: &Path, n: usize) {
+        let t = Instant::now();
+        while rows(dir) < n && child.try_wait().unwrap().is_none() {
+            assert!(t.elapsed() < Duration::from_secs(300), "the run stalled");
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    fn signal(child: &Child, sig: i32) {
+        // SAFETY: kill(2) on our own child's pid.
+        assert_eq!(unsafe { libc::kill(child.id() as libc::pid_t, sig) }, 0);
+    }
+
+    #[test]
+    fn sigkill_at_several_points_then_resume_gives_the_uninterrupted_files() {
+        let root = tempfile::tempdir().unwrap();
+        let out = |x: &str| root.path().join(x).to_str().unwrap().to_string();
+        let (a, b) = (out("a"), out("b"));
+        assert!(doie(&[ARGS, &["--out", &a]].concat())
+            .status()
+            .unwrap()
+            .success());
+        let dir = root.path().join("b/pointmaze/doie/seed0");
+        let d = dir.to_str().unwrap();
+        let resume = || doie(&["train", "--quiet", "--resume", d]).spawn().unwrap();
+        let mut child = doie(&[ARGS, &["--out", &b]].concat()).spawn().unwrap();
+        // Killed after row 2, before the first checkpoint (episode 3): nothing to resume,
+        // so it starts again.
+        wait_rows(&mut child, &dir, 2);
+        signal(&child, libc::SIGKILL);
+        child.wait().unwrap();
+        child = if dir.join("checkpoint.bin").exists() {
+            resume()
+        } else {
+            let e = doie(&["train", "--resume", d]).output().unwrap();
+            let msg = String::from_utf8_lossy(&e.stderr);
+            assert!(msg.contains("no checkpoint.bin yet"), "{msg}");
+            doie(&[ARGS, &["--out", &b, "--force"]].concat())
+                .spawn()
+                .unwrap()
+        };
+        // Killed after rows 5 (checkpoint of 3 on disk, rows 4 and 5 cut on resume), 7
+        // and 10, resumed each time.
+        let mut running = Some(child);
+        for n in [5, 7, 10] {
+            let mut c = running.take().unwrap();
+            wait_rows(&mut c, &dir, n);
+            signal(&c, libc::SIGKILL);
+            c.wait().unwrap();
+            if dir.join("summary.json").exists() {
+                break;
+            }
+            running = Some(resume());
+        }
+        if let Some(c) = running {
+            let o = c.wait_with_output().unwrap();
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        }
+        assert_eq!(untimed_metrics(&dir).len(), 15);
+        assert_same_run_14(&root.path().join("a/pointmaze/doie/seed0"), &dir);
+    }
+
+    fn assert_same_run_14(a: &Path, b: &Path) {
+        assert_eq!(untimed_metrics(a), untimed_metrics(b), "metrics.csv");
+        for f in [
+            "visited.csv",
+            "checkpoint.bin",
+            "covering_set.csv",
+            "knownness.json",
+        ] {
+            let (x, y) = (
+                std::fs::read(a.join(f)).unwrap(),
+                std::fs::read(b.join(f)).unwrap(),
+            );
+            assert!(x == y, "{f} differs");
+        }
+    }
+
+    #[test]
+    fn sigterm_checkpoints_at_the_episode_end_says_how_to_resume_and_exits_143() {
+        let root = tempfile::tempdir().unwrap();
+        let a = root.path().join("a").to_str().unwrap().to_string();
+        let b = root.path().join("b").to_str().unwrap().to_string();
+        assert!(doie(&[ARGS, &["--out", &a]].concat())
+            .status()
+            .unwrap()
+            .success());
+        let dir = root.path().join("b/pointmaze/doie/seed0");
+        let mut child = doie(&[ARGS, &["--out", &b]].concat()).spawn().unwrap();
+        wait_rows(&mut child, &dir, 4);
+        signal(&child, libc::SIGTERM);
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(143), "{err}");
+        assert!(
+            err.contains("SIGTERM stopped the run after episode")
+                && err.contains(&format!("doie train --resume {}", dir.display())),
+            "{err}"
+        );
+        // The checkpoint is of the last row written: files in step.
+        let ck = doie::runs::Checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
+        assert_eq!(ck.episode as usize, rows(&dir));
+        assert!(!dir.join("summary.json").exists());
+        let o = doie(&["train", "--quiet", "--resume", dir.to_str().unwrap()])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_same_run_14(&root.path().join("a/pointmaze/doie/seed0"), &dir);
+    }
+}
