@@ -32,8 +32,9 @@ fn a_written_checkpoint_acts_as_the_trained_agent() {
         let mut dir = RunDir::create(&path, &settings.to_toml(), &spec, false, false).unwrap();
         trainer.run_into(&mut dir, &mut NullSink).unwrap();
         let mut restored = build_agent(&settings, &spec).unwrap();
-        let bytes = std::fs::read(path.join("checkpoint.bin")).unwrap();
-        restored.load(&mut bytes.as_slice()).unwrap();
+        let ck = doie::runs::Checkpoint::read(&path.join("checkpoint.bin")).unwrap();
+        assert_eq!(ck.episode, 3);
+        restored.load(&mut ck.section("agent").unwrap()).unwrap();
         // An untrained agent acts differently: the comparison can fail.
         let mut fresh = build_agent(&settings, &spec).unwrap();
         let (mut a, mut b, mut c) = ([0f32; 2], [0f32; 2], [0f32; 2]);

@@ -195,6 +195,18 @@ fn bad_checkpoints_and_finished_runs_are_refused_by_name() {
 
     resume_run(&dir, &mut NullSink).unwrap();
     refuse("the run finished");
+    // Stopped between its last checkpoint and its summary: resuming writes the summary.
+    let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    std::fs::remove_file(dir.join("summary.json")).unwrap();
+    resume_run(&dir, &mut NullSink).unwrap();
+    let again = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let untimed = |t: &str| {
+        t.lines()
+            .filter(|l| !l.contains("seconds") && !l.contains("time"))
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(untimed(&summary), untimed(&again));
 }
 
 #[cfg(unix)]
@@ -341,5 +353,65 @@ mod signals {
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert_same_run_14(&root.path().join("a/pointmaze/doie/seed0"), &dir);
+    }
+
+    const SWEEP: &[&str] = &[
+        "sweep",
+        "--task",
+        "pointmaze",
+        "--method",
+        "doie",
+        "--seeds",
+        "0-1",
+        "--episodes",
+        "14",
+        "--set",
+        "run.checkpoint_every=3",
+        "--set",
+        "run.updates_per_episode=60",
+        "--set",
+        "agent.hidden=48",
+    ];
+
+    #[test]
+    fn an_interrupted_sweep_passes_the_signal_on_and_continues_when_run_again() {
+        let root = tempfile::tempdir().unwrap();
+        let out = |x: &str| root.path().join(x).to_str().unwrap().to_string();
+        let (a, b) = (out("a"), out("b"));
+        let o = doie(&[SWEEP, &["--out", &a, "--jobs", "2"]].concat())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        // One run at a time: seed 0 runs, seed 1 waits when the signal comes.
+        let mut sweep = doie(&[SWEEP, &["--out", &b, "--jobs", "1"]].concat())
+            .spawn()
+            .unwrap();
+        let seed0 = root.path().join("b/pointmaze/doie/seed0");
+        wait_rows(&mut sweep, &seed0, 4);
+        signal(&sweep, libc::SIGTERM);
+        let o = sweep.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(143), "{err}");
+        assert!(
+            err.contains("SIGTERM stopped the sweep: 1 runs wrote a checkpoint and stopped, 1 did not start"),
+            "{err}"
+        );
+        assert!(seed0.join("checkpoint.bin").is_file() && !seed0.join("summary.json").exists());
+        assert!(!root.path().join("b/pointmaze/doie/seed1").exists());
+        let o = doie(&[SWEEP, &["--out", &b, "--jobs", "2"]].concat())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(err.contains("1 resume from their checkpoint"), "{err}");
+        for seed in ["seed0", "seed1"] {
+            let x = root.path().join("a/pointmaze/doie").join(seed);
+            let y = root.path().join("b/pointmaze/doie").join(seed);
+            assert_same_run_14(&x, &y);
+        }
+        // Run again: everything finished, nothing runs.
+        let o = doie(&[SWEEP, &["--out", &b]].concat()).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success() && err.contains("2 of 2 runs finished (skipped)"), "{err}");
     }
 }

@@ -124,10 +124,14 @@ impl Trainer {
                 first_difference(&checkpoint.settings, &toml)
             )));
         }
+        // A checkpoint of the last episode (the run stopped before its summary) is
+        // resumed too: nothing is left to train, the explorer files and the summary
+        // are written.
         let episode = checkpoint.episode as usize;
-        if episode >= settings.run().episodes {
+        if episode > settings.run().episodes {
             return Err(bad(format!(
-                "it was taken after episode {episode}, the last of the run: nothing is left to resume"
+                "it was taken after episode {episode}, beyond the run's {} episodes",
+                settings.run().episodes
             )));
         }
         let wanted: Vec<usize> = (1..=episode).collect();
