@@ -393,7 +393,9 @@ mod signals {
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(143), "{err}");
         assert!(
-            err.contains("SIGTERM stopped the sweep: 1 runs wrote a checkpoint and stopped, 1 did not start"),
+            err.contains(
+                "SIGTERM stopped the sweep: 1 runs wrote a checkpoint and stopped, 1 did not start"
+            ),
             "{err}"
         );
         assert!(seed0.join("checkpoint.bin").is_file() && !seed0.join("summary.json").exists());
@@ -412,6 +414,9 @@ mod signals {
         // Run again: everything finished, nothing runs.
         let o = doie(&[SWEEP, &["--out", &b]].concat()).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
-        assert!(o.status.success() && err.contains("2 of 2 runs finished (skipped)"), "{err}");
+        assert!(
+            o.status.success() && err.contains("2 of 2 runs finished (skipped)"),
+            "{err}"
+        );
     }
 }

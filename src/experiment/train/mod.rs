@@ -171,6 +171,11 @@ impl Trainer {
         &self.replay
     }
 
+    /// The replay buffer, to fill before training (demonstrations, a benchmark).
+    pub fn replay_mut(&mut self) -> &mut ReplayBuffer {
+        &mut self.replay
+    }
+
     /// Runs the whole schedule (or what is left of it after [`Trainer::resume`]) into a
     /// run folder: each episode's row (and visited states) as it finishes, also
     /// reported to `observer` (e.g. a progress bar); a checkpoint every
