@@ -106,6 +106,14 @@ pub fn train_args(a: &SweepRequest, r: &PlannedRun) -> Vec<String> {
     pairs.extend(a.agent.iter().map(|x| ("--agent", x.clone())));
     pairs.extend(a.episodes.iter().map(|e| ("--episodes", e.to_string())));
     pairs.extend(a.overrides.iter().map(|s| ("--set", s.clone())));
+    // Runs side by side share the cores: one thread each, unless set.
+    let threads_set = a
+        .overrides
+        .iter()
+        .any(|o| o.trim_start().starts_with("run.threads"));
+    if a.jobs > 1 && !threads_set {
+        pairs.push(("--set", "run.threads=1".into()));
+    }
     let flags = pairs.into_iter().flat_map(|(f, x)| [f.to_string(), x]);
     ["train", "--quiet"]
         .map(String::from)
@@ -228,7 +236,7 @@ pub fn execute(
         }
         let finished = crate::runs::is_finished(&dir);
         let old = std::fs::read_to_string(dir.join(crate::runs::CONFIG_FILE)).unwrap_or_default();
-        if old != *cfg {
+        if !super::settings::same_run(&old, cfg) {
             return Err(SweepError::Invalid(format!(
                 "{} {} with other settings than this sweep's (its config.toml differs); choose another --out",
                 dir.display(),

@@ -1,6 +1,6 @@
-//! A safe row-major wrapper over `gemm::gemm` (single-threaded, `f32`).
+//! A safe row-major wrapper over `gemm::gemm` (`f32`), on [`super::parallel`]'s threads.
 
-use gemm::{gemm, Parallelism};
+use gemm::gemm;
 
 /// Whether an operand is used as stored or transposed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -63,7 +63,7 @@ pub fn matmul(
             false,
             false,
             false,
-            Parallelism::None,
+            super::parallel::gemm_parallelism(),
         );
     }
 }

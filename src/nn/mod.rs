@@ -21,6 +21,7 @@ pub mod linear;
 pub mod matmul;
 pub mod mlp;
 pub mod optim;
+pub mod parallel;
 pub mod rbf;
 #[cfg(test)]
 pub(crate) mod reference;

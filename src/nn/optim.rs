@@ -1,5 +1,9 @@
 //! Optimisers with PyTorch's semantics ([`RmsProp`], [`Adam`]) and Polyak averaging.
 
+use rayon::prelude::*;
+
+use super::parallel::chunk_len;
+
 /// RMSprop as `torch.optim.RMSprop` with `momentum = 0`, `centered = False`,
 /// `weight_decay = 0`: `v = alpha v + (1 - alpha) g^2`,
 /// `p -= lr * g / (sqrt(v) + eps)`, with `v` starting at zero.
@@ -31,17 +35,28 @@ impl RmsProp {
         assert_eq!(params.len(), self.square_avg.len());
         assert_eq!(grads.len(), self.square_avg.len());
         let (a, b, lr, eps) = (self.alpha, 1.0 - self.alpha, self.lr, self.eps);
-        let sq = &mut self.square_avg;
-        super::simd::vectorized(
-            #[inline(always)]
-            || {
-                for ((p, &g), v) in params.iter_mut().zip(grads).zip(sq.iter_mut()) {
-                    let nv = a * *v + b * g * g;
-                    *v = nv;
-                    *p -= lr * g / (nv.sqrt() + eps);
-                }
-            },
-        );
+        let kernel = |params: &mut [f32], grads: &[f32], sq: &mut [f32]| {
+            super::simd::vectorized(
+                #[inline(always)]
+                || {
+                    for ((p, &g), v) in params.iter_mut().zip(grads).zip(sq.iter_mut()) {
+                        let nv = a * *v + b * g * g;
+                        *v = nv;
+                        *p -= lr * g / (nv.sqrt() + eps);
+                    }
+                },
+            )
+        };
+        let c = chunk_len(params.len());
+        if c >= params.len() {
+            kernel(params, grads, &mut self.square_avg);
+        } else {
+            params
+                .par_chunks_mut(c)
+                .zip(grads.par_chunks(c))
+                .zip(self.square_avg.par_chunks_mut(c))
+                .for_each(|((p, g), v)| kernel(p, g, v));
+        }
     }
 }
 
@@ -60,24 +75,36 @@ impl RmsProp {
         assert_eq!(target.len(), self.square_avg.len());
         let (a, b, lr, eps) = (self.alpha, 1.0 - self.alpha, self.lr, self.eps);
         let keep = 1.0 - tau;
-        let sq = &mut self.square_avg;
-        super::simd::vectorized(
-            #[inline(always)]
-            || {
-                for (((p, &g), v), t) in params
-                    .iter_mut()
-                    .zip(grads)
-                    .zip(sq.iter_mut())
-                    .zip(target.iter_mut())
-                {
-                    let nv = a * *v + b * g * g;
-                    *v = nv;
-                    let np = *p - lr * g / (nv.sqrt() + eps);
-                    *p = np;
-                    *t = tau * np + keep * *t;
-                }
-            },
-        );
+        let kernel = |params: &mut [f32], grads: &[f32], sq: &mut [f32], target: &mut [f32]| {
+            super::simd::vectorized(
+                #[inline(always)]
+                || {
+                    for (((p, &g), v), t) in params
+                        .iter_mut()
+                        .zip(grads)
+                        .zip(sq.iter_mut())
+                        .zip(target.iter_mut())
+                    {
+                        let nv = a * *v + b * g * g;
+                        *v = nv;
+                        let np = *p - lr * g / (nv.sqrt() + eps);
+                        *p = np;
+                        *t = tau * np + keep * *t;
+                    }
+                },
+            )
+        };
+        let c = chunk_len(params.len());
+        if c >= params.len() {
+            kernel(params, grads, &mut self.square_avg, target);
+        } else {
+            params
+                .par_chunks_mut(c)
+                .zip(grads.par_chunks(c))
+                .zip(self.square_avg.par_chunks_mut(c))
+                .zip(target.par_chunks_mut(c))
+                .for_each(|(((p, g), v), t)| kernel(p, g, v, t));
+        }
     }
 }
 
@@ -143,22 +170,34 @@ impl Adam {
         let step = (f64::from(self.lr) / bc1) as f32;
         let inv_sqrt_bc2 = (1.0 / bc2.sqrt()) as f32;
         let (b1, b2, eps) = (self.beta1, self.beta2, self.eps);
-        let (ms, vs) = (&mut self.m, &mut self.v);
-        super::simd::vectorized(
-            #[inline(always)]
-            || {
-                for (((p, &g), m), v) in params
-                    .iter_mut()
-                    .zip(grads)
-                    .zip(ms.iter_mut())
-                    .zip(vs.iter_mut())
-                {
-                    *m = b1 * *m + (1.0 - b1) * g;
-                    *v = b2 * *v + (1.0 - b2) * g * g;
-                    *p -= step * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
-                }
-            },
-        );
+        let kernel = |params: &mut [f32], grads: &[f32], ms: &mut [f32], vs: &mut [f32]| {
+            super::simd::vectorized(
+                #[inline(always)]
+                || {
+                    for (((p, &g), m), v) in params
+                        .iter_mut()
+                        .zip(grads)
+                        .zip(ms.iter_mut())
+                        .zip(vs.iter_mut())
+                    {
+                        *m = b1 * *m + (1.0 - b1) * g;
+                        *v = b2 * *v + (1.0 - b2) * g * g;
+                        *p -= step * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
+                    }
+                },
+            )
+        };
+        let c = chunk_len(params.len());
+        if c >= params.len() {
+            kernel(params, grads, &mut self.m, &mut self.v);
+        } else {
+            params
+                .par_chunks_mut(c)
+                .zip(grads.par_chunks(c))
+                .zip(self.m.par_chunks_mut(c))
+                .zip(self.v.par_chunks_mut(c))
+                .for_each(|(((p, g), m), v)| kernel(p, g, m, v));
+        }
     }
 }
 
@@ -166,8 +205,19 @@ impl Adam {
 pub fn polyak(target: &mut [f32], online: &[f32], tau: f32) {
     assert_eq!(target.len(), online.len());
     let keep = 1.0 - tau;
-    for (t, &o) in target.iter_mut().zip(online) {
-        *t = tau * o + keep * *t;
+    let kernel = |target: &mut [f32], online: &[f32]| {
+        for (t, &o) in target.iter_mut().zip(online) {
+            *t = tau * o + keep * *t;
+        }
+    };
+    let c = chunk_len(target.len());
+    if c >= target.len() {
+        kernel(target, online);
+    } else {
+        target
+            .par_chunks_mut(c)
+            .zip(online.par_chunks(c))
+            .for_each(|(t, o)| kernel(t, o));
     }
 }
 

@@ -568,6 +568,23 @@ pub fn read_file(path: &std::path::Path) -> Result<Table, ConfigError> {
     })
 }
 
+/// Whether two `config.toml` texts describe the same run: equal TOML apart from
+/// `run.threads`, which changes speed, never results. Unparsable text is never the
+/// same run.
+pub fn same_run(a: &str, b: &str) -> bool {
+    let strip = |t: &str| {
+        let mut table = t.parse::<Table>().ok()?;
+        if let Some(run) = table.get_mut("run").and_then(|r| r.as_table_mut()) {
+            run.remove("threads");
+        }
+        Some(table)
+    };
+    match (strip(a), strip(b)) {
+        (Some(x), Some(y)) => x == y,
+        _ => false,
+    }
+}
+
 /// Reads a string key (e.g. `run.task`) of a config table, if present.
 pub fn table_str<'a>(table: &'a Table, key: &str) -> Option<&'a str> {
     let (section, name) = key.split_once('.')?;
@@ -577,6 +594,21 @@ pub fn table_str<'a>(table: &'a Table, key: &str) -> Option<&'a str> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_thread_count_does_not_make_another_run() {
+        let s = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        let mut t = s.clone();
+        t.run.threads = 2;
+        let mut u = s.clone();
+        u.run.seed = 1;
+        let text = |x: &UncheckedSettings| toml::to_string(&x.to_table()).unwrap();
+        let (a, b, c) = (text(&s), text(&t), text(&u));
+        assert_ne!(a, b);
+        assert!(same_run(&a, &b));
+        assert!(!same_run(&a, &c));
+        assert!(!same_run(&a, "not [toml"));
+    }
 
     #[test]
     fn every_key_round_trips_through_toml() {

@@ -230,6 +230,10 @@ impl Trainer {
         let (obs_dim, act_dim) = (spec.obs_dim, spec.act_dim);
         let s = self.settings.clone();
         let (run, policy) = (s.run(), s.policy());
+        crate::nn::parallel::set_threads(match run.threads {
+            0 => crate::nn::parallel::available_cores(),
+            n => n,
+        });
         if self.done.episode == 0 {
             let header = header(&self.explorer.stat_names());
             if let Some(d) = dir.as_deref_mut() {

@@ -118,7 +118,7 @@ impl Trainer {
             reason,
         };
         let toml = settings.to_toml();
-        if checkpoint.settings != toml {
+        if !crate::experiment::settings::same_run(&checkpoint.settings, &toml) {
             return Err(bad(format!(
                 "it was written for other settings than config.toml ({})",
                 first_difference(&checkpoint.settings, &toml)

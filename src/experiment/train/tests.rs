@@ -595,3 +595,51 @@ fn divergence_stops_the_run_naming_the_episode_or_marks_it() {
     let summary = run("warn").unwrap();
     assert_eq!((summary.episodes, summary.diverged_at), (6, Some(2)));
 }
+
+#[test]
+fn results_are_bit_identical_for_every_thread_count() {
+    // Sizes where gemm splits its products and the optimisers split their passes
+    // (hidden 256: the value network has more than MIN_PARALLEL_LEN parameters).
+    let state_after = |agent: &str, threads: usize| {
+        let mut s = settings_for(
+            "pointmaze",
+            "doie",
+            Profile::Paper,
+            None,
+            &[
+                "run.episodes=3".into(),
+                "run.updates_per_episode=4".into(),
+                "run.eval_episodes=1".into(),
+                "agent.hidden=256".into(),
+                format!("run.threads={threads}"),
+            ],
+        )
+        .unwrap();
+        if agent == "td3" {
+            let mut u = s.to_unchecked();
+            crate::experiment::presets::agent_preset(
+                &mut u,
+                crate::experiment::settings::AgentKind::Td3,
+                Profile::Paper,
+            );
+            u.agent.hidden = 256;
+            s = u.check().unwrap();
+        }
+        let mut t = Trainer::new(s).unwrap();
+        t.run(&mut NullSink).unwrap();
+        assert_eq!(
+            crate::nn::parallel::threads(),
+            threads.min(crate::nn::parallel::available_cores())
+        );
+        let c = t.checkpoint();
+        c.sections()
+            .map(|(n, _)| c.section(n).unwrap().to_vec())
+            .collect::<Vec<_>>()
+    };
+    for agent in ["rbfdqn", "td3"] {
+        assert!(
+            state_after(agent, 1) == state_after(agent, 2),
+            "{agent}: the run's state after 3 episodes differs between 1 and 2 threads"
+        );
+    }
+}

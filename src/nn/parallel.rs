@@ -1,0 +1,67 @@
+//! Threads for one run's updates: [`set_threads`] picks how many; the matrix products
+//! ([`super::matmul`]) split their output columns and rows across them, and the
+//! elementwise passes (optimisers, Polyak averaging) split their parameters.
+//!
+//! Results are bit-identical for every thread count: no sum changes its order.
+//! gemm never splits the depth (`k`) of a product (its depth loop is outermost and its
+//! blocking depends on the shapes only), so each output element accumulates the same
+//! terms in the same order; an elementwise pass computes each element by itself.
+//! `tests` in the training loop compare whole runs at 1 and 2 threads.
+
+use std::cell::Cell;
+
+thread_local! {
+    /// Per calling thread, so runs (and tests) side by side in one process keep their own.
+    static THREADS: Cell<usize> = const { Cell::new(1) };
+}
+
+/// Elementwise passes shorter than this stay on one thread (spawning costs more).
+pub const MIN_PARALLEL_LEN: usize = 1 << 15;
+
+/// Uses `n >= 1` threads from now on for the work started from this thread. The first
+/// call with `n > 1` in the process sizes the worker pool; later calls can use fewer
+/// threads, not more than that.
+pub fn set_threads(n: usize) {
+    let n = n.max(1);
+    if n > 1 {
+        // Fails when the pool exists already: then it keeps its size.
+        let _ = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global();
+    }
+    let cap = if n > 1 {
+        rayon::current_num_threads()
+    } else {
+        1
+    };
+    THREADS.with(|t| t.set(n.min(cap).max(1)));
+}
+
+/// The thread count in use.
+pub fn threads() -> usize {
+    THREADS.with(Cell::get)
+}
+
+/// The machine's logical cores.
+pub fn available_cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
+/// gemm's parallelism for the current thread count.
+pub fn gemm_parallelism() -> gemm::Parallelism {
+    match threads() {
+        1 => gemm::Parallelism::None,
+        n => gemm::Parallelism::Rayon(n),
+    }
+}
+
+/// Chunk length for an elementwise pass over `len` values: the whole slice on one
+/// thread, else about one chunk per thread (a multiple of 64 values).
+pub fn chunk_len(len: usize) -> usize {
+    let t = threads();
+    if t == 1 || len < MIN_PARALLEL_LEN {
+        len.max(1)
+    } else {
+        len.div_ceil(t).next_multiple_of(64)
+    }
+}
