@@ -151,7 +151,11 @@ fn no_file_imports_one_that_imports_it_back() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut files = Vec::new();
     rust_files(&src, &mut files);
-    files.retain(|f| f.file_name().is_some_and(|n| n != "main.rs"));
+    // The binary's files (its flags and its dispatch) are not library modules.
+    files.retain(|f| {
+        f.file_name()
+            .is_some_and(|n| n != "main.rs" && n != "cli.rs")
+    });
     let modules: BTreeMap<Vec<String>, PathBuf> = files
         .iter()
         .map(|f| (module_of(&src, f), f.clone()))
@@ -169,7 +173,7 @@ fn no_file_imports_one_that_imports_it_back() {
     }
     // The checker itself must see imports: the training loop imports the settings, and
     // a parent its child through a bare `use child::..`.
-    let train = src.join("experiment/train.rs");
+    let train = src.join("experiment/train/mod.rs");
     assert!(imports[&train].contains(&src.join("experiment/settings/mod.rs")));
     let settings = src.join("experiment/settings/mod.rs");
     assert!(imports[&settings].contains(&src.join("experiment/settings/schema.rs")));

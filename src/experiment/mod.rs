@@ -9,6 +9,7 @@ pub mod interrupt;
 pub mod listing;
 pub mod presets;
 pub mod progress;
+pub mod reproduce;
 pub mod rollout;
 pub mod settings;
 pub mod sweep;

@@ -166,17 +166,16 @@ pub enum SweepError {
     },
 }
 
-/// Runs a sweep (or writes its Slurm script): checks every (task, method)'s settings
-/// first, then runs `exe args(run)` for each run, logging to `log`.
-pub fn execute(
+/// A run's `config.toml` text and folder label.
+type RunConfig = (String, String);
+
+/// Every run of the sweep with its settings (`config.toml` text and folder label),
+/// checked before anything starts.
+fn resolve_runs(
     req: &SweepRequest,
-    exe: &Path,
-    log: &mut dyn std::io::Write,
-) -> Result<(), SweepError> {
-    let args = |r: &PlannedRun| train_args(req, r);
+) -> Result<(Vec<PlannedRun>, Vec<RunConfig>), SweepError> {
     let seeds = parse_seeds(&req.seeds).map_err(SweepError::Invalid)?;
     let runs = plan(&req.tasks, &req.methods, &seeds);
-    // Every run's settings, checked before anything starts.
     let mut configs = Vec::with_capacity(runs.len());
     for r in &runs {
         let s = super::SettingsRequest {
@@ -199,26 +198,98 @@ pub fn execute(
         .map_err(|e| SweepError::Invalid(format!("{} / {}: {e}", r.task, r.method)))?;
         configs.push((s.to_toml(), s.label()));
     }
+    Ok((runs, configs))
+}
+
+/// One array task of a Slurm script: its run folder and the `doie` arguments of a
+/// fresh run, both under `$OUT` (the script's output root).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SlurmTask {
+    /// The run folder, `$OUT/...`.
+    pub dir: String,
+    /// `train ...` arguments of a fresh run.
+    pub args: Vec<String>,
+}
+
+/// The array tasks of a sweep: its runs with their output under `$OUT` (plus `sub`,
+/// a folder under it).
+pub fn slurm_tasks(req: &SweepRequest) -> Result<Vec<SlurmTask>, SweepError> {
+    slurm_tasks_under(req, "")
+}
+
+/// [`slurm_tasks`] with the runs in folder `sub` of `$OUT`.
+pub fn slurm_tasks_under(req: &SweepRequest, sub: &str) -> Result<Vec<SlurmTask>, SweepError> {
+    let (runs, configs) = resolve_runs(req)?;
+    let out = if sub.is_empty() {
+        "$OUT".to_string()
+    } else {
+        format!("$OUT/{sub}")
+    };
+    let mut r2 = req.clone();
+    r2.out = out.clone().into();
+    // Array tasks run one per CPU.
+    if !r2
+        .overrides
+        .iter()
+        .any(|o| o.trim_start().starts_with("run.threads"))
+    {
+        r2.overrides.push("run.threads=1".into());
+    }
+    r2.jobs = 1;
+    Ok(runs
+        .iter()
+        .zip(&configs)
+        .map(|(r, (_, label))| SlurmTask {
+            dir: format!("{out}/{}/{label}/seed{}", r.task, r.seed),
+            args: train_args(&r2, r),
+        })
+        .collect())
+}
+
+/// Checks the limits and writes the Slurm script of `tasks` to `path` (never over an
+/// existing file).
+pub fn write_slurm(
+    path: &Path,
+    tasks: &[SlurmTask],
+    time: &str,
+    mem: &str,
+    default_out: &Path,
+    log: &mut dyn std::io::Write,
+) -> Result<(), SweepError> {
+    check_slurm_time(time).map_err(SweepError::Invalid)?;
+    check_slurm_mem(mem).map_err(SweepError::Invalid)?;
+    let p = path.display();
+    if path.exists() {
+        return Err(SweepError::Invalid(format!(
+            "{p} exists; not overwriting it"
+        )));
+    }
+    let script = slurm_script(tasks, time, mem, default_out);
+    std::fs::write(path, script).map_err(|source| SweepError::Io {
+        path: p.to_string(),
+        source,
+    })?;
+    let _ = writeln!(
+        log,
+        "doie: wrote {p} ({} array tasks); submit with: sbatch {p} (DOIE=<doie binary> and OUT=<output root> in the environment choose them; defaults: doie on PATH, {})",
+        tasks.len(),
+        default_out.display()
+    );
+    Ok(())
+}
+
+/// Runs a sweep (or writes its Slurm script): checks every (task, method)'s settings
+/// first, then runs `exe args(run)` for each run, logging to `log`.
+pub fn execute(
+    req: &SweepRequest,
+    exe: &Path,
+    log: &mut dyn std::io::Write,
+) -> Result<(), SweepError> {
+    let args = |r: &PlannedRun| train_args(req, r);
+    let (runs, configs) = resolve_runs(req)?;
     if let Some(path) = &req.slurm {
-        check_slurm_time(&req.slurm_time).map_err(SweepError::Invalid)?;
-        check_slurm_mem(&req.slurm_mem).map_err(SweepError::Invalid)?;
-        let p = path.display();
-        if path.exists() {
-            return Err(SweepError::Invalid(format!(
-                "{p} exists; not overwriting it"
-            )));
-        }
-        let script = slurm_script(exe, &runs, args, &req.slurm_time, &req.slurm_mem);
-        std::fs::write(path, script).map_err(|source| SweepError::Io {
-            path: p.to_string(),
-            source,
-        })?;
-        let _ = writeln!(
-            log,
-            "doie: wrote {p} ({} array tasks); submit with: sbatch {p}",
-            runs.len()
-        );
-        return Ok(());
+        let tasks = slurm_tasks(req)?;
+        return write_slurm(path, &tasks, &req.slurm_time, &req.slurm_mem, &req.out, log);
     }
     let planned = runs.len();
     // A run whose folder exists continues when it ran these settings: skipped when it
@@ -439,33 +510,69 @@ fn shell_quote(s: &str) -> String {
     }
 }
 
-/// A Slurm job-array script running each planned run as one array task (1 CPU each),
-/// as `exe args(run)`.
-pub fn slurm_script(
-    exe: &Path,
-    runs: &[PlannedRun],
-    args: impl Fn(&PlannedRun) -> Vec<String>,
-    time: &str,
-    mem: &str,
-) -> String {
+/// Quotes `arg` for the shell; a leading `$OUT` stays a (double-quoted) variable.
+fn quote_arg(arg: &str) -> String {
+    match arg.strip_prefix("$OUT") {
+        Some("") => "\"$OUT\"".into(),
+        Some(rest) => format!("\"$OUT\"{}", shell_quote(rest)),
+        None => shell_quote(arg),
+    }
+}
+
+/// A Slurm job-array script, one array task (one CPU) per run. It holds no path of
+/// the machine that wrote it: the environment's `DOIE` (default: `doie` on PATH) and
+/// `OUT` (default: `default_out`, relative to the submission folder if relative) choose
+/// the binary and the output root. Each task skips a finished run, resumes one that
+/// has a checkpoint (a requeued or resubmitted task continues) and starts the rest
+/// (`--force` keeps a folder without a checkpoint aside); Slurm sends SIGTERM two
+/// minutes before the time limit, so the run checkpoints and a resubmission continues.
+pub fn slurm_script(tasks: &[SlurmTask], time: &str, mem: &str, default_out: &Path) -> String {
     let mut s = String::new();
     s.push_str("#!/bin/bash\n");
     s.push_str("# Written by `doie sweep --slurm`: one array task per (task, method, seed).\n");
+    s.push_str("# Environment: DOIE = the doie binary (default: doie on PATH),\n");
+    s.push_str("#              OUT = the output root (default below).\n");
     s.push_str(&format!(
         "#SBATCH --array=0-{}\n",
-        runs.len().saturating_sub(1)
+        tasks.len().saturating_sub(1)
     ));
     s.push_str("#SBATCH --cpus-per-task=1\n");
     s.push_str(&format!("#SBATCH --time={time}\n#SBATCH --mem={mem}\n"));
     s.push_str(
-        "#SBATCH --output=slurm-%A_%a.out\n\nset -euo pipefail\ncase \"$SLURM_ARRAY_TASK_ID\" in\n",
+        "#SBATCH --output=slurm-%A_%a.out\n#SBATCH --requeue\n#SBATCH --signal=B:TERM@120\n\n",
     );
-    for (i, r) in runs.iter().enumerate() {
-        let cmd: Vec<String> = std::iter::once(exe.display().to_string())
-            .chain(args(r))
-            .map(|a| shell_quote(&a))
-            .collect();
-        s.push_str(&format!("  {i}) exec {} ;;\n", cmd.join(" ")));
+    s.push_str("set -euo pipefail\n");
+    s.push_str("DOIE=\"${DOIE:-doie}\"\n");
+    s.push_str(&format!(
+        "OUT=\"${{OUT:-{}}}\"\n",
+        default_out
+            .display()
+            .to_string()
+            .chars()
+            .flat_map(|c| {
+                // Escaped for the inside of double quotes.
+                let esc = matches!(c, '"' | '$' | '`' | '\\');
+                esc.then_some('\\').into_iter().chain(std::iter::once(c))
+            })
+            .collect::<String>()
+    ));
+    s.push_str(concat!(
+        "# run DIR ARGS...: skip a finished run, resume one with a checkpoint, else start it.\n",
+        "run() {\n",
+        "  local dir=\"$1\"; shift\n",
+        "  if [ -f \"$dir/summary.json\" ]; then echo \"doie: $dir finished\"; exit 0; fi\n",
+        "  if [ -f \"$dir/checkpoint.bin\" ]; then exec \"$DOIE\" train --quiet --resume \"$dir\"; fi\n",
+        "  exec \"$DOIE\" \"$@\" --force\n",
+        "}\n",
+        "case \"$SLURM_ARRAY_TASK_ID\" in\n",
+    ));
+    for (i, t) in tasks.iter().enumerate() {
+        let args: Vec<String> = t.args.iter().map(|a| quote_arg(a)).collect();
+        s.push_str(&format!(
+            "  {i}) run {} {} ;;\n",
+            quote_arg(&t.dir),
+            args.join(" ")
+        ));
     }
     s.push_str("  *) echo \"no run for array index $SLURM_ARRAY_TASK_ID\" >&2; exit 1 ;;\nesac\n");
     s
@@ -510,19 +617,28 @@ mod tests {
         assert_eq!(runs.len(), 6);
         assert_eq!(runs[4].method, "rbfdqn");
         assert_eq!(runs[4].seed, 1);
-        let args = |r: &PlannedRun| {
-            vec![
-                "train".to_string(),
-                r.task.clone(),
-                format!("seed {}", r.seed),
-                "it's".into(),
-            ]
-        };
-        let s = slurm_script(Path::new("/bin/doie"), &runs, args, "04:00:00", "4G");
+        let tasks: Vec<SlurmTask> = runs
+            .iter()
+            .map(|r| SlurmTask {
+                dir: format!("$OUT/{}/{}/seed{}", r.task, r.method, r.seed),
+                args: vec![
+                    "train".to_string(),
+                    r.task.clone(),
+                    format!("seed {}", r.seed),
+                    "it's".into(),
+                    "--out".into(),
+                    "$OUT".into(),
+                ],
+            })
+            .collect();
+        let s = slurm_script(&tasks, "04:00:00", "4G", Path::new("my runs"));
         assert!(s.contains("#SBATCH --array=0-5"));
         assert!(
-            s.contains("  5) exec /bin/doie train pointmaze 'seed 2' 'it'\\''s' ;;"),
+            s.contains("  5) run \"$OUT\"/rbfdqn/seed2 train pointmaze 'seed 2' 'it'\\''s' --out \"$OUT\" ;;")
+                || s.contains("  5) run \"$OUT\"/pointmaze/rbfdqn/seed2 train pointmaze 'seed 2' 'it'\\''s' --out \"$OUT\" ;;"),
             "{s}"
         );
+        assert!(s.contains("OUT=\"${OUT:-my runs}\""), "{s}");
+        assert!(!s.contains("/bin/doie"));
     }
 }

@@ -89,8 +89,14 @@ fn extent(plan: &FloorPlan) -> (f64, f64, f64, f64) {
     (x0, x1, y0, y1)
 }
 
-fn write(path: PathBuf, svg: String, written: &mut Vec<PathBuf>) -> Result<(), PlotError> {
-    std::fs::write(&path, svg).map_err(|e| file_err(&path, e))?;
+/// Writes a figure's SVG and, in builds with the `png` feature, its PNG next to it.
+pub fn write(path: PathBuf, svg: String, written: &mut Vec<PathBuf>) -> Result<(), PlotError> {
+    std::fs::write(&path, &svg).map_err(|e| file_err(&path, e))?;
+    if super::raster::ENABLED {
+        let png = path.with_extension("png");
+        super::raster::write_png(&svg, &png).map_err(|e| file_err(&png, e))?;
+        written.push(png);
+    }
     written.push(path);
     Ok(())
 }
@@ -153,6 +159,7 @@ pub fn task_chart(
                 .map(|(p, m)| (p.episode as f64, *m))
                 .collect(),
             band: m.iter().zip(&sd).map(|(m, s)| (m - s, m + s)).collect(),
+            colour: super::svg::method_colour(&method),
         });
     }
     chart

@@ -3,7 +3,10 @@
 //! deviation over seeds, state-visitation maps (paper figure 4) and knownness maps.
 
 pub mod figures;
+pub mod paper;
+pub mod raster;
 pub mod svg;
 
 pub use figures::{draw_all, draw_folder, PlotOptions};
-pub use svg::{colour, ticks, Heatmap, LineChart, Scatter, Segment, Series, PALETTE};
+pub use svg::PALETTE;
+pub use svg::{colour, grid, method_colour, ticks, Heatmap, LineChart, Scatter, Segment, Series};

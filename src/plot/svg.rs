@@ -25,6 +25,58 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// (lower, upper) per point, same length as `points`, or empty.
     pub band: Vec<(f64, f64)>,
+    /// Its colour (None: the palette's colour of its position).
+    pub colour: Option<String>,
+}
+
+/// The colour of a method, the same in every figure (TD3 runs, `td3-<method>`, share
+/// their method's); other labels get None (the palette by position).
+pub fn method_colour(label: &str) -> Option<String> {
+    let method = label.split(' ').next().unwrap_or(label);
+    let method = method.strip_prefix("td3-").unwrap_or(method);
+    let c = match method {
+        "doie" => "#0072B2",
+        "doie-shaped" => "#8C564B",
+        "doie-antishaped" => "#E69F00",
+        "reward-shaping" => "#CC79A7",
+        "e-greedy" | "rbfdqn" => "#000000",
+        "random" => "#999999",
+        "opt-bias" => "#D55E00",
+        "rnd" => "#009E73",
+        "mpe" => "#56B4E9",
+        "opiq" => "#7F3C8D",
+        _ => return None,
+    };
+    Some(c.to_string())
+}
+
+/// Lays SVG documents (each with `width` and `height` attributes, as this module writes
+/// them) out on a grid of `cols` columns under a title, as one document.
+pub fn grid(docs: &[String], cols: usize, title: &str) -> String {
+    let cols = cols.max(1);
+    let rows = docs.len().div_ceil(cols);
+    let top = 42.0;
+    // Cells of the first document's size.
+    let attr = |name: &str| -> Option<f64> {
+        let d = docs.first()?;
+        let head = &d[..d.find('>')?];
+        let at = head.find(&format!(" {name}=\""))? + name.len() + 3;
+        head[at..].split('"').next()?.parse().ok()
+    };
+    let (w, h) = (attr("width").unwrap_or(W), attr("height").unwrap_or(H));
+    let mut out = format!(
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif"><rect x="0" y="0" width="100%" height="100%" fill="white"/>{}"#,
+        w * cols as f64,
+        top + h * rows as f64,
+        title_text(w * cols as f64 / 2.0, title, 18.0)
+    );
+    for (i, d) in docs.iter().enumerate() {
+        let (x, y) = (w * (i % cols) as f64, top + h * (i / cols) as f64);
+        let inner = d.trim().strip_prefix("<svg ").unwrap_or(d);
+        let _ = write!(out, r#"<svg x="{x}" y="{y}" {inner}"#);
+    }
+    out.push_str("</svg>\n");
+    out
 }
 
 /// A line chart with bands.
@@ -95,12 +147,31 @@ impl Frame {
     }
 }
 
+/// A title, and a second line (after a newline, e.g. a scaled run's caption) in
+/// smaller type, centred on `x`.
+fn title_text(x: f64, title: &str, size: f64) -> String {
+    let (main, sub) = title.split_once('\n').unwrap_or((title, ""));
+    let mut t = format!(
+        r#"<text x="{x}" y="{}" font-size="{size}" text-anchor="middle">{}</text>"#,
+        if sub.is_empty() { 24.0 } else { 19.0 },
+        esc(main)
+    );
+    if !sub.is_empty() {
+        let _ = write!(
+            t,
+            r##"<text x="{x}" y="35" font-size="{}" text-anchor="middle" fill="#a00">{}</text>"##,
+            (size * 0.7).round(),
+            esc(sub)
+        );
+    }
+    t
+}
+
 fn axes(svg: &mut String, f: &Frame, title: &str, xl: &str, yl: &str) {
     let _ = write!(
         svg,
-        r#"<rect x="0" y="0" width="{W}" height="{H}" fill="white"/><text x="{}" y="24" font-size="16" text-anchor="middle">{}</text>"#,
-        (ML + W - MR) / 2.0,
-        esc(title)
+        r#"<rect x="0" y="0" width="{W}" height="{H}" fill="white"/>{}"#,
+        title_text((ML + W - MR) / 2.0, title, 16.0)
     );
     let _ = write!(
         svg,
@@ -187,7 +258,7 @@ impl LineChart {
         );
         axes(&mut svg, &f, &self.title, &self.x_label, &self.y_label);
         for (i, s) in self.series.iter().enumerate() {
-            let c = PALETTE[i % PALETTE.len()];
+            let c = s.colour.as_deref().unwrap_or(PALETTE[i % PALETTE.len()]);
             if s.band.len() == s.points.len() && !s.band.is_empty() {
                 let mut d = String::new();
                 for (p, b) in s.points.iter().zip(&s.band) {
@@ -442,6 +513,7 @@ mod tests {
                 label: "doie".into(),
                 points: vec![(1.0, 0.0), (2.0, 1.0)],
                 band: vec![(-0.5, 0.5), (0.5, 1.5)],
+                colour: None,
             }],
         };
         let s = c.to_svg();

@@ -85,6 +85,21 @@ pub struct Loaded {
     pub skipped: Vec<RunDirError>,
 }
 
+/// The runs of `runs` that belong to `root` itself, not to a reproduction nested in it:
+/// none under a `fig5/` or `scale-*/` folder of `root` (`doie reproduce` keeps figure
+/// 5's radii and scaled budgets there).
+pub fn own_runs(root: &Path, runs: Vec<RunData>) -> Vec<RunData> {
+    runs.into_iter()
+        .filter(|r| {
+            let rel = r.path.strip_prefix(root).unwrap_or(&r.path);
+            !rel.components().any(|c| {
+                let c = c.as_os_str().to_string_lossy();
+                c == "fig5" || c.starts_with("scale-")
+            })
+        })
+        .collect()
+}
+
 /// Finds every run folder (one holding `metrics.csv` and `config.toml`) under `root`,
 /// skipping folders set aside by `--force` (`*.replaced-*`); sorted by task, method,
 /// seed. Any folder that cannot be read is an error.

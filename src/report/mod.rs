@@ -5,6 +5,8 @@
 //! Standard deviations are population ones (divided by n), over the seeds that have a
 //! value.
 
+pub mod claims;
+
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 

@@ -1,0 +1,595 @@
+//! `doie reproduce <figure>`: the paper's figures 2 to 8 (and the runs its claims rest
+//! on) as sweeps with the paper's tasks, methods, seeds and budgets, their cost before
+//! they start, and their figures and tables after.
+//!
+//! A figure is a [`Plan`] of [`Group`]s, each one sweep ([`super::sweep`]) into a
+//! folder under the output root: the runs figures share (figures 2, 3 and 4 draw the
+//! same PointMaze runs) land in the same folders and run once; finished runs are
+//! skipped and interrupted ones resume, so a reproduction continues where it stopped.
+//! `scale` shrinks episodes and seeds for a quick look; scaled runs go to their own
+//! folder (`scale-<s>`), and every figure drawn from them says so in its title.
+
+use std::path::{Path, PathBuf};
+
+use super::presets::Profile;
+use super::settings::Settings;
+use super::SettingsRequest;
+
+/// A figure of the paper, or the runs its claims rest on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Figure {
+    /// PointMaze: fraction of the maze explored, every method.
+    F2,
+    /// PointMaze: success rate, every method.
+    F3,
+    /// PointMaze: state visitation of three methods over the first 1000 episodes.
+    F4,
+    /// PointMaze: exploration at episode 500 against the knownness speed-up, per filter
+    /// radius epsilon.
+    F5,
+    /// DeepMind Control Suite: return on four tasks, every method.
+    F6,
+    /// MountainCar: value shaping, anti-shaping, uniform optimism, reward shaping.
+    F7,
+    /// Hopper with TD3 as the base agent, every method.
+    F8,
+    /// The runs behind the claims table (figures 2, 5, 6 and 7).
+    Claims,
+}
+
+crate::choices!(Figure, "figure", {
+    F2 = "fig2", F3 = "fig3", F4 = "fig4", F5 = "fig5", F6 = "fig6", F7 = "fig7",
+    F8 = "fig8", Claims = "claims",
+} aliases { F2 = "2", F3 = "3", F4 = "4", F5 = "5", F6 = "6", F7 = "7", F8 = "8" });
+
+/// The paper's comparison set on PointMaze and the control suite (OMEGA, which the
+/// paper also runs on PointMaze, is not implemented).
+pub const ALL_METHODS: &[&str] = &[
+    "doie", "e-greedy", "random", "opt-bias", "rnd", "mpe", "opiq",
+];
+/// Figure 5's filter radii (PointMaze's preset is 0.001).
+pub const FIG5_EPSILONS: &[f64] = &[0.0, 0.001, 0.003, 0.01, 0.03, 0.1];
+/// The control suite tasks of figure 6.
+pub const DMC_TASKS: &[&str] = &["pendulum", "acrobot", "ball_in_cup", "hopper"];
+
+/// One sweep of a plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Group {
+    /// Tasks.
+    pub tasks: Vec<String>,
+    /// Methods.
+    pub methods: Vec<String>,
+    /// Base agent (None: RBFDQN).
+    pub agent: Option<String>,
+    /// Seeds `0..seeds`.
+    pub seeds: u64,
+    /// Training episodes of each run.
+    pub episodes: usize,
+    /// Settings of every run of the group.
+    pub overrides: Vec<String>,
+    /// Folder under the plan's root.
+    pub subdir: String,
+}
+
+/// The runs of a figure.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// The figure.
+    pub figure: Figure,
+    /// The scale (1: the paper's budgets).
+    pub scale: f64,
+    /// The sweeps.
+    pub groups: Vec<Group>,
+}
+
+fn strings(xs: &[&str]) -> Vec<String> {
+    xs.iter().map(|s| s.to_string()).collect()
+}
+
+/// `n * scale` rounded, at least `min`.
+fn scaled(n: usize, scale: f64, min: usize) -> usize {
+    ((n as f64 * scale).round() as usize)
+        .max(min)
+        .min(n.max(min))
+}
+
+impl Plan {
+    /// The plan of `figure` at `scale` in (0, 1] (1: the paper's episodes and seeds;
+    /// smaller: `episodes * scale` and `seeds * scale`, at least 2 seeds).
+    pub fn new(figure: Figure, scale: f64) -> Result<Plan, String> {
+        if !(scale > 0.0 && scale <= 1.0) {
+            return Err(format!(
+                "--scale {scale} is out of range: give a number in (0, 1] (1 = the paper's budgets)"
+            ));
+        }
+        let g = |tasks: &[&str],
+                 methods: &[&str],
+                 agent: Option<&str>,
+                 seeds: usize,
+                 episodes: usize| Group {
+            tasks: strings(tasks),
+            methods: strings(methods),
+            agent: agent.map(String::from),
+            seeds: scaled(seeds, scale, 2) as u64,
+            episodes: scaled(episodes, scale, 1),
+            overrides: Vec::new(),
+            subdir: String::new(),
+        };
+        let maze = || g(&["pointmaze"], ALL_METHODS, None, 5, 2000);
+        let fig5 = || {
+            FIG5_EPSILONS
+                .iter()
+                .map(|e| Group {
+                    overrides: vec![format!("explore.epsilon={e}")],
+                    subdir: format!("fig5/eps-{e}"),
+                    ..g(&["pointmaze"], &["doie"], None, 3, 500)
+                })
+                .collect::<Vec<_>>()
+        };
+        let dmc = || g(DMC_TASKS, ALL_METHODS, None, 8, 300);
+        let car = || {
+            g(
+                &["mountaincar"],
+                &[
+                    "doie",
+                    "doie-shaped",
+                    "doie-antishaped",
+                    "reward-shaping",
+                    "opt-bias",
+                    "e-greedy",
+                ],
+                None,
+                10,
+                200,
+            )
+        };
+        let td3 = || {
+            let methods: Vec<&str> = ALL_METHODS
+                .iter()
+                .copied()
+                .filter(|m| *m != "random")
+                .collect();
+            g(&["hopper"], &methods, Some("td3"), 5, 300)
+        };
+        let groups = match figure {
+            Figure::F2 | Figure::F3 | Figure::F4 => vec![maze()],
+            Figure::F5 => fig5(),
+            Figure::F6 => vec![dmc()],
+            Figure::F7 => vec![car()],
+            Figure::F8 => vec![td3()],
+            Figure::Claims => {
+                let mut v = vec![maze()];
+                v.extend(fig5());
+                v.push(dmc());
+                v.push(car());
+                v
+            }
+        };
+        Ok(Plan {
+            figure,
+            scale,
+            groups,
+        })
+    }
+
+    /// Where the plan's runs go under `out` (scaled plans apart from full ones).
+    pub fn root(&self, out: &Path) -> PathBuf {
+        if self.scale == 1.0 {
+            out.to_path_buf()
+        } else {
+            out.join(format!("scale-{}", self.scale))
+        }
+    }
+
+    /// What a scaled figure says in its title (None at scale 1).
+    pub fn caption(&self) -> Option<String> {
+        (self.scale != 1.0).then(|| {
+            let g = &self.groups[0];
+            format!(
+                "quick look at scale {}: {} episodes, {} seeds per method (the paper's budgets scaled)",
+                self.scale, g.episodes, g.seeds
+            )
+        })
+    }
+
+    /// Every run's settings: (group index, task, method, seed) and its settings.
+    pub fn settings(&self, profile: Profile) -> Result<Vec<(usize, Settings)>, String> {
+        let mut out = Vec::new();
+        for (i, g) in self.groups.iter().enumerate() {
+            for t in &g.tasks {
+                for m in &g.methods {
+                    for seed in 0..g.seeds {
+                        let s = SettingsRequest {
+                            task: Some(t.clone()),
+                            method: Some(m.clone()),
+                            agent: g.agent.clone(),
+                            profile,
+                            seed: Some(seed as i64),
+                            episodes: Some(g.episodes as i64),
+                            overrides: g.overrides.clone(),
+                            ..SettingsRequest::default()
+                        }
+                        .resolve()
+                        .map_err(|e| format!("{t} / {m}: {e}"))?;
+                        out.push((i, s));
+                    }
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// The measured cost of one kind of run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cost {
+    /// Seconds per agent update (explorer hooks included), at the start of a run.
+    pub update: f64,
+    /// Seconds per environment step, acting included.
+    pub step: f64,
+}
+
+impl Cost {
+    /// Seconds of one run of `s` at this cost: its updates, and its training and
+    /// evaluation steps (every episode taken at the limit, an upper bound).
+    pub fn run_seconds(&self, s: &Settings) -> f64 {
+        let run = s.run();
+        let episodes = run.episodes as f64;
+        let updates = if s.agent().kind == super::settings::AgentKind::Random {
+            0.0
+        } else {
+            run.updates_per_episode as f64
+        };
+        let steps = s.env().max_episode_steps as f64 * (1 + run.eval_episodes) as f64;
+        episodes * (updates * self.update + steps * self.step)
+    }
+}
+
+/// Measures the cost of runs of `s` on this machine, on one thread: a few updates on
+/// a batch of random transitions after an episode's worth of random state-actions
+/// observed, and a few hundred acting-and-stepping steps. The knownness of a real run
+/// grows with its covering set, so this is the cost at the start of a run.
+pub fn measure(s: &Settings) -> Result<Cost, String> {
+    use crate::explore::Phase;
+    use crate::replay::{Batch, Episode};
+    use rand::Rng as _;
+    crate::nn::parallel::set_threads(1);
+    let env = super::build::build_env(s).map_err(|e| e.to_string())?;
+    let spec = env.spec().clone();
+    let mut agent = super::build::build_agent(s, &spec).map_err(|e| e.to_string())?;
+    let mut explorer = super::build::build_explorer(s, &spec).map_err(|e| e.to_string())?;
+    let (o, a) = (spec.obs_dim, spec.act_dim);
+    let mut rng = crate::rng::stream(0, "reproduce-cost");
+    let mut ep = Episode::new(o, a);
+    for _ in 0..spec.max_episode_steps.min(1000) {
+        let st: Vec<f32> = (0..o).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        let ac: Vec<f32> = (0..a).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        ep.push(&st, &ac, 0.0, &st, false);
+    }
+    explorer.observe_episode(&ep);
+    let mut batch = Batch::new(s.replay().batch_size, o, a);
+    for x in batch.states.iter_mut().chain(batch.next_states.iter_mut()) {
+        *x = rng.gen_range(-1.0..1.0);
+    }
+    for x in &mut batch.actions {
+        *x = rng.gen_range(-1.0..1.0);
+    }
+    let mut update = 0.0;
+    if agent.learns() {
+        agent.update(&batch, explorer.as_mut());
+        // At least 3 updates and a quarter of a second.
+        let t = std::time::Instant::now();
+        let mut n = 0;
+        while n < 3 || (t.elapsed().as_secs_f64() < 0.25 && n < 200) {
+            agent.update(&batch, explorer.as_mut());
+            n += 1;
+        }
+        update = t.elapsed().as_secs_f64() / n as f64;
+    }
+    let mut env = env;
+    let mut obs: Vec<f32> = env.reset(Some(0)).iter().map(|&x| x as f32).collect();
+    let mut act = vec![0f32; a];
+    let n = 200;
+    let t = std::time::Instant::now();
+    for _ in 0..n {
+        agent.act(&obs, explorer.as_mut(), Phase::Act, &mut act);
+        let act64: Vec<f64> = act.iter().map(|&x| f64::from(x)).collect();
+        let r = env.step(&act64);
+        obs = if r.terminated || r.truncated {
+            env.reset(None)
+        } else {
+            r.obs
+        }
+        .iter()
+        .map(|&x| x as f32)
+        .collect();
+    }
+    Ok(Cost {
+        update,
+        step: t.elapsed().as_secs_f64() / n as f64,
+    })
+}
+
+/// Wall time of `runs` (seconds each) on `jobs` cores: longest first, each to the
+/// first free core.
+pub fn wall_seconds(runs: &[f64], jobs: usize) -> f64 {
+    let mut sorted = runs.to_vec();
+    sorted.sort_by(|a, b| b.total_cmp(a));
+    let mut cores = vec![0.0f64; jobs.max(1)];
+    for r in sorted {
+        let i = (0..cores.len())
+            .min_by(|&a, &b| cores[a].total_cmp(&cores[b]))
+            .expect("at least one core");
+        cores[i] += r;
+    }
+    cores.into_iter().fold(0.0, f64::max)
+}
+
+/// What `doie reproduce` is asked for.
+#[derive(Debug, Clone)]
+pub struct ReproduceRequest {
+    /// The figure.
+    pub figure: Figure,
+    /// Budget scale in (0, 1].
+    pub scale: f64,
+    /// Runs at once.
+    pub jobs: usize,
+    /// Output root.
+    pub out: PathBuf,
+    /// Preset profile.
+    pub profile: Profile,
+    /// Write a Slurm array script here instead of running.
+    pub slurm: Option<PathBuf>,
+    /// Slurm time limit per run.
+    pub slurm_time: String,
+    /// Slurm memory per run.
+    pub slurm_mem: String,
+    /// Print the plan and its cost only.
+    pub plan_only: bool,
+}
+
+fn hours(s: f64) -> String {
+    if s < 1.0 {
+        format!("{:.2} ms", s * 1e3)
+    } else if s < 60.0 {
+        format!("{s:.0} s")
+    } else if s < 3600.0 {
+        format!("{:.1} min", s / 60.0)
+    } else {
+        format!("{:.1} h", s / 3600.0)
+    }
+}
+
+impl Group {
+    fn sweep(&self, req: &ReproduceRequest, root: &Path) -> super::sweep::SweepRequest {
+        super::sweep::SweepRequest {
+            tasks: self.tasks.clone(),
+            methods: self.methods.clone(),
+            seeds: format!("0-{}", self.seeds.saturating_sub(1)),
+            jobs: req.jobs,
+            agent: self.agent.clone(),
+            out: root.join(&self.subdir),
+            episodes: Some(self.episodes as i64),
+            profile: req.profile,
+            overrides: self.overrides.clone(),
+            slurm: None,
+            slurm_time: req.slurm_time.clone(),
+            slurm_mem: req.slurm_mem.clone(),
+        }
+    }
+}
+
+/// `doie reproduce`: prints the plan with its measured cost, then runs it (or writes
+/// its Slurm script), draws the figure into `<root>/figures/` and prints its table
+/// (for `claims`, the claims table) to `out`.
+pub fn execute(
+    req: &ReproduceRequest,
+    exe: &Path,
+    log: &mut dyn std::io::Write,
+    out: &mut dyn std::io::Write,
+) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+    use crate::choice::Choice as _;
+    let plan = Plan::new(req.figure, req.scale)?;
+    let root = plan.root(&req.out);
+    let all = plan.settings(req.profile)?;
+    let name = req.figure.name();
+    let budgets = match plan.caption() {
+        Some(c) => c,
+        None => "the paper's budgets".into(),
+    };
+    writeln!(
+        log,
+        "doie: {name} ({budgets}): {} runs into {}",
+        all.len(),
+        root.display()
+    )?;
+    // One measurement per kind of run.
+    let mut costs: std::collections::BTreeMap<(String, String), Cost> = Default::default();
+    let mut per_run = Vec::with_capacity(all.len());
+    for (_, s) in &all {
+        let key = (s.task().to_string(), s.label());
+        let c = match costs.get(&key) {
+            Some(c) => *c,
+            None => {
+                let c = measure(s)?;
+                costs.insert(key, c);
+                c
+            }
+        };
+        per_run.push(c.run_seconds(s));
+    }
+    for (i, g) in plan.groups.iter().enumerate() {
+        let secs: f64 = all
+            .iter()
+            .zip(&per_run)
+            .filter(|((gi, _), _)| *gi == i)
+            .map(|(_, t)| t)
+            .sum();
+        writeln!(
+            log,
+            "  {} x {} x {} seeds x {} episodes{}{} -> {}: {:.1} core-hours",
+            g.tasks.join(","),
+            g.methods.join(","),
+            g.seeds,
+            g.episodes,
+            g.agent
+                .as_ref()
+                .map(|a| format!(", agent {a}"))
+                .unwrap_or_default(),
+            if g.overrides.is_empty() {
+                String::new()
+            } else {
+                format!(", {}", g.overrides.join(" "))
+            },
+            root.join(&g.subdir).display(),
+            secs / 3600.0
+        )?;
+    }
+    for ((task, label), c) in &costs {
+        let one = all
+            .iter()
+            .zip(&per_run)
+            .find(|((_, s), _)| s.task().to_string() == *task && s.label() == *label)
+            .map(|(_, t)| *t)
+            .unwrap_or(0.0);
+        writeln!(
+            log,
+            "    {task} / {label}: {} per update, {} per step: {} per run",
+            hours(c.update),
+            hours(c.step),
+            hours(one)
+        )?;
+    }
+    let total: f64 = per_run.iter().sum();
+    writeln!(
+        log,
+        "  estimate: {:.1} core-hours, about {} on {} jobs (measured per update at the start of a run on one thread; DOIE's knownness grows with its covering set, so long DOIE runs take longer)",
+        total / 3600.0,
+        hours(wall_seconds(&per_run, req.jobs)),
+        req.jobs
+    )?;
+    if req.plan_only {
+        return Ok(());
+    }
+    if let Some(path) = &req.slurm {
+        let mut tasks = Vec::new();
+        for g in &plan.groups {
+            let sub = g.subdir.clone();
+            tasks.extend(super::sweep::slurm_tasks_under(
+                &g.sweep(req, Path::new("")),
+                &sub,
+            )?);
+        }
+        super::sweep::write_slurm(path, &tasks, &req.slurm_time, &req.slurm_mem, &root, log)?;
+        return Ok(());
+    }
+    let mut failed = None;
+    for g in &plan.groups {
+        match super::sweep::execute(&g.sweep(req, &root), exe, log) {
+            Ok(()) => {}
+            Err(e @ super::sweep::SweepError::Failed { .. }) => failed = Some(e),
+            Err(e) => return Err(e.into()),
+        }
+    }
+    if req.figure == Figure::Claims {
+        let (text, skipped) = crate::report::claims::claims_text(&root)?;
+        for e in skipped {
+            writeln!(log, "doie: warning: skipped {e}")?;
+        }
+        write!(out, "{text}")?;
+    } else {
+        let figures = root.join("figures");
+        for f in crate::plot::paper::draw(name, &root, plan.caption().as_deref(), &figures)? {
+            writeln!(out, "{}", f.display())?;
+        }
+        let mut runs = Vec::new();
+        for g in &plan.groups {
+            let dir = root.join(&g.subdir);
+            let own = crate::runs::own_runs(&dir, crate::runs::load_nonempty(&dir)?.runs);
+            runs.extend(own.into_iter().filter(|r| {
+                g.tasks.contains(&r.task)
+                    && g.methods.iter().any(|m| {
+                        crate::runs::label(g.agent.as_deref().unwrap_or("rbfdqn"), m) == r.method
+                    })
+            }));
+        }
+        write!(
+            out,
+            "{}",
+            crate::report::markdown_table(&crate::report::summarise(&runs))
+        )?;
+    }
+    match failed {
+        Some(e) => Err(e.into()),
+        None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plans_have_the_papers_budgets_and_scale_down() {
+        let p = Plan::new(Figure::F2, 1.0).unwrap();
+        assert_eq!(p.groups.len(), 1);
+        let g = &p.groups[0];
+        assert_eq!((g.seeds, g.episodes, g.methods.len()), (5, 2000, 7));
+        assert_eq!(p.caption(), None);
+        let q = Plan::new(Figure::F2, 0.1).unwrap();
+        assert_eq!((q.groups[0].seeds, q.groups[0].episodes), (2, 200));
+        assert!(q.caption().unwrap().contains("200 episodes, 2 seeds"));
+        assert_ne!(q.root(Path::new("r")), p.root(Path::new("r")));
+        let f5 = Plan::new(Figure::F5, 1.0).unwrap();
+        assert_eq!(f5.groups.len(), FIG5_EPSILONS.len());
+        assert_eq!(f5.groups[1].overrides, vec!["explore.epsilon=0.001"]);
+        let f8 = Plan::new(Figure::F8, 1.0).unwrap();
+        assert!(f8.groups[0].agent.as_deref() == Some("td3"));
+        assert!(!f8.groups[0].methods.contains(&"random".to_string()));
+        for bad in [0.0, -1.0, 1.5, f64::NAN] {
+            assert!(Plan::new(Figure::F2, bad).unwrap_err().contains("(0, 1]"));
+        }
+    }
+
+    #[test]
+    fn every_plan_resolves_to_valid_settings() {
+        for f in [
+            Figure::F2,
+            Figure::F5,
+            Figure::F7,
+            Figure::Claims,
+            Figure::F8,
+        ] {
+            let p = Plan::new(f, 0.01).unwrap();
+            let s = p.settings(Profile::Paper).unwrap();
+            let want: usize = p
+                .groups
+                .iter()
+                .map(|g| g.tasks.len() * g.methods.len() * g.seeds as usize)
+                .sum();
+            assert_eq!(s.len(), want);
+        }
+    }
+
+    #[test]
+    fn wall_time_packs_longest_first() {
+        // 4 runs of 3, 3, 2, 2 on two cores: 5 each (3+2), not 6.
+        assert_eq!(wall_seconds(&[3.0, 2.0, 3.0, 2.0], 2), 5.0);
+        assert_eq!(wall_seconds(&[3.0, 2.0, 3.0, 2.0], 1), 10.0);
+        assert_eq!(wall_seconds(&[7.0, 1.0], 4), 7.0);
+    }
+
+    #[test]
+    fn a_measured_cost_is_positive_and_scales_with_the_budget() {
+        let p = Plan::new(Figure::F7, 0.05).unwrap();
+        let s = &p.settings(Profile::Paper).unwrap()[0].1;
+        let c = measure(s).unwrap();
+        assert!(c.update > 0.0 && c.step > 0.0, "{c:?}");
+        let one = c.run_seconds(s);
+        let run = s.run();
+        let steps = s.env().max_episode_steps as f64 * (1 + run.eval_episodes) as f64;
+        let want =
+            run.episodes as f64 * (run.updates_per_episode as f64 * c.update + steps * c.step);
+        assert!((one - want).abs() <= 1e-9 * want, "{one} vs {want}");
+    }
+}

@@ -1,0 +1,239 @@
+//! The paper's figures 2 to 8 from the runs `doie reproduce` made (see
+//! `crate::experiment::reproduce`): mean over seeds with a band of one standard
+//! deviation, the seed count in each legend entry, method colours the same in every
+//! figure ([`super::svg::method_colour`]), returns and success rates smoothed by a
+//! trailing mean of [`SMOOTH`] episodes (the paper does not state its smoothing),
+//! counts unsmoothed. A scaled reproduction's caption goes into every title.
+
+use std::path::{Path, PathBuf};
+
+use super::figures::{task_chart, visitation_map, write, PlotError};
+use super::svg::{grid, LineChart, Series};
+use crate::report::claims::{radius_points, RadiusPoint};
+use crate::runs::RunData;
+
+/// Trailing-mean window of return and success curves.
+pub const SMOOTH: usize = 10;
+/// Figure 4's methods (the paper's are OPIQ, OMEGA and DOIE; OMEGA is not implemented,
+/// RND, the strongest other baseline on PointMaze here, takes its place).
+pub const FIG4_METHODS: &[&str] = &["opiq", "rnd", "doie"];
+pub use crate::report::claims::FIG5_EPISODE;
+
+fn titled(mut c: LineChart, title: &str, caption: Option<&str>) -> LineChart {
+    c.title = match caption {
+        Some(cap) => format!("{title}\n{cap}"),
+        None => title.to_string(),
+    };
+    c
+}
+
+fn only(runs: &[RunData], keep: impl Fn(&RunData) -> bool) -> Vec<RunData> {
+    runs.iter().filter(|r| keep(r)).cloned().collect()
+}
+
+fn title_of(name: &str, caption: Option<&str>) -> String {
+    match caption {
+        Some(c) => format!("{name}\n{c}"),
+        None => name.to_string(),
+    }
+}
+
+/// Figure 5: exploration at episode 500 against the knownness speed-up over the
+/// smallest radius, one point per radius.
+pub fn radius_chart(points: &[RadiusPoint], caption: Option<&str>) -> LineChart {
+    let base = points
+        .iter()
+        .map(|p| p.knownness_seconds.mean)
+        .fold(0.0, f64::max);
+    let mut pts: Vec<(f64, f64, f64)> = points
+        .iter()
+        .map(|p| {
+            (
+                base / p.knownness_seconds.mean,
+                p.coverage.mean,
+                p.coverage.sd,
+            )
+        })
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let n = points.iter().map(|p| p.coverage.n).min().unwrap_or(0);
+    let eps: Vec<String> = points.iter().map(|p| p.epsilon.to_string()).collect();
+    let episode = points
+        .iter()
+        .map(|p| p.episode)
+        .min()
+        .unwrap_or(FIG5_EPISODE);
+    LineChart {
+        title: title_of(
+            &format!("Figure 5: PointMaze exploration at episode {episode} vs knownness speed-up"),
+            caption,
+        ),
+        x_label: "knownness speed-up over the slowest radius (x)".into(),
+        y_label: format!("visited cells at episode {episode}"),
+        series: vec![Series {
+            label: format!("doie, epsilon {} (n={n})", eps.join(", ")),
+            points: pts.iter().map(|p| (p.0, p.1)).collect(),
+            band: pts.iter().map(|p| (p.1 - p.2, p.1 + p.2)).collect(),
+            colour: super::svg::method_colour("doie"),
+        }],
+    }
+}
+
+/// Draws `figure` (its name, e.g. "fig2") from the runs under `root` into `out`
+/// (`<figure>.svg`, and `.png` with the `png` feature); returns the files written.
+/// Figure 5 reads `root/fig5/eps-<e>/` for each radius.
+pub fn draw(
+    figure: &str,
+    root: &Path,
+    caption: Option<&str>,
+    out: &Path,
+) -> Result<Vec<PathBuf>, PlotError> {
+    std::fs::create_dir_all(out).map_err(|e| PlotError::File {
+        path: out.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    let load = |dir: &Path| -> Result<Vec<RunData>, PlotError> {
+        Ok(crate::runs::own_runs(
+            dir,
+            crate::runs::load_nonempty(dir)?.runs,
+        ))
+    };
+    let mut written = Vec::new();
+    let file = out.join(format!("{figure}.svg"));
+    let svg = match figure {
+        "fig2" | "fig3" => {
+            let runs = only(&load(root)?, |r| {
+                r.task == "pointmaze" && !r.method.starts_with("td3-")
+            });
+            let (col, label, name) = if figure == "fig2" {
+                (
+                    "coverage",
+                    "visited cells of 40x40",
+                    "Figure 2: PointMaze, state space explored",
+                )
+            } else {
+                (
+                    "eval_success",
+                    "evaluation success rate",
+                    "Figure 3: PointMaze, success",
+                )
+            };
+            titled(
+                task_chart(&runs, "pointmaze", col, label, SMOOTH),
+                name,
+                caption,
+            )
+            .to_svg()
+        }
+        "fig4" => {
+            let runs = load(root)?;
+            let mut maps = Vec::new();
+            for m in FIG4_METHODS {
+                let first = runs
+                    .iter()
+                    .filter(|r| r.task == "pointmaze" && r.method == *m)
+                    .min_by_key(|r| r.seed);
+                let Some(r) = first else { continue };
+                let Some(plan) = super::figures::spec_of(r).and_then(|s| s.floor_plan) else {
+                    continue;
+                };
+                maps.push(visitation_map(r, &plan)?.to_svg());
+            }
+            grid(
+                &maps,
+                3,
+                &title_of(
+                    "Figure 4: PointMaze state visitation, first 1000 episodes (OPIQ, RND, DOIE)",
+                    caption,
+                ),
+            )
+        }
+        "fig5" => {
+            // One folder per radius: `root/fig5/eps-<e>/`.
+            let mut by_eps = Vec::new();
+            let dir = root.join("fig5");
+            if let Ok(rd) = std::fs::read_dir(&dir) {
+                for e in rd.flatten() {
+                    let name = e.file_name().to_string_lossy().into_owned();
+                    if let Some(eps) = name
+                        .strip_prefix("eps-")
+                        .and_then(|x| x.parse::<f64>().ok())
+                    {
+                        by_eps.push((eps, load(&e.path())?));
+                    }
+                }
+            }
+            by_eps.sort_by(|a, b| a.0.total_cmp(&b.0));
+            radius_chart(&radius_points(&by_eps), caption).to_svg()
+        }
+        "fig6" => {
+            let runs = only(&load(root)?, |r| !r.method.starts_with("td3-"));
+            let mut tasks: Vec<&str> = runs
+                .iter()
+                .filter(|r| {
+                    <crate::env::Task as crate::choice::Choice>::from_name(&r.task)
+                        .is_some_and(|t| t.is_mujoco())
+                })
+                .map(|r| r.task.as_str())
+                .collect();
+            tasks.sort_unstable();
+            tasks.dedup();
+            let charts: Vec<String> = tasks
+                .iter()
+                .map(|t| task_chart(&runs, t, "eval_return", "mean evaluation return", SMOOTH))
+                .filter(|c| !c.series.is_empty())
+                .map(|c| c.to_svg())
+                .collect();
+            grid(
+                &charts,
+                2,
+                &title_of("Figure 6: DeepMind Control Suite", caption),
+            )
+        }
+        "fig7" => {
+            let runs = load(root)?;
+            let ret = task_chart(
+                &runs,
+                "mountaincar",
+                "eval_return",
+                "mean evaluation return",
+                SMOOTH,
+            );
+            let succ = task_chart(
+                &runs,
+                "mountaincar",
+                "eval_success",
+                "evaluation success rate",
+                SMOOTH,
+            );
+            grid(
+                &[ret.to_svg(), succ.to_svg()],
+                2,
+                &title_of("Figure 7: MountainCar, value shaping", caption),
+            )
+        }
+        "fig8" => {
+            let runs = only(&load(root)?, |r| r.method.starts_with("td3-"));
+            titled(
+                task_chart(
+                    &runs,
+                    "hopper",
+                    "eval_return",
+                    "mean evaluation return",
+                    SMOOTH,
+                ),
+                "Figure 8: Hopper with TD3",
+                caption,
+            )
+            .to_svg()
+        }
+        other => {
+            return Err(PlotError::File {
+                path: other.to_string(),
+                reason: "not a figure of the paper (fig2 to fig8)".into(),
+            })
+        }
+    };
+    write(file, svg, &mut written)?;
+    Ok(written)
+}

@@ -1,0 +1,59 @@
+//! PNG copies of the SVG figures, rendered by resvg (cargo feature `png`), with text in
+//! the system's fonts (DejaVu Sans where installed). Without the feature, [`ENABLED`] is
+//! false and [`write_png`] says how to turn it on.
+
+use std::path::Path;
+
+/// Whether this build writes PNG files.
+pub const ENABLED: bool = cfg!(feature = "png");
+
+/// Pixels per SVG unit: figures are rendered at twice their size, for print.
+pub const SCALE: f32 = 2.0;
+
+/// Renders `svg` to a PNG file at `path`.
+#[cfg(feature = "png")]
+pub fn write_png(svg: &str, path: &Path) -> Result<(), String> {
+    use resvg::{tiny_skia, usvg};
+    let mut opt = usvg::Options::default();
+    let db = opt.fontdb_mut();
+    db.load_system_fonts();
+    if db
+        .faces()
+        .any(|f| f.families.iter().any(|(name, _)| name == "DejaVu Sans"))
+    {
+        db.set_sans_serif_family("DejaVu Sans");
+    }
+    let tree = usvg::Tree::from_str(svg, &opt).map_err(|e| format!("not a valid SVG: {e}"))?;
+    let size = tree.size().to_int_size();
+    let (w, h) = (
+        (size.width() as f32 * SCALE).ceil() as u32,
+        (size.height() as f32 * SCALE).ceil() as u32,
+    );
+    let mut pixmap =
+        tiny_skia::Pixmap::new(w, h).ok_or_else(|| format!("cannot render {w}x{h} pixels"))?;
+    resvg::render(
+        &tree,
+        tiny_skia::Transform::from_scale(SCALE, SCALE),
+        &mut pixmap.as_mut(),
+    );
+    pixmap
+        .save_png(path)
+        .map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Without the `png` feature: an error naming the feature.
+#[cfg(not(feature = "png"))]
+pub fn write_png(_svg: &str, path: &Path) -> Result<(), String> {
+    Err(format!(
+        "{}: this doie was built without PNG output; build with `--features png`",
+        path.display()
+    ))
+}
+
+/// Whether the system has a font for the figures' text (PNG output only).
+#[cfg(feature = "png")]
+pub fn has_fonts() -> bool {
+    let mut db = resvg::usvg::fontdb::Database::new();
+    db.load_system_fonts();
+    !db.is_empty()
+}

@@ -1,0 +1,347 @@
+//! `doie report --claims`: each claim of the paper's results next to our number over
+//! seeds, from whatever runs exist under a root (figure 5's radii under
+//! `root/fig5/eps-<e>/`), with the budget they ran (episodes, seeds). A claim without
+//! runs says which runs it needs (`doie reproduce claims` makes them).
+//!
+//! "Solved" is a run whose greedy evaluation reached the goal at least once; "early"
+//! learning on the control suite is the mean evaluation return over the first third of
+//! the episodes.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use super::{curve, group, mean_sd, summarise, GroupSummary, MeanSd};
+use crate::runs::RunData;
+
+/// Figure 5's episode of exploration.
+pub const FIG5_EPISODE: usize = 500;
+
+/// Figure 5's numbers for one filter radius: exploration (visited cells) at
+/// [`FIG5_EPISODE`] (or the last episode of shorter runs) and the knownness seconds per
+/// update, over seeds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RadiusPoint {
+    /// The filter radius.
+    pub epsilon: f64,
+    /// Visited cells at the episode, over seeds.
+    pub coverage: MeanSd,
+    /// Mean knownness seconds per update, over seeds.
+    pub knownness_seconds: MeanSd,
+    /// The episode the coverage is read at.
+    pub episode: usize,
+}
+
+/// Figure 5's points from `(epsilon, runs)` pairs, in the order given.
+pub fn radius_points(by_eps: &[(f64, Vec<RunData>)]) -> Vec<RadiusPoint> {
+    by_eps
+        .iter()
+        .filter_map(|(eps, runs)| {
+            let at = |r: &RunData| {
+                let c = r.column("coverage")?;
+                let i = c.len().min(FIG5_EPISODE).checked_sub(1)?;
+                Some((c[i], i + 1))
+            };
+            let cov: Vec<(f64, usize)> = runs.iter().filter_map(at).collect();
+            let secs: Vec<f64> = runs
+                .iter()
+                .filter_map(|r| {
+                    let k = r.column("knownness_per_update")?;
+                    let v: Vec<f64> = k
+                        .into_iter()
+                        .filter(|x| x.is_finite() && *x > 0.0)
+                        .collect();
+                    mean_sd(&v).map(|m| m.mean)
+                })
+                .collect();
+            Some(RadiusPoint {
+                epsilon: *eps,
+                coverage: mean_sd(&cov.iter().map(|c| c.0).collect::<Vec<_>>())?,
+                knownness_seconds: mean_sd(&secs)?,
+                episode: cov.iter().map(|c| c.1).min()?,
+            })
+        })
+        .collect()
+}
+
+/// One line of the table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Claim {
+    /// What the paper says.
+    pub paper: String,
+    /// Our number (or what is missing).
+    pub ours: String,
+    /// The runs it rests on: episodes and seeds.
+    pub budget: String,
+}
+
+fn find<'a>(gs: &'a [GroupSummary], task: &str, method: &str) -> Option<&'a GroupSummary> {
+    gs.iter().find(|g| g.task == task && g.method == method)
+}
+
+fn solved(g: &GroupSummary) -> String {
+    format!("{}/{}", g.solved, g.seeds - g.unfinished)
+}
+
+fn first(g: &GroupSummary) -> Option<MeanSd> {
+    mean_sd(
+        &g.first_success
+            .iter()
+            .flatten()
+            .map(|&e| e as f64)
+            .collect::<Vec<_>>(),
+    )
+}
+
+fn budget(gs: &[&GroupSummary]) -> String {
+    let eps = gs.iter().map(|g| g.episodes).min().unwrap_or(0);
+    let seeds = gs.iter().map(|g| g.seeds).min().unwrap_or(0);
+    format!("{eps} episodes, {seeds} seeds")
+}
+
+fn missing(what: &str) -> Claim {
+    Claim {
+        paper: what.into(),
+        ours: "no runs: `doie reproduce claims` makes them".into(),
+        budget: "-".into(),
+    }
+}
+
+/// The mean curve of `column` for (task, method), if there are runs.
+fn mean_curve(runs: &[RunData], task: &str, method: &str, column: &str) -> Option<Vec<f64>> {
+    let g = group(runs);
+    let rs = g.get(&(task.to_string(), method.to_string()))?;
+    let c = curve(rs, column);
+    (!c.is_empty()).then(|| c.iter().map(|p| p.mean).collect())
+}
+
+/// The claims about PointMaze, figure 5, the control suite and MountainCar.
+pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
+    let gs = summarise(runs);
+    let mut out = Vec::new();
+    let maze: Vec<&GroupSummary> = gs
+        .iter()
+        .filter(|g| g.task == "pointmaze" && !g.method.starts_with("td3-"))
+        .collect();
+
+    // PointMaze: who solves it, and how soon.
+    let paper = "PointMaze: only DOIE (and OMEGA, not implemented here) reach the goal within 2000 episodes";
+    if maze.is_empty() {
+        out.push(missing(paper));
+    } else {
+        out.push(Claim {
+            paper: paper.into(),
+            ours: format!(
+                "solved: {}",
+                maze.iter()
+                    .map(|g| format!("{} {}", g.method, solved(g)))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            budget: budget(&maze),
+        });
+        let doie = find(&gs, "pointmaze", "doie").and_then(first);
+        let others = maze
+            .iter()
+            .filter(|g| g.method != "doie")
+            .filter_map(|g| first(g).map(|f| (g.method.clone(), f)))
+            .min_by(|a, b| a.1.mean.total_cmp(&b.1.mean));
+        out.push(Claim {
+            paper: "PointMaze: DOIE first reaches the goal about 300 episodes before the next method (OMEGA)".into(),
+            ours: match (doie, others) {
+                (Some(d), Some((m, o))) => format!(
+                    "DOIE's first success at episode {d}, {m}'s at {o}: {:.0} episodes earlier",
+                    o.mean - d.mean
+                ),
+                (Some(d), None) => format!("DOIE's first success at episode {d}; no other method reaches the goal"),
+                (None, _) => "DOIE does not reach the goal in these runs".into(),
+            },
+            budget: budget(&maze),
+        });
+        let cov = |m: &str| mean_curve(runs, "pointmaze", m, "coverage");
+        let paper = "PointMaze: by episode 1000 DOIE has visited most of the maze; the best baseline needs about 2000 episodes for similar coverage";
+        match cov("doie") {
+            Some(d) if !d.is_empty() => {
+                let at = d.len().min(1000);
+                let target = d[at - 1];
+                let best = maze
+                    .iter()
+                    .filter(|g| g.method != "doie")
+                    .filter_map(|g| cov(&g.method).map(|c| (g.method.clone(), c)))
+                    .max_by(|a, b| {
+                        let end = |c: &Vec<f64>| c[c.len().min(at) - 1];
+                        end(&a.1).total_cmp(&end(&b.1))
+                    });
+                let ours = match best {
+                    Some((m, c)) => {
+                        let reach = c.iter().position(|&v| v >= target).map(|i| i + 1);
+                        format!(
+                            "DOIE {:.0} cells ({:.0}% of 1600) at episode {at}; {m} {:.0} then, reaching DOIE's {:.0} {}",
+                            target,
+                            target / 16.0,
+                            c[c.len().min(at) - 1],
+                            target,
+                            reach.map_or(format!("not within {} episodes", c.len()), |e| format!("at episode {e}"))
+                        )
+                    }
+                    None => format!("DOIE {target:.0} cells at episode {at}; no baseline runs"),
+                };
+                out.push(Claim {
+                    paper: paper.into(),
+                    ours,
+                    budget: budget(&maze),
+                });
+            }
+            _ => out.push(missing(paper)),
+        }
+        let plain: Vec<&GroupSummary> = maze
+            .iter()
+            .copied()
+            .filter(|g| g.method == "random" || g.method == "e-greedy")
+            .collect();
+        let paper =
+            "PointMaze: random and e-greedy exploration do not solve it within 5000 episodes";
+        out.push(if plain.is_empty() {
+            missing(paper)
+        } else {
+            Claim {
+                paper: paper.into(),
+                ours: plain
+                    .iter()
+                    .map(|g| format!("{} solved {}", g.method, solved(g)))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                budget: budget(&plain),
+            }
+        });
+    }
+
+    // Figure 5: the filter radius trades speed for exploration.
+    let paper = "Filter radius (figure 5): a larger epsilon makes knownness faster and exploration less thorough";
+    let pts = radius_points(fig5);
+    if pts.len() < 2 {
+        out.push(missing(paper));
+    } else {
+        let slow = pts
+            .iter()
+            .map(|p| p.knownness_seconds.mean)
+            .fold(0.0, f64::max);
+        let ours = pts
+            .iter()
+            .map(|p| {
+                format!(
+                    "eps {}: {:.0} cells, {:.1}x",
+                    p.epsilon,
+                    p.coverage.mean,
+                    slow / p.knownness_seconds.mean
+                )
+            })
+            .collect::<Vec<_>>()
+            .join("; ");
+        let n = pts.iter().map(|p| p.coverage.n).min().unwrap_or(0);
+        let ep = pts.iter().map(|p| p.episode).min().unwrap_or(0);
+        out.push(Claim {
+            paper: paper.into(),
+            ours: format!("exploration at episode {ep} and knownness speed-up: {ours}"),
+            budget: format!("{ep} episodes, {n} seeds"),
+        });
+    }
+
+    // The control suite: early learning.
+    let expected = [
+        ("acrobot", "DOIE learns best early"),
+        ("ball_in_cup", "DOIE learns best early"),
+        ("hopper", "DOIE learns best early"),
+        ("pendulum", "DOIE learns faster than all but RND"),
+    ];
+    for (task, says) in expected {
+        let paper = format!("{task}: {says}");
+        let ts: Vec<&GroupSummary> = gs
+            .iter()
+            .filter(|g| g.task == task && !g.method.starts_with("td3-"))
+            .collect();
+        let mut early: Vec<(String, f64)> = ts
+            .iter()
+            .filter_map(|g| {
+                let c = mean_curve(runs, task, &g.method, "eval_return")?;
+                let k = (c.len() / 3).max(1);
+                let v: Vec<f64> = c[..k].iter().copied().filter(|x| x.is_finite()).collect();
+                mean_sd(&v).map(|m| (g.method.clone(), m.mean))
+            })
+            .collect();
+        if early.is_empty() {
+            out.push(missing(&paper));
+            continue;
+        }
+        early.sort_by(|a, b| b.1.total_cmp(&a.1));
+        let rank = early.iter().position(|(m, _)| m == "doie");
+        out.push(Claim {
+            paper,
+            ours: format!(
+                "early mean return: {}{}",
+                early
+                    .iter()
+                    .map(|(m, v)| format!("{m} {v:.1}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                rank.map_or(" (no DOIE runs)".to_string(), |r| format!(
+                    "; DOIE ranks {} of {}",
+                    r + 1,
+                    early.len()
+                ))
+            ),
+            budget: budget(&ts),
+        });
+    }
+
+    // MountainCar.
+    let car: Vec<&GroupSummary> = gs.iter().filter(|g| g.task == "mountaincar").collect();
+    let paper = "MountainCar (80 steps): value shaping learns faster than uniform optimism; anti-shaping slower but solves every run; reward shaping solves 3 of 10; OptBias and RBFDQN do not solve it";
+    if car.is_empty() {
+        out.push(missing(paper));
+    } else {
+        out.push(Claim {
+            paper: paper.into(),
+            ours: car
+                .iter()
+                .map(|g| {
+                    let f = first(g).map_or("-".into(), |f| f.to_string());
+                    format!("{} solved {}, first success {f}", g.method, solved(g))
+                })
+                .collect::<Vec<_>>()
+                .join("; "),
+            budget: budget(&car),
+        });
+    }
+    out
+}
+
+/// The claims table of the runs under `root` (and `root/fig5/eps-<e>/`), in Markdown.
+pub fn claims_text(
+    root: &Path,
+) -> Result<(String, Vec<crate::runs::RunDirError>), super::ReportError> {
+    let loaded = crate::runs::load_all(root)?;
+    let mut skipped = loaded.skipped;
+    // Figure 5's runs live in their own folders; the top level reads everything, so
+    // leave them out of the other claims.
+    let runs = crate::runs::own_runs(root, loaded.runs);
+    let mut fig5 = Vec::new();
+    if let Ok(rd) = std::fs::read_dir(root.join("fig5")) {
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if let Some(eps) = name
+                .strip_prefix("eps-")
+                .and_then(|x| x.parse::<f64>().ok())
+            {
+                let l = crate::runs::load_all(&e.path())?;
+                skipped.extend(l.skipped);
+                fig5.push((eps, crate::runs::own_runs(&e.path(), l.runs)));
+            }
+        }
+    }
+    fig5.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut out = String::from("| the paper | ours | runs |\n|---|---|---|\n");
+    for c in claims(&runs, &fig5) {
+        let _ = writeln!(out, "| {} | {} | {} |", c.paper, c.ours, c.budget);
+    }
+    Ok((out, skipped))
+}
