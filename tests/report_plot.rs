@@ -334,3 +334,201 @@ fn a_broken_run_folder_is_skipped_with_its_reason_and_partial_lines_are_dropped(
     let e = load_runs(tmp.path()).unwrap_err().to_string();
     assert!(e.contains("summary.json"), "{e}");
 }
+
+// -----------------------------------------------------------------------------
+// The paper's figures and the claims table.
+
+use doie::metrics::MetricsRow;
+use doie::plot::paper;
+use doie::report::claims::{claims, radius_points};
+use doie::runs::RunData;
+
+#[test]
+fn claims_match_hand_worked_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    fixture(dir.path());
+    let runs = load_runs(dir.path()).unwrap();
+    let c = claims(&runs, &[]);
+    let line = |start: &str| {
+        c.iter()
+            .find(|c| c.paper.starts_with(start))
+            .unwrap_or_else(|| panic!("no claim starting {start}"))
+            .clone()
+    };
+    // doie: seed 0 succeeds from episode 6, seed 1 never; rbfdqn: its finished seed at 3.
+    let solved = line("PointMaze: only DOIE");
+    assert_eq!(solved.ours, "solved: doie 1/2, rbfdqn 1/1");
+    assert_eq!(solved.budget, "4 episodes, 2 seeds");
+    let first = line("PointMaze: DOIE first reaches");
+    assert!(
+        first.ours.contains("episode 6")
+            && first.ours.contains("rbfdqn's at 3")
+            && first.ours.contains("-3 episodes earlier"),
+        "{}",
+        first.ours
+    );
+    // Coverage: doie's mean is 7.5 per episode, 75 at episode 10; rbfdqn stays at 1.
+    let cov = line("PointMaze: by episode 1000");
+    assert!(
+        cov.ours
+            .starts_with("DOIE 75 cells (5% of 1600) at episode 10; rbfdqn 1 then")
+            && cov.ours.ends_with("not within 20 episodes"),
+        "{}",
+        cov.ours
+    );
+    // Pendulum: the first third (3 episodes) of returns 0.1, 0.2, 0.3.
+    let pend = line("pendulum:");
+    assert_eq!(pend.ours, "early mean return: doie 0.2; DOIE ranks 1 of 1");
+    // No runs: said so.
+    assert!(line("MountainCar").ours.contains("doie reproduce claims"));
+    assert!(line("acrobot").ours.starts_with("no runs"));
+    assert!(line("Filter radius").ours.starts_with("no runs"));
+}
+
+/// A run of `n` episodes with coverage `cov(e)` and knownness seconds `k` per update.
+fn radius_run(seed: u64, n: usize, cov: impl Fn(usize) -> usize, k: f64) -> RunData {
+    RunData {
+        path: format!("/x/seed{seed}").into(),
+        task: "pointmaze".into(),
+        method: "doie".into(),
+        seed,
+        spec: None,
+        explorer_columns: vec!["knownness_per_update[s]".into()],
+        rows: (1..=n)
+            .map(|e| MetricsRow {
+                episode: e,
+                env_steps: 50 * e,
+                train_return: 0.0,
+                train_success: false,
+                eval_return: 0.0,
+                eval_success: 0.0,
+                exploration: e,
+                coverage: Some(cov(e)),
+                mean_q: 0.0,
+                loss: 0.0,
+                explorer: vec![k],
+                time_interaction: 0.0,
+                time_updates: 0.0,
+                time_optimism: 0.0,
+                time_eval: 0.0,
+            })
+            .collect(),
+        summary: None,
+    }
+}
+
+#[test]
+fn figure_5_points_and_the_radius_claim_match_hand_worked_numbers() {
+    // epsilon 0: coverage e (500 at episode 500) and 700 for seed 1, 4 ms per update;
+    // epsilon 0.1: coverage 300 and 100 at episode 500, 1 ms per update (4x faster).
+    let eps0 = vec![
+        radius_run(0, 600, |e| e, 0.004),
+        radius_run(1, 600, |e| e + 200, 0.004),
+    ];
+    let eps1 = vec![
+        radius_run(0, 600, |e| e.min(300), 0.001),
+        radius_run(1, 600, |e| e.min(100), 0.001),
+    ];
+    let by = vec![(0.0, eps0), (0.1, eps1)];
+    let pts = radius_points(&by);
+    assert_eq!(pts.len(), 2);
+    assert_eq!(pts[0].episode, 500);
+    assert_eq!((pts[0].coverage.mean, pts[0].coverage.sd), (600.0, 100.0));
+    assert_eq!((pts[1].coverage.mean, pts[1].coverage.sd), (200.0, 100.0));
+    assert!((pts[1].knownness_seconds.mean - 0.001).abs() < 1e-12);
+    let c = claims(&[], &by);
+    let r = c
+        .iter()
+        .find(|c| c.paper.starts_with("Filter radius"))
+        .unwrap();
+    assert_eq!(
+        r.ours,
+        "exploration at episode 500 and knownness speed-up: eps 0: 600 cells, 1.0x; eps 0.1: 200 cells, 4.0x"
+    );
+    assert_eq!(r.budget, "500 episodes, 2 seeds");
+    // The chart: x = speed-up, y = coverage, band = one sd.
+    let chart = paper::radius_chart(&pts, Some("scaled"));
+    assert_eq!(chart.series[0].points, vec![(1.0, 600.0), (4.0, 200.0)]);
+    assert_eq!(chart.series[0].band, vec![(500.0, 700.0), (100.0, 300.0)]);
+    assert!(chart.title.ends_with("\nscaled"));
+    assert!(chart.series[0].label.contains("n=2"));
+}
+
+#[test]
+fn paper_figures_draw_the_runs_with_stable_colours_and_the_caption() {
+    let dir = tempfile::tempdir().unwrap();
+    fixture(dir.path());
+    let out = dir.path().join("figures");
+    let files = paper::draw("fig2", dir.path(), Some("quick look"), &out).unwrap();
+    let svg_file = files
+        .iter()
+        .find(|f| f.extension().unwrap() == "svg")
+        .unwrap();
+    let text = std::fs::read_to_string(svg_file).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let lines: Vec<_> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("polyline"))
+        .collect();
+    assert_eq!(
+        lines.len(),
+        2,
+        "doie and rbfdqn on PointMaze; pendulum left out"
+    );
+    let colours: Vec<&str> = lines
+        .iter()
+        .map(|n| n.attribute("stroke").unwrap())
+        .collect();
+    assert_eq!(colours, ["#0072B2", "#000000"]);
+    let texts: Vec<String> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .filter_map(|n| n.text().map(String::from))
+        .collect();
+    assert!(texts.iter().any(|t| t == "quick look"), "{texts:?}");
+    assert!(texts.iter().any(|t| t == "doie (n=2)") && texts.iter().any(|t| t == "rbfdqn (n=2)"));
+    // Figure 4: of opiq, rnd and doie only doie ran; one map in the grid.
+    let files = paper::draw("fig4", dir.path(), None, &out).unwrap();
+    let f4 = files
+        .iter()
+        .find(|f| f.extension().unwrap() == "svg")
+        .unwrap();
+    let text = std::fs::read_to_string(f4).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let nested = doc.descendants().filter(|n| n.has_tag_name("svg")).count();
+    assert_eq!(nested, 2, "the grid and one map");
+    assert!(paper::draw("fig9", dir.path(), None, &out).is_err());
+}
+
+#[cfg(feature = "png")]
+#[test]
+fn png_copies_are_rendered_at_twice_the_size_with_their_text() {
+    use doie::plot::raster;
+    let dir = tempfile::tempdir().unwrap();
+    fixture(dir.path());
+    let out = dir.path().join("figures");
+    let files = paper::draw("fig2", dir.path(), None, &out).unwrap();
+    let png = files
+        .iter()
+        .find(|f| f.extension().unwrap() == "png")
+        .unwrap();
+    let img = resvg::tiny_skia::Pixmap::load_png(png).unwrap();
+    assert_eq!((img.width(), img.height()), (1440, 880));
+    // Plotted pixels: the doie curve's blue appears somewhere.
+    let px = img.pixels();
+    let blue = px
+        .iter()
+        .any(|p| (p.red(), p.green(), p.blue()) == (0x00, 0x72, 0xB2));
+    assert!(blue, "no pixel of doie's colour");
+    if raster::has_fonts() {
+        // The title row (above the plot frame, y < 2 * 40) holds dark text pixels.
+        let dark = (0..80u32)
+            .flat_map(|y| (0..img.width()).map(move |x| (x, y)))
+            .filter(|&(x, y)| px[(y * img.width() + x) as usize].red() < 100)
+            .count();
+        assert!(
+            dark > 100,
+            "the title was not rendered ({dark} dark pixels)"
+        );
+    }
+}

@@ -171,9 +171,7 @@ type RunConfig = (String, String);
 
 /// Every run of the sweep with its settings (`config.toml` text and folder label),
 /// checked before anything starts.
-fn resolve_runs(
-    req: &SweepRequest,
-) -> Result<(Vec<PlannedRun>, Vec<RunConfig>), SweepError> {
+fn resolve_runs(req: &SweepRequest) -> Result<(Vec<PlannedRun>, Vec<RunConfig>), SweepError> {
     let seeds = parse_seeds(&req.seeds).map_err(SweepError::Invalid)?;
     let runs = plan(&req.tasks, &req.methods, &seeds);
     let mut configs = Vec::with_capacity(runs.len());
@@ -544,17 +542,8 @@ pub fn slurm_script(tasks: &[SlurmTask], time: &str, mem: &str, default_out: &Pa
     s.push_str("set -euo pipefail\n");
     s.push_str("DOIE=\"${DOIE:-doie}\"\n");
     s.push_str(&format!(
-        "OUT=\"${{OUT:-{}}}\"\n",
-        default_out
-            .display()
-            .to_string()
-            .chars()
-            .flat_map(|c| {
-                // Escaped for the inside of double quotes.
-                let esc = matches!(c, '"' | '$' | '`' | '\\');
-                esc.then_some('\\').into_iter().chain(std::iter::once(c))
-            })
-            .collect::<String>()
+        "if [ -z \"${{OUT:-}}\" ]; then OUT={}; fi\n",
+        shell_quote(&default_out.display().to_string())
     ));
     s.push_str(concat!(
         "# run DIR ARGS...: skip a finished run, resume one with a checkpoint, else start it.\n",
@@ -638,7 +627,7 @@ mod tests {
                 || s.contains("  5) run \"$OUT\"/pointmaze/rbfdqn/seed2 train pointmaze 'seed 2' 'it'\\''s' --out \"$OUT\" ;;"),
             "{s}"
         );
-        assert!(s.contains("OUT=\"${OUT:-my runs}\""), "{s}");
+        assert!(s.contains("then OUT='my runs'; fi"), "{s}");
         assert!(!s.contains("/bin/doie"));
     }
 }
