@@ -222,4 +222,10 @@ pub(crate) struct PlotArgs {
     /// Moving-average window over episodes for return and success curves.
     #[arg(long, default_value_t = 10)]
     pub(crate) smooth: usize,
+    /// Draw one of the paper's figures (fig2 ... fig8) from the runs, instead of every figure.
+    #[arg(long)]
+    pub(crate) figure: Option<String>,
+    /// A second title line for --figure (e.g. the runs' budget).
+    #[arg(long, requires = "figure")]
+    pub(crate) caption: Option<String>,
 }

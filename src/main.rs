@@ -114,6 +114,12 @@ fn dispatch(command: Command) -> Result<()> {
             let source = InspectSource::from_flags(a.run, p, a.d0, e, a.scale, a.kernel)?;
             write!(out, "{}", inspect_to_csv(&source, &a.queries)?)?;
         }
+        Command::Plot(a) if a.figure.is_some() => {
+            let (f, cap) = (a.figure.unwrap_or_default(), a.caption);
+            for p in doie::plot::paper::draw(&f, &a.runs, cap.as_deref(), &a.out)? {
+                writeln!(out, "{}", p.display())?;
+            }
+        }
         Command::Plot(a) => {
             let (written, skipped) = draw_folder(&a.runs, &PlotOptions::new(a.out, a.smooth))?;
             skipped

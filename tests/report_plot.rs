@@ -513,7 +513,7 @@ fn png_copies_are_rendered_at_twice_the_size_with_their_text() {
         .find(|f| f.extension().unwrap() == "png")
         .unwrap();
     let img = resvg::tiny_skia::Pixmap::load_png(png).unwrap();
-    assert_eq!((img.width(), img.height()), (1440, 880));
+    assert_eq!((img.width(), img.height()), (1500, 880));
     // Plotted pixels: the doie curve's blue appears somewhere.
     let px = img.pixels();
     let blue = px
