@@ -10,6 +10,7 @@ pub mod listing;
 pub mod presets;
 pub mod progress;
 pub mod reproduce;
+pub mod resume;
 pub mod rollout;
 pub mod settings;
 pub mod sweep;

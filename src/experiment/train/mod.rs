@@ -9,7 +9,7 @@
 //! every `run.checkpoint_every` episodes and on SIGINT/SIGTERM (see
 //! [`super::interrupt`]), then the last checkpoint, the explorer's state and the
 //! summary), so whoever drives a run only builds the settings and picks the folder.
-//! [`Trainer::resume`] continues from a checkpoint ([`state`] holds what one saves).
+//! [`Trainer::resume`] continues from a checkpoint (see [`super::resume`]).
 
 use std::time::Instant;
 
@@ -77,17 +77,17 @@ pub enum TrainError {
 /// Everything a run owns: settings, the training and evaluation environments, the
 /// agent, the explorer, the replay buffer and the random streams of the loop.
 pub struct Trainer {
-    settings: Settings,
-    env: Box<dyn Env>,
-    eval_env: Box<dyn Env>,
-    agent: Box<dyn Agent>,
-    explorer: Box<dyn Explorer>,
-    replay: ReplayBuffer,
-    policy_rng: Rng,
-    replay_rng: Rng,
-    env_seed: Option<u64>,
-    eval_seed: Option<u64>,
-    done: LoopState,
+    pub(crate) settings: Settings,
+    pub(crate) env: Box<dyn Env>,
+    pub(crate) eval_env: Box<dyn Env>,
+    pub(crate) agent: Box<dyn Agent>,
+    pub(crate) explorer: Box<dyn Explorer>,
+    pub(crate) replay: ReplayBuffer,
+    pub(crate) policy_rng: Rng,
+    pub(crate) replay_rng: Rng,
+    pub(crate) env_seed: Option<u64>,
+    pub(crate) eval_seed: Option<u64>,
+    pub(crate) done: LoopState,
 }
 
 impl Trainer {

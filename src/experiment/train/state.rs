@@ -1,4 +1,5 @@
-//! What a checkpoint holds and how a trainer is rebuilt from one.
+//! The loop's own progress between episodes ([`LoopState`]); what a checkpoint holds
+//! and how a trainer is rebuilt from one is in [`crate::experiment::resume`].
 //!
 //! Sections of `checkpoint.bin` (framed by [`crate::runs::checkpoint`]):
 //!
@@ -19,35 +20,30 @@
 //! [`Explorer::save_state`]: crate::explore::Explorer::save_state
 //! [`Env::save_state`]: crate::env::Env::save_state
 
-use std::io;
-
-use super::{TrainError, Trainer};
 use crate::env::EnvSpec;
 use crate::experiment::settings::Settings;
 use crate::metrics::{CoverageGrid, MetricsRow, StateCover};
-use crate::persist::{invalid, Decoder, Encoder};
-use crate::runs::Checkpoint;
 
 /// The loop's own progress, carried across episodes.
 #[derive(Debug)]
-pub(super) struct LoopState {
+pub(crate) struct LoopState {
     /// Training episodes finished.
-    pub(super) episode: usize,
-    pub(super) env_steps: usize,
-    pub(super) updates: usize,
-    pub(super) diverged_at: Option<usize>,
+    pub(crate) episode: usize,
+    pub(crate) env_steps: usize,
+    pub(crate) updates: usize,
+    pub(crate) diverged_at: Option<usize>,
     /// The epsilon-cover of visited states (the exploration amount).
-    pub(super) cover: StateCover,
+    pub(crate) cover: StateCover,
     /// Tasks on a plane: visited cells.
-    pub(super) grid: Option<CoverageGrid>,
+    pub(crate) grid: Option<CoverageGrid>,
     /// Every finished episode's row (for the summary).
-    pub(super) rows: Vec<MetricsRow>,
+    pub(crate) rows: Vec<MetricsRow>,
     /// Seconds the run spent before it was last resumed (its rows' times).
-    pub(super) earlier_seconds: f64,
+    pub(crate) earlier_seconds: f64,
 }
 
 impl LoopState {
-    pub(super) fn new(settings: &Settings, spec: &EnvSpec) -> Self {
+    pub(crate) fn new(settings: &Settings, spec: &EnvSpec) -> Self {
         let radius = settings.run().exploration_radius;
         LoopState {
             episode: 0,
@@ -59,173 +55,5 @@ impl LoopState {
             rows: Vec::new(),
             earlier_seconds: 0.0,
         }
-    }
-}
-
-fn section<F: FnOnce(&mut Encoder)>(f: F) -> Vec<u8> {
-    let mut e = Encoder::new();
-    f(&mut e);
-    e.into_bytes()
-}
-
-impl Trainer {
-    /// The whole state of the run after its last finished episode.
-    pub fn checkpoint(&self) -> Checkpoint {
-        let d = &self.done;
-        let mut c = Checkpoint::new(d.episode as u64, self.settings.to_toml());
-        c.add(
-            "loop",
-            section(|e| {
-                e.usize(d.episode);
-                e.usize(d.env_steps);
-                e.usize(d.updates);
-                e.opt_u64(d.diverged_at.map(|x| x as u64));
-                e.rng(&self.policy_rng);
-                e.rng(&self.replay_rng);
-                e.opt_u64(self.env_seed);
-                e.opt_u64(self.eval_seed);
-                d.cover.save_state(e);
-                e.bool(d.grid.is_some());
-                if let Some(g) = &d.grid {
-                    g.save_state(e);
-                }
-            }),
-        );
-        let mut agent = Vec::new();
-        self.agent
-            .save(&mut agent)
-            .expect("writing to memory does not fail");
-        c.add("agent", agent);
-        c.add("explorer", section(|e| self.explorer.save_state(e)));
-        c.add("replay", section(|e| self.replay.save_state(e)));
-        c.add("env", section(|e| self.env.save_state(e)));
-        c.add("eval-env", section(|e| self.eval_env.save_state(e)));
-        c
-    }
-
-    /// Builds the trainer of `settings` and restores `checkpoint` into it, with `rows`
-    /// the run's metrics rows up to the checkpoint (read back from `metrics.csv`).
-    /// `what` names the checkpoint in errors. The settings must be the ones the
-    /// checkpoint was written with.
-    pub fn resume(
-        settings: Settings,
-        checkpoint: &Checkpoint,
-        rows: Vec<MetricsRow>,
-        what: &str,
-    ) -> Result<Trainer, TrainError> {
-        let bad = |reason: String| TrainError::Resume {
-            path: what.to_string(),
-            reason,
-        };
-        let toml = settings.to_toml();
-        if !crate::experiment::settings::same_run(&checkpoint.settings, &toml) {
-            return Err(bad(format!(
-                "it was written for other settings than config.toml ({})",
-                first_difference(&checkpoint.settings, &toml)
-            )));
-        }
-        // A checkpoint of the last episode (the run stopped before its summary) is
-        // resumed too: nothing is left to train, the explorer files and the summary
-        // are written.
-        let episode = checkpoint.episode as usize;
-        if episode > settings.run().episodes {
-            return Err(bad(format!(
-                "it was taken after episode {episode}, beyond the run's {} episodes",
-                settings.run().episodes
-            )));
-        }
-        let wanted: Vec<usize> = (1..=episode).collect();
-        let got: Vec<usize> = rows.iter().map(|r| r.episode).collect();
-        if got != wanted {
-            return Err(bad(format!(
-                "metrics.csv holds episodes {} while the checkpoint counts {episode}",
-                describe(&got)
-            )));
-        }
-        let mut t = Trainer::new(settings)?;
-        t.restore(checkpoint).map_err(|e| {
-            bad(format!(
-                "{e} (a checkpoint of another doie version or other settings)"
-            ))
-        })?;
-        t.done.earlier_seconds = rows
-            .iter()
-            .map(|r| r.time_interaction + r.time_updates + r.time_eval)
-            .sum();
-        t.done.rows = rows;
-        Ok(t)
-    }
-
-    fn restore(&mut self, c: &Checkpoint) -> io::Result<()> {
-        let get = |name: &str| c.section(name).map_err(invalid);
-        let mut d = Decoder::new(get("loop")?, "the loop section");
-        let done = &mut self.done;
-        done.episode = d.usize()?;
-        if done.episode as u64 != c.episode {
-            return Err(invalid(
-                "the loop section disagrees with the header's episode",
-            ));
-        }
-        done.env_steps = d.usize()?;
-        done.updates = d.usize()?;
-        done.diverged_at = d.opt_u64()?.map(|x| x as usize);
-        self.policy_rng = d.rng()?;
-        self.replay_rng = d.rng()?;
-        self.env_seed = d.opt_u64()?;
-        self.eval_seed = d.opt_u64()?;
-        done.cover.load_state(&mut d)?;
-        let has_grid = d.bool()?;
-        match (&mut done.grid, has_grid) {
-            (Some(g), true) => g.load_state(&mut d)?,
-            (None, false) => {}
-            _ => {
-                return Err(invalid(
-                    "the loop section's coverage grid does not fit the task",
-                ))
-            }
-        }
-        d.finish()?;
-
-        self.agent.load(&mut get("agent")?)?;
-        let mut d = Decoder::new(get("explorer")?, "the explorer section");
-        self.explorer.load_state(&mut d)?;
-        d.finish()?;
-        let mut d = Decoder::new(get("replay")?, "the replay section");
-        self.replay.load_state(&mut d)?;
-        d.finish()?;
-        let mut d = Decoder::new(get("env")?, "the env section");
-        self.env.load_state(&mut d)?;
-        d.finish()?;
-        let mut d = Decoder::new(get("eval-env")?, "the eval-env section");
-        self.eval_env.load_state(&mut d)?;
-        d.finish()
-    }
-}
-
-/// The first line where two texts differ, for an error message.
-fn first_difference(a: &str, b: &str) -> String {
-    let (mut la, mut lb) = (a.lines(), b.lines());
-    let mut n = 1;
-    loop {
-        match (la.next(), lb.next()) {
-            (Some(x), Some(y)) if x == y => n += 1,
-            (None, None) => return "they differ in line endings".into(),
-            (x, y) => {
-                return format!(
-                    "line {n}: the checkpoint has `{}`, config.toml `{}`",
-                    x.unwrap_or("(end)"),
-                    y.unwrap_or("(end)")
-                )
-            }
-        }
-    }
-}
-
-/// `1..=k` as "1 to k", anything else listed briefly.
-fn describe(eps: &[usize]) -> String {
-    match (eps.first(), eps.last()) {
-        (None, _) => "none".into(),
-        (Some(a), Some(b)) if eps.len() == b - a + 1 => format!("{a} to {b}"),
-        _ => format!("{} rows, not 1 to {}", eps.len(), eps.len()),
     }
 }

@@ -224,6 +224,22 @@ impl CoveringSet {
             *o = (o.sqrt() - self.epsilon).max(0.0);
         }
     }
+
+    /// [`CoveringSet::approx_distances_scaled`] for groups of `k` consecutive queries
+    /// that share their first `shared` coordinates (the same results, found with one
+    /// search per group; see [`NearestIndex::nearest_sq_groups`]).
+    pub fn approx_distances_scaled_groups(
+        &self,
+        scaled_queries: &[f32],
+        k: usize,
+        shared: usize,
+        out: &mut [f32],
+    ) {
+        self.index.nearest_sq_groups(scaled_queries, k, shared, out);
+        for o in out.iter_mut() {
+            *o = (o.sqrt() - self.epsilon).max(0.0);
+        }
+    }
 }
 
 #[cfg(test)]

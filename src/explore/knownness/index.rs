@@ -22,10 +22,14 @@
 //!
 //! # Which backend
 //!
-//! k-d trees lose to a scan in high dimensions on spread-out data (on uniform random
-//! points in 19-D a tree query visits most leaves and is slower than a scan; see
-//! `benches/knownness.rs`). [`IndexKind::Auto`] therefore uses the tree up to
-//! [`AUTO_TREE_MAX_DIM`] dimensions and the scan above.
+//! k-d trees lose to a scan on uniform random points in 19-D (a query visits most
+//! leaves; `benches/knownness.rs`), but a task's state-actions are not uniform: with
+//! cell bounds (Arya and Mount's incremental distance) and each search started from the
+//! previous answer, the tree answers an update's batch on Hopper's 19-D state-actions
+//! faster than the scan, and one search per state for all its candidates
+//! ([`NearestIndex::nearest_sq_groups`]) faster still (`benches/knownness_real.rs`).
+//! [`IndexKind::Auto`] therefore uses the tree up to [`AUTO_TREE_MAX_DIM`] dimensions
+//! (all the tree supports) and the scan above.
 //!
 //! All coordinates must be finite (the covering set filters non-finite points out
 //! before they reach the index); a query with a non-finite coordinate gets `+inf`.
@@ -35,8 +39,9 @@ use super::tree::WideTree;
 /// Rows of the tail that are scanned before they are turned into a tree.
 pub const TAIL_ROWS: usize = 256;
 
-/// Largest dimension for which [`IndexKind::Auto`] picks the k-d tree.
-pub const AUTO_TREE_MAX_DIM: usize = 10;
+/// Largest dimension for which [`IndexKind::Auto`] picks the k-d tree (measured on the
+/// tasks' state-actions up to Hopper's 19).
+pub const AUTO_TREE_MAX_DIM: usize = 32;
 
 /// Largest dimension the k-d tree backend supports (larger ones scan).
 pub const MAX_TREE_DIM: usize = 32;
@@ -131,12 +136,13 @@ impl Forest {
         }
     }
 
+    /// The nearest point over every tree, starting from the candidate `best` (a row
+    /// and its squared distance): each tree only looks for strictly closer points.
     #[inline]
-    fn nearest(&self, q: &[f32]) -> (f32, usize) {
-        let mut best = (f32::INFINITY, usize::MAX);
+    fn nearest(&self, q: &[f32], mut best: (f32, usize)) -> (f32, usize) {
         for s in &self.segs {
-            let (d2, i) = s.tree.nearest(q);
-            if d2 < best.0 {
+            let (d2, i) = s.tree.nearest_within(q, (best.0, usize::MAX));
+            if i != usize::MAX && d2 < best.0 {
                 best = (d2, s.start + i);
             }
         }
@@ -252,9 +258,27 @@ impl NearestIndex {
         if !q.iter().all(|v| v.is_finite()) {
             return (f32::INFINITY, usize::MAX);
         }
+        self.nearest_from(q, (f32::INFINITY, usize::MAX))
+    }
+
+    /// Squared distance from `q` to row `i`, summed like every search (dimension 0
+    /// first, no fused multiply-add).
+    pub fn dist_sq(&self, q: &[f32], i: usize) -> f32 {
+        let mut acc = 0.0f32;
+        for (c, &y) in self.cols.iter().zip(q) {
+            let t = c[i] - y;
+            acc += t * t;
+        }
+        acc
+    }
+
+    /// [`NearestIndex::nearest`] starting from a known candidate (its squared distance
+    /// as [`NearestIndex::dist_sq`] gives it, and its row): the same answer, found with
+    /// less search when the candidate is close.
+    pub fn nearest_from(&self, q: &[f32], start: (f32, usize)) -> (f32, usize) {
         let (mut best, from) = match &self.forest {
-            Some(f) => (f.nearest(q), f.covered()),
-            None => ((f32::INFINITY, usize::MAX), 0),
+            Some(f) => (f.nearest(q, start), f.covered()),
+            None => (start, 0),
         };
         if from < self.len {
             let (d2, i) = scan_one(&self.cols, from, self.len, q);
@@ -276,8 +300,22 @@ impl NearestIndex {
             return;
         }
         if self.uses_tree() {
+            // Consecutive queries are often close (an update's candidates share their
+            // state): the previous answer starts each search.
+            let mut prev = usize::MAX;
             for (q, o) in queries.chunks_exact(d).zip(out.iter_mut()) {
-                *o = self.nearest(q).0;
+                if !q.iter().all(|v| v.is_finite()) {
+                    *o = f32::INFINITY;
+                    continue;
+                }
+                let start = if prev < self.len {
+                    (self.dist_sq(q, prev), prev)
+                } else {
+                    (f32::INFINITY, usize::MAX)
+                };
+                let (d2, i) = self.nearest_from(q, start);
+                *o = d2;
+                prev = i;
             }
             return;
         }
@@ -286,6 +324,67 @@ impl NearestIndex {
         for (q, o) in queries.chunks_exact(d).zip(out.iter_mut()) {
             if !q.iter().all(|v| v.is_finite()) {
                 *o = f32::INFINITY;
+            }
+        }
+    }
+
+    /// Squared nearest distances of `n` groups of `k` queries, the `k` queries of a
+    /// group sharing their first `shared` coordinates (an update's candidate actions
+    /// at one state; `queries.len() = n * k * dim`, `out.len() = n * k`). The same
+    /// answers as [`NearestIndex::nearest_sq_batch`], bit for bit; with trees, each
+    /// group is one traversal ([`WideTree::nearest_group`]).
+    pub fn nearest_sq_groups(&self, queries: &[f32], k: usize, shared: usize, out: &mut [f32]) {
+        let d = self.dim;
+        assert_eq!(queries.len(), out.len() * d, "batch shape");
+        let Some(forest) = &self.forest else {
+            return self.nearest_sq_batch(queries, out);
+        };
+        if k <= 1 || d == 0 || d > super::tree::MAX_DIM || shared > d {
+            return self.nearest_sq_batch(queries, out);
+        }
+        assert_eq!(out.len() % k, 0, "whole groups");
+        let mut best = [(f32::INFINITY, usize::MAX); super::tree::MAX_GROUP];
+        let mut local = [(f32::INFINITY, usize::MAX); super::tree::MAX_GROUP];
+        let groups = queries.len() / (k * d);
+        for g in 0..groups {
+            let gq = &queries[g * k * d..(g + 1) * k * d];
+            let go = &mut out[g * k..(g + 1) * k];
+            // Sub-groups of at most MAX_GROUP queries.
+            for (sq, so) in gq
+                .chunks(super::tree::MAX_GROUP * d)
+                .zip(go.chunks_mut(super::tree::MAX_GROUP))
+            {
+                let m = so.len();
+                let finite = sq.iter().all(|v| v.is_finite());
+                if !finite {
+                    for (q, o) in sq.chunks_exact(d).zip(so.iter_mut()) {
+                        *o = self.nearest(q).0;
+                    }
+                    continue;
+                }
+                best[..m].fill((f32::INFINITY, usize::MAX));
+                for seg in &forest.segs {
+                    for (l, b) in local[..m].iter_mut().zip(&best[..m]) {
+                        *l = (b.0, usize::MAX);
+                    }
+                    seg.tree.nearest_group(shared, sq, &mut local[..m]);
+                    for (b, l) in best[..m].iter_mut().zip(&local[..m]) {
+                        if l.1 != usize::MAX && l.0 < b.0 {
+                            *b = (l.0, seg.start + l.1);
+                        }
+                    }
+                }
+                let from = forest.covered();
+                for ((q, o), b) in sq.chunks_exact(d).zip(so.iter_mut()).zip(&best[..m]) {
+                    let mut v = b.0;
+                    if from < self.len {
+                        let (d2, _) = scan_one(&self.cols, from, self.len, q);
+                        if d2 < v {
+                            v = d2;
+                        }
+                    }
+                    *o = v;
+                }
             }
         }
     }
@@ -525,6 +624,78 @@ mod tests {
             }
         }
         assert_eq!(idx.len(), points.len() / dim);
+    }
+
+    #[test]
+    fn tree_batches_of_candidates_sharing_a_state_equal_the_scan_bit_for_bit() {
+        // Points near a 3-D curve in `dim` dimensions (like a task's state-actions),
+        // queries as an update makes them: 64 states times 20 actions, the state part
+        // shared by consecutive queries; some queries exactly at stored points, one not
+        // finite.
+        for (dim, act) in [(4, 2), (7, 1), (10, 4), (19, 4)] {
+            let mut r = crate::rng::stream(dim as u64, "shared-state");
+            let mut scan = NearestIndex::new(dim, IndexKind::BruteForce);
+            let mut tree = NearestIndex::new(dim, IndexKind::KdTree);
+            assert!(tree.uses_tree() && !scan.uses_tree());
+            let mut stored = Vec::new();
+            for ep in 0..6 {
+                for _ in 0..900 {
+                    let t: [f32; 3] = [r.gen(), r.gen(), r.gen()];
+                    let p: Vec<f32> = (0..dim)
+                        .map(|d| (t[d % 3] * (d + 1) as f32).sin() * 2.0 + 0.01 * r.gen::<f32>())
+                        .collect();
+                    scan.insert(&p);
+                    tree.insert(&p);
+                    stored.extend_from_slice(&p);
+                }
+                if ep % 2 == 1 {
+                    tree.compact();
+                }
+            }
+            let mut q = Vec::new();
+            for s in 0..64 {
+                // Every fifth state is a stored point's, and one of its candidates that
+                // point's action: an exact hit.
+                let hit = (s % 5 == 0).then(|| r.gen_range(0..stored.len() / dim));
+                let state: Vec<f32> = match hit {
+                    Some(j) => stored[j * dim..j * dim + dim - act].to_vec(),
+                    None => (0..dim - act).map(|_| r.gen_range(-2.2f32..2.2)).collect(),
+                };
+                for a in 0..20 {
+                    q.extend_from_slice(&state);
+                    match hit {
+                        Some(j) if a == 3 => {
+                            q.extend_from_slice(&stored[j * dim + dim - act..(j + 1) * dim])
+                        }
+                        _ => q.extend((0..act).map(|_| r.gen_range(-2.0f32..2.0))),
+                    }
+                }
+            }
+            q[5 * dim] = f32::NAN;
+            let n = q.len() / dim;
+            let (mut a, mut b) = (vec![0f32; n], vec![0f32; n]);
+            scan.nearest_sq_batch(&q, &mut a);
+            tree.nearest_sq_batch(&q, &mut b);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&a), bits(&b), "dim {dim}");
+            // One traversal per state for its 20 candidates; and groups of 80 (more
+            // than a traversal serves at once) and of 1.
+            let mut c = vec![0f32; n];
+            tree.nearest_sq_groups(&q, 20, dim - act, &mut c);
+            assert_eq!(bits(&a), bits(&c), "dim {dim}: groups of 20");
+            tree.nearest_sq_groups(&q, 80, 0, &mut c);
+            assert_eq!(
+                bits(&a),
+                bits(&c),
+                "dim {dim}: groups of 80, nothing shared"
+            );
+            tree.nearest_sq_groups(&q, 1, dim - act, &mut c);
+            assert_eq!(bits(&a), bits(&c), "dim {dim}: groups of 1");
+            scan.nearest_sq_groups(&q, 20, dim - act, &mut c);
+            assert_eq!(bits(&a), bits(&c), "dim {dim}: the scan's groups");
+            assert!(a[5].is_infinite());
+            assert!(a.iter().filter(|&&x| x == 0.0).count() >= 13);
+        }
     }
 
     #[test]

@@ -177,6 +177,40 @@ pub struct Knownness {
     cover: CoveringSet,
     scratch: Vec<f32>,
     buf: Vec<f32>,
+    search: SearchChoice,
+}
+
+/// Picks, by timing, between searching an update's candidates one by one (each from
+/// the previous answer) and one search per state for all its candidates: both give the
+/// same bits (tested), so the choice changes speed only. Which is faster depends on the
+/// data (candidates spread wide along the action dimensions favour one by one), so each
+/// is timed at the start and re-tried every [`SearchChoice::RETRY`] calls.
+#[derive(Debug, Clone, Default)]
+struct SearchChoice {
+    /// Smoothed seconds per query of (one by one, per state).
+    secs: [f64; 2],
+    calls: u64,
+}
+
+impl SearchChoice {
+    const RETRY: u64 = 64;
+
+    fn pick(&self) -> usize {
+        match self.calls {
+            0 | 1 => self.calls as usize,
+            c if c % Self::RETRY == 0 => usize::from(self.secs[0] <= self.secs[1]),
+            _ => usize::from(self.secs[1] < self.secs[0]),
+        }
+    }
+
+    fn record(&mut self, mode: usize, secs: f64) {
+        self.secs[mode] = if self.calls < 2 {
+            secs
+        } else {
+            0.7 * self.secs[mode] + 0.3 * secs
+        };
+        self.calls += 1;
+    }
 }
 
 impl Knownness {
@@ -212,6 +246,7 @@ impl Knownness {
             cover,
             scratch: Vec::new(),
             buf: Vec::new(),
+            search: SearchChoice::default(),
         }
     }
 
@@ -354,7 +389,18 @@ impl Knownness {
                 }
             }
         }
-        self.cover.approx_distances_scaled(&self.scratch, out);
+        // The k candidates of a state share its coordinates: searched one by one or
+        // all at once, whichever has been faster (the same results either way).
+        let mode = self.search.pick();
+        let t = std::time::Instant::now();
+        if mode == 1 {
+            self.cover
+                .approx_distances_scaled_groups(&self.scratch, k, o, out);
+        } else {
+            self.cover.approx_distances_scaled(&self.scratch, out);
+        }
+        let per_query = t.elapsed().as_secs_f64() / (n * k).max(1) as f64;
+        self.search.record(mode, per_query);
         let (kern, d0) = (self.kernel, self.d0);
         for v in out.iter_mut() {
             *v = kern.eval(*v, d0);
@@ -456,6 +502,29 @@ mod tests {
         // nearer than the others, so knownness = 1/(1+1) = 0.5.
         kn.knownness_candidates(1, 1, &[0.1, 0.2], &[0.8], &mut far);
         assert!((far[0] - 0.5).abs() < 1e-6, "{}", far[0]);
+    }
+
+    #[test]
+    fn both_searches_of_an_update_give_the_same_knownness() {
+        // Calls 0 and 1 search one by one and per state (SearchChoice); later calls
+        // whichever was faster: every call gives the same bits.
+        let (o, a, k, n) = (3, 2, 7, 40);
+        let mut kn = Knownness::new(&cfg(0.3, 0.0), o, a).unwrap();
+        let mut r = crate::rng::stream(4, "search-choice");
+        let s: Vec<f32> = (0..3000 * o).map(|_| r.gen_range(-1.0f32..1.0)).collect();
+        let act: Vec<f32> = (0..3000 * a).map(|_| r.gen_range(-1.0f32..1.0)).collect();
+        kn.observe(&s, &act);
+        let states: Vec<f32> = (0..n * o).map(|_| r.gen_range(-1.2f32..1.2)).collect();
+        let acts: Vec<f32> = (0..n * k * a).map(|_| r.gen_range(-1.0f32..1.0)).collect();
+        let mut first = vec![0f32; n * k];
+        kn.knownness_candidates(n, k, &states, &acts, &mut first);
+        for call in 1..70 {
+            let mut out = vec![0f32; n * k];
+            kn.knownness_candidates(n, k, &states, &acts, &mut out);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&out), bits(&first), "call {call}");
+        }
+        assert!(first.iter().any(|&x| x > 0.0 && x < 1.0));
     }
 
     #[test]

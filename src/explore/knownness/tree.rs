@@ -15,6 +15,17 @@
 /// Maximum points per leaf.
 pub const LEAF: usize = 16;
 
+/// Largest dimension searched with cell bounds (higher ones use the split gap alone).
+pub const MAX_DIM: usize = 32;
+
+/// Most queries one group search serves.
+pub const MAX_GROUP: usize = 64;
+
+/// Relative margin of the cell bound: a summed `f32` distance in up to 32 dimensions is
+/// within `32 * 2^-24 ~ 2e-6` of the exact one, so a point is skipped only when its
+/// exact distance, hence its computed one, cannot beat the best.
+const BOUND_MARGIN: f64 = 1e-5;
+
 const NO_DIM: u32 = u32::MAX;
 
 #[derive(Debug, Clone, Copy)]
@@ -78,11 +89,200 @@ impl WideTree {
     /// Squared distance and row (relative to the range's start) of the nearest point;
     /// `(+inf, usize::MAX)` when empty. `q` has the tree's dimension.
     pub fn nearest(&self, q: &[f32]) -> (f32, usize) {
-        let mut best = (f32::INFINITY, usize::MAX);
-        if !self.nodes.is_empty() {
+        self.nearest_within(q, (f32::INFINITY, usize::MAX))
+    }
+
+    /// [`WideTree::nearest`] starting from a known candidate `start` (its squared
+    /// distance, computed like the tree's, and its row): only strictly closer points
+    /// replace it, and subtrees that cannot hold one are skipped. A good start (the
+    /// previous query's nearest point, for queries that share their state) prunes from
+    /// the first node on.
+    pub fn nearest_within(&self, q: &[f32], start: (f32, usize)) -> (f32, usize) {
+        let mut best = start;
+        if self.nodes.is_empty() {
+            return best;
+        }
+        if self.dim <= MAX_DIM {
+            let mut off = [0f32; MAX_DIM];
+            self.visit_box(0, q, &mut off, &mut best);
+        } else {
             self.visit(0, q, &mut best);
         }
         best
+    }
+
+    /// The search with Arya and Mount's incremental distance: `off[d]` is the distance
+    /// along `d` from `q` to the current node's cell (0 inside it); the sum of their
+    /// squares (in `f64`) is a lower bound on the squared distance to any point below. A subtree is skipped only when that bound, shrunk by a margin far above
+    /// `f32` rounding, still reaches the best distance: no point whose computed
+    /// distance is smaller is ever skipped, so the result is the scan's.
+    fn visit_box(&self, node: usize, q: &[f32], off: &mut [f32; MAX_DIM], best: &mut (f32, usize)) {
+        let nd = self.nodes[node];
+        if nd.dim == NO_DIM {
+            self.scan_leaf(nd, q, best);
+            return;
+        }
+        let k = nd.dim as usize;
+        let qd = q[k];
+        let (near, far, gap) = if qd < nd.split {
+            (nd.a, nd.b, nd.split - qd)
+        } else {
+            (nd.b, nd.a, qd - nd.split)
+        };
+        self.visit_box(near as usize, q, off, best);
+        let old = off[k];
+        off[k] = gap;
+        // Summed afresh (no subtraction, so no cancellation): a sum of squares of the
+        // offsets, each rounded once.
+        let far_rd: f64 = off[..self.dim]
+            .iter()
+            .map(|&o| f64::from(o) * f64::from(o))
+            .sum();
+        if far_rd * (1.0 - BOUND_MARGIN) < f64::from(best.0) {
+            self.visit_box(far as usize, q, off, best);
+        }
+        off[k] = old;
+    }
+
+    /// The nearest point of each of `k` queries that share their first `o` coordinates
+    /// (an update's candidate actions at one state), `qs` = `k` rows of the tree's
+    /// dimension; `best[j]` starts as a known candidate for query `j` (or `+inf`) and
+    /// ends as its nearest. One traversal serves the group: a cell is entered while it
+    /// may hold a closer point for any of them (the shared coordinates' offsets plus
+    /// each query's own, as in [`WideTree::nearest_within`]), and a stored point's
+    /// shared part is summed once. The sums are the scan's, term by term in dimension
+    /// order (the shared coordinates come first), so every distance is bit-identical
+    /// to the scan's. `k <= MAX_GROUP`, dimension `<= MAX_DIM`.
+    pub fn nearest_group(&self, o: usize, qs: &[f32], best: &mut [(f32, usize)]) {
+        let (d, k) = (self.dim, best.len());
+        assert!(d <= MAX_DIM && k <= MAX_GROUP && o <= d && qs.len() == k * d);
+        if self.nodes.is_empty() || k == 0 {
+            return;
+        }
+        let mut off = [[0f32; MAX_DIM]; 1];
+        let mut own = [[0f32; MAX_DIM]; MAX_GROUP];
+        self.visit_group(0, o, qs, &mut off[0], &mut own[..k], best);
+    }
+
+    /// Lower bounds `lb[j]` (squared, `f64`) of the cell with shared offsets `off[..o]`
+    /// and per-query offsets `own[j][o..]`; true when one may beat its best.
+    fn may_improve(
+        &self,
+        o: usize,
+        off: &[f32; MAX_DIM],
+        own: &[[f32; MAX_DIM]],
+        best: &[(f32, usize)],
+    ) -> bool {
+        let shared: f64 = off[..o].iter().map(|&x| f64::from(x) * f64::from(x)).sum();
+        own.iter().zip(best).any(|(w, b)| {
+            let lb: f64 = shared
+                + w[o..self.dim]
+                    .iter()
+                    .map(|&x| f64::from(x) * f64::from(x))
+                    .sum::<f64>();
+            lb * (1.0 - BOUND_MARGIN) < f64::from(b.0)
+        })
+    }
+
+    fn visit_group(
+        &self,
+        node: usize,
+        o: usize,
+        qs: &[f32],
+        off: &mut [f32; MAX_DIM],
+        own: &mut [[f32; MAX_DIM]],
+        best: &mut [(f32, usize)],
+    ) {
+        let nd = self.nodes[node];
+        let d = self.dim;
+        if nd.dim == NO_DIM {
+            for j in nd.a as usize..nd.b as usize {
+                let p = &self.pts[j * d..(j + 1) * d];
+                let mut shared = 0.0f32;
+                for (x, y) in p[..o].iter().zip(&qs[..o]) {
+                    let t = x - y;
+                    shared += t * t;
+                }
+                for (c, b) in best.iter_mut().enumerate() {
+                    let q = &qs[c * d..(c + 1) * d];
+                    let mut acc = shared;
+                    for (x, y) in p[o..].iter().zip(&q[o..]) {
+                        let t = x - y;
+                        acc += t * t;
+                    }
+                    if acc < b.0 {
+                        *b = (acc, self.ids[j] as usize);
+                    }
+                }
+            }
+            return;
+        }
+        let kd = nd.dim as usize;
+        if kd < o {
+            // A shared coordinate: the same near and far child for every query.
+            let qd = qs[kd];
+            let (near, far, gap) = if qd < nd.split {
+                (nd.a, nd.b, nd.split - qd)
+            } else {
+                (nd.b, nd.a, qd - nd.split)
+            };
+            self.visit_group(near as usize, o, qs, off, own, best);
+            let old = off[kd];
+            off[kd] = gap;
+            if self.may_improve(o, off, own, best) {
+                self.visit_group(far as usize, o, qs, off, own, best);
+            }
+            off[kd] = old;
+            return;
+        }
+        // A query's own coordinate: each query has its own near side. Visit first the
+        // child most queries are on.
+        let left = (0..best.len())
+            .filter(|&c| qs[c * d + kd] < nd.split)
+            .count();
+        let order = if 2 * left >= best.len() {
+            [(nd.a, true), (nd.b, false)]
+        } else {
+            [(nd.b, false), (nd.a, true)]
+        };
+        let mut old = [0f32; MAX_GROUP];
+        for (c, w) in own.iter().enumerate() {
+            old[c] = w[kd];
+        }
+        for (child, is_left) in order {
+            for (c, w) in own.iter_mut().enumerate() {
+                let qd = qs[c * d + kd];
+                let beyond = if is_left {
+                    qd - nd.split
+                } else {
+                    nd.split - qd
+                };
+                // On the child's side: the parent's offset; across the split: the gap.
+                w[kd] = if beyond > 0.0 { beyond } else { old[c] };
+            }
+            if self.may_improve(o, off, own, best) {
+                self.visit_group(child as usize, o, qs, off, own, best);
+            }
+        }
+        for (c, w) in own.iter_mut().enumerate() {
+            w[kd] = old[c];
+        }
+    }
+
+    #[inline]
+    fn scan_leaf(&self, nd: Node, q: &[f32], best: &mut (f32, usize)) {
+        let d = self.dim;
+        for j in nd.a as usize..nd.b as usize {
+            let p = &self.pts[j * d..(j + 1) * d];
+            let mut acc = 0.0f32;
+            for (x, y) in p.iter().zip(q) {
+                let t = x - y;
+                acc += t * t;
+            }
+            if acc < best.0 {
+                *best = (acc, self.ids[j] as usize);
+            }
+        }
     }
 
     fn visit(&self, node: usize, q: &[f32], best: &mut (f32, usize)) {

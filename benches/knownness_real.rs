@@ -1,0 +1,205 @@
+//! Knownness on the data DOIE sees: covering sets saved by real runs (and, for Hopper,
+//! built from a run's visited states), queried as an update queries them: 256 next
+//! states from the run's `visited.csv`, each with N candidate actions (the task's
+//! centroid count; uniform in the action bounds, as the centroids of an early
+//! network spread), N consecutive queries sharing their state.
+//!
+//! `cargo bench --bench knownness_real -- RUN_DIR[:N_POINTS,...] ...`
+//!
+//! - A DOIE run folder (with `covering_set.csv` and `knownness.json`): its covering
+//!   set and scaling as saved.
+//! - Any other run folder: a covering set of its visited states, each with a uniform
+//!   action, under the task's DOIE preset scaling, at epsilon 0 (every distinct point),
+//!   truncated to each of the `N_POINTS` sizes given (e.g. `runs/hopper/random/seed0:100000,300000`).
+//!
+//! Per set: the index build (every point inserted, one tree), the batch of one update
+//! on the k-d tree and on the scan (checked equal bit for bit), and the batch against
+//! one update of the plain agent on the task's shapes.
+
+use std::path::Path;
+
+use doie::bench_util::{human, machine_line, report, time};
+use doie::csv::{self, ReadOptions};
+use doie::explore::knownness::{io, IndexKind, NearestIndex};
+use rand::Rng as _;
+
+const STATES: usize = 256;
+
+fn load_states(dir: &Path, obs_dim: usize) -> Vec<f32> {
+    let t: csv::NumberTable<f64> = csv::read(
+        &dir.join("visited.csv"),
+        &ReadOptions {
+            what: "episode,step, then the state",
+            ..ReadOptions::default()
+        },
+    )
+    .expect("visited.csv");
+    t.iter_rows()
+        .filter(|r| r[1] > 0.0)
+        .flat_map(|r| r[2..2 + obs_dim].iter().map(|&x| x as f32))
+        .collect()
+}
+
+/// The scaled covering points and the scaled queries.
+struct Case {
+    name: String,
+    dim: usize,
+    points: Vec<f32>,
+    queries: Vec<f32>,
+    candidates: usize,
+    act: usize,
+}
+
+fn queries(
+    states: &[f32],
+    obs: usize,
+    act: usize,
+    n: usize,
+    factors: &[f64],
+    seed: u64,
+) -> Vec<f32> {
+    let mut r = doie::rng::stream(seed, "bench-real-queries");
+    let rows = states.len() / obs;
+    let mut q = Vec::with_capacity(STATES * n * (obs + act));
+    for _ in 0..STATES {
+        let s = &states[r.gen_range(0..rows) * obs..][..obs];
+        for _ in 0..n {
+            q.extend(
+                s.iter()
+                    .zip(factors)
+                    .map(|(&x, &f)| (f64::from(x) * f) as f32),
+            );
+            for f in &factors[obs..] {
+                q.push((r.gen_range(-1.0f64..1.0) * f) as f32);
+            }
+        }
+    }
+    q
+}
+
+fn cases(arg: &str) -> Vec<Case> {
+    let (dir, sizes) = match arg.split_once(':') {
+        Some((d, s)) => (d, s.split(',').map(|x| x.parse().expect("size")).collect()),
+        None => (arg, Vec::<usize>::new()),
+    };
+    let dir = Path::new(dir);
+    let spec: doie::env::EnvSpec =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("spec.json")).expect("spec.json"))
+            .expect("spec");
+    let (obs, act) = (spec.obs_dim, spec.act_dim);
+    let config: toml::Table = std::fs::read_to_string(dir.join("config.toml"))
+        .expect("config.toml")
+        .parse()
+        .expect("toml");
+    let task = config["run"]["task"].as_str().expect("task").to_string();
+    let settings = doie::experiment::settings_for(
+        &task,
+        "doie",
+        doie::experiment::presets::Profile::Paper,
+        None,
+        &[],
+    )
+    .expect("preset");
+    let centroids = settings.agent().centroids;
+    let states = load_states(dir, obs);
+    if dir.join(io::META_FILE).exists() {
+        let k = io::load(dir, IndexKind::BruteForce).expect("covering set");
+        let cover = k.cover();
+        let f = cover.scaling().factors.clone();
+        let mut pts = Vec::with_capacity(cover.points().len());
+        let mut s = vec![0f32; obs + act];
+        for p in cover.points().chunks_exact(obs + act) {
+            cover.scaling().apply(p, &mut s);
+            pts.extend_from_slice(&s);
+        }
+        return vec![Case {
+            name: format!("{task} ({}-D) saved covering set", obs + act),
+            dim: obs + act,
+            points: pts,
+            queries: queries(&states, obs, act, centroids, &f, 1),
+            candidates: centroids,
+            act,
+        }];
+    }
+    // Visited states with uniform actions, under the preset's fixed factors.
+    let cfg = doie::experiment::build::doie_config(&settings);
+    let f = cfg.base_factors(obs, act);
+    let mut r = doie::rng::stream(7, "bench-real-actions");
+    let rows = states.len() / obs;
+    let mut all = Vec::with_capacity(rows * (obs + act));
+    for i in 0..rows {
+        for (x, fa) in states[i * obs..(i + 1) * obs].iter().zip(&f) {
+            all.push((f64::from(*x) * fa) as f32);
+        }
+        for fa in &f[obs..] {
+            all.push((r.gen_range(-1.0f64..1.0) * fa) as f32);
+        }
+    }
+    let d = obs + act;
+    sizes
+        .iter()
+        .map(|&n| Case {
+            name: format!("{task} ({d}-D) visited states + uniform actions, {n} points"),
+            dim: d,
+            points: all[..n.min(rows) * d].to_vec(),
+            queries: queries(&states, obs, act, centroids, &f, 2),
+            candidates: centroids,
+            act,
+        })
+        .collect()
+}
+
+fn build(points: &[f32], dim: usize, kind: IndexKind) -> NearestIndex {
+    let mut idx = NearestIndex::new(dim, kind);
+    for p in points.chunks_exact(dim) {
+        idx.insert(p);
+    }
+    idx.compact();
+    idx
+}
+
+fn main() {
+    println!("{}; one thread\n", machine_line());
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    if args.is_empty() {
+        println!("usage: cargo bench --bench knownness_real -- RUN_DIR[:N,...] ...");
+        return;
+    }
+    for a in &args {
+        for c in cases(a) {
+            let n = c.points.len() / c.dim;
+            println!(
+                "== {}: {n} points, {} queries ({STATES} states x {})",
+                c.name,
+                c.queries.len() / c.dim,
+                c.candidates
+            );
+            let t0 = std::time::Instant::now();
+            let tree = build(&c.points, c.dim, IndexKind::KdTree);
+            println!("   k-d tree build: {}", human(t0.elapsed().as_secs_f64()));
+            let scan = build(&c.points, c.dim, IndexKind::BruteForce);
+            let nq = c.queries.len() / c.dim;
+            let (mut a, mut b) = (vec![0f32; nq], vec![0f32; nq]);
+            let tt = time(1, 7, || tree.nearest_sq_batch(&c.queries, &mut a));
+            report("   one update's batch, k-d tree", &tt);
+            let mut g = vec![0f32; nq];
+            let shared = c.dim - c.act;
+            let tg = time(1, 7, || {
+                tree.nearest_sq_groups(&c.queries, c.candidates, shared, &mut g)
+            });
+            report("   one update's batch, k-d tree, one search per state", &tg);
+            let ts = time(0, 3, || scan.nearest_sq_batch(&c.queries, &mut b));
+            report("   one update's batch, scan", &ts);
+            let same = |x: &[f32]| x.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
+            assert!(same(&a) && same(&g), "tree and scan differ");
+            println!(
+                "   scan / tree: {:.1}x; scan / grouped tree: {:.1}x\n",
+                ts.median / tt.median.max(1e-12),
+                ts.median / tg.median.max(1e-12)
+            );
+        }
+    }
+}
