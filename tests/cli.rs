@@ -732,7 +732,7 @@ fn sweep_runs_every_seed_then_skips_finished_runs() {
     let o = doie(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("4 of 4 runs already finished"),
+        stderr(&o).contains("4 of 4 runs finished (skipped)"),
         "{}",
         stderr(&o)
     );

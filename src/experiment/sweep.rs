@@ -630,4 +630,47 @@ mod tests {
         assert!(s.contains("then OUT='my runs'; fi"), "{s}");
         assert!(!s.contains("/bin/doie"));
     }
+    #[cfg(unix)]
+    #[test]
+    fn the_local_runner_caps_its_jobs_and_reports_a_failing_run_while_the_others_finish() {
+        let tmp = tempfile::tempdir().unwrap();
+        let d = tmp.path().display().to_string();
+        // Each run marks itself running, records how many are, and unmarks itself.
+        let job = |i: usize, code: i32| {
+            let script = format!(
+                "touch {d}/run{i}; ls {d} | grep -c '^run' >> {d}/counts; sleep 0.3; rm {d}/run{i}; echo 'run {i} says bye' >&2; exit {code}"
+            );
+            (
+                PlannedRun {
+                    task: format!("t{i}"),
+                    method: "m".into(),
+                    seed: i as u64,
+                },
+                vec!["-c".to_string(), script],
+            )
+        };
+        let runs: Vec<_> = (0..6).map(|i| job(i, if i == 2 { 3 } else { 0 })).collect();
+        let mut seen = Vec::new();
+        let out = run_local(Path::new("/bin/sh"), &runs, 2, |o, i, n| {
+            seen.push((o.run.seed, o.ok, i, n));
+        });
+        assert_eq!(out.len(), 6);
+        let failed: Vec<_> = out.iter().filter(|o| !o.ok).collect();
+        assert_eq!(failed.len(), 1);
+        assert_eq!(failed[0].run.seed, 2);
+        assert_eq!(failed[0].message, "run 2 says bye");
+        assert!(out.iter().all(|o| o.started));
+        assert_eq!(
+            seen.iter().map(|s| s.2).collect::<Vec<_>>(),
+            vec![1, 2, 3, 4, 5, 6]
+        );
+        let counts = std::fs::read_to_string(tmp.path().join("counts")).unwrap();
+        let max = counts
+            .lines()
+            .map(|l| l.trim().parse::<usize>().unwrap())
+            .max()
+            .unwrap();
+        assert!(max <= 2, "at most 2 at a time, saw {max}");
+        assert_eq!(max, 2, "two ran side by side");
+    }
 }
