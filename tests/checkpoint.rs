@@ -55,3 +55,56 @@ fn a_written_checkpoint_acts_as_the_trained_agent() {
         );
     }
 }
+
+#[test]
+fn a_written_checkpoint_gives_the_trained_agents_q_values() {
+    use doie::agent::rbfdqn::Rbfdqn;
+    use doie::experiment::build::rbfdqn_config;
+    let tmp = tempfile::tempdir().unwrap();
+    let settings = SettingsRequest {
+        task: Some("pointmaze".into()),
+        method: Some("e-greedy".into()),
+        episodes: Some(3),
+        overrides: vec![
+            "run.updates_per_episode=5".into(),
+            "agent.hidden=16".into(),
+            "replay.batch_size=16".into(),
+        ],
+        ..Default::default()
+    }
+    .resolve()
+    .unwrap();
+    let mut trainer = Trainer::new(settings.clone()).unwrap();
+    let spec = trainer.env().spec().clone();
+    let path = run_path(tmp.path(), "pointmaze", &settings.label(), 0);
+    let mut dir = RunDir::create(&path, &settings.to_toml(), &spec, false, false).unwrap();
+    trainer.run_into(&mut dir, &mut NullSink).unwrap();
+    // The trained agent's own bytes, and the file's.
+    let mut live = Vec::new();
+    trainer.agent().save(&mut live).unwrap();
+    let ck = doie::runs::Checkpoint::read(&path.join("checkpoint.bin")).unwrap();
+    let cfg = rbfdqn_config(&settings, &spec).unwrap();
+    let (mut a, mut b, fresh) = (
+        Rbfdqn::new(cfg.clone()),
+        Rbfdqn::new(cfg.clone()),
+        Rbfdqn::new(cfg),
+    );
+    a.load(&mut live.as_slice()).unwrap();
+    b.load(&mut ck.section("agent").unwrap()).unwrap();
+    let states: Vec<f32> = (0..40)
+        .flat_map(|i| [(i % 8) as f32, (i / 8) as f32 * 1.7])
+        .collect();
+    let (mut qa, mut qb, mut qf) = (vec![0f32; 40], vec![0f32; 40], vec![0f32; 40]);
+    a.greedy_values(&states, 40, &mut qa);
+    b.greedy_values(&states, 40, &mut qb);
+    let mut fresh = fresh;
+    fresh.greedy_values(&states, 40, &mut qf);
+    assert_eq!(
+        qa, qb,
+        "greedy Q-values from the file differ from the trained agent's"
+    );
+    assert_ne!(
+        qa, qf,
+        "an untrained agent's values differ: the comparison can fail"
+    );
+}

@@ -42,26 +42,8 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
             rng::stream(seed, "random-agent"),
         ))),
         AgentKind::Rbfdqn => {
-            let bound = symmetric_bounds(spec, "RBFDQN")?;
-            let a = s.agent();
-            let agent = Rbfdqn::try_new(RbfdqnConfig {
-                obs_dim: spec.obs_dim,
-                act_dim: spec.act_dim,
-                action_bound: bound,
-                hidden: a.hidden,
-                value_layers: a.value_layers,
-                centroids: a.centroids,
-                temperature: a.temperature as f32,
-                lr_value: a.lr_value as f32,
-                lr_location: a.lr_location as f32,
-                dropout: a.dropout as f32,
-                tau: a.tau as f32,
-                gamma: a.gamma as f32,
-                reward_clip: a.reward_clip as f32,
-                batch_size: s.replay().batch_size,
-                seed: rng::splitmix(seed ^ 0x5eed_a9e7),
-            })
-            .map_err(|err| BuildError::Invalid(err.to_string()))?;
+            let agent = Rbfdqn::try_new(rbfdqn_config(s, spec)?)
+                .map_err(|err| BuildError::Invalid(err.to_string()))?;
             Ok(Box::new(agent))
         }
         AgentKind::Td3 => {
@@ -87,6 +69,29 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
             Ok(Box::new(agent))
         }
     }
+}
+
+/// The RBFDQN configuration of a run on a task (the agent `build_agent` builds).
+pub fn rbfdqn_config(s: &Settings, spec: &EnvSpec) -> Result<RbfdqnConfig, BuildError> {
+    let bound = symmetric_bounds(spec, "RBFDQN")?;
+    let a = s.agent();
+    Ok(RbfdqnConfig {
+        obs_dim: spec.obs_dim,
+        act_dim: spec.act_dim,
+        action_bound: bound,
+        hidden: a.hidden,
+        value_layers: a.value_layers,
+        centroids: a.centroids,
+        temperature: a.temperature as f32,
+        lr_value: a.lr_value as f32,
+        lr_location: a.lr_location as f32,
+        dropout: a.dropout as f32,
+        tau: a.tau as f32,
+        gamma: a.gamma as f32,
+        reward_clip: a.reward_clip as f32,
+        batch_size: s.replay().batch_size,
+        seed: rng::splitmix(s.run().seed ^ 0x5eed_a9e7),
+    })
 }
 
 /// The action bounds of a task whose actions are symmetric, `[-b, b]`.
