@@ -53,7 +53,7 @@ pub fn method_colour(label: &str) -> Option<String> {
 /// Lays SVG documents (each with `width` and `height` attributes, as this module writes
 /// them) out on a grid of `cols` columns under a title, as one document.
 pub fn grid(docs: &[String], cols: usize, title: &str) -> String {
-    let cols = cols.max(1);
+    let cols = cols.min(docs.len()).max(1);
     let rows = docs.len().div_ceil(cols);
     let top = 42.0;
     // Cells of the first document's size.
