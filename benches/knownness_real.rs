@@ -20,7 +20,7 @@ use std::path::Path;
 
 use doie::bench_util::{human, machine_line, report, time};
 use doie::csv::{self, ReadOptions};
-use doie::explore::knownness::{io, IndexKind, NearestIndex};
+use doie::explore::knownness::{io, CoveringSet, IndexKind, NearestIndex, Scaling};
 use rand::Rng as _;
 
 const STATES: usize = 256;
@@ -180,6 +180,19 @@ fn main() {
             let t0 = std::time::Instant::now();
             let tree = build(&c.points, c.dim, IndexKind::KdTree);
             println!("   k-d tree build: {}", human(t0.elapsed().as_secs_f64()));
+            // The covering set at epsilon 0 (every distinct point), episode by episode
+            // of 1000 points, as a run builds it (points already scaled: factors 1).
+            let t0 = std::time::Instant::now();
+            let mut cover =
+                CoveringSet::new(0.0, Scaling::fixed(vec![1.0; c.dim]), IndexKind::Auto);
+            for ep in c.points.chunks(1000 * c.dim) {
+                cover.add_episode(ep);
+            }
+            println!(
+                "   covering set at epsilon 0, 1000 points per episode: {} ({} kept)",
+                human(t0.elapsed().as_secs_f64()),
+                cover.len()
+            );
             let scan = build(&c.points, c.dim, IndexKind::BruteForce);
             let nq = c.queries.len() / c.dim;
             let (mut a, mut b) = (vec![0f32; nq], vec![0f32; nq]);

@@ -32,6 +32,21 @@ pub struct CoveringSet {
     skipped: u64,
     rebuilds: u64,
     scaled: Vec<f32>,
+    /// With `epsilon = 0`: the rows by a hash of their scaled coordinates, so a new
+    /// point is checked against its exact duplicates only (no nearest-neighbour search;
+    /// a hash shared by different points falls back to the search).
+    exact: Option<std::collections::HashMap<u64, u32>>,
+}
+
+/// A hash of scaled coordinates (`-0` as `0`, so equal values hash equally).
+fn key(p: &[f32]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &v in p {
+        let bits = if v == 0.0 { 0 } else { v.to_bits() };
+        h = (h ^ u64::from(bits)).wrapping_mul(0x0000_0100_0000_01b3);
+        h ^= h >> 29;
+    }
+    h
 }
 
 impl CoveringSet {
@@ -49,7 +64,38 @@ impl CoveringSet {
             skipped: 0,
             rebuilds: 0,
             scaled: vec![0.0; dim],
+            exact: (epsilon == 0.0).then(Default::default),
         }
+    }
+
+    /// Whether the scaled point `p` joins the set: farther than `epsilon` from every
+    /// member (with `epsilon = 0`: not equal to one).
+    fn joins(&self, p: &[f32]) -> bool {
+        if self.index.is_empty() {
+            return true;
+        }
+        if let Some(map) = &self.exact {
+            match map.get(&key(p)) {
+                None => return true,
+                Some(&row) => {
+                    let same = (0..self.dim).all(|d| self.index.coord(row as usize, d) == p[d]);
+                    if same {
+                        return false;
+                    }
+                    // Another point with the same hash: decide by the search.
+                }
+            }
+        }
+        let (d2, _) = self.index.nearest(p);
+        d2.sqrt() > self.epsilon
+    }
+
+    /// Adds the scaled point `p` to the index (and the duplicate map).
+    fn push_scaled(&mut self, p: &[f32]) {
+        if let Some(map) = &mut self.exact {
+            map.entry(key(p)).or_insert(self.index.len() as u32);
+        }
+        self.index.insert(p);
     }
 
     /// Point dimension.
@@ -125,10 +171,11 @@ impl CoveringSet {
                 continue;
             }
             self.observed += 1;
-            let (d2, _) = self.index.nearest(&self.scaled);
-            if self.index.is_empty() || d2.sqrt() > self.epsilon {
+            if self.joins(&self.scaled) {
                 self.raw.extend_from_slice(p);
-                self.index.insert(&self.scaled);
+                let s = std::mem::take(&mut self.scaled);
+                self.push_scaled(&s);
+                self.scaled = s;
             }
         }
         self.index.compact();
@@ -141,12 +188,22 @@ impl CoveringSet {
             return;
         }
         self.rebuilds += 1;
+        self.reindex();
+    }
+
+    /// The index (and duplicate map) of every covering point under the current factors.
+    fn reindex(&mut self) {
         self.index.clear();
-        let mut s = vec![0.0f32; self.dim];
-        for p in self.raw.chunks_exact(self.dim) {
-            self.scaling.apply(p, &mut s);
-            self.index.insert(&s);
+        if let Some(map) = &mut self.exact {
+            map.clear();
         }
+        let mut s = vec![0.0f32; self.dim];
+        let raw = std::mem::take(&mut self.raw);
+        for p in raw.chunks_exact(self.dim.max(1)) {
+            self.scaling.apply(p, &mut s);
+            self.push_scaled(&s);
+        }
+        self.raw = raw;
         self.index.compact();
     }
 
@@ -162,14 +219,9 @@ impl CoveringSet {
         let mut c = CoveringSet::new(epsilon, scaling, kind);
         c.raw = points;
         c.observed = observed;
-        let mut s = vec![0.0f32; c.dim];
         if c.dim > 0 {
-            for p in c.raw.chunks_exact(c.dim) {
-                c.scaling.apply(p, &mut s);
-                c.index.insert(&s);
-            }
+            c.reindex();
         }
-        c.index.compact();
         c
     }
 
@@ -206,11 +258,7 @@ impl CoveringSet {
         (self.scaling.min, self.scaling.max, self.scaling.factors) = (min, max, factors);
         self.raw = raw;
         (self.observed, self.skipped) = (observed, skipped);
-        self.index.clear();
-        if !self.raw.is_empty() {
-            self.rebuild_index();
-        }
-        self.index.compact();
+        self.reindex();
         self.rebuilds = rebuilds;
         Ok(())
     }
