@@ -200,13 +200,18 @@ fn bad_checkpoints_and_finished_runs_are_refused_by_name() {
     std::fs::remove_file(dir.join("summary.json")).unwrap();
     resume_run(&dir, &mut NullSink).unwrap();
     let again = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    // Everything but the timings: seconds, steps per second, explorer stats in [s].
     let untimed = |t: &str| {
-        t.lines()
-            .filter(|l| !l.contains("seconds") && !l.contains("time"))
-            .map(String::from)
-            .collect::<Vec<_>>()
+        let mut v: serde_json::Value = serde_json::from_str(t).unwrap();
+        let o = v.as_object_mut().unwrap();
+        o.retain(|k, _| !k.ends_with("seconds") && !k.ends_with("per_second"));
+        if let Some(x) = o.get_mut("explorer").and_then(|x| x.as_array_mut()) {
+            x.retain(|e| !e[0].as_str().unwrap_or("").ends_with("[s]"));
+        }
+        v
     };
     assert_eq!(untimed(&summary), untimed(&again));
+    assert!(untimed(&summary)["explorer"].as_array().unwrap().len() >= 3);
 }
 
 #[cfg(unix)]

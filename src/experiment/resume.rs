@@ -39,7 +39,8 @@ impl Trainer {
     /// The whole state of the run after its last finished episode.
     pub fn checkpoint(&self) -> Checkpoint {
         let d = &self.done;
-        let mut c = Checkpoint::new(d.episode as u64, self.settings.to_toml());
+        let settings = crate::experiment::settings::identity_toml(&self.settings);
+        let mut c = Checkpoint::new(d.episode as u64, settings);
         c.add(
             "loop",
             section(|e| {

@@ -568,6 +568,17 @@ pub fn read_file(path: &std::path::Path) -> Result<Table, ConfigError> {
     })
 }
 
+/// The settings as TOML without `run.threads` (which changes speed, never results):
+/// what a checkpoint records, so a run's checkpoints are the same bytes at any thread
+/// count.
+pub fn identity_toml(s: &Settings) -> String {
+    let mut t = s.to_table();
+    if let Some(run) = t.get_mut("run").and_then(|r| r.as_table_mut()) {
+        run.remove("threads");
+    }
+    toml::to_string(&t).expect("settings serialise as TOML")
+}
+
 /// Whether two `config.toml` texts describe the same run: equal TOML apart from
 /// `run.threads`, which changes speed, never results. Unparsable text is never the
 /// same run.
