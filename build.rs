@@ -20,7 +20,12 @@ fn main() {
     // ignored) or when DOIE_REQUIRE_DM_CONTROL asks for it (CI: then a missing `.venv`
     // fails it instead of hiding it).
     let python = manifest.join(".venv").join("bin").join("python");
-    println!("cargo:rerun-if-changed={}", python.display());
+    // Watched only when it exists: cargo reruns a build script on every build for a
+    // missing path. `scripts/setup-mujoco` creates `.venv` with the MuJoCo library,
+    // whose change (watched below) reruns this script.
+    if python.exists() {
+        println!("cargo:rerun-if-changed={}", python.display());
+    }
     if python.exists() || std::env::var_os("DOIE_REQUIRE_DM_CONTROL").is_some() {
         println!("cargo:rustc-cfg=doie_dm_control");
     }

@@ -115,8 +115,8 @@ fn dispatch(command: Command) -> Result<()> {
             write!(out, "{}", inspect_to_csv(&source, &a.queries)?)?;
         }
         Command::Plot(a) if a.figure.is_some() => {
-            let (f, cap) = (a.figure.unwrap_or_default(), a.caption);
-            for p in doie::plot::paper::draw(&f, &a.runs, cap.as_deref(), &a.out)? {
+            let f = Figure::parse_choice(&a.figure.unwrap_or_default())?;
+            for p in doie::plot::paper::draw(f, &a.runs, a.caption.as_deref(), &a.out)? {
                 writeln!(out, "{}", p.display())?;
             }
         }

@@ -179,11 +179,13 @@ const CASES: &[(&str, &str)] = &[
     ),
     ("presets --method doie-shaped", "--task"),
     ("train --resume {dir}", "not a run folder (no config.toml)"),
-    ("train --resume {dir} --task pointmaze", "cannot be used with"),
-    ("train --resume {dir} --set run.seed=1", "cannot be used with"),
     (
-        "train --task pointmaze --method doie --set run.checkpoint=false --set run.checkpoint_every=5",
-        "run.checkpoint_every = 5",
+        "train --resume {dir} --task pointmaze",
+        "cannot be used with",
+    ),
+    (
+        "train --resume {dir} --set run.seed=1",
+        "cannot be used with",
     ),
     (
         "train --task pointmaze --method doie --set run.checkpoint_every=-2",

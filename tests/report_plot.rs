@@ -338,8 +338,9 @@ fn a_broken_run_folder_is_skipped_with_its_reason_and_partial_lines_are_dropped(
 // -----------------------------------------------------------------------------
 // The paper's figures and the claims table.
 
+use doie::choice::Choice as _;
 use doie::metrics::MetricsRow;
-use doie::plot::paper;
+use doie::plot::paper::{self, Figure};
 use doie::report::claims::{claims, radius_points};
 use doie::runs::RunData;
 
@@ -459,7 +460,7 @@ fn paper_figures_draw_the_runs_with_stable_colours_and_the_caption() {
     let dir = tempfile::tempdir().unwrap();
     fixture(dir.path());
     let out = dir.path().join("figures");
-    let files = paper::draw("fig2", dir.path(), Some("quick look"), &out).unwrap();
+    let files = paper::draw(Figure::F2, dir.path(), Some("quick look"), &out).unwrap();
     let svg_file = files
         .iter()
         .find(|f| f.extension().unwrap() == "svg")
@@ -488,7 +489,7 @@ fn paper_figures_draw_the_runs_with_stable_colours_and_the_caption() {
     assert!(texts.iter().any(|t| t == "quick look"), "{texts:?}");
     assert!(texts.iter().any(|t| t == "doie (n=2)") && texts.iter().any(|t| t == "rbfdqn (n=2)"));
     // Figure 4: of opiq, rnd and doie only doie ran; one map in the grid.
-    let files = paper::draw("fig4", dir.path(), None, &out).unwrap();
+    let files = paper::draw(Figure::F4, dir.path(), None, &out).unwrap();
     let f4 = files
         .iter()
         .find(|f| f.extension().unwrap() == "svg")
@@ -497,7 +498,10 @@ fn paper_figures_draw_the_runs_with_stable_colours_and_the_caption() {
     let doc = roxmltree::Document::parse(&text).unwrap();
     let nested = doc.descendants().filter(|n| n.has_tag_name("svg")).count();
     assert_eq!(nested, 2, "the grid and one map");
-    assert!(paper::draw("fig9", dir.path(), None, &out).is_err());
+    let e = Figure::parse_choice("fig9").unwrap_err().to_string();
+    assert!(e.contains("fig2") && e.contains("fig8"), "{e}");
+    assert!(Figure::parse_choice("5").is_ok());
+    assert!(paper::draw(Figure::Claims, dir.path(), None, &out).is_err());
 }
 
 #[cfg(feature = "png")]
@@ -507,7 +511,7 @@ fn png_copies_are_rendered_at_twice_the_size_with_their_text() {
     let dir = tempfile::tempdir().unwrap();
     fixture(dir.path());
     let out = dir.path().join("figures");
-    let files = paper::draw("fig2", dir.path(), None, &out).unwrap();
+    let files = paper::draw(Figure::F2, dir.path(), None, &out).unwrap();
     let png = files
         .iter()
         .find(|f| f.extension().unwrap() == "png")

@@ -294,6 +294,7 @@ mod signals {
         // Killed after rows 5 (checkpoint of 3 on disk, rows 4 and 5 cut on resume), 7
         // and 10, resumed each time.
         let mut running = Some(child);
+        let mut landed = 0;
         for n in [5, 7, 10] {
             let mut c = running.take().unwrap();
             wait_rows(&mut c, &dir, n);
@@ -302,8 +303,11 @@ mod signals {
             if dir.join("summary.json").exists() {
                 break;
             }
+            landed += 1;
             running = Some(resume());
         }
+        // The kills must have hit running runs, or the test shows nothing.
+        assert!(landed >= 2, "only {landed} kills hit an unfinished run");
         if let Some(c) = running {
             let o = c.wait_with_output().unwrap();
             assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -4,12 +4,18 @@
 //! [`TrainError::Interrupted`](super::TrainError::Interrupted). A second signal exits
 //! at once (status 128 + the signal), as a user pressing Ctrl-C twice expects.
 //!
+//! A process that passes signals on to children (a sweep) calls [`defer_exit`]: then
+//! a second signal does not exit it; it counts ([`count`]), so the sweep can pass it on
+//! too and wait for its runs.
+//!
 //! Without [`install`] (a library user's process) nothing changes: the signals keep
 //! their default action and [`requested`] stays `None`.
 
-use std::sync::atomic::{AtomicI32, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
 static SIGNAL: AtomicI32 = AtomicI32::new(0);
+static COUNT: AtomicI32 = AtomicI32::new(0);
+static DEFER: AtomicBool = AtomicBool::new(false);
 
 /// SIGINT's number.
 pub const SIGINT: i32 = 2;
@@ -24,15 +30,15 @@ pub fn requested() -> Option<i32> {
     }
 }
 
-/// Raises the flag as a signal would (for callers that stop a run themselves, and
-/// tests).
-pub fn request(signal: i32) {
-    SIGNAL.store(signal, Ordering::SeqCst);
+/// How many signals arrived.
+pub fn count() -> i32 {
+    COUNT.load(Ordering::SeqCst)
 }
 
-/// Lowers the flag.
-pub fn clear() {
-    SIGNAL.store(0, Ordering::SeqCst);
+/// From now on a second signal does not exit the process: the caller passes signals on
+/// and exits when its children have (see the module's docs).
+pub fn defer_exit() {
+    DEFER.store(true, Ordering::SeqCst);
 }
 
 /// The signal's name.
@@ -46,18 +52,33 @@ pub fn name(signal: i32) -> &'static str {
 
 #[cfg(unix)]
 extern "C" fn on_signal(sig: libc::c_int) {
-    // Only async-signal-safe calls here: an atomic swap, write(2) and _exit(2).
-    if SIGNAL.swap(sig, Ordering::SeqCst) != 0 {
+    // Only async-signal-safe calls here: atomics, write(2) and _exit(2); errno is saved
+    // and restored around write(2), which may set it.
+    let n = COUNT.fetch_add(1, Ordering::SeqCst) + 1;
+    if n == 1 {
+        SIGNAL.store(sig, Ordering::SeqCst);
+    } else if !DEFER.load(Ordering::SeqCst) {
         // SAFETY: _exit is async-signal-safe and takes any status.
         unsafe { libc::_exit(128 + sig) };
     }
+    if n > 1 {
+        return;
+    }
     let msg: &[u8] =
         b"\ndoie: interrupted: finishing this episode, then writing a checkpoint (signal again to quit at once)\n";
+    #[cfg(target_os = "linux")]
+    // SAFETY: __errno_location returns this thread's errno, valid for the thread's life.
+    let saved = unsafe { *libc::__errno_location() };
     // SAFETY: write(2) on stderr with a valid buffer and length; the result is ignored
     // as nothing can be done about it here.
     unsafe {
         libc::write(2, msg.as_ptr().cast(), msg.len());
     }
+    #[cfg(target_os = "linux")]
+    // SAFETY: as above.
+    unsafe {
+        *libc::__errno_location() = saved
+    };
 }
 
 /// Installs the handler for SIGINT and SIGTERM (a no-op off Unix).

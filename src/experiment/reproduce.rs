@@ -15,32 +15,7 @@ use super::presets::Profile;
 use super::settings::Settings;
 use super::SettingsRequest;
 
-/// A figure of the paper, or the runs its claims rest on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Figure {
-    /// PointMaze: fraction of the maze explored, every method.
-    F2,
-    /// PointMaze: success rate, every method.
-    F3,
-    /// PointMaze: state visitation of three methods over the first 1000 episodes.
-    F4,
-    /// PointMaze: exploration at episode 500 against the knownness speed-up, per filter
-    /// radius epsilon.
-    F5,
-    /// DeepMind Control Suite: return on four tasks, every method.
-    F6,
-    /// MountainCar: value shaping, anti-shaping, uniform optimism, reward shaping.
-    F7,
-    /// Hopper with TD3 as the base agent, every method.
-    F8,
-    /// The runs behind the claims table (figures 2, 5, 6 and 7).
-    Claims,
-}
-
-crate::choices!(Figure, "figure", {
-    F2 = "fig2", F3 = "fig3", F4 = "fig4", F5 = "fig5", F6 = "fig6", F7 = "fig7",
-    F8 = "fig8", Claims = "claims",
-} aliases { F2 = "2", F3 = "3", F4 = "4", F5 = "5", F6 = "6", F7 = "7", F8 = "8" });
+pub use crate::plot::paper::Figure;
 
 /// The paper's comparison set on PointMaze and the control suite (OMEGA, which the
 /// paper also runs on PointMaze, is not implemented).
@@ -499,25 +474,33 @@ pub fn execute(
         write!(out, "{text}")?;
     } else {
         let figures = root.join("figures");
-        for f in crate::plot::paper::draw(name, &root, plan.caption().as_deref(), &figures)? {
+        for f in crate::plot::paper::draw(req.figure, &root, plan.caption().as_deref(), &figures)? {
             writeln!(out, "{}", f.display())?;
         }
-        let mut runs = Vec::new();
         for g in &plan.groups {
             let dir = root.join(&g.subdir);
             let own = crate::runs::own_runs(&dir, crate::runs::load_nonempty(&dir)?.runs);
-            runs.extend(own.into_iter().filter(|r| {
-                g.tasks.contains(&r.task)
-                    && g.methods.iter().any(|m| {
-                        crate::runs::label(g.agent.as_deref().unwrap_or("rbfdqn"), m) == r.method
-                    })
-            }));
+            let label = |m: &String| crate::runs::label(g.agent.as_deref().unwrap_or("rbfdqn"), m);
+            let runs: Vec<_> = own
+                .into_iter()
+                .filter(|r| {
+                    g.tasks.contains(&r.task) && g.methods.iter().any(|m| label(m) == r.method)
+                })
+                .collect();
+            if plan.groups.len() > 1 {
+                let what = if g.overrides.is_empty() {
+                    g.subdir.clone()
+                } else {
+                    g.overrides.join(" ")
+                };
+                writeln!(out, "\n{what}:")?;
+            }
+            write!(
+                out,
+                "{}",
+                crate::report::markdown_table(&crate::report::summarise(&runs))
+            )?;
         }
-        write!(
-            out,
-            "{}",
-            crate::report::markdown_table(&crate::report::summarise(&runs))
-        )?;
     }
     match failed {
         Some(e) => Err(e.into()),

@@ -350,11 +350,17 @@ pub fn execute(
             r.task, r.method, r.seed, o.message
         );
     });
-    if let Some(signal) = super::interrupt::requested() {
+    // Interrupted: unless every run had finished anyway.
+    let not_started = runs.len() - outcomes.len();
+    let stopped = outcomes
+        .iter()
+        .filter(|o| !o.ok && o.message.contains("stopped the run"))
+        .count();
+    if let (Some(signal), true) = (super::interrupt::requested(), stopped + not_started > 0) {
         return Err(SweepError::Interrupted {
             signal,
-            stopped: outcomes.iter().filter(|o| o.started && !o.ok).count(),
-            not_started: runs.len() - outcomes.len(),
+            stopped,
+            not_started,
         });
     }
     let failed = outcomes.iter().filter(|o| !o.ok).count();
@@ -423,17 +429,22 @@ pub fn run_local(
     mut on_done: impl FnMut(&RunOutcome, usize, usize),
 ) -> Vec<RunOutcome> {
     use super::interrupt;
+    // Signals are passed on to the runs, each as it comes: the first makes each run
+    // checkpoint and stop, a second makes them quit at once.
+    interrupt::defer_exit();
     let jobs = jobs.max(1);
     let mut pending = runs.iter().cloned();
     let mut active: Vec<(PlannedRun, std::process::Child)> = Vec::new();
     let mut done = Vec::new();
-    let mut forwarded = false;
+    let mut forwarded = 0;
     loop {
-        if let (Some(sig), false) = (interrupt::requested(), forwarded) {
-            for (_, c) in &active {
-                interrupt::forward(c.id(), sig);
+        if let (Some(sig), n) = (interrupt::requested(), interrupt::count()) {
+            if n > forwarded {
+                for (_, c) in &active {
+                    interrupt::forward(c.id(), sig);
+                }
+                forwarded = n;
             }
-            forwarded = true;
         }
         while active.len() < jobs && interrupt::requested().is_none() {
             let Some((r, args)) = pending.next() else {
@@ -499,6 +510,9 @@ pub fn run_local(
 }
 
 fn shell_quote(s: &str) -> String {
+    if s.is_empty() {
+        return "''".into();
+    }
     if s.chars()
         .all(|c| c.is_ascii_alphanumeric() || "-_./=,:+".contains(c))
     {

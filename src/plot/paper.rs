@@ -9,8 +9,35 @@ use std::path::{Path, PathBuf};
 
 use super::figures::{task_chart, visitation_map, write, PlotError};
 use super::svg::{grid, LineChart, Series};
-use crate::report::claims::{radius_points, RadiusPoint};
+use crate::report::claims::{fig5_runs, radius_points, RadiusPoint};
 use crate::runs::RunData;
+
+/// A figure of the paper, or the runs its claims rest on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Figure {
+    /// PointMaze: fraction of the maze explored, every method.
+    F2,
+    /// PointMaze: success rate, every method.
+    F3,
+    /// PointMaze: state visitation of three methods over the first 1000 episodes.
+    F4,
+    /// PointMaze: exploration at episode 500 against the knownness speed-up, per filter
+    /// radius epsilon.
+    F5,
+    /// DeepMind Control Suite: return on four tasks, every method.
+    F6,
+    /// MountainCar: value shaping, anti-shaping, uniform optimism, reward shaping.
+    F7,
+    /// Hopper with TD3 as the base agent, every method.
+    F8,
+    /// The runs behind the claims table (figures 2, 5, 6 and 7).
+    Claims,
+}
+
+crate::choices!(Figure, "figure", {
+    F2 = "fig2", F3 = "fig3", F4 = "fig4", F5 = "fig5", F6 = "fig6", F7 = "fig7",
+    F8 = "fig8", Claims = "claims",
+} aliases { F2 = "2", F3 = "3", F4 = "4", F5 = "5", F6 = "6", F7 = "7", F8 = "8" });
 
 /// Trailing-mean window of return and success curves.
 pub const SMOOTH: usize = 10;
@@ -79,11 +106,11 @@ pub fn radius_chart(points: &[RadiusPoint], caption: Option<&str>) -> LineChart 
     }
 }
 
-/// Draws `figure` (its name, e.g. "fig2") from the runs under `root` into `out`
+/// Draws `figure` from the runs under `root` into `out`
 /// (`<figure>.svg`, and `.png` with the `png` feature); returns the files written.
 /// Figure 5 reads `root/fig5/eps-<e>/` for each radius.
 pub fn draw(
-    figure: &str,
+    figure: Figure,
     root: &Path,
     caption: Option<&str>,
     out: &Path,
@@ -99,13 +126,14 @@ pub fn draw(
         ))
     };
     let mut written = Vec::new();
-    let file = out.join(format!("{figure}.svg"));
-    let svg = match figure {
+    let name = crate::choice::Choice::name(figure);
+    let file = out.join(format!("{name}.svg"));
+    let svg = match name {
         "fig2" | "fig3" => {
             let runs = only(&load(root)?, |r| {
                 r.task == "pointmaze" && !r.method.starts_with("td3-")
             });
-            let (col, label, name) = if figure == "fig2" {
+            let (col, label, name) = if figure == Figure::F2 {
                 (
                     "coverage",
                     "visited cells of 40x40",
@@ -149,21 +177,7 @@ pub fn draw(
             )
         }
         "fig5" => {
-            // One folder per radius: `root/fig5/eps-<e>/`.
-            let mut by_eps = Vec::new();
-            let dir = root.join("fig5");
-            if let Ok(rd) = std::fs::read_dir(&dir) {
-                for e in rd.flatten() {
-                    let name = e.file_name().to_string_lossy().into_owned();
-                    if let Some(eps) = name
-                        .strip_prefix("eps-")
-                        .and_then(|x| x.parse::<f64>().ok())
-                    {
-                        by_eps.push((eps, load(&e.path())?));
-                    }
-                }
-            }
-            by_eps.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let (by_eps, _) = fig5_runs(root)?;
             radius_chart(&radius_points(&by_eps), caption).to_svg()
         }
         "fig6" => {
@@ -227,10 +241,10 @@ pub fn draw(
             )
             .to_svg()
         }
-        other => {
+        _ => {
             return Err(PlotError::File {
-                path: other.to_string(),
-                reason: "not a figure of the paper (fig2 to fig8)".into(),
+                path: name.to_string(),
+                reason: "is the claims table, not a figure: use `doie report --claims`".into(),
             })
         }
     };

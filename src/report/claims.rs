@@ -315,16 +315,13 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
     out
 }
 
-/// The claims table of the runs under `root` (and `root/fig5/eps-<e>/`), in Markdown.
-pub fn claims_text(
+/// Figure 5's runs under `root/fig5/eps-<e>/`, by radius in increasing order, and the
+/// folders skipped.
+#[allow(clippy::type_complexity)]
+pub fn fig5_runs(
     root: &Path,
-) -> Result<(String, Vec<crate::runs::RunDirError>), super::ReportError> {
-    let loaded = crate::runs::load_all(root)?;
-    let mut skipped = loaded.skipped;
-    // Figure 5's runs live in their own folders; the top level reads everything, so
-    // leave them out of the other claims.
-    let runs = crate::runs::own_runs(root, loaded.runs);
-    let mut fig5 = Vec::new();
+) -> Result<(Vec<(f64, Vec<RunData>)>, Vec<crate::runs::RunDirError>), crate::runs::RunDirError> {
+    let (mut fig5, mut skipped) = (Vec::new(), Vec::new());
     if let Ok(rd) = std::fs::read_dir(root.join("fig5")) {
         for e in rd.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
@@ -339,6 +336,20 @@ pub fn claims_text(
         }
     }
     fig5.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok((fig5, skipped))
+}
+
+/// The claims table of the runs under `root` (and `root/fig5/eps-<e>/`), in Markdown.
+pub fn claims_text(
+    root: &Path,
+) -> Result<(String, Vec<crate::runs::RunDirError>), super::ReportError> {
+    let loaded = crate::runs::load_all(root)?;
+    let mut skipped = loaded.skipped;
+    // Figure 5's runs live in their own folders; the top level reads everything, so
+    // leave them out of the other claims.
+    let runs = crate::runs::own_runs(root, loaded.runs);
+    let (fig5, more) = fig5_runs(root)?;
+    skipped.extend(more);
     let mut out = String::from("| the paper | ours | runs |\n|---|---|---|\n");
     for c in claims(&runs, &fig5) {
         let _ = writeln!(out, "| {} | {} | {} |", c.paper, c.ours, c.budget);

@@ -303,10 +303,12 @@ impl UncheckedSettings {
             )));
         }
         if s.run.checkpoint_every > 0 && !s.run.checkpoint {
-            return Err(ConfigError::Inconsistent(format!(
-                "run.checkpoint_every = {} asks for checkpoints but run.checkpoint = false turns them off; set run.checkpoint_every = 0 or run.checkpoint = true",
+            // No checkpoints at all: the periodic ones go too.
+            s.notes.push(format!(
+                "run.checkpoint = false writes no checkpoint at all: run.checkpoint_every = {} is ignored, and the run cannot be resumed",
                 s.run.checkpoint_every
-            )));
+            ));
+            s.run.checkpoint_every = 0;
         }
         if s.env.settle_steps > 0 && !task.is_mujoco() {
             return Err(ConfigError::Inconsistent(format!(

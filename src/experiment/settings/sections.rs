@@ -178,7 +178,7 @@ crate::settings_section! {
         save_visited: bool = true, bool_kind();
         /// write checkpoint.bin (the whole run's state: networks, optimisers, replay, explorer, random streams) at the end
         checkpoint: bool = true, bool_kind();
-        /// also write checkpoint.bin every this many episodes, so `doie train --resume` can continue an interrupted run (0: only at the end)
+        /// also write checkpoint.bin every this many episodes, so `doie train --resume` can continue an interrupted run (0: only at the end; none when run.checkpoint = false)
         checkpoint_every: usize = 50, int(0);
         /// threads of one run's updates (0: every core; `sweep --jobs N` with N > 1 gives each run 1); results are the same for every count
         threads: usize = 0, int(0);

@@ -1,24 +1,5 @@
-//! The loop's own progress between episodes ([`LoopState`]); what a checkpoint holds
-//! and how a trainer is rebuilt from one is in [`crate::experiment::resume`].
-//!
-//! Sections of `checkpoint.bin` (framed by [`crate::runs::checkpoint`]):
-//!
-//! | section | contents |
-//! |---|---|
-//! | `loop` | episodes done, environment steps, updates, the divergence mark, the policy-noise and replay-sampling streams, the unused reset seeds, the exploration cover and the coverage grid |
-//! | `agent` | the agent's own checkpoint ([`Agent::save`]: networks, targets, optimiser state, its random stream) |
-//! | `explorer` | [`Explorer::save_state`]: models, statistics, covering sets, counts |
-//! | `replay` | the replay buffer and its write position |
-//! | `env`, `eval-env` | [`Env::save_state`]: the environments' random streams |
-//!
-//! The rows written so far stay in `metrics.csv` and `visited.csv` (synced before the
-//! checkpoint); the checkpoint counts them by its episode number and a resumed run
-//! reads the rows back and cuts what was added after it. No timing is saved, so the
-//! same run writes the same checkpoint however it was interrupted.
-//!
-//! [`Agent::save`]: crate::agent::Agent::save
-//! [`Explorer::save_state`]: crate::explore::Explorer::save_state
-//! [`Env::save_state`]: crate::env::Env::save_state
+//! The loop's own progress between episodes ([`LoopState`]). What a checkpoint holds,
+//! and how a trainer is rebuilt from one, is in [`crate::experiment::resume`].
 
 use crate::env::EnvSpec;
 use crate::experiment::settings::Settings;

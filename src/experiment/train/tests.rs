@@ -627,10 +627,8 @@ fn results_are_bit_identical_for_every_thread_count() {
         }
         let mut t = Trainer::new(s).unwrap();
         t.run(&mut NullSink).unwrap();
-        assert_eq!(
-            crate::nn::parallel::threads(),
-            threads.min(crate::nn::parallel::available_cores())
-        );
+        // Two threads even on a one-core machine (the pool is sized by the request).
+        assert_eq!(crate::nn::parallel::threads(), threads);
         let c = t.checkpoint();
         c.sections()
             .map(|(n, _)| c.section(n).unwrap().to_vec())

@@ -652,6 +652,19 @@ mod tests {
                     tree.compact();
                 }
             }
+            // Then 700 more without compacting: the queries see several trees and a
+            // scanned tail, so the best distance must carry from one to the next.
+            for _ in 0..700 {
+                let p: Vec<f32> = (0..dim).map(|_| r.gen_range(-2.0f32..2.0)).collect();
+                scan.insert(&p);
+                tree.insert(&p);
+                stored.extend_from_slice(&p);
+            }
+            let (trees, tail) = tree.layout();
+            assert!(
+                trees >= 2 && tail > 0,
+                "dim {dim}: {trees} trees, tail {tail}"
+            );
             let mut q = Vec::new();
             for s in 0..64 {
                 // Every fifth state is a stored point's, and one of its candidates that

@@ -26,6 +26,11 @@ pub const MAX_GROUP: usize = 64;
 /// exact distance, hence its computed one, cannot beat the best.
 const BOUND_MARGIN: f64 = 1e-5;
 
+/// Absolute slack of the cell bound: squares of differences below `f32`'s normal range
+/// lose their relative accuracy (they round to subnormals or zero); 32 such terms stay
+/// below this.
+const BOUND_SLACK: f64 = 32.0 * f32::MIN_POSITIVE as f64;
+
 const NO_DIM: u32 = u32::MAX;
 
 #[derive(Debug, Clone, Copy)]
@@ -138,7 +143,7 @@ impl WideTree {
             .iter()
             .map(|&o| f64::from(o) * f64::from(o))
             .sum();
-        if far_rd * (1.0 - BOUND_MARGIN) < f64::from(best.0) {
+        if far_rd * (1.0 - BOUND_MARGIN) - BOUND_SLACK < f64::from(best.0) {
             self.visit_box(far as usize, q, off, best);
         }
         off[k] = old;
@@ -180,7 +185,7 @@ impl WideTree {
                     .iter()
                     .map(|&x| f64::from(x) * f64::from(x))
                     .sum::<f64>();
-            lb * (1.0 - BOUND_MARGIN) < f64::from(b.0)
+            lb * (1.0 - BOUND_MARGIN) - BOUND_SLACK < f64::from(b.0)
         })
     }
 
