@@ -1,4 +1,4 @@
-//! The loop's own progress between episodes ([`LoopState`]). What a checkpoint holds,
+//! The loop's own progress between episodes (`LoopState`). What a checkpoint holds,
 //! and how a trainer is rebuilt from one, is in [`crate::experiment::resume`].
 
 use crate::env::EnvSpec;
