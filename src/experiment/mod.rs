@@ -272,7 +272,8 @@ pub fn train_command(
             trainer.episodes_done(),
             run.episodes
         )?;
-        let mut bar = progress::Progress::new(run.episodes as u64, req.quiet);
+        let mut bar = progress::Progress::new(run.episodes as u64, req.quiet)
+            .resuming(trainer.episodes_done(), trainer.steps_done());
         let summary = trainer.run_into(&mut run_dir, &mut bar)?;
         bar.done();
         writeln!(log, "doie: {}", crate::report::finished_line(&summary))?;

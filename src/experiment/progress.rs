@@ -11,6 +11,8 @@ use crate::replay::Episode;
 pub struct Progress {
     bar: Option<ProgressBar>,
     start: std::time::Instant,
+    /// Steps taken before this session (a resumed run's), left out of steps/s.
+    steps_before: usize,
 }
 
 impl Progress {
@@ -27,7 +29,18 @@ impl Progress {
         Progress {
             bar,
             start: std::time::Instant::now(),
+            steps_before: 0,
         }
+    }
+
+    /// A resumed run: `episodes` and `steps` were done in earlier sessions.
+    pub fn resuming(mut self, episodes: usize, steps: usize) -> Self {
+        self.steps_before = steps;
+        if let Some(b) = &self.bar {
+            b.set_position(episodes as u64);
+            b.reset_eta();
+        }
+        self
     }
 
     /// Ends the bar.
@@ -41,7 +54,8 @@ impl Progress {
 impl Sink for Progress {
     fn episode(&mut self, row: &MetricsRow, _t: &Episode) -> std::io::Result<()> {
         if let Some(b) = &self.bar {
-            let sps = row.env_steps as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+            let steps = row.env_steps.saturating_sub(self.steps_before);
+            let sps = steps as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
             let cov = row
                 .coverage
                 .map(|c| format!(" cov {c}"))

@@ -220,6 +220,11 @@ impl Trainer {
         self.done.episode
     }
 
+    /// Environment steps taken so far.
+    pub fn steps_done(&self) -> usize {
+        self.done.env_steps
+    }
+
     fn run_loop(
         &mut self,
         mut dir: Option<&mut RunDir>,
