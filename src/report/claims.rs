@@ -196,7 +196,8 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
         let plain: Vec<&GroupSummary> = maze
             .iter()
             .copied()
-            .filter(|g| g.method == "random" || g.method == "e-greedy")
+            // `rbfdqn` is e-greedy's old name (folders of earlier versions).
+            .filter(|g| matches!(g.method.as_str(), "random" | "e-greedy" | "rbfdqn"))
             .collect();
         let paper =
             "PointMaze: random and e-greedy exploration do not solve it within 5000 episodes";
