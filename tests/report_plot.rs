@@ -451,7 +451,13 @@ fn figure_5_points_and_the_radius_claim_match_hand_worked_numbers() {
     let chart = paper::radius_chart(&pts, Some("scaled"));
     assert_eq!(chart.series[0].points, vec![(1.0, 600.0), (4.0, 200.0)]);
     assert_eq!(chart.series[0].band, vec![(500.0, 700.0), (100.0, 300.0)]);
-    assert!(chart.title.ends_with("\nscaled"));
+    assert!(
+        chart
+            .title
+            .ends_with("\nepsilon left to right: 0, 0.1; scaled"),
+        "{}",
+        chart.title
+    );
     assert!(chart.series[0].label.contains("n=2"));
 }
 

@@ -72,19 +72,21 @@ pub fn radius_chart(points: &[RadiusPoint], caption: Option<&str>) -> LineChart 
         .iter()
         .map(|p| p.knownness_seconds.mean)
         .fold(0.0, f64::max);
-    let mut pts: Vec<(f64, f64, f64)> = points
+    // (speed-up, coverage mean, coverage sd, epsilon), left to right.
+    let mut pts: Vec<(f64, f64, f64, f64)> = points
         .iter()
         .map(|p| {
             (
                 base / p.knownness_seconds.mean,
                 p.coverage.mean,
                 p.coverage.sd,
+                p.epsilon,
             )
         })
         .collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0));
     let n = points.iter().map(|p| p.coverage.n).min().unwrap_or(0);
-    let eps: Vec<String> = points.iter().map(|p| p.epsilon.to_string()).collect();
+    let eps: Vec<String> = pts.iter().map(|p| p.3.to_string()).collect();
     let episode = points
         .iter()
         .map(|p| p.episode)
@@ -93,12 +95,15 @@ pub fn radius_chart(points: &[RadiusPoint], caption: Option<&str>) -> LineChart 
     LineChart {
         title: title_of(
             &format!("Figure 5: PointMaze exploration at episode {episode} vs knownness speed-up"),
-            caption,
+            Some(&match caption {
+                Some(c) => format!("epsilon left to right: {}; {c}", eps.join(", ")),
+                None => format!("epsilon left to right: {}", eps.join(", ")),
+            }),
         ),
         x_label: "knownness speed-up over the slowest radius (x)".into(),
         y_label: format!("visited cells at episode {episode}"),
         series: vec![Series {
-            label: format!("doie, epsilon {} (n={n})", eps.join(", ")),
+            label: format!("doie (n={n})"),
             points: pts.iter().map(|p| (p.0, p.1)).collect(),
             band: pts.iter().map(|p| (p.1 - p.2, p.1 + p.2)).collect(),
             colour: super::svg::method_colour("doie"),
