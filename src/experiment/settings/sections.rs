@@ -180,8 +180,8 @@ crate::settings_section! {
         checkpoint: bool = true, bool_kind();
         /// also write checkpoint.bin every this many episodes, so `doie train --resume` can continue an interrupted run (0: only at the end; none when run.checkpoint = false)
         checkpoint_every: usize = 50, int(0);
-        /// threads of one run's updates (0: every core; `sweep --jobs N` with N > 1 gives each run 1); results are the same for every count. Default 1: two threads did not speed an update up on the 2-core machine this was measured on (benches/threads.rs)
-        threads: usize = 1, int(0);
+        /// threads of one run's updates (0: every core; `sweep --jobs N` with N > 1 gives each run 1); results are the same for every count
+        threads: usize = 0, int(0);
         /// a non-finite loss or Q: stop with an error naming the episode, or warn (go on and mark the run's summary)
         on_divergence: OnDivergence = OnDivergence::Stop, choice::<OnDivergence>();
     }
