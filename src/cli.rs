@@ -42,7 +42,7 @@ pub(crate) enum Command {
     Report(ReportArgs),
     /// Knownness of query points against a covering set (built from points, or a DOIE run's).
     Knownness(KnownnessArgs),
-    /// Draw figures (SVG) from run folders: curves over seeds, visitation and knownness maps.
+    /// Draw figures (SVG, and PNG with the `png` feature) from run folders: curves, visitation and knownness maps, or one of the paper's.
     Plot(PlotArgs),
 }
 
@@ -216,7 +216,7 @@ pub(crate) struct PlotArgs {
     /// Root folder holding run folders.
     #[arg(long, default_value = "runs")]
     pub(crate) runs: PathBuf,
-    /// Folder for the SVG files (created).
+    /// Folder for the figure files (created).
     #[arg(long, default_value = "figures")]
     pub(crate) out: PathBuf,
     /// Moving-average window over episodes for return and success curves.

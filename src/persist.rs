@@ -253,6 +253,11 @@ impl<'a> Decoder<'a> {
     /// A length-prefixed `f32` vector of exactly `want` values (`name` names it).
     pub fn f32s_of(&mut self, name: &str, want: usize) -> io::Result<Vec<f32>> {
         let v = self.f32s()?;
+        self.exactly(name, v, want)
+    }
+
+    /// `v` when it holds `want` values, else an error naming `name`.
+    fn exactly<T>(&self, name: &str, v: Vec<T>, want: usize) -> io::Result<Vec<T>> {
         if v.len() != want {
             return Err(invalid(format!(
                 "{}: {name} holds {} values in the checkpoint, {want} here",
@@ -275,14 +280,7 @@ impl<'a> Decoder<'a> {
     /// A length-prefixed `f64` vector of exactly `want` values (`name` names it).
     pub fn f64s_of(&mut self, name: &str, want: usize) -> io::Result<Vec<f64>> {
         let v = self.f64s()?;
-        if v.len() != want {
-            return Err(invalid(format!(
-                "{}: {name} holds {} values in the checkpoint, {want} here",
-                self.what,
-                v.len()
-            )));
-        }
-        Ok(v)
+        self.exactly(name, v, want)
     }
 
     /// An optional `u64`.

@@ -180,6 +180,20 @@ const CASES: &[(&str, &str)] = &[
     ("presets --method doie-shaped", "--task"),
     ("train --resume {dir}", "not a run folder (no config.toml)"),
     (
+        "reproduce fig9 --plan-only",
+        "unknown figure 'fig9'; allowed: fig2",
+    ),
+    (
+        "reproduce fig2 --scale 0 --plan-only",
+        "--scale 0 is out of range",
+    ),
+    ("reproduce fig2 --scale 1.5 --plan-only", "(0, 1]"),
+    (
+        "plot --runs {dir} --figure claims --out {dir}/f",
+        "the claims table",
+    ),
+    ("plot --runs {dir} --caption x", "--figure"),
+    (
         "train --resume {dir} --task pointmaze",
         "cannot be used with",
     ),

@@ -8,29 +8,40 @@ use doie::metrics::NullSink;
 use doie::prelude::*;
 use doie::runs::{run_path, RunDir};
 
+/// Trains 3 tiny PointMaze episodes of `method` on `agent` into a run folder under
+/// `root`; returns the settings, the trainer, the task's spec and the folder.
+fn trained(
+    root: &std::path::Path,
+    method: &str,
+    agent: Option<&str>,
+) -> (Settings, Trainer, EnvSpec, std::path::PathBuf) {
+    let settings = SettingsRequest {
+        task: Some("pointmaze".into()),
+        method: Some(method.into()),
+        agent: agent.map(String::from),
+        episodes: Some(3),
+        overrides: vec![
+            "run.updates_per_episode=5".into(),
+            "agent.hidden=16".into(),
+            "replay.batch_size=16".into(),
+        ],
+        ..Default::default()
+    }
+    .resolve()
+    .unwrap();
+    let mut trainer = Trainer::new(settings.clone()).unwrap();
+    let spec = trainer.env().spec().clone();
+    let path = run_path(root, "pointmaze", &settings.label(), 0);
+    let mut dir = RunDir::create(&path, &settings.to_toml(), &spec, false, false).unwrap();
+    trainer.run_into(&mut dir, &mut NullSink).unwrap();
+    (settings, trainer, spec, path)
+}
+
 #[test]
 fn a_written_checkpoint_acts_as_the_trained_agent() {
     for agent_kind in ["rbfdqn", "td3"] {
         let tmp = tempfile::tempdir().unwrap();
-        let settings = SettingsRequest {
-            task: Some("pointmaze".into()),
-            method: Some("doie".into()),
-            agent: Some(agent_kind.into()),
-            episodes: Some(3),
-            overrides: vec![
-                "run.updates_per_episode=5".into(),
-                "agent.hidden=16".into(),
-                "replay.batch_size=16".into(),
-            ],
-            ..Default::default()
-        }
-        .resolve()
-        .unwrap();
-        let mut trainer = Trainer::new(settings.clone()).unwrap();
-        let spec = trainer.env().spec().clone();
-        let path = run_path(tmp.path(), "pointmaze", &settings.label(), 0);
-        let mut dir = RunDir::create(&path, &settings.to_toml(), &spec, false, false).unwrap();
-        trainer.run_into(&mut dir, &mut NullSink).unwrap();
+        let (settings, mut trainer, spec, path) = trained(tmp.path(), "doie", Some(agent_kind));
         let mut restored = build_agent(&settings, &spec).unwrap();
         let ck = doie::runs::Checkpoint::read(&path.join("checkpoint.bin")).unwrap();
         assert_eq!(ck.episode, 3);
@@ -61,24 +72,7 @@ fn a_written_checkpoint_gives_the_trained_agents_q_values() {
     use doie::agent::rbfdqn::Rbfdqn;
     use doie::experiment::build::rbfdqn_config;
     let tmp = tempfile::tempdir().unwrap();
-    let settings = SettingsRequest {
-        task: Some("pointmaze".into()),
-        method: Some("e-greedy".into()),
-        episodes: Some(3),
-        overrides: vec![
-            "run.updates_per_episode=5".into(),
-            "agent.hidden=16".into(),
-            "replay.batch_size=16".into(),
-        ],
-        ..Default::default()
-    }
-    .resolve()
-    .unwrap();
-    let mut trainer = Trainer::new(settings.clone()).unwrap();
-    let spec = trainer.env().spec().clone();
-    let path = run_path(tmp.path(), "pointmaze", &settings.label(), 0);
-    let mut dir = RunDir::create(&path, &settings.to_toml(), &spec, false, false).unwrap();
-    trainer.run_into(&mut dir, &mut NullSink).unwrap();
+    let (settings, trainer, spec, path) = trained(tmp.path(), "e-greedy", None);
     // The trained agent's own bytes, and the file's.
     let mut live = Vec::new();
     trainer.agent().save(&mut live).unwrap();

@@ -220,13 +220,8 @@ mod signals {
     use std::process::{Child, Command, Stdio};
     use std::time::{Duration, Instant};
 
-    const ARGS: &[&str] = &[
-        "train",
-        "--task",
-        "pointmaze",
-        "--method",
-        "doie",
-        "--quiet",
+    /// The budget of every run of these tests: 14 episodes, a checkpoint every 3.
+    const BUDGET: &[&str] = &[
         "--episodes",
         "14",
         "--set",
@@ -237,7 +232,24 @@ mod signals {
         "agent.hidden=48",
     ];
 
-    fn doie(args: &[&str]) -> Command {
+    /// `train` of a PointMaze DOIE run with [`BUDGET`], then `extra`.
+    fn train_args(extra: &[&str]) -> Vec<String> {
+        [
+            "train",
+            "--task",
+            "pointmaze",
+            "--method",
+            "doie",
+            "--quiet",
+        ]
+        .iter()
+        .chain(BUDGET)
+        .chain(extra)
+        .map(|s| s.to_string())
+        .collect()
+    }
+
+    fn doie<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> Command {
         let mut c = Command::new(env!("CARGO_BIN_EXE_doie"));
         c.args(args).stdout(Stdio::null()).stderr(Stdio::piped());
         c
@@ -268,14 +280,14 @@ mod signals {
         let root = tempfile::tempdir().unwrap();
         let out = |x: &str| root.path().join(x).to_str().unwrap().to_string();
         let (a, b) = (out("a"), out("b"));
-        assert!(doie(&[ARGS, &["--out", &a]].concat())
+        assert!(doie(&train_args(&["--out", &a]))
             .status()
             .unwrap()
             .success());
         let dir = root.path().join("b/pointmaze/doie/seed0");
         let d = dir.to_str().unwrap();
         let resume = || doie(&["train", "--quiet", "--resume", d]).spawn().unwrap();
-        let mut child = doie(&[ARGS, &["--out", &b]].concat()).spawn().unwrap();
+        let mut child = doie(&train_args(&["--out", &b])).spawn().unwrap();
         // Killed after row 2, before the first checkpoint (episode 3): nothing to resume,
         // so it starts again.
         wait_rows(&mut child, &dir, 2);
@@ -287,7 +299,7 @@ mod signals {
             let e = doie(&["train", "--resume", d]).output().unwrap();
             let msg = String::from_utf8_lossy(&e.stderr);
             assert!(msg.contains("no checkpoint.bin yet"), "{msg}");
-            doie(&[ARGS, &["--out", &b, "--force"]].concat())
+            doie(&train_args(&["--out", &b, "--force"]))
                 .spawn()
                 .unwrap()
         };
@@ -337,12 +349,12 @@ mod signals {
         let root = tempfile::tempdir().unwrap();
         let a = root.path().join("a").to_str().unwrap().to_string();
         let b = root.path().join("b").to_str().unwrap().to_string();
-        assert!(doie(&[ARGS, &["--out", &a]].concat())
+        assert!(doie(&train_args(&["--out", &a]))
             .status()
             .unwrap()
             .success());
         let dir = root.path().join("b/pointmaze/doie/seed0");
-        let mut child = doie(&[ARGS, &["--out", &b]].concat()).spawn().unwrap();
+        let mut child = doie(&train_args(&["--out", &b])).spawn().unwrap();
         wait_rows(&mut child, &dir, 4);
         signal(&child, libc::SIGTERM);
         let o = child.wait_with_output().unwrap();
@@ -364,35 +376,35 @@ mod signals {
         assert_same_run_14(&root.path().join("a/pointmaze/doie/seed0"), &dir);
     }
 
-    const SWEEP: &[&str] = &[
-        "sweep",
-        "--task",
-        "pointmaze",
-        "--method",
-        "doie",
-        "--seeds",
-        "0-1",
-        "--episodes",
-        "14",
-        "--set",
-        "run.checkpoint_every=3",
-        "--set",
-        "run.updates_per_episode=60",
-        "--set",
-        "agent.hidden=48",
-    ];
+    /// `sweep` of PointMaze DOIE seeds 0 and 1 with [`BUDGET`], then `extra`.
+    fn sweep_args(extra: &[&str]) -> Vec<String> {
+        [
+            "sweep",
+            "--task",
+            "pointmaze",
+            "--method",
+            "doie",
+            "--seeds",
+            "0-1",
+        ]
+        .iter()
+        .chain(BUDGET)
+        .chain(extra)
+        .map(|s| s.to_string())
+        .collect()
+    }
 
     #[test]
     fn an_interrupted_sweep_passes_the_signal_on_and_continues_when_run_again() {
         let root = tempfile::tempdir().unwrap();
         let out = |x: &str| root.path().join(x).to_str().unwrap().to_string();
         let (a, b) = (out("a"), out("b"));
-        let o = doie(&[SWEEP, &["--out", &a, "--jobs", "2"]].concat())
+        let o = doie(&sweep_args(&["--out", &a, "--jobs", "2"]))
             .output()
             .unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         // One run at a time: seed 0 runs, seed 1 waits when the signal comes.
-        let mut sweep = doie(&[SWEEP, &["--out", &b, "--jobs", "1"]].concat())
+        let mut sweep = doie(&sweep_args(&["--out", &b, "--jobs", "1"]))
             .spawn()
             .unwrap();
         let seed0 = root.path().join("b/pointmaze/doie/seed0");
@@ -409,7 +421,7 @@ mod signals {
         );
         assert!(seed0.join("checkpoint.bin").is_file() && !seed0.join("summary.json").exists());
         assert!(!root.path().join("b/pointmaze/doie/seed1").exists());
-        let o = doie(&[SWEEP, &["--out", &b, "--jobs", "2"]].concat())
+        let o = doie(&sweep_args(&["--out", &b, "--jobs", "2"]))
             .output()
             .unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
@@ -421,7 +433,7 @@ mod signals {
             assert_same_run_14(&x, &y);
         }
         // Run again: everything finished, nothing runs.
-        let o = doie(&[SWEEP, &["--out", &b]].concat()).output().unwrap();
+        let o = doie(&sweep_args(&["--out", &b])).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(
             o.status.success() && err.contains("2 of 2 runs finished (skipped)"),

@@ -105,21 +105,28 @@ pub fn train_args(a: &SweepRequest, r: &PlannedRun) -> Vec<String> {
     pairs.push(("--out", a.out.display().to_string()));
     pairs.extend(a.agent.iter().map(|x| ("--agent", x.clone())));
     pairs.extend(a.episodes.iter().map(|e| ("--episodes", e.to_string())));
-    pairs.extend(a.overrides.iter().map(|s| ("--set", s.clone())));
     // Runs side by side share the cores: one thread each, unless set.
-    let threads_set = a
-        .overrides
-        .iter()
-        .any(|o| o.trim_start().starts_with("run.threads"));
-    if a.jobs > 1 && !threads_set {
-        pairs.push(("--set", "run.threads=1".into()));
-    }
+    let overrides = if a.jobs > 1 {
+        one_thread_each(&a.overrides)
+    } else {
+        a.overrides.clone()
+    };
+    pairs.extend(overrides.into_iter().map(|s| ("--set", s)));
     let flags = pairs.into_iter().flat_map(|(f, x)| [f.to_string(), x]);
     ["train", "--quiet"]
         .map(String::from)
         .into_iter()
         .chain(flags)
         .collect()
+}
+
+/// `overrides` plus `run.threads=1`, unless they set `run.threads` themselves.
+fn one_thread_each(overrides: &[String]) -> Vec<String> {
+    let mut o = overrides.to_vec();
+    if !o.iter().any(|x| x.trim_start().starts_with("run.threads")) {
+        o.push("run.threads=1".into());
+    }
+    o
 }
 
 /// The `doie train` arguments that continue the interrupted run in `dir`.
@@ -226,13 +233,7 @@ pub fn slurm_tasks_under(req: &SweepRequest, sub: &str) -> Result<Vec<SlurmTask>
     let mut r2 = req.clone();
     r2.out = out.clone().into();
     // Array tasks run one per CPU.
-    if !r2
-        .overrides
-        .iter()
-        .any(|o| o.trim_start().starts_with("run.threads"))
-    {
-        r2.overrides.push("run.threads=1".into());
-    }
+    r2.overrides = one_thread_each(&r2.overrides);
     r2.jobs = 1;
     Ok(runs
         .iter()
@@ -283,12 +284,12 @@ pub fn execute(
     exe: &Path,
     log: &mut dyn std::io::Write,
 ) -> Result<(), SweepError> {
-    let args = |r: &PlannedRun| train_args(req, r);
-    let (runs, configs) = resolve_runs(req)?;
     if let Some(path) = &req.slurm {
         let tasks = slurm_tasks(req)?;
         return write_slurm(path, &tasks, &req.slurm_time, &req.slurm_mem, &req.out, log);
     }
+    let args = |r: &PlannedRun| train_args(req, r);
+    let (runs, configs) = resolve_runs(req)?;
     let planned = runs.len();
     // A run whose folder exists continues when it ran these settings: skipped when it
     // finished, resumed from its checkpoint, or started again (folder kept aside) when

@@ -44,7 +44,7 @@ pub const TAIL_ROWS: usize = 256;
 pub const AUTO_TREE_MAX_DIM: usize = 32;
 
 /// Largest dimension the k-d tree backend supports (larger ones scan).
-pub const MAX_TREE_DIM: usize = 32;
+pub const MAX_TREE_DIM: usize = super::tree::MAX_DIM;
 
 /// Points per block of the brute-force scan.
 const BLOCK: usize = 256;

@@ -177,7 +177,9 @@ pub struct Knownness {
     cover: CoveringSet,
     scratch: Vec<f32>,
     buf: Vec<f32>,
-    search: SearchChoice,
+    /// Separate choices for one state (acting) and batches (updates): their shapes,
+    /// hence the faster search, differ.
+    search: [SearchChoice; 2],
 }
 
 /// Picks, by timing, between searching an update's candidates one by one (each from
@@ -246,7 +248,7 @@ impl Knownness {
             cover,
             scratch: Vec::new(),
             buf: Vec::new(),
-            search: SearchChoice::default(),
+            search: Default::default(),
         }
     }
 
@@ -391,7 +393,7 @@ impl Knownness {
         }
         // The k candidates of a state share its coordinates: searched one by one or
         // all at once, whichever has been faster (the same results either way).
-        let mode = self.search.pick();
+        let mode = self.search[usize::from(n > 1)].pick();
         let t = std::time::Instant::now();
         if mode == 1 {
             self.cover
@@ -400,7 +402,7 @@ impl Knownness {
             self.cover.approx_distances_scaled(&self.scratch, out);
         }
         let per_query = t.elapsed().as_secs_f64() / (n * k).max(1) as f64;
-        self.search.record(mode, per_query);
+        self.search[usize::from(n > 1)].record(mode, per_query);
         let (kern, d0) = (self.kernel, self.d0);
         for v in out.iter_mut() {
             *v = kern.eval(*v, d0);

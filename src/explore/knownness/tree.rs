@@ -15,7 +15,7 @@
 /// Maximum points per leaf.
 pub const LEAF: usize = 16;
 
-/// Largest dimension searched with cell bounds (higher ones use the split gap alone).
+/// Largest dimension a tree is built for (the index scans above it).
 pub const MAX_DIM: usize = 32;
 
 /// Most queries one group search serves.
@@ -61,6 +61,7 @@ impl WideTree {
     /// row `i`). All coordinates must be finite.
     pub fn build(cols: &[Vec<f32>], start: usize, end: usize) -> WideTree {
         let dim = cols.len();
+        assert!(dim <= MAX_DIM, "a tree holds at most {MAX_DIM} dimensions");
         let n = end.saturating_sub(start);
         let mut order: Vec<u32> = (0..n as u32).collect();
         let mut nodes = Vec::with_capacity(2 * n / LEAF + 1);
@@ -107,12 +108,8 @@ impl WideTree {
         if self.nodes.is_empty() {
             return best;
         }
-        if self.dim <= MAX_DIM {
-            let mut off = [0f32; MAX_DIM];
-            self.visit_box(0, q, &mut off, &mut best);
-        } else {
-            self.visit(0, q, &mut best);
-        }
+        let mut off = [0f32; MAX_DIM];
+        self.visit_box(0, q, &mut off, &mut best);
         best
     }
 
@@ -287,36 +284,6 @@ impl WideTree {
             if acc < best.0 {
                 *best = (acc, self.ids[j] as usize);
             }
-        }
-    }
-
-    fn visit(&self, node: usize, q: &[f32], best: &mut (f32, usize)) {
-        let nd = self.nodes[node];
-        if nd.dim == NO_DIM {
-            let d = self.dim;
-            for j in nd.a as usize..nd.b as usize {
-                let p = &self.pts[j * d..(j + 1) * d];
-                let mut acc = 0.0f32;
-                for (x, y) in p.iter().zip(q) {
-                    let t = x - y;
-                    acc += t * t;
-                }
-                if acc < best.0 {
-                    *best = (acc, self.ids[j] as usize);
-                }
-            }
-            return;
-        }
-        let qd = q[nd.dim as usize];
-        let (near, far, gap) = if qd < nd.split {
-            (nd.a, nd.b, nd.split - qd)
-        } else {
-            (nd.b, nd.a, qd - nd.split)
-        };
-        self.visit(near as usize, q, best);
-        // Every point of `far` is at least `gap` away along the split dimension.
-        if gap * gap < best.0 {
-            self.visit(far as usize, q, best);
         }
     }
 }
