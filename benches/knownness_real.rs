@@ -4,8 +4,13 @@
 //! centroid count; uniform in the action bounds, as the centroids of an early
 //! network spread), N consecutive queries sharing their state.
 //!
-//! `cargo bench --bench knownness_real -- RUN_DIR[:N_POINTS,...] ...`
+//! `cargo bench --bench knownness_real [--features mujoco] -- RUN_DIR[:N_POINTS,...] ...`
 //!
+//! - A DOIE run folder with a `checkpoint.bin` (finished or still running): the
+//!   covering set and scaling of the checkpoint, and the queries of a real update: the
+//!   agent of the checkpoint makes one update on a batch from its replay buffer, and
+//!   the candidates it hands the explorer (for RBFDQN each next state with the target
+//!   network's N centroids) are recorded. The MuJoCo tasks need `--features mujoco`.
 //! - A DOIE run folder (with `covering_set.csv` and `knownness.json`): its covering
 //!   set and scaling as saved.
 //! - Any other run folder: a covering set of its visited states, each with a uniform
@@ -101,6 +106,11 @@ fn cases(arg: &str) -> Vec<Case> {
     )
     .expect("preset");
     let centroids = settings.agent().centroids;
+    if dir.join(doie::runs::CHECKPOINT_FILE).exists()
+        && config["run"]["method"].as_str() == Some("doie")
+    {
+        return vec![from_checkpoint(dir, &task)];
+    }
     let states = load_states(dir, obs);
     if dir.join(io::META_FILE).exists() {
         let k = io::load(dir, IndexKind::BruteForce).expect("covering set");
@@ -147,6 +157,139 @@ fn cases(arg: &str) -> Vec<Case> {
             act,
         })
         .collect()
+}
+
+/// Records the candidates an update hands its explorer (and makes it optimistic).
+struct Recorder {
+    queries: Vec<f32>,
+    k: usize,
+}
+
+impl doie::explore::Explorer for Recorder {
+    fn name(&self) -> &str {
+        "recorder"
+    }
+    fn is_optimistic(&self, phase: doie::explore::Phase) -> bool {
+        phase == doie::explore::Phase::Bootstrap
+    }
+    fn optimistic_values(
+        &mut self,
+        _phase: doie::explore::Phase,
+        c: &doie::explore::Candidates<'_>,
+        _q: &mut [f32],
+    ) {
+        self.k = c.k;
+        self.queries.clear();
+        for j in 0..c.n {
+            for a in
+                c.actions[j * c.k * c.act_dim..(j + 1) * c.k * c.act_dim].chunks_exact(c.act_dim)
+            {
+                self.queries
+                    .extend_from_slice(&c.states[j * c.obs_dim..(j + 1) * c.obs_dim]);
+                self.queries.extend_from_slice(a);
+            }
+        }
+    }
+}
+
+/// The covering set of a DOIE run's checkpoint and the (scaled) queries of one update
+/// of its agent on a batch from its replay buffer.
+fn from_checkpoint(dir: &Path, task: &str) -> Case {
+    use doie::explore::knownness::Knownness;
+    let settings = doie::experiment::SettingsRequest {
+        config: Some(dir.join(doie::runs::CONFIG_FILE)),
+        ..Default::default()
+    }
+    .resolve()
+    .expect("the run's settings");
+    let ck =
+        doie::runs::Checkpoint::read(&dir.join(doie::runs::CHECKPOINT_FILE)).expect("checkpoint");
+    let mut data = doie::runs::load_run(dir).expect("the run's rows");
+    data.rows.truncate(ck.episode as usize);
+    let mut t = doie::experiment::Trainer::resume(settings.clone(), &ck, data.rows, "checkpoint")
+        .expect("resume (MuJoCo tasks need --features mujoco)");
+    let spec = t.env().spec().clone();
+    let (obs, act) = (spec.obs_dim, spec.act_dim);
+    let cfg = doie::experiment::build::doie_config(&settings);
+    let mut k = Knownness::new(&cfg, obs, act).expect("DOIE settings");
+    let bytes = ck.section("explorer").expect("explorer section");
+    k.load_state(&mut doie::persist::Decoder::new(bytes, "explorer"))
+        .expect("covering set");
+    let mut batch = doie::replay::Batch::new(STATES, obs, act);
+    let mut r = doie::rng::stream(3, "bench-real-batch");
+    t.replay().sample_into(&mut r, &mut batch);
+    let mut rec = Recorder {
+        queries: Vec::new(),
+        k: 1,
+    };
+    t.agent_mut().update(&batch, &mut rec);
+    let cover = k.cover();
+    let d = obs + act;
+    let scale = |raw: &[f32]| {
+        let mut out = Vec::with_capacity(raw.len());
+        let mut s = vec![0f32; d];
+        for p in raw.chunks_exact(d) {
+            cover.scaling().apply(p, &mut s);
+            out.extend_from_slice(&s);
+        }
+        out
+    };
+    Case {
+        name: format!(
+            "{task} ({d}-D) checkpoint after episode {}, the {:?} agent's own queries",
+            ck.episode,
+            settings.agent().kind
+        ),
+        dim: d,
+        points: scale(cover.points()),
+        queries: scale(&rec.queries),
+        candidates: rec.k,
+        act,
+    }
+}
+
+/// One update of the plain agent (no exploration method) at a task's shapes.
+fn update_time(obs: usize, act: usize, centroids: usize) -> doie::bench_util::Timing {
+    use doie::agent::Agent as _;
+    let mut rng = doie::rng::stream(1, "bench-real-update");
+    let mut b = doie::replay::Batch::new(256, obs, act);
+    for x in b.states.iter_mut().chain(b.next_states.iter_mut()) {
+        *x = rng.gen_range(-1.0..1.0);
+    }
+    for x in &mut b.actions {
+        *x = rng.gen_range(-0.95..0.95);
+    }
+    let mut cfg = doie::agent::rbfdqn::RbfdqnConfig::release(obs, act, vec![1.0; act], 7);
+    cfg.centroids = centroids;
+    let mut agent = doie::agent::rbfdqn::Rbfdqn::new(cfg);
+    time(3, 15, || {
+        agent.update(&b, &mut doie::explore::none::NoExplorer);
+    })
+}
+
+/// Writes a case for `scripts/knownness_sklearn.py`: `NAME.points.f32` and
+/// `NAME.queries.f32` (little-endian rows), `NAME.nearest.f32` (the scan's squared
+/// distances) and `NAME.json` (dimension and counts).
+fn dump(dir: &Path, c: &Case, nearest: &[f32]) {
+    std::fs::create_dir_all(dir).expect("dump folder");
+    let name: String = c
+        .name
+        .chars()
+        .map(|ch| if ch.is_ascii_alphanumeric() { ch } else { '_' })
+        .collect();
+    let bytes = |v: &[f32]| v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>();
+    for (ext, v) in [
+        ("points", &c.points[..]),
+        ("queries", &c.queries[..]),
+        ("nearest", nearest),
+    ] {
+        std::fs::write(dir.join(format!("{name}.{ext}.f32")), bytes(v)).expect("dump");
+    }
+    let meta = serde_json::json!({
+        "name": c.name, "dim": c.dim, "points": c.points.len() / c.dim,
+        "queries": c.queries.len() / c.dim, "candidates": c.candidates,
+    });
+    std::fs::write(dir.join(format!("{name}.json")), meta.to_string()).expect("dump");
 }
 
 fn build(points: &[f32], dim: usize, kind: IndexKind) -> NearestIndex {
@@ -208,11 +351,18 @@ fn main() {
             report("   one update's batch, scan", &ts);
             let same = |x: &[f32]| x.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
             assert!(same(&a) && same(&g), "tree and scan differ");
+            let up = update_time(c.dim - c.act, c.act, c.candidates);
+            report("   one plain RBFDQN update at these shapes", &up);
+            let fastest = tt.median.min(tg.median);
             println!(
-                "   scan / tree: {:.1}x; scan / grouped tree: {:.1}x\n",
+                "   scan / tree: {:.1}x; scan / grouped tree: {:.1}x; fastest search / update: {:.2}\n",
                 ts.median / tt.median.max(1e-12),
-                ts.median / tg.median.max(1e-12)
+                ts.median / tg.median.max(1e-12),
+                fastest / up.median.max(1e-12)
             );
+            if let Ok(dir) = std::env::var("DOIE_BENCH_DUMP") {
+                dump(Path::new(&dir), &c, &b);
+            }
         }
     }
 }

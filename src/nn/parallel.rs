@@ -1,11 +1,10 @@
-//! Threads for one run's updates: [`set_threads`] picks how many; the matrix products
-//! ([`super::matmul`]) split their output columns and rows across them, and the
-//! elementwise passes (optimisers, Polyak averaging) split their parameters.
+//! Threads for one run's updates: [`set_threads`] picks how many; the large matrix
+//! products ([`super::matmul`]) run their two halves side by side, and the elementwise
+//! passes (optimisers, Polyak averaging) split their parameters.
 //!
-//! Results are bit-identical for every thread count: no sum changes its order.
-//! gemm never splits the depth (`k`) of a product (its depth loop is outermost and its
-//! blocking depends on the shapes only), so each output element accumulates the same
-//! terms in the same order; an elementwise pass computes each element by itself.
+//! Results are bit-identical for every thread count: no sum changes its order. A
+//! product is cut into halves by its shape alone, whatever the thread count, so the
+//! same gemm calls run either way; an elementwise pass computes each element by itself.
 //! `tests` in the training loop compare whole runs at 1 and 2 threads.
 
 use std::cell::Cell;
@@ -45,14 +44,6 @@ pub fn threads() -> usize {
 /// The machine's logical cores.
 pub fn available_cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
-}
-
-/// gemm's parallelism for the current thread count.
-pub fn gemm_parallelism() -> gemm::Parallelism {
-    match threads() {
-        1 => gemm::Parallelism::None,
-        n => gemm::Parallelism::Rayon(n),
-    }
 }
 
 /// Chunk length for an elementwise pass over `len` values: the whole slice on one

@@ -1,6 +1,8 @@
 //! A static k-d tree over rows of column-major points that splits each node on its
 //! *widest* dimension at the median (a "sliding-midpoint-free" classic k-d tree), with
-//! leaves of at most [`LEAF`] points stored contiguously, row-major.
+//! leaves of at most [`LEAF`] points, each leaf one block stored dimension-major so a
+//! leaf's distances are one vector operation per coordinate (AVX-512: the 16 points of
+//! a block in one register; AVX2 or plain code elsewhere, with the same bits).
 //!
 //! Why our own: kiddo's trees split dimensions cyclically, which wastes half the
 //! splits on strongly anisotropic data such as PointMaze's state-actions (actions scaled
@@ -12,7 +14,7 @@
 //! Distances are summed over dimensions in order, without fused multiply-add, exactly
 //! like the brute-force scan, so the tree returns the same `f32` distances as the scan.
 
-/// Maximum points per leaf.
+/// Maximum points per leaf, and the width of a leaf's block.
 pub const LEAF: usize = 16;
 
 /// Largest dimension a tree is built for (the index scans above it).
@@ -33,6 +35,14 @@ const BOUND_SLACK: f64 = 32.0 * f32::MIN_POSITIVE as f64;
 
 const NO_DIM: u32 = u32::MAX;
 
+/// Whether a cell with lower bound `lb` (squared, exact up to `f64` rounding) may hold
+/// a point whose computed distance is below `best`: the bound shrunk by the margin
+/// and the slack, compared strictly.
+#[inline]
+fn may_beat(lb: f64, best: f32) -> bool {
+    lb * (1.0 - BOUND_MARGIN) - BOUND_SLACK < f64::from(best)
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Node {
     /// Split dimension, or [`NO_DIM`] for a leaf.
@@ -49,11 +59,40 @@ struct Node {
 #[derive(Debug, Clone)]
 pub struct WideTree {
     dim: usize,
-    /// Points in leaf order, row-major.
+    /// Number of points.
+    len: usize,
+    /// One block of `LEAF * dim` values per leaf, in leaf order: coordinate `d` of the
+    /// leaf's slot `l` at `d * LEAF + l`. Unused slots hold `+inf`, which no distance
+    /// comparison ever picks.
     pts: Vec<f32>,
-    /// Row (relative to the range's start) of each stored point.
+    /// Row (relative to the range's start) of each slot; `u32::MAX` for unused ones.
     ids: Vec<u32>,
     nodes: Vec<Node>,
+    simd: Simd,
+}
+
+/// The vector instructions a leaf's kernels use (chosen once per tree; every choice
+/// computes the same sums in the same order, so the same bits).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Simd {
+    Avx512,
+    Avx2,
+    Plain,
+}
+
+impl Simd {
+    fn detect() -> Simd {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Simd::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Simd::Avx2;
+            }
+        }
+        Simd::Plain
+    }
 }
 
 impl WideTree {
@@ -63,33 +102,65 @@ impl WideTree {
         let dim = cols.len();
         assert!(dim <= MAX_DIM, "a tree holds at most {MAX_DIM} dimensions");
         let n = end.saturating_sub(start);
-        let mut order: Vec<u32> = (0..n as u32).collect();
-        let mut nodes = Vec::with_capacity(2 * n / LEAF + 1);
-        if n > 0 {
-            build_node(cols, start, &mut order, 0, &mut nodes);
-        }
-        let mut pts = Vec::with_capacity(n * dim);
-        for &i in &order {
-            for c in cols {
-                pts.push(c[start + i as usize]);
+        // The points row-major, permuted in place as the nodes split them, so each
+        // node works on contiguous rows.
+        let mut rows = vec![0f32; n * dim];
+        for (d, c) in cols.iter().enumerate() {
+            for (i, &v) in c[start..end].iter().enumerate() {
+                rows[i * dim + d] = v;
             }
+        }
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        let mut nodes = Vec::with_capacity(4 * n / LEAF + 1);
+        let mut leaves = 0usize;
+        if n > 0 {
+            let mut scratch = Scratch {
+                rows: vec![0f32; n * dim],
+                ids: vec![0u32; n],
+                keys: Vec::with_capacity(n),
+            };
+            build_node(
+                dim,
+                &mut rows,
+                &mut order,
+                &mut scratch,
+                &mut leaves,
+                &mut nodes,
+            );
+        }
+        let mut pts = vec![f32::INFINITY; leaves * LEAF * dim];
+        let mut ids = vec![u32::MAX; leaves * LEAF];
+        // Leaves come in the rows' final order (depth first, left before right): the
+        // points of leaf `j` follow those of leaf `j - 1`.
+        let mut pos = 0usize;
+        for nd in nodes.iter().filter(|nd| nd.dim == NO_DIM) {
+            let (blk, count) = (nd.a as usize, nd.b as usize);
+            for l in 0..count {
+                ids[blk * LEAF + l] = order[pos + l];
+                for d in 0..dim {
+                    pts[blk * LEAF * dim + d * LEAF + l] = rows[(pos + l) * dim + d];
+                }
+            }
+            pos += count;
         }
         WideTree {
             dim,
+            len: n,
             pts,
-            ids: order,
+            ids,
             nodes,
+            simd: Simd::detect(),
         }
     }
 
     /// Number of points.
     pub fn len(&self) -> usize {
-        self.ids.len()
+        self.len
     }
 
     /// True when the tree holds no point.
     pub fn is_empty(&self) -> bool {
-        self.ids.is_empty()
+        self.len == 0
     }
 
     /// Squared distance and row (relative to the range's start) of the nearest point;
@@ -115,9 +186,14 @@ impl WideTree {
 
     /// The search with Arya and Mount's incremental distance: `off[d]` is the distance
     /// along `d` from `q` to the current node's cell (0 inside it); the sum of their
-    /// squares (in `f64`) is a lower bound on the squared distance to any point below. A subtree is skipped only when that bound, shrunk by a margin far above
-    /// `f32` rounding, still reaches the best distance: no point whose computed
-    /// distance is smaller is ever skipped, so the result is the scan's.
+    /// squares (in `f64`) is a lower bound on the squared distance to any point below.
+    /// A subtree is skipped only when that bound, shrunk by a margin far above `f32`
+    /// rounding, still reaches the best distance: no point whose computed distance is
+    /// smaller is ever skipped, so the result is the scan's.
+    ///
+    /// (Bounding boxes of every node, and balls around their means, give tighter
+    /// bounds in 19-D but cost a full-dimensional distance per node: on Hopper's
+    /// state-actions they made the search 2 to 3 times slower; `benches/knownness_real.rs`.)
     fn visit_box(&self, node: usize, q: &[f32], off: &mut [f32; MAX_DIM], best: &mut (f32, usize)) {
         let nd = self.nodes[node];
         if nd.dim == NO_DIM {
@@ -140,7 +216,7 @@ impl WideTree {
             .iter()
             .map(|&o| f64::from(o) * f64::from(o))
             .sum();
-        if far_rd * (1.0 - BOUND_MARGIN) - BOUND_SLACK < f64::from(best.0) {
+        if may_beat(far_rd, best.0) {
             self.visit_box(far as usize, q, off, best);
         }
         off[k] = old;
@@ -149,43 +225,57 @@ impl WideTree {
     /// The nearest point of each of `k` queries that share their first `o` coordinates
     /// (an update's candidate actions at one state), `qs` = `k` rows of the tree's
     /// dimension; `best[j]` starts as a known candidate for query `j` (or `+inf`) and
-    /// ends as its nearest. One traversal serves the group: a cell is entered while it
-    /// may hold a closer point for any of them (the shared coordinates' offsets plus
-    /// each query's own, as in [`WideTree::nearest_within`]), and a stored point's
-    /// shared part is summed once. The sums are the scan's, term by term in dimension
-    /// order (the shared coordinates come first), so every distance is bit-identical
-    /// to the scan's. `k <= MAX_GROUP`, dimension `<= MAX_DIM`.
+    /// ends as its nearest. One traversal serves the group: a cell is entered for the
+    /// queries that may find a closer point in it (the shared coordinates' offsets plus
+    /// each query's own, as in [`WideTree::nearest_within`]), only those are scanned
+    /// in its leaves, and a stored point's shared part is summed once. The
+    /// sums are the scan's, term by term in dimension order (the shared coordinates
+    /// come first), so every distance is bit-identical to the scan's. `k <=
+    /// MAX_GROUP`, dimension `<= MAX_DIM`.
     pub fn nearest_group(&self, o: usize, qs: &[f32], best: &mut [(f32, usize)]) {
         let (d, k) = (self.dim, best.len());
         assert!(d <= MAX_DIM && k <= MAX_GROUP && o <= d && qs.len() == k * d);
         if self.nodes.is_empty() || k == 0 {
             return;
         }
-        let mut off = [[0f32; MAX_DIM]; 1];
+        let all = if k == 64 { u64::MAX } else { (1u64 << k) - 1 };
+        let mut off = [0f32; MAX_DIM];
         let mut own = [[0f32; MAX_DIM]; MAX_GROUP];
-        self.visit_group(0, o, qs, &mut off[0], &mut own[..k], best);
+        self.visit_group(0, o, qs, &mut off, &mut own[..k], best, all);
     }
 
-    /// Lower bounds `lb[j]` (squared, `f64`) of the cell with shared offsets `off[..o]`
-    /// and per-query offsets `own[j][o..]`; true when one may beat its best.
+    /// The queries of `active` (a bit per query) for which the cell with shared
+    /// offsets `off[..o]` and per-query offsets `own[j][o..]` may hold a strictly
+    /// closer point.
     fn may_improve(
         &self,
         o: usize,
         off: &[f32; MAX_DIM],
         own: &[[f32; MAX_DIM]],
         best: &[(f32, usize)],
-    ) -> bool {
+        active: u64,
+    ) -> u64 {
         let shared: f64 = off[..o].iter().map(|&x| f64::from(x) * f64::from(x)).sum();
-        own.iter().zip(best).any(|(w, b)| {
+        let mut out = 0u64;
+        let mut m = active;
+        while m != 0 {
+            let c = m.trailing_zeros() as usize;
+            m &= m - 1;
             let lb: f64 = shared
-                + w[o..self.dim]
+                + own[c][o..self.dim]
                     .iter()
                     .map(|&x| f64::from(x) * f64::from(x))
                     .sum::<f64>();
-            lb * (1.0 - BOUND_MARGIN) - BOUND_SLACK < f64::from(b.0)
-        })
+            if may_beat(lb, best[c].0) {
+                out |= 1 << c;
+            }
+        }
+        out
     }
 
+    /// Visits `node` for the queries of `active` (a bit per query): only they can
+    /// improve inside it, so only they are scanned in its leaves.
+    #[allow(clippy::too_many_arguments)]
     fn visit_group(
         &self,
         node: usize,
@@ -194,28 +284,19 @@ impl WideTree {
         off: &mut [f32; MAX_DIM],
         own: &mut [[f32; MAX_DIM]],
         best: &mut [(f32, usize)],
+        active: u64,
     ) {
         let nd = self.nodes[node];
         let d = self.dim;
         if nd.dim == NO_DIM {
-            for j in nd.a as usize..nd.b as usize {
-                let p = &self.pts[j * d..(j + 1) * d];
-                let mut shared = 0.0f32;
-                for (x, y) in p[..o].iter().zip(&qs[..o]) {
-                    let t = x - y;
-                    shared += t * t;
-                }
-                for (c, b) in best.iter_mut().enumerate() {
-                    let q = &qs[c * d..(c + 1) * d];
-                    let mut acc = shared;
-                    for (x, y) in p[o..].iter().zip(&q[o..]) {
-                        let t = x - y;
-                        acc += t * t;
-                    }
-                    if acc < b.0 {
-                        *b = (acc, self.ids[j] as usize);
-                    }
-                }
+            let (blk, ids) = self.block(nd);
+            match self.simd {
+                // SAFETY: `simd` was detected on this machine when the tree was built.
+                #[cfg(target_arch = "x86_64")]
+                Simd::Avx512 => unsafe { leaf_group_avx512(blk, ids, d, o, qs, best, active) },
+                #[cfg(target_arch = "x86_64")]
+                Simd::Avx2 => unsafe { leaf_group_avx2(blk, ids, d, o, qs, best, active) },
+                _ => leaf_group(blk, ids, d, o, qs, best, active),
             }
             return;
         }
@@ -228,21 +309,26 @@ impl WideTree {
             } else {
                 (nd.b, nd.a, qd - nd.split)
             };
-            self.visit_group(near as usize, o, qs, off, own, best);
+            self.visit_group(near as usize, o, qs, off, own, best, active);
             let old = off[kd];
             off[kd] = gap;
-            if self.may_improve(o, off, own, best) {
-                self.visit_group(far as usize, o, qs, off, own, best);
+            let still = self.may_improve(o, off, own, best, active);
+            if still != 0 {
+                self.visit_group(far as usize, o, qs, off, own, best, still);
             }
             off[kd] = old;
             return;
         }
         // A query's own coordinate: each query has its own near side. Visit first the
-        // child most queries are on.
-        let left = (0..best.len())
-            .filter(|&c| qs[c * d + kd] < nd.split)
-            .count();
-        let order = if 2 * left >= best.len() {
+        // child most active queries are on.
+        let mut left = 0u32;
+        let mut m = active;
+        while m != 0 {
+            let c = m.trailing_zeros() as usize;
+            m &= m - 1;
+            left += u32::from(qs[c * d + kd] < nd.split);
+        }
+        let order = if 2 * left >= active.count_ones() {
             [(nd.a, true), (nd.b, false)]
         } else {
             [(nd.b, false), (nd.a, true)]
@@ -262,8 +348,9 @@ impl WideTree {
                 // On the child's side: the parent's offset; across the split: the gap.
                 w[kd] = if beyond > 0.0 { beyond } else { old[c] };
             }
-            if self.may_improve(o, off, own, best) {
-                self.visit_group(child as usize, o, qs, off, own, best);
+            let still = self.may_improve(o, off, own, best, active);
+            if still != 0 {
+                self.visit_group(child as usize, o, qs, off, own, best, still);
             }
         }
         for (c, w) in own.iter_mut().enumerate() {
@@ -271,71 +358,210 @@ impl WideTree {
         }
     }
 
+    /// A leaf's block of points and the rows of its slots.
+    #[inline]
+    fn block(&self, nd: Node) -> (&[f32], &[u32]) {
+        let b = nd.a as usize;
+        let w = LEAF * self.dim;
+        (
+            &self.pts[b * w..(b + 1) * w],
+            &self.ids[b * LEAF..(b + 1) * LEAF],
+        )
+    }
+
     #[inline]
     fn scan_leaf(&self, nd: Node, q: &[f32], best: &mut (f32, usize)) {
-        let d = self.dim;
-        for j in nd.a as usize..nd.b as usize {
-            let p = &self.pts[j * d..(j + 1) * d];
-            let mut acc = 0.0f32;
-            for (x, y) in p.iter().zip(q) {
-                let t = x - y;
-                acc += t * t;
-            }
-            if acc < best.0 {
-                *best = (acc, self.ids[j] as usize);
+        let (blk, ids) = self.block(nd);
+        match self.simd {
+            // SAFETY: `simd` was detected on this machine when the tree was built.
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx512 => unsafe { leaf_one_avx512(blk, ids, q, best) },
+            #[cfg(target_arch = "x86_64")]
+            Simd::Avx2 => unsafe { leaf_one_avx2(blk, ids, q, best) },
+            _ => leaf_one(blk, ids, q, best),
+        }
+    }
+}
+
+/// Adds the squared differences in coordinates `from..to` between `q` and a block's
+/// slots to `acc`, coordinate by coordinate: each slot sums its terms in dimension
+/// order without fused multiply-add, as the scan does, so the bits are the scan's.
+#[inline(always)]
+fn add_terms(blk: &[f32], q: &[f32], from: usize, to: usize, acc: &mut [f32; LEAF]) {
+    for (d, &qd) in q.iter().enumerate().take(to).skip(from) {
+        let col: &[f32; LEAF] = blk[d * LEAF..(d + 1) * LEAF]
+            .try_into()
+            .expect("a block column");
+        for l in 0..LEAF {
+            let t = col[l] - qd;
+            acc[l] += t * t;
+        }
+    }
+}
+
+/// Replaces `best` by the block's closest slot when strictly closer (the first such
+/// slot on ties); unused slots (`+inf`) never are.
+#[inline(always)]
+fn improve(acc: &[f32; LEAF], ids: &[u32], best: &mut (f32, usize)) {
+    let mut m = acc[0];
+    for &a in &acc[1..] {
+        m = if a < m { a } else { m };
+    }
+    if m < best.0 {
+        for (&a, &id) in acc.iter().zip(ids) {
+            if a < best.0 {
+                *best = (a, id as usize);
             }
         }
     }
 }
 
-/// Builds the subtree over `order` (rows relative to `start`), whose points will be
-/// stored from position `offset`; returns its node index.
+/// One query against one leaf block.
+#[inline(always)]
+fn leaf_one(blk: &[f32], ids: &[u32], q: &[f32], best: &mut (f32, usize)) {
+    let mut acc = [0f32; LEAF];
+    add_terms(blk, q, 0, q.len(), &mut acc);
+    improve(&acc, ids, best);
+}
+
+/// The queries of `active` (a bit per query) of a group sharing their first `o`
+/// coordinates against one leaf block: the shared part once, then each query's own
+/// coordinates.
+#[inline(always)]
+fn leaf_group(
+    blk: &[f32],
+    ids: &[u32],
+    d: usize,
+    o: usize,
+    qs: &[f32],
+    best: &mut [(f32, usize)],
+    active: u64,
+) {
+    let mut shared = [0f32; LEAF];
+    add_terms(blk, &qs[..d], 0, o, &mut shared);
+    let mut m = active;
+    while m != 0 {
+        let c = m.trailing_zeros() as usize;
+        m &= m - 1;
+        let mut acc = shared;
+        add_terms(blk, &qs[c * d..(c + 1) * d], o, d, &mut acc);
+        improve(&acc, ids, &mut best[c]);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn leaf_one_avx512(blk: &[f32], ids: &[u32], q: &[f32], best: &mut (f32, usize)) {
+    leaf_one(blk, ids, q, best)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn leaf_one_avx2(blk: &[f32], ids: &[u32], q: &[f32], best: &mut (f32, usize)) {
+    leaf_one(blk, ids, q, best)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn leaf_group_avx512(
+    blk: &[f32],
+    ids: &[u32],
+    d: usize,
+    o: usize,
+    qs: &[f32],
+    best: &mut [(f32, usize)],
+    active: u64,
+) {
+    leaf_group(blk, ids, d, o, qs, best, active)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn leaf_group_avx2(
+    blk: &[f32],
+    ids: &[u32],
+    d: usize,
+    o: usize,
+    qs: &[f32],
+    best: &mut [(f32, usize)],
+    active: u64,
+) {
+    leaf_group(blk, ids, d, o, qs, best, active)
+}
+
+/// Buffers of a build, as long as all its points.
+struct Scratch {
+    rows: Vec<f32>,
+    ids: Vec<u32>,
+    keys: Vec<(f32, u32)>,
+}
+
+/// Builds the subtree over `rows` (row-major, `dim` wide) and their ids, reordering
+/// both so the left child's points come first; a leaf takes the next block (`leaves`
+/// counts them). Returns the subtree's node index.
 fn build_node(
-    cols: &[Vec<f32>],
-    start: usize,
-    order: &mut [u32],
-    offset: usize,
+    dim: usize,
+    rows: &mut [f32],
+    ids: &mut [u32],
+    scratch: &mut Scratch,
+    leaves: &mut usize,
     nodes: &mut Vec<Node>,
 ) -> u32 {
     let id = nodes.len();
-    let leaf = Node {
-        dim: NO_DIM,
-        split: 0.0,
-        a: offset as u32,
-        b: (offset + order.len()) as u32,
-    };
-    nodes.push(leaf);
-    if order.len() <= LEAF {
+    let m = ids.len();
+    if m <= LEAF {
+        nodes.push(Node {
+            dim: NO_DIM,
+            split: 0.0,
+            a: *leaves as u32,
+            b: m as u32,
+        });
+        *leaves += 1;
         return id as u32;
     }
-    // The widest dimension of this node's points.
+    nodes.push(Node {
+        dim: NO_DIM,
+        split: 0.0,
+        a: 0,
+        b: 0,
+    });
+    // The widest dimension of this node's points (the first when all are identical:
+    // the halves then share the split value, which keeps every cell bound true).
+    let mut lo = [f32::INFINITY; MAX_DIM];
+    let mut hi = [f32::NEG_INFINITY; MAX_DIM];
+    for r in rows.chunks_exact(dim) {
+        for ((l, h), &v) in lo.iter_mut().zip(hi.iter_mut()).zip(r) {
+            *l = l.min(v);
+            *h = h.max(v);
+        }
+    }
     let mut best_dim = 0;
     let mut best_spread = -1.0f32;
-    for (d, c) in cols.iter().enumerate() {
-        let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-        for &i in order.iter() {
-            let v = c[start + i as usize];
-            lo = lo.min(v);
-            hi = hi.max(v);
-        }
-        if hi - lo > best_spread {
-            best_spread = hi - lo;
+    for d in 0..dim {
+        if hi[d] - lo[d] > best_spread {
+            best_spread = hi[d] - lo[d];
             best_dim = d;
         }
     }
-    if best_spread <= 0.0 {
-        // All points identical: one (large) leaf.
-        return id as u32;
+    // The median along it: left points `<=` the split, right points `>=`.
+    let keys = &mut scratch.keys;
+    keys.clear();
+    keys.extend((0..m).map(|i| (rows[i * dim + best_dim], i as u32)));
+    let mid = m / 2;
+    keys.select_nth_unstable_by(mid, |x, y| x.0.total_cmp(&y.0));
+    let split = keys[mid].0;
+    let (sr, si) = (&mut scratch.rows[..m * dim], &mut scratch.ids[..m]);
+    for (j, &(_, i)) in keys.iter().enumerate() {
+        let i = i as usize;
+        sr[j * dim..(j + 1) * dim].copy_from_slice(&rows[i * dim..(i + 1) * dim]);
+        si[j] = ids[i];
     }
-    let c = &cols[best_dim];
-    let mid = order.len() / 2;
-    order.select_nth_unstable_by(mid, |&x, &y| {
-        c[start + x as usize].total_cmp(&c[start + y as usize])
-    });
-    let split = c[start + order[mid] as usize];
-    let (left, right) = order.split_at_mut(mid);
-    let a = build_node(cols, start, left, offset, nodes);
-    let b = build_node(cols, start, right, offset + mid, nodes);
+    rows.copy_from_slice(sr);
+    ids.copy_from_slice(si);
+    let (lr, rr) = rows.split_at_mut(mid * dim);
+    let (li, ri) = ids.split_at_mut(mid);
+    let a = build_node(dim, lr, li, scratch, leaves, nodes);
+    let b = build_node(dim, rr, ri, scratch, leaves, nodes);
     nodes[id] = Node {
         dim: best_dim as u32,
         split,
@@ -417,5 +643,45 @@ mod tests {
         let e = WideTree::build(&cols, 5, 5);
         assert!(e.is_empty());
         assert_eq!(e.nearest(&[0.0, 0.0]), (f32::INFINITY, usize::MAX));
+    }
+
+    #[test]
+    fn every_instruction_set_gives_the_same_bits() {
+        let mut r = crate::rng::stream(4, "wide-tree-simd");
+        let (dim, n, k, o) = (19, 3000, 20, 15);
+        let cols: Vec<Vec<f32>> = (0..dim)
+            .map(|_| (0..n).map(|_| r.gen::<f32>() * 2.0 - 0.5).collect())
+            .collect();
+        let mut t = WideTree::build(&cols, 0, n);
+        let mut qs = Vec::new();
+        for j in 0..k {
+            for (d, c) in cols.iter().enumerate() {
+                qs.push(if d < o {
+                    c[7]
+                } else {
+                    (j as f32 * 0.37 + d as f32).sin()
+                });
+            }
+        }
+        let mut results = Vec::new();
+        for simd in [Simd::detect(), Simd::Avx2, Simd::Plain] {
+            if simd == Simd::Avx2 && !cfg!(target_arch = "x86_64") {
+                continue;
+            }
+            #[cfg(target_arch = "x86_64")]
+            if simd == Simd::Avx2 && !std::arch::is_x86_feature_detected!("avx2") {
+                continue;
+            }
+            t.simd = simd;
+            let mut g = vec![(f32::INFINITY, usize::MAX); k];
+            t.nearest_group(o, &qs, &mut g);
+            let one: Vec<(f32, usize)> = qs.chunks_exact(dim).map(|q| t.nearest(q)).collect();
+            for (j, q) in qs.chunks_exact(dim).enumerate() {
+                assert_eq!(g[j].0, brute(&cols, q), "{simd:?} group query {j}");
+                assert_eq!(one[j].0, g[j].0, "{simd:?} query {j}");
+            }
+            results.push(g.iter().map(|x| x.0.to_bits()).collect::<Vec<_>>());
+        }
+        assert!(results.windows(2).all(|w| w[0] == w[1]));
     }
 }
