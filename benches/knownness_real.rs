@@ -109,7 +109,13 @@ fn cases(arg: &str) -> Vec<Case> {
     if dir.join(doie::runs::CHECKPOINT_FILE).exists()
         && config["run"]["method"].as_str() == Some("doie")
     {
-        return vec![from_checkpoint(dir, &task)];
+        match from_checkpoint(dir, &task) {
+            Ok(c) => return vec![c],
+            Err(e) => println!(
+                "   ({}: {e}; its saved covering set instead)",
+                dir.display()
+            ),
+        }
     }
     let states = load_states(dir, obs);
     if dir.join(io::META_FILE).exists() {
@@ -194,20 +200,20 @@ impl doie::explore::Explorer for Recorder {
 
 /// The covering set of a DOIE run's checkpoint and the (scaled) queries of one update
 /// of its agent on a batch from its replay buffer.
-fn from_checkpoint(dir: &Path, task: &str) -> Case {
+fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
     use doie::explore::knownness::Knownness;
     let settings = doie::experiment::SettingsRequest {
         config: Some(dir.join(doie::runs::CONFIG_FILE)),
         ..Default::default()
     }
     .resolve()
-    .expect("the run's settings");
-    let ck =
-        doie::runs::Checkpoint::read(&dir.join(doie::runs::CHECKPOINT_FILE)).expect("checkpoint");
-    let mut data = doie::runs::load_run(dir).expect("the run's rows");
+    .map_err(|e| e.to_string())?;
+    let ck = doie::runs::Checkpoint::read(&dir.join(doie::runs::CHECKPOINT_FILE))
+        .map_err(|e| e.to_string())?;
+    let mut data = doie::runs::load_run(dir).map_err(|e| e.to_string())?;
     data.rows.truncate(ck.episode as usize);
     let mut t = doie::experiment::Trainer::resume(settings.clone(), &ck, data.rows, "checkpoint")
-        .expect("resume (MuJoCo tasks need --features mujoco)");
+        .map_err(|e| format!("{e} (MuJoCo tasks need --features mujoco)"))?;
     let spec = t.env().spec().clone();
     let (obs, act) = (spec.obs_dim, spec.act_dim);
     let cfg = doie::experiment::build::doie_config(&settings);
@@ -234,7 +240,7 @@ fn from_checkpoint(dir: &Path, task: &str) -> Case {
         }
         out
     };
-    Case {
+    Ok(Case {
         name: format!(
             "{task} ({d}-D) checkpoint after episode {}, the {:?} agent's own queries",
             ck.episode,
@@ -245,7 +251,7 @@ fn from_checkpoint(dir: &Path, task: &str) -> Case {
         queries: scale(&rec.queries),
         candidates: rec.k,
         act,
-    }
+    })
 }
 
 /// One update of the plain agent (no exploration method) at a task's shapes.

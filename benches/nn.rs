@@ -109,6 +109,46 @@ fn detail() {
     );
 }
 
+/// The matrix products one RBFDQN update makes (`m, n, k, op(A), op(B)`, how many
+/// times): per layer of both networks a forward for the target pass and one for the
+/// online pass, the weight gradient, and the input gradient of every layer but the
+/// first (batch 256, H 512, three hidden value layers).
+fn update_products(s: usize, a: usize, k: usize) -> Vec<(usize, usize, usize, bool, bool, usize)> {
+    let (n, h) = (256usize, 512usize);
+    let value = [(s, h), (h, h), (h, h), (h, k)];
+    let loc = [(s, h), (h, k * a)];
+    let mut out = Vec::new();
+    for layers in [&value[..], &loc[..]] {
+        for (i, &(inp, o)) in layers.iter().enumerate() {
+            out.push((n, o, inp, false, false, 2));
+            out.push((inp, o, n, true, false, 1));
+            if i > 0 {
+                out.push((n, inp, o, false, true, 1));
+            }
+        }
+    }
+    out
+}
+
+/// Median wall time of all of an update's products, each timed on its own.
+fn products_time(s: usize, a: usize, k: usize) -> f64 {
+    use doie::nn::matmul::{matmul, Op};
+    let op = |t: bool| if t { Op::T } else { Op::N };
+    update_products(s, a, k)
+        .into_iter()
+        .map(|(m, n, kk, ta, tb, times)| {
+            let x = vec![0.5f32; m * kk];
+            let w = vec![0.25f32; kk * n];
+            let mut c = vec![0.0f32; m * n];
+            let t = time(3, 30, || {
+                matmul(m, n, kk, &mut c, false, &x, op(ta), &w, op(tb));
+                std::hint::black_box(&c);
+            });
+            t.median * times as f64
+        })
+        .sum()
+}
+
 fn main() {
     println!("{}", machine_line());
     if std::env::var_os("NN_BENCH_DETAIL").is_some() {
@@ -125,6 +165,14 @@ fn main() {
         });
         let name = format!("rbfdqn update (S {s}, A {a}, N {k}, batch 256, H 512)");
         report(&name, &t);
+        let p = products_time(s, a, k);
+        println!(
+            "{:<60} its {} matrix products alone: {}; update / products: {:.3}",
+            "",
+            update_products(s, a, k).iter().map(|x| x.5).sum::<usize>(),
+            doie::bench_util::human(p),
+            t.median / p
+        );
         print_cpu(
             &name,
             cpu_median(20, 5, || {

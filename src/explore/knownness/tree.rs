@@ -191,9 +191,11 @@ impl WideTree {
     /// rounding, still reaches the best distance: no point whose computed distance is
     /// smaller is ever skipped, so the result is the scan's.
     ///
-    /// (Bounding boxes of every node, and balls around their means, give tighter
-    /// bounds in 19-D but cost a full-dimensional distance per node: on Hopper's
-    /// state-actions they made the search 2 to 3 times slower; `benches/knownness_real.rs`.)
+    /// (Measured and dropped, on Hopper's 19-D state-actions with the agent's own
+    /// queries, `benches/knownness_real.rs`: bounding boxes of every node, and balls
+    /// around their means, give tighter bounds but cost a full-dimensional distance
+    /// per node, and made the search 2 to 3 times slower; a sweep over every leaf
+    /// block without bounds was 1.2 times slower than the tree.)
     fn visit_box(&self, node: usize, q: &[f32], off: &mut [f32; MAX_DIM], best: &mut (f32, usize)) {
         let nd = self.nodes[node];
         if nd.dim == NO_DIM {
@@ -388,7 +390,9 @@ impl WideTree {
 /// order without fused multiply-add, as the scan does, so the bits are the scan's.
 #[inline(always)]
 fn add_terms(blk: &[f32], q: &[f32], from: usize, to: usize, acc: &mut [f32; LEAF]) {
-    for (d, &qd) in q.iter().enumerate().take(to).skip(from) {
+    let (blk, q) = (&blk[..to * LEAF], &q[..to]);
+    for d in from..to {
+        let qd = q[d];
         let col: &[f32; LEAF] = blk[d * LEAF..(d + 1) * LEAF]
             .try_into()
             .expect("a block column");
@@ -399,15 +403,26 @@ fn add_terms(blk: &[f32], q: &[f32], from: usize, to: usize, acc: &mut [f32; LEA
     }
 }
 
+/// The smallest of a block's 16 values, by halving (vector minima); `+inf` and
+/// finite values only (NaN never arises from finite points and queries).
+#[inline(always)]
+fn block_min(a: &[f32; LEAF]) -> f32 {
+    let mut h = [0f32; LEAF / 2];
+    for i in 0..LEAF / 2 {
+        h[i] = a[i].min(a[i + LEAF / 2]);
+    }
+    let mut q = [0f32; LEAF / 4];
+    for i in 0..LEAF / 4 {
+        q[i] = h[i].min(h[i + LEAF / 4]);
+    }
+    q[0].min(q[1]).min(q[2].min(q[3]))
+}
+
 /// Replaces `best` by the block's closest slot when strictly closer (the first such
 /// slot on ties); unused slots (`+inf`) never are.
 #[inline(always)]
 fn improve(acc: &[f32; LEAF], ids: &[u32], best: &mut (f32, usize)) {
-    let mut m = acc[0];
-    for &a in &acc[1..] {
-        m = if a < m { a } else { m };
-    }
-    if m < best.0 {
+    if block_min(acc) < best.0 {
         for (&a, &id) in acc.iter().zip(ids) {
             if a < best.0 {
                 *best = (a, id as usize);
@@ -439,10 +454,16 @@ fn leaf_group(
 ) {
     let mut shared = [0f32; LEAF];
     add_terms(blk, &qs[..d], 0, o, &mut shared);
+    // Adding non-negative terms never lowers an f32 sum, so a query whose best is at
+    // most every slot's shared part cannot improve here.
+    let smin = block_min(&shared);
     let mut m = active;
     while m != 0 {
         let c = m.trailing_zeros() as usize;
         m &= m - 1;
+        if smin >= best[c].0 {
+            continue;
+        }
         let mut acc = shared;
         add_terms(blk, &qs[c * d..(c + 1) * d], o, d, &mut acc);
         improve(&acc, ids, &mut best[c]);
