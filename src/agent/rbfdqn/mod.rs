@@ -50,8 +50,11 @@ pub struct Rbfdqn {
     value_opt: RmsProp,
     loc_opt: RmsProp,
     dropout_rng: Rng,
-    /// Workspace for batches (updates, greedy values).
+    /// Workspace for batches (updates' online pass, greedy values).
     work: Work,
+    /// Workspace of an update's target pass (its own, so the target pass and the
+    /// online forward can run side by side).
+    twork: Work,
     /// Workspace for one state (acting).
     one: Work,
     updates: u64,
@@ -91,6 +94,7 @@ impl Rbfdqn {
             loc_opt: RmsProp::new(online.loc.len(), cfg.lr_location),
             dropout_rng: crate::rng::stream(cfg.seed, "rbfdqn-dropout"),
             work: nets.work(cfg.batch_size),
+            twork: nets.work(cfg.batch_size),
             one: nets.work(1),
             online,
             nets,

@@ -219,7 +219,7 @@ fn targets_and_loss_gradient_match_f64_reference() {
         let r = f64::from(batch.rewards[j]).clamp(-1.0, 1.0) + 0.1;
         y[j] = r + 0.9 * (1.0 - f64::from(batch.terminals[j])) * (m + 0.2 * j as f64);
         assert!(
-            (f64::from(agent.work.y[j]) - y[j]).abs() < 1e-5,
+            (f64::from(agent.twork.y[j]) - y[j]).abs() < 1e-5,
             "target {j}"
         );
     }
@@ -575,7 +575,7 @@ fn doie_targets_are_q_max_far_from_data_and_the_clipped_network_value_where_know
         1.0 + gamma * known_value(1),
     ];
     for (j, &w) in want.iter().enumerate() {
-        let y = f64::from(agent.work.y[j]);
+        let y = f64::from(agent.twork.y[j]);
         assert!((y - w).abs() < 1e-4, "target {j}: {y} vs {w}");
     }
     // The knownness behind them: ~0 at the far next states, 1 at the observed ones.

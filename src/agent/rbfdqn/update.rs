@@ -20,6 +20,9 @@ impl Rbfdqn {
         if n > self.work.cap {
             self.work = self.nets.work(n);
         }
+        if n > self.twork.cap {
+            self.twork = self.nets.work(n);
+        }
     }
 
     /// One gradient update on `batch` with the explorer's hooks.
@@ -37,59 +40,75 @@ impl Rbfdqn {
         let (s, k, d) = (cfg.obs_dim, cfg.centroids, cfg.act_dim);
         assert_eq!(batch.obs_dim, s, "batch state dimension");
         assert_eq!(batch.act_dim, d, "batch action dimension");
-        let w = &mut self.work;
-        // 1. Rewards: clip, then shape.
+        // 1. Rewards: clip, then shape (into the target pass's workspace).
+        let tw = &mut self.twork;
         let clip = cfg.reward_clip;
-        for (r, &b) in w.rewards[..n].iter_mut().zip(&batch.rewards[..n]) {
+        for (r, &b) in tw.rewards[..n].iter_mut().zip(&batch.rewards[..n]) {
             *r = b.clamp(-clip, clip);
         }
-        explorer.shape_rewards(batch, &mut w.rewards[..n]);
+        explorer.shape_rewards(batch, &mut tw.rewards[..n]);
         // 2. Bootstrap bonus.
-        w.bonus[..n].fill(0.0);
-        let has_bonus = explorer.bootstrap_bonus(batch, &mut w.bonus[..n]);
-        // 3. Target pass.
+        tw.bonus[..n].fill(0.0);
+        let has_bonus = explorer.bootstrap_bonus(batch, &mut tw.bonus[..n]);
         let bias = explorer.value_bias();
-        self.nets
-            .centroid_q(&self.target, &batch.next_states[..n * s], n, bias, w);
-        let mut explore_seconds = 0.0;
-        if explorer.is_optimistic(Phase::Bootstrap) {
-            let t0 = Instant::now();
-            let cands = Candidates {
-                n,
-                k,
-                obs_dim: s,
-                act_dim: d,
-                states: &batch.next_states[..n * s],
-                actions: &w.centroids[..n * k * d],
-            };
-            explorer.optimistic_values(Phase::Bootstrap, &cands, &mut w.q[..n * k]);
-            explore_seconds = t0.elapsed().as_secs_f64();
-        }
-        for j in 0..n {
-            let mut m = rbf::argmax(&w.q[j * k..(j + 1) * k]).1;
-            if has_bonus {
-                m += w.bonus[j];
+        let (nets, gamma) = (&self.nets, cfg.gamma);
+        // 3. Target pass (with the explorer's optimistic values) and the targets `y`,
+        // and 4. the online forward (dropout in the location net): independent, so on
+        // two threads side by side. Each touches only its own workspace and random
+        // stream, so the bits do not depend on that.
+        let (target, online) = (&self.target, &self.online);
+        let target_pass = |tw: &mut super::Work, explorer: &mut dyn Explorer| -> f64 {
+            nets.centroid_q(target, &batch.next_states[..n * s], n, bias, tw);
+            let mut explore_seconds = 0.0;
+            if explorer.is_optimistic(Phase::Bootstrap) {
+                let t0 = Instant::now();
+                let cands = Candidates {
+                    n,
+                    k,
+                    obs_dim: s,
+                    act_dim: d,
+                    states: &batch.next_states[..n * s],
+                    actions: &tw.centroids[..n * k * d],
+                };
+                explorer.optimistic_values(Phase::Bootstrap, &cands, &mut tw.q[..n * k]);
+                explore_seconds = t0.elapsed().as_secs_f64();
             }
-            w.y[j] = w.rewards[j] + cfg.gamma * (1.0 - batch.terminals[j]) * m;
-        }
-        // 4. Online forward (dropout in the location net), loss, backward.
+            for j in 0..n {
+                let mut m = rbf::argmax(&tw.q[j * k..(j + 1) * k]).1;
+                if has_bonus {
+                    m += tw.bonus[j];
+                }
+                tw.y[j] = tw.rewards[j] + gamma * (1.0 - batch.terminals[j]) * m;
+            }
+            explore_seconds
+        };
         let states = &batch.states[..n * s];
         let actions = &batch.actions[..n * d];
-        self.nets
-            .centroids_into(&self.online, states, n, w, Some(&mut self.dropout_rng));
-        self.nets.values_into(&self.online, states, n, w);
+        let online_forward = |w: &mut super::Work, rng: &mut crate::rng::Rng| {
+            nets.centroids_into(online, states, n, w, Some(rng));
+            nets.values_into(online, states, n, w);
+            rbf::forward(
+                nets.shape(n),
+                &w.centroids,
+                &w.values,
+                bias,
+                actions,
+                &mut w.dist,
+                &mut w.weights,
+                &mut w.qsa,
+            );
+        };
+        let (w, rng) = (&mut self.work, &mut self.dropout_rng);
+        let explore_seconds = if crate::nn::parallel::threads() > 1 {
+            rayon::join(|| target_pass(tw, explorer), || online_forward(w, rng)).0
+        } else {
+            let t = target_pass(tw, explorer);
+            online_forward(w, rng);
+            t
+        };
+        let tw = &self.twork;
         let sh = self.nets.shape(n);
-        rbf::forward(
-            sh,
-            &w.centroids,
-            &w.values,
-            bias,
-            actions,
-            &mut w.dist,
-            &mut w.weights,
-            &mut w.qsa,
-        );
-        let loss = crate::nn::mse(&w.qsa[..n], &w.y[..n], &mut w.dq[..n]);
+        let loss = crate::nn::mse(&w.qsa[..n], &tw.y[..n], &mut w.dq[..n]);
         let mean_q = w.qsa[..n].iter().map(|&q| f64::from(q)).sum::<f64>() / n as f64;
         rbf::backward(
             sh,

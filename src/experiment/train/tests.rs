@@ -598,7 +598,7 @@ fn divergence_stops_the_run_naming_the_episode_or_marks_it() {
 
 #[test]
 fn results_are_bit_identical_for_every_thread_count() {
-    // Sizes where gemm splits its products and the optimisers split their passes
+    // Sizes where the products run as two halves and the optimisers split their passes
     // (hidden 256: the value network has more than MIN_PARALLEL_LEN parameters).
     let state_after = |agent: &str, threads: usize| {
         let mut s = settings_for(

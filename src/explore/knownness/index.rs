@@ -293,6 +293,36 @@ impl NearestIndex {
     /// = n`). Allocates nothing. With the scan backend, point blocks are reused across
     /// queries for cache locality.
     pub fn nearest_sq_batch(&self, queries: &[f32], out: &mut [f32]) {
+        assert_eq!(queries.len(), out.len() * self.dim, "batch shape");
+        let d = self.dim.max(1);
+        self.split_over_threads(queries, out, 1, d, |q, o| self.nearest_sq_batch_on(q, o));
+    }
+
+    /// Runs `f` on `out.len() / unit` units of work (groups of `unit` answers, each
+    /// `unit * d` query values) on the run's threads ([`crate::nn::parallel`]), in as
+    /// many contiguous parts as threads; on one thread, or for small batches, in one
+    /// call. Every answer is an exact nearest distance, found whatever a search starts
+    /// from, so the parts give the bits of one call.
+    fn split_over_threads<F>(&self, queries: &[f32], out: &mut [f32], unit: usize, d: usize, f: F)
+    where
+        F: Fn(&[f32], &mut [f32]) + Sync,
+    {
+        let threads = crate::nn::parallel::threads();
+        let units = out.len() / unit.max(1);
+        // Below this much work (queries times points) a second thread costs more than it saves.
+        let work = out.len().saturating_mul(self.len.max(1));
+        if threads <= 1 || units < 2 || work < (1 << 20) || queries.len() != out.len() * d {
+            return f(queries, out);
+        }
+        use rayon::prelude::*;
+        let per = units.div_ceil(threads) * unit;
+        queries
+            .par_chunks(per * d)
+            .zip(out.par_chunks_mut(per))
+            .for_each(|(q, o)| f(q, o));
+    }
+
+    fn nearest_sq_batch_on(&self, queries: &[f32], out: &mut [f32]) {
         let d = self.dim;
         assert_eq!(queries.len(), out.len() * d, "batch shape");
         if d == 0 {
@@ -334,13 +364,24 @@ impl NearestIndex {
     /// answers as [`NearestIndex::nearest_sq_batch`], bit for bit; with trees, each
     /// group is one traversal ([`WideTree::nearest_group`]).
     pub fn nearest_sq_groups(&self, queries: &[f32], k: usize, shared: usize, out: &mut [f32]) {
+        assert_eq!(queries.len(), out.len() * self.dim, "batch shape");
+        if k == 0 || !out.len().is_multiple_of(k) {
+            return self.nearest_sq_groups_on(queries, k, shared, out);
+        }
+        let d = self.dim.max(1);
+        self.split_over_threads(queries, out, k, d, |q, o| {
+            self.nearest_sq_groups_on(q, k, shared, o)
+        });
+    }
+
+    fn nearest_sq_groups_on(&self, queries: &[f32], k: usize, shared: usize, out: &mut [f32]) {
         let d = self.dim;
         assert_eq!(queries.len(), out.len() * d, "batch shape");
         let Some(forest) = &self.forest else {
-            return self.nearest_sq_batch(queries, out);
+            return self.nearest_sq_batch_on(queries, out);
         };
         if k <= 1 || d == 0 || d > super::tree::MAX_DIM || shared > d {
-            return self.nearest_sq_batch(queries, out);
+            return self.nearest_sq_batch_on(queries, out);
         }
         assert_eq!(out.len() % k, 0, "whole groups");
         let mut best = [(f32::INFINITY, usize::MAX); super::tree::MAX_GROUP];
@@ -706,6 +747,22 @@ mod tests {
             assert_eq!(bits(&a), bits(&c), "dim {dim}: groups of 1");
             scan.nearest_sq_groups(&q, 20, dim - act, &mut c);
             assert_eq!(bits(&a), bits(&c), "dim {dim}: the scan's groups");
+            // On two threads (the batch is cut in two parts): the same bits.
+            crate::nn::parallel::set_threads(2);
+            for (name, idx, k) in [("tree", &tree, 1), ("tree", &tree, 20), ("scan", &scan, 1)] {
+                c.fill(-1.0);
+                if k == 1 {
+                    idx.nearest_sq_batch(&q, &mut c);
+                } else {
+                    idx.nearest_sq_groups(&q, k, dim - act, &mut c);
+                }
+                assert_eq!(
+                    bits(&a),
+                    bits(&c),
+                    "dim {dim}: {name}, groups of {k}, two threads"
+                );
+            }
+            crate::nn::parallel::set_threads(1);
             assert!(a[5].is_infinite());
             assert!(a.iter().filter(|&&x| x == 0.0).count() >= 13);
         }
