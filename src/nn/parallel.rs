@@ -46,6 +46,24 @@ pub fn available_cores() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
+/// Runs `a` and `b`, side by side when more than one thread is in use, else one
+/// after the other; returns both results. Callers give each its own buffers, so the
+/// bits do not depend on which.
+pub fn both<A, B, RA, RB>(a: A, b: B) -> (RA, RB)
+where
+    A: FnOnce() -> RA + Send,
+    B: FnOnce() -> RB + Send,
+    RA: Send,
+    RB: Send,
+{
+    if threads() > 1 {
+        rayon::join(a, b)
+    } else {
+        let ra = a();
+        (ra, b())
+    }
+}
+
 /// Chunk length for an elementwise pass over `len` values: the whole slice on one
 /// thread, else about one chunk per thread (a multiple of 64 values).
 pub fn chunk_len(len: usize) -> usize {

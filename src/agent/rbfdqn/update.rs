@@ -99,13 +99,8 @@ impl Rbfdqn {
             );
         };
         let (w, rng) = (&mut self.work, &mut self.dropout_rng);
-        let explore_seconds = if crate::nn::parallel::threads() > 1 {
-            rayon::join(|| target_pass(tw, explorer), || online_forward(w, rng)).0
-        } else {
-            let t = target_pass(tw, explorer);
-            online_forward(w, rng);
-            t
-        };
+        let (explore_seconds, ()) =
+            crate::nn::parallel::both(|| target_pass(tw, explorer), || online_forward(w, rng));
         let tw = &self.twork;
         let sh = self.nets.shape(n);
         let loss = crate::nn::mse(&w.qsa[..n], &tw.y[..n], &mut w.dq[..n]);

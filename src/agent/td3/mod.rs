@@ -327,14 +327,17 @@ impl Td3 {
             Which::Target => (&self.c1.t, &self.c2.t),
         };
         let sa = &w.sa[..n * (self.cfg.obs_dim + self.cfg.act_dim)];
-        let o1 = self.critic.forward(p1, sa, n, &mut w.c1, None);
-        for (q, &o) in w.q1[..n].iter_mut().zip(o1) {
-            *q = o + bias;
-        }
-        let o2 = self.critic.forward(p2, sa, n, &mut w.c2, None);
-        for (q, &o) in w.q2[..n].iter_mut().zip(o2) {
-            *q = o + bias;
-        }
+        let critic = &self.critic;
+        // The two critics are independent: side by side on two threads (each its own
+        // workspace, so the same bits either way).
+        let one = |p: &[f32], cw: &mut MlpWork, q: &mut [f32]| {
+            let o = critic.forward(p, sa, n, cw, None);
+            for (q, &o) in q[..n].iter_mut().zip(o) {
+                *q = o + bias;
+            }
+        };
+        let (c1, c2, q1, q2) = (&mut w.c1, &mut w.c2, &mut w.q1, &mut w.q2);
+        crate::nn::parallel::both(|| one(p1, c1, q1), || one(p2, c2, q2));
     }
 
     fn update_step(&mut self, batch: &Batch, explorer: &mut dyn Explorer) -> UpdateStats {
@@ -400,26 +403,14 @@ impl Td3 {
         let l2 = crate::nn::mse(&w.q2[..n], &w.y[..n], &mut w.d2[..n]);
         let mean_q = w.q1[..n].iter().map(|&q| f64::from(q)).sum::<f64>() / n as f64;
         let sa_len = n * (s + a);
-        self.critic.backward(
-            &self.c1.p,
-            &w.sa[..sa_len],
-            n,
-            &mut w.c1,
-            &w.d1[..n],
-            &mut self.c1.g,
-            None,
-        );
-        self.critic.backward(
-            &self.c2.p,
-            &w.sa[..sa_len],
-            n,
-            &mut w.c2,
-            &w.d2[..n],
-            &mut self.c2.g,
-            None,
-        );
-        self.c1.opt.step(&mut self.c1.p, &self.c1.g);
-        self.c2.opt.step(&mut self.c2.p, &self.c2.g);
+        let (critic, sa) = (&self.critic, &w.sa[..sa_len]);
+        let learn = |net: &mut Net, cw: &mut MlpWork, d: &[f32]| {
+            critic.backward(&net.p, sa, n, cw, d, &mut net.g, None);
+            net.opt.step(&mut net.p, &net.g);
+        };
+        let (c1, c2) = (&mut self.c1, &mut self.c2);
+        let (w1, w2, d1, d2) = (&mut w.c1, &mut w.c2, &w.d1[..n], &w.d2[..n]);
+        crate::nn::parallel::both(|| learn(c1, w1, d1), || learn(c2, w2, d2));
         // 4. Actor: ascend Q1(s, mu(s)) of the updated critic.
         self.actor_gradient(states, n, &mut w);
         self.pi.opt.step(&mut self.pi.p, &self.pi.g);

@@ -22,14 +22,17 @@
 //!
 //! # Which backend
 //!
-//! k-d trees lose to a scan on uniform random points in 19-D (a query visits most
-//! leaves; `benches/knownness.rs`), but a task's state-actions are not uniform: with
-//! cell bounds (Arya and Mount's incremental distance) and each search started from the
-//! previous answer, the tree answers an update's batch on Hopper's 19-D state-actions
-//! faster than the scan, and one search per state for all its candidates
-//! ([`NearestIndex::nearest_sq_groups`]) faster still (`benches/knownness_real.rs`).
-//! [`IndexKind::Auto`] therefore uses the tree up to [`AUTO_TREE_MAX_DIM`] dimensions
-//! (all the tree supports) and the scan above.
+//! k-d tree leaves are 16-point blocks stored dimension-major, so a leaf's distances
+//! are one vector operation per coordinate (AVX-512 or AVX2 when the CPU has them; the
+//! same bits either way). With cell bounds (Arya and Mount's incremental distance) and
+//! each search started from the previous answer, the tree answers an update's batch
+//! far faster than the scan on the low-dimensional tasks, and one search per state for
+//! all its candidates ([`NearestIndex::nearest_sq_groups`]: the state part of each
+//! distance summed once, only the candidates that may still improve scanned) helps in
+//! 19-D (`benches/knownness_real.rs`). [`IndexKind::Auto`] uses the tree up to
+//! [`AUTO_TREE_MAX_DIM`] dimensions (all the tree supports) and the scan above. With
+//! more than one thread ([`crate::nn::parallel`]) a batch is cut into one part per
+//! thread.
 //!
 //! All coordinates must be finite (the covering set filters non-finite points out
 //! before they reach the index); a query with a non-finite coordinate gets `+inf`.
