@@ -20,6 +20,12 @@ pub const LEAF: usize = 16;
 /// Largest dimension a tree is built for (the index scans above it).
 pub const MAX_DIM: usize = 32;
 
+/// Up to this dimension a leaf's kernel is inlined into the search (plain code, which
+/// the compiler vectorises with the baseline instructions): few leaves are visited per
+/// query there, and the call into a wider-instruction kernel cost more than it saved
+/// (`benches/knownness_real.rs`: 12% on PointMaze and Pendulum).
+const INLINE_MAX_DIM: usize = 8;
+
 /// Most queries one group search serves.
 pub const MAX_GROUP: usize = 64;
 
@@ -292,6 +298,9 @@ impl WideTree {
         let d = self.dim;
         if nd.dim == NO_DIM {
             let (blk, ids) = self.block(nd);
+            if d <= INLINE_MAX_DIM {
+                return leaf_group(blk, ids, d, o, qs, best, active);
+            }
             match self.simd {
                 // SAFETY: `simd` was detected on this machine when the tree was built.
                 #[cfg(target_arch = "x86_64")]
@@ -374,6 +383,9 @@ impl WideTree {
     #[inline]
     fn scan_leaf(&self, nd: Node, q: &[f32], best: &mut (f32, usize)) {
         let (blk, ids) = self.block(nd);
+        if self.dim <= INLINE_MAX_DIM {
+            return leaf_one(blk, ids, q, best);
+        }
         match self.simd {
             // SAFETY: `simd` was detected on this machine when the tree was built.
             #[cfg(target_arch = "x86_64")]
