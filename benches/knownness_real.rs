@@ -301,7 +301,7 @@ fn dump(dir: &Path, c: &Case, nearest: &[f32]) {
 fn build(points: &[f32], dim: usize, kind: IndexKind) -> NearestIndex {
     let mut idx = NearestIndex::new(dim, kind);
     for p in points.chunks_exact(dim) {
-        idx.insert(p);
+        idx.insert_deferred(p);
     }
     idx.compact();
     idx

@@ -91,11 +91,18 @@ impl CoveringSet {
     }
 
     /// Adds the scaled point `p` to the index (and the duplicate map).
-    fn push_scaled(&mut self, p: &[f32]) {
+    /// Adds a scaled point to the index (and the duplicate map). With `bulk` (every
+    /// point of a reindex, or of an episode at epsilon 0, where no search runs before
+    /// the episode's compaction) the index builds its tree once, at the compaction.
+    fn push_scaled(&mut self, p: &[f32], bulk: bool) {
         if let Some(map) = &mut self.exact {
             map.entry(key(p)).or_insert(self.index.len() as u32);
         }
-        self.index.insert(p);
+        if bulk {
+            self.index.insert_deferred(p);
+        } else {
+            self.index.insert(p);
+        }
     }
 
     /// Point dimension.
@@ -174,7 +181,9 @@ impl CoveringSet {
             if self.joins(&self.scaled) {
                 self.raw.extend_from_slice(p);
                 let s = std::mem::take(&mut self.scaled);
-                self.push_scaled(&s);
+                // At epsilon 0 `joins` asks the duplicate map, never the index.
+                let bulk = self.exact.is_some();
+                self.push_scaled(&s, bulk);
                 self.scaled = s;
             }
         }
@@ -201,7 +210,7 @@ impl CoveringSet {
         let raw = std::mem::take(&mut self.raw);
         for p in raw.chunks_exact(self.dim.max(1)) {
             self.scaling.apply(p, &mut s);
-            self.push_scaled(&s);
+            self.push_scaled(&s, true);
         }
         self.raw = raw;
         self.index.compact();

@@ -246,6 +246,18 @@ impl NearestIndex {
         }
     }
 
+    /// Appends a finite point like [`NearestIndex::insert`] without building trees as
+    /// the tail grows: for bulk loads followed by [`NearestIndex::compact`] (which then
+    /// builds one tree instead of the logarithmic method's merges). Queries in between
+    /// stay exact; they scan the tail.
+    pub fn insert_deferred(&mut self, p: &[f32]) {
+        debug_assert_eq!(p.len(), self.dim);
+        for (c, &v) in self.cols.iter_mut().zip(p) {
+            c.push(v);
+        }
+        self.len += 1;
+    }
+
     /// Merges everything into one tree (no-op for the scan). Queries after this touch a
     /// single tree.
     pub fn compact(&mut self) {
