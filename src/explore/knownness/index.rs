@@ -801,6 +801,33 @@ mod tests {
     }
 
     #[test]
+    fn deferred_inserts_give_the_same_answers_before_and_after_compaction() {
+        let mut r = crate::rng::stream(11, "deferred");
+        let dim = 5;
+        let pts: Vec<f32> = (0..3000 * dim).map(|_| r.gen_range(-1.0f32..1.0)).collect();
+        let mut eager = NearestIndex::new(dim, IndexKind::KdTree);
+        let mut bulk = NearestIndex::new(dim, IndexKind::KdTree);
+        for p in pts.chunks_exact(dim) {
+            eager.insert(p);
+            bulk.insert_deferred(p);
+        }
+        assert_eq!(bulk.layout(), (0, 3000), "no tree before the compaction");
+        let q: Vec<f32> = (0..200 * dim).map(|_| r.gen_range(-1.2f32..1.2)).collect();
+        let (mut a, mut b) = (vec![0f32; 200], vec![0f32; 200]);
+        eager.nearest_sq_batch(&q, &mut a);
+        bulk.nearest_sq_batch(&q, &mut b);
+        assert_eq!(a, b, "the tail scan answers like the trees");
+        bulk.compact();
+        assert_eq!(bulk.layout(), (1, 0));
+        bulk.nearest_sq_batch(&q, &mut b);
+        assert_eq!(a, b);
+        for (qq, &d2) in q.chunks_exact(dim).zip(&a) {
+            let want = reference(&pts, dim, qq);
+            assert!((f64::from(d2) - want).abs() <= 1e-5 * want + 1e-12, "{d2} vs {want}");
+        }
+    }
+
+    #[test]
     fn many_identical_points_do_not_break_the_tree() {
         let mut idx = NearestIndex::new(4, IndexKind::KdTree);
         for _ in 0..5000 {
