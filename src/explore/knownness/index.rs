@@ -823,7 +823,10 @@ mod tests {
         assert_eq!(a, b);
         for (qq, &d2) in q.chunks_exact(dim).zip(&a) {
             let want = reference(&pts, dim, qq);
-            assert!((f64::from(d2) - want).abs() <= 1e-5 * want + 1e-12, "{d2} vs {want}");
+            assert!(
+                (f64::from(d2) - want).abs() <= 1e-5 * want + 1e-12,
+                "{d2} vs {want}"
+            );
         }
     }
 
