@@ -95,8 +95,8 @@ unsafe fn gemm_block(
 /// [`Op::T`]); `op(B)` is `k x n` (stored `k x n` or `n x k`).
 ///
 /// Large products are cut in two halves of `C` by [`split_of`] (the shape only) and
-/// the halves run on two threads when the run has them. gemm never splits the depth,
-/// so each element of `C` sums the same terms in the same order either way.
+/// the halves run on two threads when the run has them. The cut does not depend on
+/// the thread count, so every count makes the same gemm calls and gets the same bits.
 ///
 /// Panics if a slice is too short or a dimension is zero.
 #[allow(clippy::too_many_arguments)]
@@ -124,7 +124,7 @@ pub fn matmul(
         Op::T => (1isize, k as isize),
     };
     let cp = Shared(c.as_mut_ptr());
-    // gemm only reads A and B; it takes mutable-looking raw pointers for uniformity.
+    // Kept as `*mut` in the Send wrapper; gemm only reads A and B.
     let ap = Shared(a.as_ptr().cast_mut());
     let bp = Shared(b.as_ptr().cast_mut());
     let c_rs = n as isize;

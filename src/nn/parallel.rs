@@ -48,7 +48,9 @@ pub fn available_cores() -> usize {
 
 /// Runs `a` and `b`, side by side when more than one thread is in use, else one
 /// after the other; returns both results. Callers give each its own buffers, so the
-/// bits do not depend on which.
+/// bits do not depend on which. Both run with the caller's thread count (rayon runs
+/// them on its workers, whose own count would otherwise be 1), so the products and
+/// knownness batches inside them still split, the idle worker taking the second half.
 pub fn both<A, B, RA, RB>(a: A, b: B) -> (RA, RB)
 where
     A: FnOnce() -> RA + Send,
@@ -56,12 +58,21 @@ where
     RA: Send,
     RB: Send,
 {
-    if threads() > 1 {
-        rayon::join(a, b)
+    let n = threads();
+    if n > 1 {
+        rayon::join(|| with_threads(n, a), || with_threads(n, b))
     } else {
         let ra = a();
         (ra, b())
     }
+}
+
+/// Runs `f` with this thread's count set to `n`, then puts the old count back.
+fn with_threads<R>(n: usize, f: impl FnOnce() -> R) -> R {
+    let old = THREADS.with(|t| t.replace(n));
+    let r = f();
+    THREADS.with(|t| t.set(old));
+    r
 }
 
 /// Chunk length for an elementwise pass over `len` values: the whole slice on one
@@ -72,5 +83,20 @@ pub fn chunk_len(len: usize) -> usize {
         len.max(1)
     } else {
         len.div_ceil(t).next_multiple_of(64)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn both_runs_its_halves_with_the_callers_thread_count() {
+        set_threads(2);
+        assert_eq!(both(threads, threads), (2, 2));
+        // Nested: a half's own halves see it too.
+        assert_eq!(both(|| both(threads, threads), threads), ((2, 2), 2));
+        set_threads(1);
+        assert_eq!(both(threads, threads), (1, 1));
     }
 }

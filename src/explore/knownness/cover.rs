@@ -92,8 +92,9 @@ impl CoveringSet {
 
     /// Adds the scaled point `p` to the index (and the duplicate map).
     /// Adds a scaled point to the index (and the duplicate map). With `bulk` (every
-    /// point of a reindex, or of an episode at epsilon 0, where no search runs before
-    /// the episode's compaction) the index builds its tree once, at the compaction.
+    /// point of a reindex, or of an episode at epsilon 0, where searches before the
+    /// episode's compaction are rare: only hash collisions, which scan the deferred
+    /// tail exactly) the index builds its tree once, at the compaction.
     fn push_scaled(&mut self, p: &[f32], bulk: bool) {
         if let Some(map) = &mut self.exact {
             map.entry(key(p)).or_insert(self.index.len() as u32);
@@ -181,7 +182,8 @@ impl CoveringSet {
             if self.joins(&self.scaled) {
                 self.raw.extend_from_slice(p);
                 let s = std::mem::take(&mut self.scaled);
-                // At epsilon 0 `joins` asks the duplicate map, never the index.
+                // At epsilon 0 `joins` asks the duplicate map (the index only on a hash
+                // collision, exact on the deferred tail too).
                 let bulk = self.exact.is_some();
                 self.push_scaled(&s, bulk);
                 self.scaled = s;
