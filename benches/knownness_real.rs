@@ -357,6 +357,19 @@ fn main() {
             report("   one update's batch, scan", &ts);
             let same = |x: &[f32]| x.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
             assert!(same(&a) && same(&g), "tree and scan differ");
+            // The faster search again on two threads (the batch cut in two parts).
+            doie::nn::parallel::set_threads(2);
+            let mut two = vec![0f32; nq];
+            let t2 = if tg.median < tt.median {
+                time(1, 7, || {
+                    tree.nearest_sq_groups(&c.queries, c.candidates, shared, &mut two)
+                })
+            } else {
+                time(1, 7, || tree.nearest_sq_batch(&c.queries, &mut two))
+            };
+            doie::nn::parallel::set_threads(1);
+            assert!(same(&two), "two threads differ from the scan");
+            report("   the faster tree search on two threads", &t2);
             let up = update_time(c.dim - c.act, c.act, c.candidates);
             report("   one plain RBFDQN update at these shapes", &up);
             let fastest = tt.median.min(tg.median);
