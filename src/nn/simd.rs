@@ -3,25 +3,72 @@
 //!
 //! [`vectorized`] runs a closure inside a function compiled with AVX2 enabled when the
 //! CPU has it, so the closure's loops are auto-vectorised 8 lanes wide; otherwise it
-//! runs the closure as is. No fused multiply-add is enabled, so both paths give
+//! runs the closure as is. [`at`] does the same for a chosen [`Level`] (AVX-512 for
+//! the k-d tree's leaf kernels). No fused multiply-add is enabled, so every path gives
 //! bit-identical results.
 
 /// Runs `f`, compiled for AVX2 when the CPU supports it.
 #[inline(always)]
 pub fn vectorized<R, F: FnOnce() -> R>(f: F) -> R {
+    at(Level::Avx2, f)
+}
+
+/// A level of vector instructions for [`at`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Level {
+    /// AVX-512F (16 `f32` lanes).
+    Avx512,
+    /// AVX2 (8 lanes).
+    Avx2,
+    /// The build's baseline instructions.
+    Plain,
+}
+
+impl Level {
+    /// The widest level this CPU supports.
+    pub fn detect() -> Level {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Level::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Level::Avx2;
+            }
+        }
+        Level::Plain
+    }
+}
+
+/// Runs `f` compiled for `level` when the CPU supports it, else as is (write `f` as an
+/// `#[inline(always)]` closure over `#[inline(always)]` code so it is compiled inside).
+/// No fused multiply-add is enabled at any level, so every level gives the same bits.
+#[inline(always)]
+pub fn at<R, F: FnOnce() -> R>(level: Level, f: F) -> R {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if level == Level::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked just above).
+            return unsafe { run_avx512(f) };
+        }
+        if level == Level::Avx2 && std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU supports AVX2 (checked just above).
             return unsafe { run_avx2(f) };
         }
     }
+    let _ = level;
     f()
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn run_avx2<R, F: FnOnce() -> R>(f: F) -> R {
+    f()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn run_avx512<R, F: FnOnce() -> R>(f: F) -> R {
     f()
 }
 

@@ -14,6 +14,8 @@
 //! Distances are summed over dimensions in order, without fused multiply-add, exactly
 //! like the brute-force scan, so the tree returns the same `f32` distances as the scan.
 
+use crate::nn::simd::{self, Level};
+
 /// Maximum points per leaf, and the width of a leaf's block.
 pub const LEAF: usize = 16;
 
@@ -74,31 +76,9 @@ pub struct WideTree {
     /// Row (relative to the range's start) of each slot; `u32::MAX` for unused ones.
     ids: Vec<u32>,
     nodes: Vec<Node>,
-    simd: Simd,
-}
-
-/// The vector instructions a leaf's kernels use (chosen once per tree; every choice
-/// computes the same sums in the same order, so the same bits).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Simd {
-    Avx512,
-    Avx2,
-    Plain,
-}
-
-impl Simd {
-    fn detect() -> Simd {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                return Simd::Avx512;
-            }
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Simd::Avx2;
-            }
-        }
-        Simd::Plain
-    }
+    /// The vector instructions of the leaf kernels above [`INLINE_MAX_DIM`]
+    /// dimensions (the widest the CPU has; every level gives the same bits).
+    simd: Level,
 }
 
 impl WideTree {
@@ -155,7 +135,7 @@ impl WideTree {
             pts,
             ids,
             nodes,
-            simd: Simd::detect(),
+            simd: Level::detect(),
         }
     }
 
@@ -299,15 +279,13 @@ impl WideTree {
         if nd.dim == NO_DIM {
             let (blk, ids) = self.block(nd);
             if d <= INLINE_MAX_DIM {
-                return leaf_group(blk, ids, d, o, qs, best, active);
-            }
-            match self.simd {
-                // SAFETY: `simd` was detected on this machine when the tree was built.
-                #[cfg(target_arch = "x86_64")]
-                Simd::Avx512 => unsafe { leaf_group_avx512(blk, ids, d, o, qs, best, active) },
-                #[cfg(target_arch = "x86_64")]
-                Simd::Avx2 => unsafe { leaf_group_avx2(blk, ids, d, o, qs, best, active) },
-                _ => leaf_group(blk, ids, d, o, qs, best, active),
+                leaf_group(blk, ids, d, o, qs, best, active);
+            } else {
+                simd::at(
+                    self.simd,
+                    #[inline(always)]
+                    || leaf_group(blk, ids, d, o, qs, best, active),
+                );
             }
             return;
         }
@@ -384,15 +362,13 @@ impl WideTree {
     fn scan_leaf(&self, nd: Node, q: &[f32], best: &mut (f32, usize)) {
         let (blk, ids) = self.block(nd);
         if self.dim <= INLINE_MAX_DIM {
-            return leaf_one(blk, ids, q, best);
-        }
-        match self.simd {
-            // SAFETY: `simd` was detected on this machine when the tree was built.
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx512 => unsafe { leaf_one_avx512(blk, ids, q, best) },
-            #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => unsafe { leaf_one_avx2(blk, ids, q, best) },
-            _ => leaf_one(blk, ids, q, best),
+            leaf_one(blk, ids, q, best);
+        } else {
+            simd::at(
+                self.simd,
+                #[inline(always)]
+                || leaf_one(blk, ids, q, best),
+            );
         }
     }
 }
@@ -480,46 +456,6 @@ fn leaf_group(
         add_terms(blk, &qs[c * d..(c + 1) * d], o, d, &mut acc);
         improve(&acc, ids, &mut best[c]);
     }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn leaf_one_avx512(blk: &[f32], ids: &[u32], q: &[f32], best: &mut (f32, usize)) {
-    leaf_one(blk, ids, q, best)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn leaf_one_avx2(blk: &[f32], ids: &[u32], q: &[f32], best: &mut (f32, usize)) {
-    leaf_one(blk, ids, q, best)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn leaf_group_avx512(
-    blk: &[f32],
-    ids: &[u32],
-    d: usize,
-    o: usize,
-    qs: &[f32],
-    best: &mut [(f32, usize)],
-    active: u64,
-) {
-    leaf_group(blk, ids, d, o, qs, best, active)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn leaf_group_avx2(
-    blk: &[f32],
-    ids: &[u32],
-    d: usize,
-    o: usize,
-    qs: &[f32],
-    best: &mut [(f32, usize)],
-    active: u64,
-) {
-    leaf_group(blk, ids, d, o, qs, best, active)
 }
 
 /// Buffers of a build, as long as all its points.
@@ -697,14 +633,8 @@ mod tests {
             }
         }
         let mut results = Vec::new();
-        for simd in [Simd::detect(), Simd::Avx2, Simd::Plain] {
-            if simd == Simd::Avx2 && !cfg!(target_arch = "x86_64") {
-                continue;
-            }
-            #[cfg(target_arch = "x86_64")]
-            if simd == Simd::Avx2 && !std::arch::is_x86_feature_detected!("avx2") {
-                continue;
-            }
+        // Levels the CPU lacks run as plain code (`simd::at`), so every one is valid.
+        for simd in [Level::Avx512, Level::Avx2, Level::Plain] {
             t.simd = simd;
             let mut g = vec![(f32::INFINITY, usize::MAX); k];
             t.nearest_group(o, &qs, &mut g);
