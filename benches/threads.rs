@@ -25,49 +25,37 @@ fn batch(obs: usize, act: usize) -> Batch {
     b
 }
 
-fn main() {
-    println!("{}", machine_line());
-    let cases: Vec<(&str, usize, usize, usize)> =
-        vec![("pointmaze", 2, 2, 30), ("hopper", 15, 4, 20)];
-    for (name, obs, act, centroids) in cases {
-        let b = batch(obs, act);
-        let mut cfg = RbfdqnConfig::release(obs, act, vec![0.95; act], 7);
-        cfg.centroids = centroids;
-        let mut one = 0.0;
-        for threads in [1, 2] {
-            set_threads(threads);
-            let mut agent = Rbfdqn::new(cfg.clone());
-            let t = time(5, 40, || {
-                agent.update(&b, &mut NoExplorer);
-            });
-            report(
-                &format!("RBFDQN update, {name} shapes, {threads} thread(s)"),
-                &t,
-            );
-            if threads == 1 {
-                one = t.median;
-            } else {
-                println!("{:<60} 2 threads / 1 thread: {:.3}", "", t.median / one);
-            }
-        }
-    }
-    let b = batch(2, 2);
-    let tcfg = Td3Config::release(2, 2, vec![0.95, 0.95], 7);
+/// Times updates of a fresh agent from `make` on 1 and 2 threads and prints the ratio.
+fn one_vs_two(name: &str, b: &Batch, make: impl Fn() -> Box<dyn Agent>) {
     let mut one = 0.0;
     for threads in [1, 2] {
         set_threads(threads);
-        let mut agent = Td3::try_new(tcfg.clone()).expect("valid");
+        let mut agent = make();
         let t = time(5, 40, || {
-            agent.update(&b, &mut NoExplorer);
+            agent.update(b, &mut NoExplorer);
         });
-        report(
-            &format!("TD3 update, pointmaze shapes, {threads} thread(s)"),
-            &t,
-        );
+        report(&format!("{name}, {threads} thread(s)"), &t);
         if threads == 1 {
             one = t.median;
         } else {
             println!("{:<60} 2 threads / 1 thread: {:.3}", "", t.median / one);
         }
     }
+}
+
+fn main() {
+    println!("{}", machine_line());
+    for (name, obs, act, centroids) in [("pointmaze", 2, 2, 30), ("hopper", 15, 4, 20)] {
+        let mut cfg = RbfdqnConfig::release(obs, act, vec![0.95; act], 7);
+        cfg.centroids = centroids;
+        one_vs_two(
+            &format!("RBFDQN update, {name} shapes"),
+            &batch(obs, act),
+            || Box::new(Rbfdqn::new(cfg.clone())),
+        );
+    }
+    let tcfg = Td3Config::release(2, 2, vec![0.95, 0.95], 7);
+    one_vs_two("TD3 update, pointmaze shapes", &batch(2, 2), || {
+        Box::new(Td3::try_new(tcfg.clone()).expect("valid"))
+    });
 }
