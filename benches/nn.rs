@@ -2,7 +2,8 @@
 //! online forward, backward, RMSprop, Polyak) at batch 256 and H 512, and the
 //! latency of one greedy action, single-threaded. Run with `cargo bench --bench nn`;
 //! `NN_BENCH_DETAIL=1` adds the single products and optimiser passes an update is made
-//! of, `NN_BENCH_UPDATES_ONLY=1` skips the action latencies (for profiling updates).
+//! of, `NN_BENCH_UPDATES_ONLY=1` skips the action latencies, `NN_BENCH_PROFILE_SECS=T`
+//! only runs updates for T seconds per shape (for a profiler).
 //!
 //! Besides wall-clock medians (`bench_util`), on-CPU medians (thread CPU time) are
 //! printed: they are less disturbed by other processes sharing the cores.
@@ -149,6 +150,122 @@ fn products_time(s: usize, a: usize, k: usize) -> f64 {
         .sum()
 }
 
+/// Median wall time of all of an update's products called one after another, each
+/// call on buffers of its own (as in the update, where each layer has its weights,
+/// activations and gradients), so operands come from wherever the previous calls
+/// left the caches rather than staying hot as in [`products_time`].
+fn products_sequence_time(s: usize, a: usize, k: usize) -> f64 {
+    use doie::nn::matmul::{matmul, Op};
+    let op = |t: bool| if t { Op::T } else { Op::N };
+    let mut calls = Vec::new();
+    for (m, n, kk, ta, tb, times) in update_products(s, a, k) {
+        for _ in 0..times {
+            calls.push((
+                m,
+                n,
+                kk,
+                op(ta),
+                op(tb),
+                vec![0.5f32; m * kk],
+                vec![0.25f32; kk * n],
+                vec![0.0f32; m * n],
+            ));
+        }
+    }
+    time(3, 30, || {
+        for (m, n, kk, ta, tb, x, w, c) in calls.iter_mut() {
+            matmul(*m, *n, *kk, c, false, x, *ta, w, *tb);
+        }
+        std::hint::black_box(&calls);
+    })
+    .median
+}
+
+/// The parts of one update outside its matrix products, each timed alone on the
+/// update's shapes : the fused RMSprop + Polyak pass
+/// over both networks' parameters, and next to it a pass with the same memory traffic
+/// and no arithmetic (its floor); the target pass's Q at every centroid; the RBF head's
+/// training forward and backward; the dropout mask. Wall-clock medians of 100 calls
+/// each (the on-CPU clock is too coarse for them). Returns their sum.
+fn overhead_parts(s: usize, a: usize, k: usize) -> f64 {
+    use doie::nn::rbf::{self, RbfShape};
+    use doie::nn::{mlp::Dropout, Activation, Mlp};
+    let (n, h) = (256usize, 512usize);
+    let value = Mlp::new(&[s, h, h, h, k], Activation::Relu, Activation::Identity);
+    let loc = Mlp::new(&[s, h, k * a], Activation::Relu, Activation::Tanh);
+    let np = value.n_params() + loc.n_params();
+    let mut rng = doie::rng::stream(2, "bench-overhead");
+    let mut uniform =
+        |len: usize| -> Vec<f32> { (0..len).map(|_| rng.gen_range(-1.0f32..1.0)).collect() };
+    let (mut p, g, mut t) = (uniform(np), uniform(np), uniform(np));
+    let mut opt = doie::nn::RmsProp::new(np, 1e-4);
+    let mut sq = vec![0.0f32; np];
+    let mut parts = Vec::new();
+    let mut part = |name: &str, f: &mut dyn FnMut()| {
+        parts.push((name.to_string(), time(5, 100, f).median));
+    };
+    part("RMSprop + Polyak (fused)", &mut || {
+        opt.step_and_polyak(&mut p, &g, &mut t, 0.005);
+    });
+    let floor = time(5, 100, || {
+        // Same traffic as the fused pass: read p, g, v, t; write p, v, t.
+        for (((pp, &gg), vv), tt) in p.iter_mut().zip(&g).zip(sq.iter_mut()).zip(t.iter_mut()) {
+            let (x, y, z) = (*pp + gg, *vv + gg, *tt + gg);
+            *pp = x;
+            *vv = y;
+            *tt = z;
+        }
+        std::hint::black_box(&p);
+    })
+    .median;
+    let sh = RbfShape {
+        n,
+        k,
+        d: a,
+        beta: 0.5,
+    };
+    let centroids = uniform(n * k * a);
+    let values = uniform(n * k);
+    let actions = uniform(n * a);
+    let mut q = vec![0.0f32; n * k];
+    let mut scratch = vec![0.0f32; rbf::centroid_scratch_len(k, a)];
+    part("Q at every centroid (target pass)", &mut || {
+        rbf::centroid_values(sh, &centroids, &values, 0.0, &mut q, &mut scratch);
+    });
+    let (mut dist, mut w, mut qsa) = (vec![0.0f32; n * k], vec![0.0f32; n * k], vec![0.0f32; n]);
+    let dq = vec![0.01f32; n];
+    let (mut dc, mut dv) = (vec![0.0f32; n * k * a], vec![0.0f32; n * k]);
+    part("RBF head forward + backward", &mut || {
+        rbf::forward(
+            sh, &centroids, &values, 0.0, &actions, &mut dist, &mut w, &mut qsa,
+        );
+        rbf::backward(
+            sh, &centroids, &values, 0.0, &actions, &dist, &w, &qsa, &dq, &mut dc, &mut dv,
+        );
+    });
+    let mut mask = vec![0.0f32; n * h];
+    let mut drng = doie::rng::stream(3, "bench-dropout");
+    part("dropout mask (256 x 512)", &mut || {
+        Dropout { p: 0.4 }.sample_mask(&mut drng, &mut mask);
+    });
+    let mut sum = 0.0;
+    for (name, med) in &parts {
+        sum += med;
+        println!(
+            "{:<60} {name:<36} {:>10}",
+            "",
+            doie::bench_util::human(*med)
+        );
+    }
+    println!(
+        "{:<60} {:<36} {:>10}  ({np} parameters; the fused pass's memory floor)",
+        "",
+        "same traffic, no arithmetic",
+        doie::bench_util::human(floor)
+    );
+    sum
+}
+
 fn main() {
     println!("{}", machine_line());
     if std::env::var_os("NN_BENCH_DETAIL").is_some() {
@@ -160,6 +277,17 @@ fn main() {
         let mut agent = Rbfdqn::new(cfg);
         let b = batch(256, s, a);
         let mut ex = NoExplorer;
+        if let Some(secs) = std::env::var("NN_BENCH_PROFILE_SECS")
+            .ok()
+            .and_then(|v| v.parse::<f64>().ok())
+        {
+            // Updates only, for a profiler to attribute the update's own time.
+            let t0 = std::time::Instant::now();
+            while t0.elapsed().as_secs_f64() < secs {
+                std::hint::black_box(agent.update(&b, &mut ex));
+            }
+            continue;
+        }
         let t = time(5, 60, || {
             std::hint::black_box(agent.update(&b, &mut ex));
         });
@@ -172,6 +300,21 @@ fn main() {
             update_products(s, a, k).iter().map(|x| x.5).sum::<usize>(),
             doie::bench_util::human(p),
             t.median / p
+        );
+        let ps = products_sequence_time(s, a, k);
+        println!(
+            "{:<60} the same products in a row on their own buffers: {}; update / those: {:.3}",
+            "",
+            doie::bench_util::human(ps),
+            t.median / ps
+        );
+        let o = overhead_parts(s, a, k);
+        println!(
+            "{:<60} {:<36} {:>10}  (update - products - parts: {})",
+            "",
+            "parts above, summed",
+            doie::bench_util::human(o),
+            doie::bench_util::human(t.median - p - o)
         );
         print_cpu(
             &name,

@@ -118,9 +118,9 @@ pub fn backward(
     }
 }
 
-/// Scratch length [`centroid_values`] needs for `k` centroids.
-pub fn centroid_scratch_len(k: usize) -> usize {
-    k * k
+/// Scratch length [`centroid_values`] needs for `k` centroids of dimension `d`.
+pub fn centroid_scratch_len(k: usize, d: usize) -> usize {
+    k * k + k * k.saturating_sub(1) / 2 + 2 * k + d * k
 }
 
 /// `Q(s_j, c_ji)` for every state and centroid: the RBF interpolation over all `k`
@@ -130,6 +130,12 @@ pub fn centroid_scratch_len(k: usize) -> usize {
 /// The norm is the plain Euclidean one. The kernel matrix `exp(-beta * ||c_i - c_l||)`
 /// is symmetric and every row's smallest distance is the self-distance 0, so only the
 /// upper triangle is computed and no softmax shift is needed.
+///
+/// Laid out for vectors: per state the centroids are copied dimension-major, the
+/// triangle's distances are summed one coordinate at a time across a row, the kernel
+/// runs over the whole triangle at once, and the weighted sums of all `k` centroids
+/// advance together (lane `i` adds the terms `l = 0, 1, ..` in the order a row-by-row
+/// sum would), so every value has the bits of the plain row-by-row computation.
 pub fn centroid_values(
     sh: RbfShape,
     centroids: &[f32],
@@ -139,43 +145,64 @@ pub fn centroid_values(
     scratch: &mut [f32],
 ) {
     let RbfShape { n, k, d, beta } = sh;
-    let e = &mut scratch[..k * k];
+    if k == 0 {
+        return;
+    }
+    let (e, rest) = scratch.split_at_mut(k * k);
+    let (tri, rest) = rest.split_at_mut(k * (k - 1) / 2);
+    let (z, rest) = rest.split_at_mut(k);
+    let (sums, rest) = rest.split_at_mut(k);
+    let cols = &mut rest[..d * k];
     simd::vectorized(
         #[inline(always)]
         || {
             for j in 0..n {
                 let cs = &centroids[j * k * d..(j + 1) * k * d];
-                let vj = &values[j * k..(j + 1) * k];
-                for i in 0..k {
-                    let ci = &cs[i * d..(i + 1) * d];
-                    let row = &mut e[i * k..(i + 1) * k];
-                    row[i] = 1.0;
-                    for (l, x) in row.iter_mut().enumerate().skip(i + 1) {
-                        let cl = &cs[l * d..(l + 1) * d];
-                        let mut s = 0.0f32;
-                        for (a, b) in ci.iter().zip(cl) {
-                            let t = a - b;
-                            s += t * t;
+                for (i, c) in cs.chunks_exact(d).enumerate() {
+                    for (t, &x) in c.iter().enumerate() {
+                        cols[t * k + i] = x;
+                    }
+                }
+                // Squared distances of the pairs i < l, row i at `off`.
+                tri.fill(0.0);
+                let mut off = 0;
+                for i in 0..k - 1 {
+                    let row = &mut tri[off..off + k - 1 - i];
+                    for col in cols.chunks_exact(k) {
+                        let a = col[i];
+                        for (x, &b) in row.iter_mut().zip(&col[i + 1..]) {
+                            let u = a - b;
+                            *x += u * u;
                         }
-                        *x = s;
                     }
-                    for x in row[i + 1..].iter_mut() {
-                        *x = simd::exp(-beta * x.sqrt());
+                    off += k - 1 - i;
+                }
+                for x in tri.iter_mut() {
+                    *x = simd::exp(-beta * x.sqrt());
+                }
+                let mut off = 0;
+                for i in 0..k {
+                    e[i * k + i] = 1.0;
+                    for l in i + 1..k {
+                        let w = tri[off + l - i - 1];
+                        e[i * k + l] = w;
+                        e[l * k + i] = w;
+                    }
+                    off += k - 1 - i;
+                }
+                // Row l of the symmetric matrix holds term l of every centroid's sums.
+                z.fill(0.0);
+                sums.fill(0.0);
+                let vj = &values[j * k..(j + 1) * k];
+                for (row, &v) in e.chunks_exact(k).zip(vj) {
+                    let vb = v + bias;
+                    for ((zz, ss), &w) in z.iter_mut().zip(sums.iter_mut()).zip(row) {
+                        *zz += w;
+                        *ss += w * vb;
                     }
                 }
-                for i in 0..k {
-                    for l in 0..i {
-                        e[i * k + l] = e[l * k + i];
-                    }
-                }
-                for i in 0..k {
-                    let row = &e[i * k..(i + 1) * k];
-                    let (mut z, mut s) = (0.0f32, 0.0f32);
-                    for (&w, &v) in row.iter().zip(vj) {
-                        z += w;
-                        s += w * (v + bias);
-                    }
-                    q[j * k + i] = s / z;
+                for ((o, &ss), &zz) in q[j * k..(j + 1) * k].iter_mut().zip(&*sums).zip(&*z) {
+                    *o = ss / zz;
                 }
             }
         },
@@ -293,6 +320,81 @@ mod tests {
         assert_close(&dv, &nv, 1e-4, 1e-6).unwrap();
     }
 
+    /// The plain row-by-row computation [`centroid_values`] must reproduce bit for bit.
+    fn centroid_values_rowwise(
+        sh: RbfShape,
+        centroids: &[f32],
+        values: &[f32],
+        bias: f32,
+        q: &mut [f32],
+        scratch: &mut [f32],
+    ) {
+        let RbfShape { n, k, d, beta } = sh;
+        let e = &mut scratch[..k * k];
+        simd::vectorized(
+            #[inline(always)]
+            || {
+                for j in 0..n {
+                    let cs = &centroids[j * k * d..(j + 1) * k * d];
+                    let vj = &values[j * k..(j + 1) * k];
+                    for i in 0..k {
+                        let ci = &cs[i * d..(i + 1) * d];
+                        let row = &mut e[i * k..(i + 1) * k];
+                        row[i] = 1.0;
+                        for (l, x) in row.iter_mut().enumerate().skip(i + 1) {
+                            let cl = &cs[l * d..(l + 1) * d];
+                            let mut s = 0.0f32;
+                            for (a, b) in ci.iter().zip(cl) {
+                                let t = a - b;
+                                s += t * t;
+                            }
+                            *x = s;
+                        }
+                        for x in row[i + 1..].iter_mut() {
+                            *x = simd::exp(-beta * x.sqrt());
+                        }
+                    }
+                    for i in 0..k {
+                        for l in 0..i {
+                            e[i * k + l] = e[l * k + i];
+                        }
+                    }
+                    for i in 0..k {
+                        let row = &e[i * k..(i + 1) * k];
+                        let (mut z, mut s) = (0.0f32, 0.0f32);
+                        for (&w, &v) in row.iter().zip(vj) {
+                            z += w;
+                            s += w * (v + bias);
+                        }
+                        q[j * k + i] = s / z;
+                    }
+                }
+            },
+        );
+    }
+
+    #[test]
+    fn centroid_values_have_the_bits_of_the_row_by_row_sums() {
+        let mut rng = crate::rng::stream(4, "rbf-bits");
+        for (k, d) in [(1, 1), (2, 1), (7, 3), (20, 4), (30, 2), (33, 6), (17, 1)] {
+            let sh = RbfShape {
+                n: 9,
+                k,
+                d,
+                beta: 0.5 + k as f32 * 0.1,
+            };
+            let c = random(&mut rng, sh.n * k * d, 1.5);
+            let v = random(&mut rng, sh.n * k, 4.0);
+            let (mut q, mut want) = (vec![0.0; sh.n * k], vec![1.0; sh.n * k]);
+            let mut scratch = vec![f32::NAN; centroid_scratch_len(k, d)];
+            centroid_values(sh, &c, &v, 0.25, &mut q, &mut scratch);
+            let mut s2 = vec![0.0; k * k];
+            centroid_values_rowwise(sh, &c, &v, 0.25, &mut want, &mut s2);
+            let bits = |x: &[f32]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&q), bits(&want), "k {k}, d {d}");
+        }
+    }
+
     #[test]
     fn centroid_values_and_argmax_match_brute_force() {
         let mut rng = crate::rng::stream(3, "rbf-test");
@@ -306,7 +408,7 @@ mod tests {
         let c = random(&mut rng, n * k * d, 1.0);
         let v = random(&mut rng, n * k, 3.0);
         let mut q = vec![0.0; n * k];
-        let mut scratch = vec![0.0; centroid_scratch_len(k)];
+        let mut scratch = vec![0.0; centroid_scratch_len(k, d)];
         centroid_values(sh, &c, &v, -0.5, &mut q, &mut scratch);
         for j in 0..n {
             let cj: Vec<f64> = c[j * k * d..(j + 1) * k * d]
@@ -345,7 +447,7 @@ mod tests {
             beta: 10.0,
         };
         let mut q = [0.0f32; 2];
-        let mut scratch = vec![0.0; centroid_scratch_len(2)];
+        let mut scratch = vec![0.0; centroid_scratch_len(2, 1)];
         centroid_values(sh, &[0.0, 0.001], &[0.0, 1.0], 0.0, &mut q, &mut scratch);
         let e = (-0.01f64).exp();
         assert!((f64::from(q[0]) - e / (1.0 + e)).abs() < 2e-6, "{q:?}");

@@ -123,7 +123,7 @@ impl Networks {
             dq: vec![0.0; cap],
             d_values: vec![0.0; cap * k],
             d_centroids: vec![0.0; cap * k * d],
-            scratch: vec![0.0; rbf::centroid_scratch_len(k)],
+            scratch: vec![0.0; rbf::centroid_scratch_len(k, d)],
         }
     }
 
@@ -181,34 +181,43 @@ impl Networks {
         w.values[..n * k].copy_from_slice(v);
     }
 
-    /// Backward of both networks after [`Networks::centroids_into`] and
-    /// [`Networks::values_into`] on the same `x`, `n` and workspace, given the RBF
-    /// head's `w.d_values` and `w.d_centroids` (the latter is scaled in place by the
-    /// action bound, the derivative of a centroid by its tanh output); overwrites `g`.
-    pub(super) fn backward(&self, p: &Params, x: &[f32], n: usize, w: &mut Work, g: &mut Params) {
+    /// Backward of the value network after [`Networks::values_into`] on the same `x`,
+    /// `n` and workspace, given the RBF head's `d_values`; overwrites `g_value`.
+    pub(super) fn backward_value(
+        &self,
+        p_value: &[f32],
+        x: &[f32],
+        n: usize,
+        w_value: &mut MlpWork,
+        d_values: &[f32],
+        g_value: &mut [f32],
+    ) {
+        let k = self.centroids;
+        self.value
+            .backward(p_value, x, n, w_value, &d_values[..n * k], g_value, None);
+    }
+
+    /// Backward of the location network after [`Networks::centroids_into`] on the same
+    /// `x`, `n` and workspace, given the RBF head's `d_centroids` (scaled here in place
+    /// by the action bound, the derivative of a centroid by its tanh output);
+    /// overwrites `g_loc`. Independent of [`Networks::backward_value`]: the two can run
+    /// side by side.
+    pub(super) fn backward_loc(
+        &self,
+        p_loc: &[f32],
+        x: &[f32],
+        n: usize,
+        w_loc: &mut MlpWork,
+        d_centroids: &mut [f32],
+        g_loc: &mut [f32],
+    ) {
         let (k, d) = (self.centroids, self.act_dim);
-        for dc in w.d_centroids[..n * k * d].chunks_exact_mut(d) {
-            for (gg, &b) in dc.iter_mut().zip(&self.action_bound) {
+        let dc = &mut d_centroids[..n * k * d];
+        for c in dc.chunks_exact_mut(d) {
+            for (gg, &b) in c.iter_mut().zip(&self.action_bound) {
                 *gg *= b;
             }
         }
-        self.value.backward(
-            &p.value,
-            x,
-            n,
-            &mut w.value,
-            &w.d_values[..n * k],
-            &mut g.value,
-            None,
-        );
-        self.loc.backward(
-            &p.loc,
-            x,
-            n,
-            &mut w.loc,
-            &w.d_centroids[..n * k * d],
-            &mut g.loc,
-            None,
-        );
+        self.loc.backward(p_loc, x, n, w_loc, dc, g_loc, None);
     }
 }

@@ -118,20 +118,25 @@ impl Rbfdqn {
             &mut w.d_centroids,
             &mut w.d_values,
         );
-        self.nets
-            .backward(&self.online, states, n, w, &mut self.grad);
-        // RMSprop per parameter group, then Polyak averaging of the targets (fused).
-        self.value_opt.step_and_polyak(
-            &mut self.online.value,
-            &self.grad.value,
-            &mut self.target.value,
-            cfg.tau,
-        );
-        self.loc_opt.step_and_polyak(
-            &mut self.online.loc,
-            &self.grad.loc,
-            &mut self.target.loc,
-            cfg.tau,
+        // Backward and RMSprop with Polyak averaging (fused), per network: the two
+        // networks share nothing here, so on two threads they run side by side.
+        let nets = &self.nets;
+        let tau = cfg.tau;
+        let (value_opt, loc_opt) = (&mut self.value_opt, &mut self.loc_opt);
+        let (online, target, grad) = (&mut self.online, &mut self.target, &mut self.grad);
+        let (wv, wl, dv, dc) = (&mut w.value, &mut w.loc, &w.d_values, &mut w.d_centroids);
+        let (gv, gl) = (&mut grad.value, &mut grad.loc);
+        let (pv, pl) = (&mut online.value, &mut online.loc);
+        let (tv, tl) = (&mut target.value, &mut target.loc);
+        crate::nn::parallel::both(
+            || {
+                nets.backward_value(pv, states, n, wv, dv, gv);
+                value_opt.step_and_polyak(pv, gv, tv, tau);
+            },
+            || {
+                nets.backward_loc(pl, states, n, wl, dc, gl);
+                loc_opt.step_and_polyak(pl, gl, tl, tau);
+            },
         );
         self.updates += 1;
         // 5. Explorer training.
