@@ -38,6 +38,10 @@ pub(super) struct Networks {
     temperature: f32,
 }
 
+/// Batches of at least this many states run the two networks side by side when more
+/// than one thread is in use (smaller ones, such as acting, stay on one thread).
+pub(super) const PARALLEL_MIN_ROWS: usize = 32;
+
 /// Buffers for one batch capacity.
 #[derive(Debug, Clone)]
 pub(super) struct Work {
@@ -140,8 +144,7 @@ impl Networks {
     /// Centroids, values (+ bias) and Q at every centroid of `n` states with the given
     /// parameters, without dropout, into `w.centroids`, `w.values`, `w.q`.
     pub(super) fn centroid_q(&self, p: &Params, x: &[f32], n: usize, bias: f32, w: &mut Work) {
-        self.centroids_into(p, x, n, w, None);
-        self.values_into(p, x, n, w);
+        self.forward_into(p, x, n, w, None);
         rbf::centroid_values(
             self.shape(n),
             &w.centroids,
@@ -152,9 +155,10 @@ impl Networks {
         );
     }
 
-    /// Location forward (dropout only with `rng`) and bound scaling into
-    /// `w.centroids` (`n * N * A`).
-    pub(super) fn centroids_into(
+    /// Both networks' forwards ([`Networks::centroids_into`], dropout only with `rng`,
+    /// and [`Networks::values_into`]): independent, so side by side on two threads
+    /// for a batch of at least [`PARALLEL_MIN_ROWS`] states.
+    pub(super) fn forward_into(
         &self,
         p: &Params,
         x: &[f32],
@@ -162,9 +166,37 @@ impl Networks {
         w: &mut Work,
         rng: Option<&mut Rng>,
     ) {
+        let Work {
+            loc,
+            centroids,
+            value,
+            values,
+            ..
+        } = w;
+        let loc_pass = move || self.centroids_into(&p.loc, x, n, loc, centroids, rng);
+        let mut value_pass = move || self.values_into(&p.value, x, n, value, values);
+        if n >= PARALLEL_MIN_ROWS {
+            crate::nn::parallel::both(loc_pass, value_pass);
+        } else {
+            loc_pass();
+            value_pass();
+        }
+    }
+
+    /// Location forward (dropout only with `rng`) and bound scaling into
+    /// `centroids` (`n * N * A`).
+    fn centroids_into(
+        &self,
+        p_loc: &[f32],
+        x: &[f32],
+        n: usize,
+        w_loc: &mut MlpWork,
+        centroids: &mut [f32],
+        rng: Option<&mut Rng>,
+    ) {
         let d = self.act_dim;
-        let t = self.loc.forward(&p.loc, x, n, &mut w.loc, rng);
-        for (o, ti) in w.centroids[..t.len()]
+        let t = self.loc.forward(p_loc, x, n, w_loc, rng);
+        for (o, ti) in centroids[..t.len()]
             .chunks_exact_mut(d)
             .zip(t.chunks_exact(d))
         {
@@ -174,11 +206,18 @@ impl Networks {
         }
     }
 
-    /// Value forward into `w.values` (`n * N`).
-    pub(super) fn values_into(&self, p: &Params, x: &[f32], n: usize, w: &mut Work) {
+    /// Value forward into `values` (`n * N`).
+    fn values_into(
+        &self,
+        p_value: &[f32],
+        x: &[f32],
+        n: usize,
+        w_value: &mut MlpWork,
+        values: &mut [f32],
+    ) {
         let k = self.centroids;
-        let v = self.value.forward(&p.value, x, n, &mut w.value, None);
-        w.values[..n * k].copy_from_slice(v);
+        let v = self.value.forward(p_value, x, n, w_value, None);
+        values[..n * k].copy_from_slice(v);
     }
 
     /// Backward of the value network after [`Networks::values_into`] on the same `x`,

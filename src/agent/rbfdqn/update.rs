@@ -85,8 +85,7 @@ impl Rbfdqn {
         let states = &batch.states[..n * s];
         let actions = &batch.actions[..n * d];
         let online_forward = |w: &mut super::Work, rng: &mut crate::rng::Rng| {
-            nets.centroids_into(online, states, n, w, Some(rng));
-            nets.values_into(online, states, n, w);
+            nets.forward_into(online, states, n, w, Some(rng));
             rbf::forward(
                 nets.shape(n),
                 &w.centroids,
