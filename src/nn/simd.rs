@@ -85,7 +85,8 @@ pub fn exp(x: f32) -> f32 {
     // Adding and subtracting 1.5 * 2^23 rounds to the nearest integer.
     const ROUND: f32 = 12_582_912.0;
     let x = x.clamp(-87.0, 88.0);
-    let n = (x * LOG2E + ROUND) - ROUND;
+    let shifted = x * LOG2E + ROUND;
+    let n = shifted - ROUND;
     let r = (x - n * LN2_HI) - n * LN2_LO;
     let mut p = 1.0 / 720.0;
     p = p * r + 1.0 / 120.0;
@@ -94,7 +95,12 @@ pub fn exp(x: f32) -> f32 {
     p = p * r + 0.5;
     p = p * r + 1.0;
     p = p * r + 1.0;
-    let scale = f32::from_bits(((n as i32 + 127) as u32) << 23);
+    // `shifted` is `ROUND + n` in a binade of unit spacing, so its bits minus ROUND's
+    // are the integer `n` (|n| <= 127): integer arithmetic only, no float-to-int
+    // conversion (whose saturation checks do not vectorise well). A NaN input stays NaN
+    // through `p`.
+    let n_int = shifted.to_bits().wrapping_sub(ROUND.to_bits());
+    let scale = f32::from_bits(n_int.wrapping_add(127) << 23);
     p * scale
 }
 
@@ -107,6 +113,41 @@ pub fn tanh(x: f32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The exponent built from the rounding constant's bits equals the one converted
+    /// from the rounded float (the plain formula), bit for bit.
+    #[test]
+    fn exp_matches_the_float_to_int_exponent_formula() {
+        fn plain(x: f32) -> f32 {
+            let x = x.clamp(-87.0, 88.0);
+            let n = (x * std::f32::consts::LOG2_E + 12_582_912.0) - 12_582_912.0;
+            let r = (x - n * 0.693_145_75) - n * 1.428_606_8e-6;
+            let mut p = 1.0 / 720.0;
+            for c in [1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5, 1.0, 1.0] {
+                p = p * r + c;
+            }
+            p * f32::from_bits(((n as i32 + 127) as u32) << 23)
+        }
+        let mut x = -100.0f32;
+        while x < 100.0 {
+            assert_eq!(exp(x).to_bits(), plain(x).to_bits(), "exp({x})");
+            x += 0.001_37;
+        }
+        for x in [
+            -87.0,
+            88.0,
+            -86.999,
+            87.999,
+            -0.0,
+            f32::MIN,
+            f32::MAX,
+            1e-30,
+        ] {
+            assert_eq!(exp(x).to_bits(), plain(x).to_bits(), "exp({x})");
+        }
+        assert!(exp(f32::NAN).is_nan());
+        assert!(tanh(f32::NAN).is_nan());
+    }
 
     #[test]
     fn exp_and_tanh_are_accurate() {
