@@ -151,9 +151,10 @@ fn products_time(s: usize, a: usize, k: usize) -> f64 {
 }
 
 /// Median wall time of all of an update's products called one after another, each
-/// call on buffers of its own (as in the update, where each layer has its weights,
-/// activations and gradients), so operands come from wherever the previous calls
-/// left the caches rather than staying hot as in [`products_time`].
+/// call on buffers of its own, so operands come from wherever the previous calls left
+/// the caches rather than staying hot as in [`products_time`]. Colder than the update
+/// itself, whose backward re-reads the forward's activations and weights: an upper
+/// bound on the products' time inside the update, as `products_time` is a lower one.
 fn products_sequence_time(s: usize, a: usize, k: usize) -> f64 {
     use doie::nn::matmul::{matmul, Op};
     let op = |t: bool| if t { Op::T } else { Op::N };
@@ -182,9 +183,9 @@ fn products_sequence_time(s: usize, a: usize, k: usize) -> f64 {
 }
 
 /// The parts of one update outside its matrix products, each timed alone on the
-/// update's shapes : the fused RMSprop + Polyak pass
+/// update's shapes: the fused RMSprop + Polyak pass
 /// over both networks' parameters, and next to it a pass with the same memory traffic
-/// and no arithmetic (its floor); the target pass's Q at every centroid; the RBF head's
+/// and no square root or division (its floor); the target pass's Q at every centroid; the RBF head's
 /// training forward and backward; the dropout mask. Wall-clock medians of 100 calls
 /// each (the on-CPU clock is too coarse for them). Returns their sum.
 fn overhead_parts(s: usize, a: usize, k: usize) -> f64 {
@@ -208,14 +209,22 @@ fn overhead_parts(s: usize, a: usize, k: usize) -> f64 {
         opt.step_and_polyak(&mut p, &g, &mut t, 0.005);
     });
     let floor = time(5, 100, || {
-        // Same traffic as the fused pass: read p, g, v, t; write p, v, t.
-        for (((pp, &gg), vv), tt) in p.iter_mut().zip(&g).zip(sq.iter_mut()).zip(t.iter_mut()) {
-            let (x, y, z) = (*pp + gg, *vv + gg, *tt + gg);
-            *pp = x;
-            *vv = y;
-            *tt = z;
-        }
-        std::hint::black_box(&p);
+        // Same traffic as the fused pass (read p, g, v, t; write p, v, t), same
+        // instruction set, three additions instead of its square root and division.
+        doie::nn::simd::vectorized(
+            #[inline(always)]
+            || {
+                for (((pp, &gg), vv), tt) in
+                    p.iter_mut().zip(&g).zip(sq.iter_mut()).zip(t.iter_mut())
+                {
+                    let (x, y, z) = (*pp + gg, *vv + gg, *tt + gg);
+                    *pp = x;
+                    *vv = y;
+                    *tt = z;
+                }
+            },
+        );
+        std::hint::black_box((&p, &sq, &t));
     })
     .median;
     let sh = RbfShape {
@@ -260,7 +269,7 @@ fn overhead_parts(s: usize, a: usize, k: usize) -> f64 {
     println!(
         "{:<60} {:<36} {:>10}  ({np} parameters; the fused pass's memory floor)",
         "",
-        "same traffic, no arithmetic",
+        "same traffic, no square root or division",
         doie::bench_util::human(floor)
     );
     sum
@@ -310,11 +319,11 @@ fn main() {
         );
         let o = overhead_parts(s, a, k);
         println!(
-            "{:<60} {:<36} {:>10}  (update - products - parts: {})",
+            "{:<60} {:<36} {:>10}  (update - products - parts: {:.3} ms)",
             "",
             "parts above, summed",
             doie::bench_util::human(o),
-            doie::bench_util::human(t.median - p - o)
+            (t.median - p - o) * 1e3
         );
         print_cpu(
             &name,

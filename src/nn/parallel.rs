@@ -1,11 +1,14 @@
 //! Threads for one run's updates: [`set_threads`] picks how many; the large matrix
-//! products ([`super::matmul`]) run their two halves side by side, and the elementwise
-//! passes (optimisers, Polyak averaging) split their parameters.
+//! products ([`super::matmul`]) run their two halves side by side, the elementwise
+//! passes (optimisers, Polyak averaging) split their parameters, and [`both`] runs two
+//! independent passes side by side (RBFDQN's target pass and online forward, its two
+//! networks; TD3's twin critics).
 //!
 //! Results are bit-identical for every thread count: no sum changes its order. A
 //! product is cut into halves by its shape alone, whatever the thread count, so the
-//! same gemm calls run either way; an elementwise pass computes each element by itself.
-//! `tests` in the training loop compare whole runs at 1 and 2 threads.
+//! same gemm calls run either way; an elementwise pass computes each element by itself;
+//! the two halves of [`both`] write disjoint buffers. `tests` in the training loop
+//! compare whole runs at 1 and 2 threads.
 
 use std::cell::Cell;
 

@@ -148,6 +148,19 @@ pub fn centroid_values(
     if k == 0 {
         return;
     }
+    if d == 0 {
+        // Every centroid is the same point: equal weights.
+        for j in 0..n {
+            let vj = &values[j * k..(j + 1) * k];
+            let (mut z, mut s) = (0.0f32, 0.0f32);
+            for &v in vj {
+                z += 1.0;
+                s += v + bias;
+            }
+            q[j * k..(j + 1) * k].fill(s / z);
+        }
+        return;
+    }
     let (e, rest) = scratch.split_at_mut(k * k);
     let (tri, rest) = rest.split_at_mut(k * (k - 1) / 2);
     let (z, rest) = rest.split_at_mut(k);
@@ -376,7 +389,17 @@ mod tests {
     #[test]
     fn centroid_values_have_the_bits_of_the_row_by_row_sums() {
         let mut rng = crate::rng::stream(4, "rbf-bits");
-        for (k, d) in [(1, 1), (2, 1), (7, 3), (20, 4), (30, 2), (33, 6), (17, 1)] {
+        for (k, d) in [
+            (1, 1),
+            (2, 1),
+            (7, 3),
+            (20, 4),
+            (30, 2),
+            (33, 6),
+            (17, 1),
+            (3, 0),
+            (1, 0),
+        ] {
             let sh = RbfShape {
                 n: 9,
                 k,

@@ -96,7 +96,7 @@ pub fn exp(x: f32) -> f32 {
     p = p * r + 1.0;
     p = p * r + 1.0;
     // `shifted` is `ROUND + n` in a binade of unit spacing, so its bits minus ROUND's
-    // are the integer `n` (|n| <= 127): integer arithmetic only, no float-to-int
+    // are the integer `n` (in -126..=127 after the clamp): integer arithmetic only, no float-to-int
     // conversion (whose saturation checks do not vectorise well). A NaN input stays NaN
     // through `p`.
     let n_int = shifted.to_bits().wrapping_sub(ROUND.to_bits());

@@ -40,7 +40,7 @@ pub(super) struct Networks {
 
 /// Batches of at least this many states run the two networks side by side when more
 /// than one thread is in use (smaller ones, such as acting, stay on one thread).
-pub(super) const PARALLEL_MIN_ROWS: usize = 32;
+const PARALLEL_MIN_ROWS: usize = 32;
 
 /// Buffers for one batch capacity.
 #[derive(Debug, Clone)]
@@ -156,8 +156,8 @@ impl Networks {
     }
 
     /// Both networks' forwards ([`Networks::centroids_into`], dropout only with `rng`,
-    /// and [`Networks::values_into`]): independent, so side by side on two threads
-    /// for a batch of at least [`PARALLEL_MIN_ROWS`] states.
+    /// and [`Networks::values_into`]): independent, so side by side when more than one
+    /// thread is in use and the batch has at least [`PARALLEL_MIN_ROWS`] states.
     pub(super) fn forward_into(
         &self,
         p: &Params,

@@ -2,7 +2,10 @@
 //! clipping and shaping, the bootstrap bonus, the target pass with the target networks
 //! (and the explorer's optimistic values), the online forward with dropout, the MSE
 //! loss and its backward, RMSprop per parameter group, Polyak averaging, and the
-//! explorer's training, in the release's order.
+//! explorer's training, in the release's order of data. With more than one thread
+//! ([`crate::nn::parallel`]) the independent passes run side by side: the target pass
+//! and the online forward (and within each, the two networks), then each network's
+//! backward with its optimiser step.
 //!
 //! [`Agent::update`]: crate::agent::Agent::update
 
@@ -118,7 +121,8 @@ impl Rbfdqn {
             &mut w.d_values,
         );
         // Backward and RMSprop with Polyak averaging (fused), per network: the two
-        // networks share nothing here, so on two threads they run side by side.
+        // networks share nothing here, so on two threads they run side by side (at any
+        // batch size: the optimiser steps cover every parameter whatever the batch).
         let nets = &self.nets;
         let tau = cfg.tau;
         let (value_opt, loc_opt) = (&mut self.value_opt, &mut self.loc_opt);
