@@ -25,7 +25,9 @@ use std::path::Path;
 
 use doie::bench_util::{human, machine_line, report, time};
 use doie::csv::{self, ReadOptions};
-use doie::explore::knownness::{io, CoveringSet, IndexKind, NearestIndex, Scaling};
+use doie::explore::knownness::{
+    io, CoveringSet, IndexKind, Kernel, Knownness, NearestIndex, Scaling,
+};
 use rand::Rng as _;
 
 const STATES: usize = 256;
@@ -298,6 +300,20 @@ fn dump(dir: &Path, c: &Case, nearest: &[f32]) {
     std::fs::write(dir.join(format!("{name}.json")), meta.to_string()).expect("dump");
 }
 
+/// The states (one per group of `k` candidates) and the candidates' actions of
+/// concatenated queries of dimension `dim` whose first `shared` coordinates are the state.
+fn split_candidates(queries: &[f32], dim: usize, shared: usize, k: usize) -> (Vec<f32>, Vec<f32>) {
+    let mut states = Vec::new();
+    let mut actions = Vec::new();
+    for (row, q) in queries.chunks_exact(dim).enumerate() {
+        if row % k == 0 {
+            states.extend_from_slice(&q[..shared]);
+        }
+        actions.extend_from_slice(&q[shared..]);
+    }
+    (states, actions)
+}
+
 fn build(points: &[f32], dim: usize, kind: IndexKind) -> NearestIndex {
     let mut idx = NearestIndex::new(dim, kind);
     for p in points.chunks_exact(dim) {
@@ -370,6 +386,21 @@ fn main() {
             doie::nn::parallel::set_threads(1);
             assert!(same(&two), "two threads differ from the scan");
             report("   the faster tree search on two threads", &t2);
+            // The module as an update calls it: `auto` picks among the two tree
+            // searches and the scan by timing (100 calls to settle first).
+            let mut kn = Knownness::from_parts(shared, c.act, Kernel::Polynomial, 1.0, 0, cover);
+            let (states, actions) = split_candidates(&c.queries, c.dim, shared, c.candidates);
+            let mut k_out = vec![0f32; nq];
+            for _ in 0..100 {
+                kn.knownness_candidates(STATES, c.candidates, &states, &actions, &mut k_out);
+            }
+            let ta = time(1, 7, || {
+                kn.knownness_candidates(STATES, c.candidates, &states, &actions, &mut k_out)
+            });
+            report(
+                "   knownness of the batch, auto's choice (after 100 calls)",
+                &ta,
+            );
             let up = update_time(c.dim - c.act, c.act, c.candidates);
             report("   one plain RBFDQN update at these shapes", &up);
             let fastest = tt.median.min(tg.median);

@@ -284,6 +284,15 @@ impl CoveringSet {
         }
     }
 
+    /// [`CoveringSet::approx_distances_scaled`] by the brute-force scan (the same
+    /// results; faster than a tree for tiny sets or data a tree cannot split).
+    pub fn approx_distances_scaled_scan(&self, scaled_queries: &[f32], out: &mut [f32]) {
+        self.index.nearest_sq_batch_scan(scaled_queries, out);
+        for o in out.iter_mut() {
+            *o = (o.sqrt() - self.epsilon).max(0.0);
+        }
+    }
+
     /// [`CoveringSet::approx_distances_scaled`] for groups of `k` consecutive queries
     /// that share their first `shared` coordinates (the same results, found with one
     /// search per group; see [`NearestIndex::nearest_sq_groups`]).

@@ -313,6 +313,15 @@ impl NearestIndex {
         self.split_over_threads(queries, out, 1, d, |q, o| self.nearest_sq_batch_on(q, o));
     }
 
+    /// [`NearestIndex::nearest_sq_batch`] by the brute-force scan even when trees are
+    /// in use (the same bits: every answer is the exact nearest distance, and ties in
+    /// distance do not change it).
+    pub fn nearest_sq_batch_scan(&self, queries: &[f32], out: &mut [f32]) {
+        assert_eq!(queries.len(), out.len() * self.dim, "batch shape");
+        let d = self.dim.max(1);
+        self.split_over_threads(queries, out, 1, d, |q, o| self.scan_on(q, o));
+    }
+
     /// Runs `f` on `out.len() / unit` units of work (groups of `unit` answers, each
     /// `unit * d` query values) on the run's threads ([`crate::nn::parallel`]), in as
     /// many contiguous parts as threads; on one thread, or for small batches, in one
@@ -362,6 +371,15 @@ impl NearestIndex {
                 *o = d2;
                 prev = i;
             }
+            return;
+        }
+        self.scan_on(queries, out);
+    }
+
+    fn scan_on(&self, queries: &[f32], out: &mut [f32]) {
+        let d = self.dim;
+        if d == 0 {
+            out.fill(if self.len > 0 { 0.0 } else { f32::INFINITY });
             return;
         }
         out.fill(f32::INFINITY);

@@ -182,35 +182,98 @@ pub struct Knownness {
     search: [SearchChoice; 2],
 }
 
-/// Picks, by timing, between searching an update's candidates one by one (each from
-/// the previous answer) and one search per state for all its candidates: both give the
-/// same bits (tested), so the choice changes speed only. Which is faster depends on the
-/// data (candidates spread wide along the action dimensions favour one by one), so each
-/// is timed at the start and re-tried every [`SearchChoice::RETRY`] calls.
+/// The three searches of an update's candidates, which give the same bits (tested),
+/// so the choice between them changes speed only.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Search {
+    /// Each candidate through the trees, from the previous candidate's answer.
+    OneByOne,
+    /// One traversal per state for all its candidates.
+    PerState,
+    /// Every covering point, no tree.
+    Scan,
+}
+
+/// Picks, by timing, among the searches ([`Search`]). Which is fastest depends on the
+/// data: candidates spread wide along the action dimensions favour one by one; tiny
+/// sets, or points a k-d tree cannot split (uniform in many dimensions), favour the
+/// scan. Each tree search is timed at the start and the slower re-tried every
+/// [`SearchChoice::RETRY`] calls. The scan's time is linear in the covering points, so
+/// it is timed once at the start and afterwards predicted from its time per query and
+/// point: it runs when the prediction beats the faster tree search (and its time is
+/// re-measured then), or once every `RETRY` calls when the prediction is within twice
+/// the tree's time; never blindly, since on a large set it can cost many times a tree
+/// search. The scan is a candidate only when `scan` allows it (the `auto` index).
 #[derive(Debug, Clone, Default)]
 struct SearchChoice {
-    /// Smoothed seconds per query of (one by one, per state).
+    /// Smoothed seconds per query of the tree searches (one by one, per state).
     secs: [f64; 2],
+    /// Smoothed seconds per query and covering point of the scan.
+    scan_unit: Option<f64>,
     calls: u64,
 }
 
 impl SearchChoice {
     const RETRY: u64 = 64;
 
-    fn pick(&self) -> usize {
-        match self.calls {
-            0 | 1 => self.calls as usize,
-            c if c % Self::RETRY == 0 => usize::from(self.secs[0] <= self.secs[1]),
-            _ => usize::from(self.secs[1] < self.secs[0]),
+    fn pick(&self, points: usize, scan: bool) -> Search {
+        let tree = |i: usize| {
+            if i == 0 {
+                Search::OneByOne
+            } else {
+                Search::PerState
+            }
+        };
+        let faster = usize::from(self.secs[1] < self.secs[0]);
+        let c = self.calls;
+        match c {
+            0 | 1 => return tree(c as usize),
+            2 if scan => return Search::Scan,
+            _ => {}
+        }
+        let scan_secs = match self.scan_unit {
+            Some(u) if scan => u * points as f64,
+            _ => f64::INFINITY,
+        };
+        let scanning = scan_secs < self.secs[faster];
+        if c % Self::RETRY == Self::RETRY / 2 && !scanning && scan_secs < 2.0 * self.secs[faster] {
+            // Close: re-time the scan (its prediction carries per-query costs measured
+            // on a smaller set), at most twice a tree search's cost every RETRY calls.
+            return Search::Scan;
+        }
+        if c % Self::RETRY == 0 {
+            // Re-time a tree search: the slower one, or while the scan leads, each in
+            // turn (their times grow with the set too).
+            return if scanning {
+                tree((c / Self::RETRY % 2) as usize)
+            } else {
+                tree(1 - faster)
+            };
+        }
+        if scanning {
+            Search::Scan
+        } else {
+            tree(faster)
         }
     }
 
-    fn record(&mut self, mode: usize, secs: f64) {
-        self.secs[mode] = if self.calls < 2 {
-            secs
-        } else {
-            0.7 * self.secs[mode] + 0.3 * secs
-        };
+    /// Records `secs` per query of a call of `mode` over `points` covering points.
+    fn record(&mut self, mode: Search, secs: f64, points: usize) {
+        let smooth =
+            |old: f64, new: f64, first: bool| if first { new } else { 0.7 * old + 0.3 * new };
+        match mode {
+            Search::Scan => {
+                let unit = secs / points.max(1) as f64;
+                self.scan_unit = Some(match self.scan_unit {
+                    Some(old) => smooth(old, unit, false),
+                    None => unit,
+                });
+            }
+            Search::OneByOne | Search::PerState => {
+                let i = usize::from(mode == Search::PerState);
+                self.secs[i] = smooth(self.secs[i], secs, self.calls < 2);
+            }
+        }
         self.calls += 1;
     }
 }
@@ -391,18 +454,22 @@ impl Knownness {
                 }
             }
         }
-        // The k candidates of a state share its coordinates: searched one by one or
-        // all at once, whichever has been faster (the same results either way).
-        let mode = self.search[usize::from(n > 1)].pick();
+        // The k candidates of a state share its coordinates: searched one by one, all
+        // at once, or by the scan, whichever has been faster (the same results).
+        let points = self.cover.len();
+        let scan = self.cover.index().kind() == IndexKind::Auto;
+        let choice = &mut self.search[usize::from(n > 1)];
+        let mode = choice.pick(points, scan);
         let t = std::time::Instant::now();
-        if mode == 1 {
-            self.cover
-                .approx_distances_scaled_groups(&self.scratch, k, o, out);
-        } else {
-            self.cover.approx_distances_scaled(&self.scratch, out);
+        match mode {
+            Search::PerState => self
+                .cover
+                .approx_distances_scaled_groups(&self.scratch, k, o, out),
+            Search::OneByOne => self.cover.approx_distances_scaled(&self.scratch, out),
+            Search::Scan => self.cover.approx_distances_scaled_scan(&self.scratch, out),
         }
         let per_query = t.elapsed().as_secs_f64() / (n * k).max(1) as f64;
-        self.search[usize::from(n > 1)].record(mode, per_query);
+        choice.record(mode, per_query, points);
         let (kern, d0) = (self.kernel, self.d0);
         for v in out.iter_mut() {
             *v = kern.eval(*v, d0);
@@ -507,9 +574,81 @@ mod tests {
     }
 
     #[test]
-    fn both_searches_of_an_update_give_the_same_knownness() {
-        // Calls 0 and 1 search one by one and per state (SearchChoice); later calls
-        // whichever was faster: every call gives the same bits.
+    fn search_choice_predicts_the_scan_and_never_runs_a_slow_one_again() {
+        // The scan is timed once (call 2); at 1000 points it costs 1e-9 s per query
+        // and point, 1e-6 s per query: ten times the faster tree search.
+        let mut c = SearchChoice::default();
+        let times = |m: Search, points: usize| match m {
+            Search::OneByOne => 2e-7,
+            Search::PerState => 1e-7,
+            Search::Scan => 1e-9 * points as f64,
+        };
+        let mut runs = [0usize; 3];
+        for call in 0..1000 {
+            let points = 1000;
+            let m = c.pick(points, true);
+            if call == 2 {
+                assert_eq!(m, Search::Scan);
+            }
+            runs[m as usize] += 1;
+            c.record(m, times(m, points), points);
+        }
+        assert_eq!(runs[Search::Scan as usize], 1, "{runs:?}");
+        // The slower tree search is re-tried every RETRY calls, no more.
+        let retries = (1000 / SearchChoice::RETRY) as usize;
+        assert!(runs[Search::OneByOne as usize] <= retries + 2, "{runs:?}");
+        // Without permission (an explicit `kd-tree` index) the scan never runs.
+        let mut c = SearchChoice::default();
+        for _ in 0..100 {
+            let m = c.pick(10, false);
+            assert_ne!(m, Search::Scan);
+            c.record(m, times(m, 10), 10);
+        }
+    }
+
+    #[test]
+    fn search_choice_scans_tiny_sets_and_leaves_the_scan_when_the_set_grows() {
+        // The scan costs 1e-9 s per query and point; the trees 1e-7 s per query. Up to
+        // 100 points the scan is faster, beyond that a tree; from 200 points on the scan
+        // is predicted to cost more than twice a tree search.
+        let mut c = SearchChoice::default();
+        let times = |m: Search, points: usize| match m {
+            Search::OneByOne => 1.5e-7,
+            Search::PerState => 1e-7,
+            Search::Scan => 1e-9 * points as f64,
+        };
+        let mut by_size = Vec::new();
+        for call in 0..2000usize {
+            let points = 10 + call / 4; // 10 to 509 points
+            let m = c.pick(points, true);
+            by_size.push((points, m));
+            c.record(m, times(m, points), points);
+        }
+        let share = |lo: usize, hi: usize| {
+            let v: Vec<_> = by_size
+                .iter()
+                .filter(|(p, _)| (lo..hi).contains(p))
+                .collect();
+            v.iter().filter(|(_, m)| *m == Search::Scan).count() as f64 / v.len() as f64
+        };
+        assert!(
+            share(20, 80) > 0.9,
+            "scan share on tiny sets {}",
+            share(20, 80)
+        );
+        // Up to twice the tree's time it is re-timed once every RETRY calls, beyond never.
+        let near = share(110, 200);
+        assert!(
+            near > 0.0 && near <= 2.0 / SearchChoice::RETRY as f64,
+            "{near}"
+        );
+        assert_eq!(share(200, 510), 0.0, "scan share on larger sets");
+    }
+
+    #[test]
+    fn every_search_of_an_update_gives_the_same_knownness() {
+        // Calls 0, 1 and 2 search one by one, per state and by the scan (SearchChoice);
+        // later calls whichever was faster: every call gives the same bits.
         let (o, a, k, n) = (3, 2, 7, 40);
         let mut kn = Knownness::new(&cfg(0.3, 0.0), o, a).unwrap();
         let mut r = crate::rng::stream(4, "search-choice");
