@@ -241,7 +241,7 @@ impl SearchChoice {
             // on a smaller set), at most twice a tree search's cost every RETRY calls.
             return Search::Scan;
         }
-        if c % Self::RETRY == 0 {
+        if c.is_multiple_of(Self::RETRY) {
             // Re-time a tree search: the slower one, or while the scan leads, each in
             // turn (their times grow with the set too).
             return if scanning {
