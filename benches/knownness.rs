@@ -101,38 +101,53 @@ fn main() {
         }
     }
 
-    // The full optimistic-values knownness path at 100k points, 4-D (3 state + 1
-    // action dims, Pendulum-like), default Auto backend.
-    let (o, a, n) = (3usize, 1usize, 100_000usize);
-    let cfg = DoieConfig {
-        d0: 2.0,
-        epsilon: 0.0,
-        ..DoieConfig::default()
-    };
-    let mut kn = Knownness::new(&cfg, o, a).expect("valid config");
-    let pts = uniform(n, o + a, "bench-points");
-    let (s, ac): (Vec<f32>, Vec<f32>) = {
-        let mut s = Vec::with_capacity(n * o);
-        let mut ac = Vec::with_capacity(n * a);
-        for p in pts.chunks_exact(o + a) {
-            s.extend_from_slice(&p[..o]);
-            ac.extend_from_slice(&p[o..]);
+    // The full optimistic-values knownness path, default `auto` backend (which picks
+    // among the tree searches and the scan by timing): 100k points in 4-D (3 state + 1
+    // action dims, Pendulum-like), and 10k in 19-D (15 + 4, Hopper's), where uniform
+    // points defeat the one-by-one tree search (slower than the scan) but not the
+    // per-state one.
+    for (o, a, n, warm, samples) in [
+        (3usize, 1usize, 100_000usize, 2, 20),
+        (15, 4, 10_000, 5, 10),
+    ] {
+        let cfg = DoieConfig {
+            d0: 2.0,
+            epsilon: 0.0,
+            ..DoieConfig::default()
+        };
+        let mut kn = Knownness::new(&cfg, o, a).expect("valid config");
+        let pts = uniform(n, o + a, "bench-points");
+        let (s, ac): (Vec<f32>, Vec<f32>) = {
+            let mut s = Vec::with_capacity(n * o);
+            let mut ac = Vec::with_capacity(n * a);
+            for p in pts.chunks_exact(o + a) {
+                s.extend_from_slice(&p[..o]);
+                ac.extend_from_slice(&p[o..]);
+            }
+            (s, ac)
+        };
+        let t0 = Instant::now();
+        kn.observe(&s, &ac);
+        let dim = o + a;
+        println!(
+            "covering set from {n} points in one episode (epsilon 0, {dim}-D): {} -> {} points",
+            human(t0.elapsed().as_secs_f64()),
+            kn.cover().len()
+        );
+        let states = uniform(256, o, "bench-states");
+        let actions = uniform(256 * 30, a, "bench-actions");
+        let mut out = vec![0.0f32; 256 * 30];
+        // Past the choice's first three calls (each search timed once).
+        for _ in 0..3 {
+            kn.knownness_candidates(256, 30, &states, &actions, &mut out);
         }
-        (s, ac)
-    };
-    let t0 = Instant::now();
-    kn.observe(&s, &ac);
-    println!(
-        "covering set from {n} points in one episode (epsilon 0, 4-D): {} -> {} points",
-        human(t0.elapsed().as_secs_f64()),
-        kn.cover().len()
-    );
-    let states = uniform(256, o, "bench-states");
-    let actions = uniform(256 * 30, a, "bench-actions");
-    let mut out = vec![0.0f32; 256 * 30];
-    let t = time(2, 20, || {
-        kn.knownness_candidates(256, 30, &states, &actions, &mut out);
-        std::hint::black_box(&out);
-    });
-    report("knownness_candidates 256x30, 4-D, n=100000 (auto)", &t);
+        let t = time(warm, samples, || {
+            kn.knownness_candidates(256, 30, &states, &actions, &mut out);
+            std::hint::black_box(&out);
+        });
+        report(
+            &format!("knownness_candidates 256x30, {dim}-D, n={n} (auto)"),
+            &t,
+        );
+    }
 }
