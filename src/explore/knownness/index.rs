@@ -30,7 +30,9 @@
 //! all its candidates ([`NearestIndex::nearest_sq_groups`]: the state part of each
 //! distance summed once, only the candidates that may still improve scanned) helps in
 //! 19-D (`benches/knownness_real.rs`). [`IndexKind::Auto`] uses the tree up to
-//! [`AUTO_TREE_MAX_DIM`] dimensions (all the tree supports) and the scan above. With
+//! [`AUTO_TREE_MAX_DIM`] dimensions (all the tree supports) and the scan above; the
+//! knownness module times the tree searches against the scan
+//! ([`NearestIndex::nearest_sq_batch_scan`]) and takes the faster. With
 //! more than one thread ([`crate::nn::parallel`]) a batch is cut into one part per
 //! thread.
 //!
@@ -56,7 +58,9 @@ const BLOCK: usize = 256;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum IndexKind {
-    /// k-d tree up to [`AUTO_TREE_MAX_DIM`] dimensions, scan above.
+    /// k-d tree up to [`AUTO_TREE_MAX_DIM`] dimensions, scan above. Through the
+    /// knownness module, an update's candidates may still be scanned when timing says
+    /// the scan is faster (tiny sets; see `SearchChoice` in [`super`]).
     #[default]
     Auto,
     /// k-d tree (falls back to the scan above [`MAX_TREE_DIM`] dimensions).
