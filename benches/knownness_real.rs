@@ -403,12 +403,13 @@ fn main() {
             );
             let up = update_time(c.dim - c.act, c.act, c.candidates);
             report("   one plain RBFDQN update at these shapes", &up);
-            let fastest = tt.median.min(tg.median);
+            let fastest = tt.median.min(tg.median).min(ts.median);
             println!(
-                "   scan / tree: {:.1}x; scan / grouped tree: {:.1}x; fastest search / update: {:.2}\n",
+                "   scan / tree: {:.1}x; scan / grouped tree: {:.1}x; fastest search / update: {:.2}; auto's choice / update: {:.2}\n",
                 ts.median / tt.median.max(1e-12),
                 ts.median / tg.median.max(1e-12),
-                fastest / up.median.max(1e-12)
+                fastest / up.median.max(1e-12),
+                ta.median / up.median.max(1e-12)
             );
             if let Ok(dir) = std::env::var("DOIE_BENCH_DUMP") {
                 dump(Path::new(&dir), &c, &b);
