@@ -203,7 +203,9 @@ enum Search {
 /// point: it runs when the prediction beats the faster tree search (and its time is
 /// re-measured then), or once every `RETRY` calls when the prediction is within twice
 /// the tree's time; never blindly, since on a large set it can cost many times a tree
-/// search. The scan is a candidate only when `scan` allows it (the `auto` index).
+/// search. The one timing at the start costs a full scan: on a resumed run with a large
+/// set in many dimensions, once, up to seconds (2.6 s at 300,000 19-D points). The scan
+/// is a candidate only when `scan` allows it (the `auto` index).
 #[derive(Debug, Clone, Default)]
 struct SearchChoice {
     /// Smoothed seconds per query of the tree searches (one by one, per state).
