@@ -390,15 +390,24 @@ fn main() {
             // searches and the scan by timing (100 calls to settle first).
             let mut kn = Knownness::from_parts(shared, c.act, Kernel::Polynomial, 1.0, 0, cover);
             let (states, actions) = split_candidates(&c.queries, c.dim, shared, c.candidates);
+            let n_states = nq / c.candidates.max(1);
             let mut k_out = vec![0f32; nq];
             for _ in 0..100 {
-                kn.knownness_candidates(STATES, c.candidates, &states, &actions, &mut k_out);
+                kn.knownness_candidates(n_states, c.candidates, &states, &actions, &mut k_out);
             }
             let ta = time(1, 7, || {
-                kn.knownness_candidates(STATES, c.candidates, &states, &actions, &mut k_out)
+                kn.knownness_candidates(n_states, c.candidates, &states, &actions, &mut k_out)
             });
+            // The module's answers are the kernel of the scan's distances (epsilon 0).
+            let want = |d2: f32| Kernel::Polynomial.eval(d2.sqrt().max(0.0), 1.0).to_bits();
+            assert!(
+                k_out.iter().zip(&b).all(|(k, &d2)| k.to_bits() == want(d2)),
+                "the module's knownness differs from the scan's"
+            );
+            // Calls 101 to 108 include no re-timing of a slower search; the time includes
+            // the module's scaling and kernel.
             report(
-                "   knownness of the batch, auto's choice (after 100 calls)",
+                "   knownness of the batch, auto's steady choice (module call)",
                 &ta,
             );
             let up = update_time(c.dim - c.act, c.act, c.candidates);

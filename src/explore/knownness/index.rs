@@ -32,7 +32,8 @@
 //! 19-D (`benches/knownness_real.rs`). [`IndexKind::Auto`] uses the tree up to
 //! [`AUTO_TREE_MAX_DIM`] dimensions (all the tree supports) and the scan above; the
 //! knownness module times the tree searches against the scan
-//! ([`NearestIndex::nearest_sq_batch_scan`]) and takes the faster. With
+//! ([`NearestIndex::nearest_sq_batch_scan`]) and takes the one it measures or predicts
+//! faster. With
 //! more than one thread ([`crate::nn::parallel`]) a batch is cut into one part per
 //! thread.
 //!
@@ -59,8 +60,9 @@ const BLOCK: usize = 256;
 #[serde(rename_all = "kebab-case")]
 pub enum IndexKind {
     /// k-d tree up to [`AUTO_TREE_MAX_DIM`] dimensions, scan above. Through the
-    /// knownness module, an update's candidates may still be scanned when timing says
-    /// the scan is faster (tiny sets; see `SearchChoice` in [`super`]).
+    /// knownness module, candidates (an update's, or one state's when acting) may still
+    /// be scanned when timing says the scan is faster (tiny sets, data a tree cannot
+    /// split; see `SearchChoice` in [`super`]).
     #[default]
     Auto,
     /// k-d tree (falls back to the scan above [`MAX_TREE_DIM`] dimensions).
@@ -784,11 +786,22 @@ mod tests {
             assert_eq!(bits(&a), bits(&c), "dim {dim}: groups of 1");
             scan.nearest_sq_groups(&q, 20, dim - act, &mut c);
             assert_eq!(bits(&a), bits(&c), "dim {dim}: the scan's groups");
+            // The forced scan of a tree index (the knownness module's third search).
+            c.fill(-1.0);
+            tree.nearest_sq_batch_scan(&q, &mut c);
+            assert_eq!(bits(&a), bits(&c), "dim {dim}: the tree index scanned");
             // On two threads (the batch is cut in two parts): the same bits.
             crate::nn::parallel::set_threads(2);
-            for (name, idx, k) in [("tree", &tree, 1), ("tree", &tree, 20), ("scan", &scan, 1)] {
+            for (name, idx, k) in [
+                ("tree", &tree, 1),
+                ("tree", &tree, 20),
+                ("scan", &scan, 1),
+                ("tree scanned", &tree, 0),
+            ] {
                 c.fill(-1.0);
-                if k == 1 {
+                if k == 0 {
+                    idx.nearest_sq_batch_scan(&q, &mut c);
+                } else if k == 1 {
                     idx.nearest_sq_batch(&q, &mut c);
                 } else {
                     idx.nearest_sq_groups(&q, k, dim - act, &mut c);

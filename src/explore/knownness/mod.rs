@@ -194,29 +194,37 @@ enum Search {
     Scan,
 }
 
-/// Picks, by timing, among the searches ([`Search`]). Which is fastest depends on the
-/// data: candidates spread wide along the action dimensions favour one by one; tiny
-/// sets, or points a k-d tree cannot split (uniform in many dimensions), favour the
-/// scan. Each tree search is timed at the start and the slower re-tried every
-/// [`SearchChoice::RETRY`] calls. The scan's time is linear in the covering points, so
-/// it is timed once at the start and afterwards predicted from its time per query and
-/// point: it runs when the prediction beats the faster tree search (and its time is
-/// re-measured then), or once every `RETRY` calls when the prediction is within twice
-/// the tree's time; never blindly, since on a large set it can cost many times a tree
-/// search. The one timing at the start costs a full scan: on a resumed run with a large
-/// set in many dimensions, once, up to seconds (2.6 s at 300,000 19-D points). The scan
-/// is a candidate only when `scan` allows it (the `auto` index).
+/// Picks, by timing, among the searches ([`Search`]), for an update's candidates and
+/// (separately) for one state's when acting. Which is fastest depends on the data:
+/// candidates spread wide along the action dimensions favour one by one; tiny sets, or
+/// points a k-d tree cannot split (uniform in many dimensions), favour the scan.
+///
+/// - The tree searches are timed at the start; the slower is re-tried every
+///   [`SearchChoice::RETRY`] calls (while the scan leads, each in turn).
+/// - The scan's time is linear in the covering points, so it is timed once (the first
+///   call with points) and afterwards predicted from its time per query and point. It
+///   runs when the prediction beats the faster tree search, re-timed each time; once
+///   every `RETRY` calls when the prediction is within twice the tree's time; and once
+///   every [`SearchChoice::RESCAN`] calls when within 8 times, since the prediction
+///   rests on one set size and the trees may slow down as the set grows. It never runs
+///   blindly on a large set, where it can cost many times a tree search.
+/// - The scan's first timing costs a full scan: on a resumed run with a large set in
+///   many dimensions, once, up to seconds (2.6 s at 300,000 19-D points).
+/// - The scan is a candidate only when `scan` allows it (the `auto` index).
 #[derive(Debug, Clone, Default)]
 struct SearchChoice {
     /// Smoothed seconds per query of the tree searches (one by one, per state).
     secs: [f64; 2],
-    /// Smoothed seconds per query and covering point of the scan.
+    /// Seconds per query and covering point of the scan's latest timing.
     scan_unit: Option<f64>,
     calls: u64,
 }
 
 impl SearchChoice {
     const RETRY: u64 = 64;
+    /// Calls between re-timings of a scan predicted up to 8 times slower (at most
+    /// 8 / 1024 of the searches' time).
+    const RESCAN: u64 = 16 * Self::RETRY + Self::RETRY / 4;
 
     fn pick(&self, points: usize, scan: bool) -> Search {
         let tree = |i: usize| {
@@ -228,16 +236,24 @@ impl SearchChoice {
         };
         let faster = usize::from(self.secs[1] < self.secs[0]);
         let c = self.calls;
-        match c {
-            0 | 1 => return tree(c as usize),
-            2 if scan => return Search::Scan,
-            _ => {}
+        if c < 2 {
+            return tree(c as usize);
+        }
+        if scan && points > 0 && self.scan_unit.is_none() {
+            // The scan's first timing (on a set with points: its time per point).
+            return Search::Scan;
         }
         let scan_secs = match self.scan_unit {
             Some(u) if scan => u * points as f64,
             _ => f64::INFINITY,
         };
         let scanning = scan_secs < self.secs[faster];
+        if c.is_multiple_of(Self::RESCAN) && !scanning && scan_secs < 8.0 * self.secs[faster] {
+            // Rarely, whatever the prediction says within 8x: its time per point came
+            // from one set size (per-query costs count as per-point ones), and the
+            // trees may have slowed since.
+            return Search::Scan;
+        }
         if c % Self::RETRY == Self::RETRY / 2 && !scanning && scan_secs < 2.0 * self.secs[faster] {
             // Close: re-time the scan (its prediction carries per-query costs measured
             // on a smaller set), at most twice a tree search's cost every RETRY calls.
@@ -265,11 +281,9 @@ impl SearchChoice {
             |old: f64, new: f64, first: bool| if first { new } else { 0.7 * old + 0.3 * new };
         match mode {
             Search::Scan => {
-                let unit = secs / points.max(1) as f64;
-                self.scan_unit = Some(match self.scan_unit {
-                    Some(old) => smooth(old, unit, false),
-                    None => unit,
-                });
+                // The latest timing: a scan's time hardly depends on the data, and a
+                // re-timing must be able to correct an inflated first one at once.
+                self.scan_unit = Some(secs / points.max(1) as f64);
             }
             Search::OneByOne | Search::PerState => {
                 let i = usize::from(mode == Search::PerState);
@@ -638,13 +652,72 @@ mod tests {
             "scan share on tiny sets {}",
             share(20, 80)
         );
-        // Up to twice the tree's time it is re-timed once every RETRY calls, beyond never.
+        // Up to twice the tree's time it is re-timed once every RETRY calls, beyond that
+        // only once every RESCAN calls (up to 8 times the tree's time).
         let near = share(110, 200);
         assert!(
             near > 0.0 && near <= 2.0 / SearchChoice::RETRY as f64,
             "{near}"
         );
-        assert_eq!(share(200, 510), 0.0, "scan share on larger sets");
+        let far = by_size
+            .iter()
+            .filter(|(p, m)| *p >= 200 && *m == Search::Scan)
+            .count();
+        assert!(far <= 2, "{far} scans on larger sets");
+    }
+
+    #[test]
+    fn search_choice_corrects_an_inflated_first_scan_timing() {
+        // The scan really costs 1e-9 s per query and point (1e-6 at 1000 points), the
+        // trees 3e-6, but the first scan was timed 10 times too slow (a preemption):
+        // predicted 3.3 times the trees, beyond the every-RETRY re-timing. The rare
+        // re-timing must find the scan and keep it.
+        let mut c = SearchChoice::default();
+        let mut picks = Vec::new();
+        for _ in 0..3000 {
+            let m = c.pick(1000, true);
+            picks.push(m);
+            let secs = match m {
+                Search::Scan if c.scan_unit.is_none() => 1e-5,
+                Search::Scan => 1e-6,
+                _ => 3e-6,
+            };
+            c.record(m, secs, 1000);
+        }
+        let late = &picks[SearchChoice::RESCAN as usize + 10..];
+        let scans = late.iter().filter(|m| **m == Search::Scan).count();
+        assert!(
+            scans as f64 > 0.9 * late.len() as f64,
+            "{scans} of {}",
+            late.len()
+        );
+        // Before the re-timing, the scan ran once (its first timing).
+        let early = &picks[..SearchChoice::RESCAN as usize];
+        assert_eq!(early.iter().filter(|m| **m == Search::Scan).count(), 1);
+    }
+
+    #[test]
+    fn search_choice_leaves_the_scan_when_a_tree_becomes_faster() {
+        // The scan costs 1e-6 s per query throughout; the trees 2e-6 for the first 500
+        // calls, then 1e-7. While the scan leads, the trees are re-timed in turn, every
+        // RETRY calls; their smoothed times fall below the scan's after four re-timings
+        // (2e-6 -> 1.43e-6 -> 1.03e-6 -> 0.75e-6), so by call 800 a tree leads.
+        let mut c = SearchChoice::default();
+        let mut picks = Vec::new();
+        for call in 0..1000 {
+            let m = c.pick(1000, true);
+            picks.push(m);
+            let secs = match m {
+                Search::Scan => 1e-6,
+                _ if call < 500 => 2e-6,
+                _ => 1e-7,
+            };
+            c.record(m, secs, 1000);
+        }
+        let scans =
+            |r: std::ops::Range<usize>| picks[r].iter().filter(|m| **m == Search::Scan).count();
+        assert!(scans(100..500) > 350, "{}", scans(100..500));
+        assert!(scans(800..1000) <= 1, "{}", scans(800..1000));
     }
 
     #[test]
