@@ -68,8 +68,9 @@ pub(crate) struct TrainArgs {
     /// No progress bar.
     #[arg(long)]
     pub(crate) quiet: bool,
-    /// Continue the interrupted run in this folder from its checkpoint (its own settings).
-    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["task", "method", "seed", "config", "force", "episodes", "set", "profile", "agent", "out"])]
+    /// Continue the interrupted run in this folder from its checkpoint (its own settings);
+    /// with --episodes N, extend it, finished or not, to N episodes.
+    #[arg(long, value_name = "RUN_DIR", conflicts_with_all = ["task", "method", "seed", "config", "force", "set", "profile", "agent", "out"])]
     pub(crate) resume: Option<PathBuf>,
 }
 

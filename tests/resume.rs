@@ -3,11 +3,12 @@
 //! uninterrupted run writes: the same `metrics.csv` (timing columns aside) and
 //! byte-identical `visited.csv`, `checkpoint.bin` and explorer files. Checkpoints that
 //! are corrupted, truncated, of other settings or of a finished run are refused with a
-//! message naming the problem.
+//! message naming the problem. A finished or interrupted run extended to more episodes
+//! ends as a run started with that many.
 
 use std::path::{Path, PathBuf};
 
-use doie::experiment::{resume_run, train_run, SettingsRequest};
+use doie::experiment::{extend_run, resume_run, train_run, SettingsRequest};
 use doie::prelude::*;
 
 /// Tiny settings of a run: 7 episodes, a checkpoint every 2.
@@ -440,4 +441,69 @@ mod signals {
             "{err}"
         );
     }
+}
+
+#[test]
+fn a_run_extended_to_more_episodes_equals_the_longer_run() {
+    let root = tempfile::tempdir().unwrap();
+    let seven = settings("pointmaze", "doie", None, &[]);
+    let ten = settings("pointmaze", "doie", None, &["run.episodes=10"]);
+    let (long, _) = train_run(ten, &root.path().join("long"), false, &mut NullSink).unwrap();
+    // A finished 7-episode run, extended to 10.
+    let (dir, _) = train_run(
+        seven.clone(),
+        &root.path().join("ext"),
+        false,
+        &mut NullSink,
+    )
+    .unwrap();
+    let old_config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    let old_summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let e = extend_run(&dir, 7, &mut NullSink).unwrap_err().to_string();
+    assert!(
+        e.contains("7 episodes done; --episodes must be more"),
+        "{e}"
+    );
+    let e = resume_run(&dir, &mut NullSink).unwrap_err().to_string();
+    assert!(e.contains("give --episodes N to extend it"), "{e}");
+    extend_run(&dir, 10, &mut NullSink).unwrap();
+    // The old config and summary kept beside the new ones.
+    assert_eq!(
+        std::fs::read_to_string(dir.join("config.episodes-7.toml")).unwrap(),
+        old_config
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("summary.episodes-7.json")).unwrap(),
+        old_summary
+    );
+    std::fs::remove_file(dir.join("config.episodes-7.toml")).unwrap();
+    std::fs::remove_file(dir.join("summary.episodes-7.json")).unwrap();
+    assert_eq!(untimed_metrics(&dir).len(), 11, "header and 10 rows");
+    assert_eq!(untimed_metrics(&dir), untimed_metrics(&long), "metrics.csv");
+    for f in [
+        "config.toml",
+        "checkpoint.bin",
+        "visited.csv",
+        "covering_set.csv",
+    ] {
+        let (x, y) = (
+            std::fs::read(dir.join(f)).unwrap(),
+            std::fs::read(long.join(f)).unwrap(),
+        );
+        assert!(x == y, "{f} differs");
+    }
+    // An interrupted run (crash after row 5, checkpoint of 4 on disk) extended too.
+    let err = train_run(seven, &root.path().join("cut"), false, &mut CrashAt(5)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"), "{err}");
+    let cut = PathBuf::from(dir.to_str().unwrap().replacen("/ext/", "/cut/", 1));
+    extend_run(&cut, 10, &mut NullSink).unwrap();
+    assert!(
+        !cut.join("summary.episodes-7.json").exists(),
+        "no summary to keep"
+    );
+    assert_eq!(
+        untimed_metrics(&cut),
+        untimed_metrics(&long),
+        "interrupted, then extended"
+    );
 }

@@ -195,13 +195,61 @@ pub fn train_run(
 /// uninterrupted run's would. Fails, saying why, when the run finished, has no
 /// checkpoint yet, or its files disagree with the checkpoint.
 pub fn resume_run(dir: &Path, observer: &mut dyn Sink) -> Result<Summary, TrainError> {
-    let (trainer, mut run_dir) = reopen(dir)?;
-    let mut trainer = trainer;
+    let (mut trainer, mut run_dir) = reopen(dir, None)?;
     trainer.run_into(&mut run_dir, observer)
 }
 
-/// The trainer and folder of an interrupted run, ready to continue.
-fn reopen(dir: &Path) -> Result<(Trainer, RunDir), TrainError> {
+/// Continues the run in `dir`, finished or interrupted, from its `checkpoint.bin` to
+/// `episodes` episodes in all (more than it has done), under its other settings. The
+/// result equals a run started with that many episodes: the schedules depend on the
+/// episode index, not on the total. The old `config.toml` and `summary.json` are kept
+/// beside the new ones (`config.episodes-N.toml`, `summary.episodes-N.json`).
+pub fn extend_run(
+    dir: &Path,
+    episodes: usize,
+    observer: &mut dyn Sink,
+) -> Result<Summary, TrainError> {
+    let (mut trainer, mut run_dir) = reopen(dir, Some(episodes))?;
+    trainer.run_into(&mut run_dir, observer)
+}
+
+/// `run.episodes` of a settings TOML text, if it has one.
+fn toml_episodes(text: &str) -> Option<usize> {
+    let t = text.parse::<toml::Table>().ok()?;
+    let n = t.get("run")?.as_table()?.get("episodes")?.as_integer()?;
+    usize::try_from(n).ok()
+}
+
+/// `path` with `.episodes-N` before its extension, or with a counter after it when
+/// that name is taken.
+fn aside_name(path: &Path, episodes: usize) -> PathBuf {
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut k = 0;
+    loop {
+        let suffix = if k == 0 {
+            String::new()
+        } else {
+            format!("-{k}")
+        };
+        let name = format!("{stem}.episodes-{episodes}{suffix}.{ext}");
+        let candidate = path.with_file_name(name);
+        if !candidate.exists() {
+            return candidate;
+        }
+        k += 1;
+    }
+}
+
+/// The trainer and folder of an interrupted run, ready to continue; with `extend`,
+/// of a finished or interrupted one, set to run to that many episodes.
+fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainError> {
     use crate::runs::{is_finished, load_run, Checkpoint, CHECKPOINT_FILE, CONFIG_FILE};
     let bad = |reason: String| TrainError::Resume {
         path: dir.display().to_string(),
@@ -210,31 +258,69 @@ fn reopen(dir: &Path) -> Result<(Trainer, RunDir), TrainError> {
     if !dir.join(CONFIG_FILE).is_file() {
         return Err(bad(format!("it is not a run folder (no {CONFIG_FILE})")));
     }
-    if is_finished(dir) {
+    let finished = is_finished(dir);
+    if finished && extend.is_none() {
         return Err(bad(
-            "the run finished (summary.json exists); start a new one with another --out or --seed"
+            "the run finished (summary.json exists); give --episodes N to extend it to N episodes, or start a new one with another --out or --seed"
                 .into(),
         ));
     }
     let ck_path = dir.join(CHECKPOINT_FILE);
     if !ck_path.is_file() {
         return Err(bad(format!(
-            "it has no {CHECKPOINT_FILE} yet (the run stopped before its first checkpoint, run.checkpoint_every episodes in); start it again with --force"
+            "it has no {CHECKPOINT_FILE} yet (the run stopped before its first checkpoint, run.checkpoint_every episodes in, or ran with run.checkpoint = false); start it again with --force"
         )));
     }
-    let settings = SettingsRequest {
-        config: Some(dir.join(CONFIG_FILE)),
-        ..SettingsRequest::default()
-    }
-    .resolve()
-    .map_err(|e| bad(e.to_string()))?;
     let checkpoint = Checkpoint::read(&ck_path)?;
-    let episodes = checkpoint.episode as usize;
+    let done = checkpoint.episode as usize;
+    let request = |episodes: Option<usize>| SettingsRequest {
+        config: Some(dir.join(CONFIG_FILE)),
+        episodes: episodes.map(|n| i64::try_from(n).unwrap_or(i64::MAX)),
+        ..SettingsRequest::default()
+    };
+    // Extending, the checkpoint is checked against config.toml with the checkpoint's
+    // own episode count (an extension interrupted before its first checkpoint leaves
+    // the two apart).
+    let check_episodes = extend.and_then(|_| toml_episodes(&checkpoint.settings));
+    let settings = request(check_episodes)
+        .resolve()
+        .map_err(|e| bad(e.to_string()))?;
+    if let Some(n) = extend {
+        if n <= done {
+            return Err(bad(format!(
+                "it has {done} episodes done; --episodes must be more than that to extend it"
+            )));
+        }
+    }
     let mut data = load_run(dir)?;
-    data.rows.truncate(episodes);
+    data.rows.truncate(done);
     let what = ck_path.display().to_string();
-    let trainer = Trainer::resume(settings.clone(), &checkpoint, data.rows, &what)?;
-    let run_dir = RunDir::reopen(dir, episodes, settings.run().save_visited)?;
+    let mut trainer = Trainer::resume(settings.clone(), &checkpoint, data.rows, &what)?;
+    let save_visited = settings.run().save_visited;
+    if let Some(n) = extend {
+        let longer = request(Some(n)).resolve().map_err(|e| bad(e.to_string()))?;
+        let old =
+            toml_episodes(&std::fs::read_to_string(dir.join(CONFIG_FILE)).unwrap_or_default())
+                .unwrap_or(settings.run().episodes);
+        trainer.settings = longer;
+        let io = |e: std::io::Error| {
+            TrainError::from(crate::runs::RunDirError::Io {
+                path: dir.display().to_string(),
+                source: e,
+            })
+        };
+        // The checkpoint first, under the new count, so the folder can always be
+        // resumed; then the old config and summary go aside.
+        trainer.checkpoint().write(&ck_path)?;
+        let config = dir.join(CONFIG_FILE);
+        std::fs::rename(&config, aside_name(&config, old)).map_err(io)?;
+        crate::runs::checkpoint::write_atomic(&config, trainer.settings.to_toml().as_bytes())?;
+        if finished {
+            let summary = dir.join(crate::runs::SUMMARY_FILE);
+            std::fs::rename(&summary, aside_name(&summary, old)).map_err(io)?;
+        }
+    }
+    let run_dir = RunDir::reopen(dir, done, save_visited)?;
     Ok((trainer, run_dir))
 }
 
@@ -249,7 +335,8 @@ pub struct TrainRequest {
     pub force: bool,
     /// No progress bar.
     pub quiet: bool,
-    /// Continue this interrupted run folder instead (the other fields are unused).
+    /// Continue this interrupted run folder instead (the other fields are unused, but
+    /// `settings.episodes`, which extends the run, finished or not, to that many).
     pub resume: Option<PathBuf>,
 }
 
@@ -260,11 +347,25 @@ pub fn train_command(
     log: &mut dyn std::io::Write,
 ) -> Result<PathBuf, Box<dyn std::error::Error + Send + Sync>> {
     if let Some(dir) = &req.resume {
-        let (mut trainer, mut run_dir) = reopen(dir)?;
+        let extend = match req.settings.episodes {
+            None => None,
+            Some(n) => Some(usize::try_from(n).ok().filter(|&n| n >= 1).ok_or_else(|| {
+                TrainError::Resume {
+                    path: dir.display().to_string(),
+                    reason: format!("--episodes {n} cannot extend a run: give at least 1"),
+                }
+            })?),
+        };
+        let (mut trainer, mut run_dir) = reopen(dir, extend)?;
         let run = trainer.settings().run().clone();
         writeln!(
             log,
-            "doie: resuming {} / {} / seed {} in {} after episode {} of {}",
+            "doie: {} {} / {} / seed {} in {} after episode {} of {}",
+            if extend.is_some() {
+                "extending"
+            } else {
+                "resuming"
+            },
             run.task,
             run.method,
             run.seed,
