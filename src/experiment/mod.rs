@@ -310,10 +310,11 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
             })
         };
         // The checkpoint first, under the new count, so the folder can always be
-        // resumed; then the old config and summary go aside.
+        // resumed; then a copy of the old config and the old summary go aside (the
+        // new config replaces the old atomically: the folder always has one).
         trainer.checkpoint().write(&ck_path)?;
         let config = dir.join(CONFIG_FILE);
-        std::fs::rename(&config, aside_name(&config, old)).map_err(io)?;
+        std::fs::copy(&config, aside_name(&config, old)).map_err(io)?;
         crate::runs::checkpoint::write_atomic(&config, trainer.settings.to_toml().as_bytes())?;
         if finished {
             let summary = dir.join(crate::runs::SUMMARY_FILE);
