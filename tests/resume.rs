@@ -449,6 +449,27 @@ fn a_run_extended_to_more_episodes_equals_the_longer_run() {
     let seven = settings("pointmaze", "doie", None, &[]);
     let ten = settings("pointmaze", "doie", None, &["run.episodes=10"]);
     let (long, _) = train_run(ten, &root.path().join("long"), false, &mut NullSink).unwrap();
+    let same_files = |dir: &Path, what: &str| {
+        assert_eq!(untimed_metrics(dir).len(), 11, "{what}: header and 10 rows");
+        assert_eq!(
+            untimed_metrics(dir),
+            untimed_metrics(&long),
+            "{what}: metrics.csv"
+        );
+        for f in [
+            "config.toml",
+            "checkpoint.bin",
+            "visited.csv",
+            "covering_set.csv",
+            "knownness.json",
+        ] {
+            let (x, y) = (
+                std::fs::read(dir.join(f)).unwrap(),
+                std::fs::read(long.join(f)).unwrap(),
+            );
+            assert!(x == y, "{what}: {f} differs");
+        }
+    };
     // A finished 7-episode run, extended to 10.
     let (dir, _) = train_run(
         seven.clone(),
@@ -459,11 +480,13 @@ fn a_run_extended_to_more_episodes_equals_the_longer_run() {
     .unwrap();
     let old_config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
     let old_summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
-    let e = extend_run(&dir, 7, &mut NullSink).unwrap_err().to_string();
-    assert!(
-        e.contains("7 episodes done; --episodes must be more"),
-        "{e}"
-    );
+    for n in [0, 7] {
+        let e = extend_run(&dir, n, &mut NullSink).unwrap_err().to_string();
+        assert!(
+            e.contains("7 episodes done; --episodes must be more"),
+            "{e}"
+        );
+    }
     let e = resume_run(&dir, &mut NullSink).unwrap_err().to_string();
     assert!(e.contains("give --episodes N to extend it"), "{e}");
     extend_run(&dir, 10, &mut NullSink).unwrap();
@@ -476,34 +499,51 @@ fn a_run_extended_to_more_episodes_equals_the_longer_run() {
         std::fs::read_to_string(dir.join("summary.episodes-7.json")).unwrap(),
         old_summary
     );
-    std::fs::remove_file(dir.join("config.episodes-7.toml")).unwrap();
-    std::fs::remove_file(dir.join("summary.episodes-7.json")).unwrap();
-    assert_eq!(untimed_metrics(&dir).len(), 11, "header and 10 rows");
-    assert_eq!(untimed_metrics(&dir), untimed_metrics(&long), "metrics.csv");
-    for f in [
-        "config.toml",
-        "checkpoint.bin",
-        "visited.csv",
-        "covering_set.csv",
-    ] {
-        let (x, y) = (
-            std::fs::read(dir.join(f)).unwrap(),
-            std::fs::read(long.join(f)).unwrap(),
-        );
-        assert!(x == y, "{f} differs");
-    }
-    // An interrupted run (crash after row 5, checkpoint of 4 on disk) extended too.
-    let err = train_run(seven, &root.path().join("cut"), false, &mut CrashAt(5)).unwrap_err();
+    same_files(&dir, "finished, then extended");
+
+    // An interrupted run (crash after row 5, checkpoint of 4 on disk): extending may
+    // not shorten it, and to 10 it ends as the longer run.
+    let err = train_run(
+        seven.clone(),
+        &root.path().join("cut"),
+        false,
+        &mut CrashAt(5),
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("simulated crash"), "{err}");
     let cut = PathBuf::from(dir.to_str().unwrap().replacen("/ext/", "/cut/", 1));
+    let e = extend_run(&cut, 5, &mut NullSink).unwrap_err().to_string();
+    assert!(e.contains("below the run's own 7 episodes"), "{e}");
     extend_run(&cut, 10, &mut NullSink).unwrap();
     assert!(
-        !cut.join("summary.episodes-7.json").exists(),
+        !cut.join("summary.episodes-4.json").exists(),
         "no summary to keep"
     );
     assert_eq!(
-        untimed_metrics(&cut),
-        untimed_metrics(&long),
-        "interrupted, then extended"
+        std::fs::read_to_string(cut.join("config.episodes-7.toml")).unwrap(),
+        old_config
     );
+    same_files(&cut, "interrupted, then extended");
+
+    // An extension stopped while setting up, after the new config and before the
+    // checkpoint: a plain resume names the way on, and it ends as the longer run.
+    let (half, _) = train_run(seven, &root.path().join("half"), false, &mut NullSink).unwrap();
+    std::fs::rename(
+        half.join("summary.json"),
+        half.join("summary.episodes-7.json"),
+    )
+    .unwrap();
+    std::fs::write(
+        half.join("config.toml"),
+        std::fs::read_to_string(long.join("config.toml")).unwrap(),
+    )
+    .unwrap();
+    let e = resume_run(&half, &mut NullSink).unwrap_err().to_string();
+    assert!(e.contains("continue with --episodes 10"), "{e}");
+    extend_run(&half, 10, &mut NullSink).unwrap();
+    assert!(
+        !half.join("config.episodes-10.toml").exists(),
+        "the new config copied aside"
+    );
+    same_files(&half, "stopped extension, then extended");
 }

@@ -213,13 +213,6 @@ pub fn extend_run(
     trainer.run_into(&mut run_dir, observer)
 }
 
-/// `run.episodes` of a settings TOML text, if it has one.
-fn toml_episodes(text: &str) -> Option<usize> {
-    let t = text.parse::<toml::Table>().ok()?;
-    let n = t.get("run")?.as_table()?.get("episodes")?.as_integer()?;
-    usize::try_from(n).ok()
-}
-
 /// `path` with `.episodes-N` before its extension, or with a counter after it when
 /// that name is taken.
 fn aside_name(path: &Path, episodes: usize) -> PathBuf {
@@ -281,7 +274,7 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
     // Extending, the checkpoint is checked against config.toml with the checkpoint's
     // own episode count (an extension interrupted before its first checkpoint leaves
     // the two apart).
-    let check_episodes = extend.and_then(|_| toml_episodes(&checkpoint.settings));
+    let check_episodes = extend.and_then(|_| resume::episodes_of(&checkpoint.settings));
     let settings = request(check_episodes)
         .resolve()
         .map_err(|e| bad(e.to_string()))?;
@@ -289,6 +282,12 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
         if n <= done {
             return Err(bad(format!(
                 "it has {done} episodes done; --episodes must be more than that to extend it"
+            )));
+        }
+        let own = settings.run().episodes;
+        if n < own {
+            return Err(bad(format!(
+                "--episodes {n} is below the run's own {own} episodes: extending does not shorten a run"
             )));
         }
     }
@@ -299,27 +298,35 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
     let save_visited = settings.run().save_visited;
     if let Some(n) = extend {
         let longer = request(Some(n)).resolve().map_err(|e| bad(e.to_string()))?;
-        let old =
-            toml_episodes(&std::fs::read_to_string(dir.join(CONFIG_FILE)).unwrap_or_default())
-                .unwrap_or(settings.run().episodes);
-        trainer.settings = longer;
-        let io = |e: std::io::Error| {
+        let config = dir.join(CONFIG_FILE);
+        let old_text = std::fs::read(&config).map_err(|e| {
             TrainError::from(crate::runs::RunDirError::Io {
-                path: dir.display().to_string(),
+                path: config.display().to_string(),
                 source: e,
             })
-        };
-        // The checkpoint first, under the new count, so the folder can always be
-        // resumed; then a copy of the old config and the old summary go aside (the
-        // new config replaces the old atomically: the folder always has one).
-        trainer.checkpoint().write(&ck_path)?;
-        let config = dir.join(CONFIG_FILE);
-        std::fs::copy(&config, aside_name(&config, old)).map_err(io)?;
-        crate::runs::checkpoint::write_atomic(&config, trainer.settings.to_toml().as_bytes())?;
+        })?;
+        let old = resume::episodes_of(&String::from_utf8_lossy(&old_text));
+        use crate::runs::checkpoint::write_atomic;
+        // In an order that leaves the folder resumable after a stop at any step: the
+        // old summary aside first (a finished run's `done` is its episode count), so
+        // no stale summary marks the folder finished; a copy of the old config aside
+        // (unless a stopped extension already replaced it), the new config in its
+        // place atomically; the checkpoint under the new count last.
         if finished {
             let summary = dir.join(crate::runs::SUMMARY_FILE);
-            std::fs::rename(&summary, aside_name(&summary, old)).map_err(io)?;
+            std::fs::rename(&summary, aside_name(&summary, done)).map_err(|e| {
+                TrainError::from(crate::runs::RunDirError::Io {
+                    path: summary.display().to_string(),
+                    source: e,
+                })
+            })?;
         }
+        if let Some(old) = old.filter(|&o| o != n) {
+            write_atomic(&aside_name(&config, old), &old_text)?;
+        }
+        write_atomic(&config, longer.to_toml().as_bytes())?;
+        trainer.settings = longer;
+        trainer.checkpoint().write(&ck_path)?;
     }
     let run_dir = RunDir::reopen(dir, done, save_visited)?;
     Ok((trainer, run_dir))
@@ -348,15 +355,11 @@ pub fn train_command(
     log: &mut dyn std::io::Write,
 ) -> Result<PathBuf, Box<dyn std::error::Error + Send + Sync>> {
     if let Some(dir) = &req.resume {
-        let extend = match req.settings.episodes {
-            None => None,
-            Some(n) => Some(usize::try_from(n).ok().filter(|&n| n >= 1).ok_or_else(|| {
-                TrainError::Resume {
-                    path: dir.display().to_string(),
-                    reason: format!("--episodes {n} cannot extend a run: give at least 1"),
-                }
-            })?),
-        };
+        // A count below 1 is refused by the check against the episodes done.
+        let extend = req
+            .settings
+            .episodes
+            .map(|n| usize::try_from(n).unwrap_or(0));
         let (mut trainer, mut run_dir) = reopen(dir, extend)?;
         let run = trainer.settings().run().clone();
         writeln!(
