@@ -589,37 +589,50 @@ mod tests {
         assert!((far[0] - 0.5).abs() < 1e-6, "{}", far[0]);
     }
 
+    /// Drives a fresh choice for `calls` calls; call `i` sees `points(i)` covering
+    /// points (the scan allowed when `scan`) and its pick takes `secs(i, pick, choice)`
+    /// seconds per query (`choice` before the call is recorded). Returns the picks.
+    fn drive(
+        calls: usize,
+        scan: bool,
+        points: impl Fn(usize) -> usize,
+        secs: impl Fn(usize, Search, &SearchChoice) -> f64,
+    ) -> Vec<(usize, Search)> {
+        let mut c = SearchChoice::default();
+        (0..calls)
+            .map(|i| {
+                let p = points(i);
+                let m = c.pick(p, scan);
+                let t = secs(i, m, &c);
+                c.record(m, t, p);
+                (p, m)
+            })
+            .collect()
+    }
+
+    /// How many of `picks[range]` were `m`.
+    fn count(picks: &[(usize, Search)], range: std::ops::Range<usize>, m: Search) -> usize {
+        picks[range].iter().filter(|(_, x)| *x == m).count()
+    }
+
     #[test]
     fn search_choice_predicts_the_scan_and_never_runs_a_slow_one_again() {
         // The scan is timed once (call 2); at 1000 points it costs 1e-9 s per query
         // and point, 1e-6 s per query: ten times the faster tree search.
-        let mut c = SearchChoice::default();
-        let times = |m: Search, points: usize| match m {
+        let times = |_: usize, m: Search, _: &SearchChoice| match m {
             Search::OneByOne => 2e-7,
             Search::PerState => 1e-7,
-            Search::Scan => 1e-9 * points as f64,
+            Search::Scan => 1e-6,
         };
-        let mut runs = [0usize; 3];
-        for call in 0..1000 {
-            let points = 1000;
-            let m = c.pick(points, true);
-            if call == 2 {
-                assert_eq!(m, Search::Scan);
-            }
-            runs[m as usize] += 1;
-            c.record(m, times(m, points), points);
-        }
-        assert_eq!(runs[Search::Scan as usize], 1, "{runs:?}");
+        let picks = drive(1000, true, |_| 1000, times);
+        assert_eq!(picks[2].1, Search::Scan);
+        assert_eq!(count(&picks, 0..1000, Search::Scan), 1, "{picks:?}");
         // The slower tree search is re-tried every RETRY calls, no more.
         let retries = (1000 / SearchChoice::RETRY) as usize;
-        assert!(runs[Search::OneByOne as usize] <= retries + 2, "{runs:?}");
+        assert!(count(&picks, 0..1000, Search::OneByOne) <= retries + 2);
         // Without permission (an explicit `kd-tree` index) the scan never runs.
-        let mut c = SearchChoice::default();
-        for _ in 0..100 {
-            let m = c.pick(10, false);
-            assert_ne!(m, Search::Scan);
-            c.record(m, times(m, 10), 10);
-        }
+        let picks = drive(100, false, |_| 10, times);
+        assert_eq!(count(&picks, 0..100, Search::Scan), 0);
     }
 
     #[test]
@@ -627,19 +640,12 @@ mod tests {
         // The scan costs 1e-9 s per query and point; the trees 1e-7 s per query. Up to
         // 100 points the scan is faster, beyond that a tree; from 200 points on the scan
         // is predicted to cost more than twice a tree search.
-        let mut c = SearchChoice::default();
-        let times = |m: Search, points: usize| match m {
+        let points = |i: usize| 10 + i / 4; // 10 to 509 points
+        let by_size = drive(2000, true, points, |i, m, _| match m {
             Search::OneByOne => 1.5e-7,
             Search::PerState => 1e-7,
-            Search::Scan => 1e-9 * points as f64,
-        };
-        let mut by_size = Vec::new();
-        for call in 0..2000usize {
-            let points = 10 + call / 4; // 10 to 509 points
-            let m = c.pick(points, true);
-            by_size.push((points, m));
-            c.record(m, times(m, points), points);
-        }
+            Search::Scan => 1e-9 * points(i) as f64,
+        });
         let share = |lo: usize, hi: usize| {
             let v: Vec<_> = by_size
                 .iter()
@@ -672,28 +678,25 @@ mod tests {
         // trees 3e-6, but the first scan was timed 10 times too slow (a preemption):
         // predicted 3.3 times the trees, beyond the every-RETRY re-timing. The rare
         // re-timing must find the scan and keep it.
-        let mut c = SearchChoice::default();
-        let mut picks = Vec::new();
-        for _ in 0..3000 {
-            let m = c.pick(1000, true);
-            picks.push(m);
-            let secs = match m {
+        let picks = drive(
+            3000,
+            true,
+            |_| 1000,
+            |_, m, c| match m {
                 Search::Scan if c.scan_unit.is_none() => 1e-5,
                 Search::Scan => 1e-6,
                 _ => 3e-6,
-            };
-            c.record(m, secs, 1000);
-        }
-        let late = &picks[SearchChoice::RESCAN as usize + 10..];
-        let scans = late.iter().filter(|m| **m == Search::Scan).count();
+            },
+        );
+        let rescan = SearchChoice::RESCAN as usize;
+        let scans = count(&picks, rescan + 10..3000, Search::Scan);
         assert!(
-            scans as f64 > 0.9 * late.len() as f64,
+            scans as f64 > 0.9 * (3000 - rescan - 10) as f64,
             "{scans} of {}",
-            late.len()
+            3000 - rescan - 10
         );
         // Before the re-timing, the scan ran once (its first timing).
-        let early = &picks[..SearchChoice::RESCAN as usize];
-        assert_eq!(early.iter().filter(|m| **m == Search::Scan).count(), 1);
+        assert_eq!(count(&picks, 0..rescan, Search::Scan), 1);
     }
 
     #[test]
@@ -702,20 +705,17 @@ mod tests {
         // calls, then 1e-7. While the scan leads, the trees are re-timed in turn, every
         // RETRY calls; their smoothed times fall below the scan's after four re-timings
         // (2e-6 -> 1.43e-6 -> 1.03e-6 -> 0.75e-6), so by call 800 a tree leads.
-        let mut c = SearchChoice::default();
-        let mut picks = Vec::new();
-        for call in 0..1000 {
-            let m = c.pick(1000, true);
-            picks.push(m);
-            let secs = match m {
+        let picks = drive(
+            1000,
+            true,
+            |_| 1000,
+            |i, m, _| match m {
                 Search::Scan => 1e-6,
-                _ if call < 500 => 2e-6,
+                _ if i < 500 => 2e-6,
                 _ => 1e-7,
-            };
-            c.record(m, secs, 1000);
-        }
-        let scans =
-            |r: std::ops::Range<usize>| picks[r].iter().filter(|m| **m == Search::Scan).count();
+            },
+        );
+        let scans = |r| count(&picks, r, Search::Scan);
         assert!(scans(100..500) > 350, "{}", scans(100..500));
         assert!(scans(800..1000) <= 1, "{}", scans(800..1000));
     }
