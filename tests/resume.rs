@@ -67,6 +67,17 @@ fn untimed_metrics(dir: &Path) -> Vec<Vec<String>> {
         .collect()
 }
 
+/// Fails unless `files` hold the same bytes in folders `a` and `b`.
+fn assert_same_bytes(a: &Path, b: &Path, files: &[&str], what: &str) {
+    for f in files {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(x == y, "{what}: {f} differs");
+    }
+}
+
 /// Fails unless two finished run folders hold the same files with the same contents
 /// (metrics timing aside; the summary holds wall times).
 fn assert_same_run(a: &Path, b: &Path, what: &str) {
@@ -86,16 +97,13 @@ fn assert_same_run(a: &Path, b: &Path, what: &str) {
         "{what}: metrics.csv"
     );
     assert_eq!(untimed_metrics(a).len(), 8, "{what}: header and 7 rows");
-    for f in names(a) {
-        if f == "metrics.csv" || f == "summary.json" {
-            continue;
-        }
-        let (x, y) = (
-            std::fs::read(a.join(&f)).unwrap(),
-            std::fs::read(b.join(&f)).unwrap(),
-        );
-        assert!(x == y, "{what}: {f} differs");
-    }
+    let names = names(a);
+    let files: Vec<&str> = names
+        .iter()
+        .map(String::as_str)
+        .filter(|f| *f != "metrics.csv" && *f != "summary.json")
+        .collect();
+    assert_same_bytes(a, b, &files, what);
 }
 
 /// Trains `s` uninterrupted into `root/a`, and into `root/b` with crashes after rows 3
@@ -331,18 +339,13 @@ mod signals {
 
     fn assert_same_run_14(a: &Path, b: &Path) {
         assert_eq!(untimed_metrics(a), untimed_metrics(b), "metrics.csv");
-        for f in [
+        let files = [
             "visited.csv",
             "checkpoint.bin",
             "covering_set.csv",
             "knownness.json",
-        ] {
-            let (x, y) = (
-                std::fs::read(a.join(f)).unwrap(),
-                std::fs::read(b.join(f)).unwrap(),
-            );
-            assert!(x == y, "{f} differs");
-        }
+        ];
+        super::assert_same_bytes(a, b, &files, "after the signals");
     }
 
     #[test]
@@ -456,19 +459,14 @@ fn a_run_extended_to_more_episodes_equals_the_longer_run() {
             untimed_metrics(&long),
             "{what}: metrics.csv"
         );
-        for f in [
+        let files = [
             "config.toml",
             "checkpoint.bin",
             "visited.csv",
             "covering_set.csv",
             "knownness.json",
-        ] {
-            let (x, y) = (
-                std::fs::read(dir.join(f)).unwrap(),
-                std::fs::read(long.join(f)).unwrap(),
-            );
-            assert!(x == y, "{what}: {f} differs");
-        }
+        ];
+        assert_same_bytes(dir, &long, &files, what);
     };
     // A finished 7-episode run, extended to 10.
     let (dir, _) = train_run(
