@@ -274,7 +274,7 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
     // Extending, the checkpoint is checked against config.toml with the checkpoint's
     // own episode count (an extension interrupted before its first checkpoint leaves
     // the two apart).
-    let check_episodes = extend.and_then(|_| resume::episodes_of(&checkpoint.settings));
+    let check_episodes = extend.and_then(|_| settings::run_episodes(&checkpoint.settings));
     let settings = request(check_episodes)
         .resolve()
         .map_err(|e| bad(e.to_string()))?;
@@ -305,7 +305,7 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
                 source: e,
             })
         })?;
-        let old = resume::episodes_of(&String::from_utf8_lossy(&old_text));
+        let old = settings::run_episodes(&String::from_utf8_lossy(&old_text));
         use crate::runs::checkpoint::write_atomic;
         // In an order that leaves the folder resumable after a stop at any step: the
         // old summary aside first (a finished run's `done` is its episode count), so

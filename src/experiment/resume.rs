@@ -29,13 +29,6 @@ use crate::metrics::MetricsRow;
 use crate::persist::{invalid, Decoder, Encoder};
 use crate::runs::Checkpoint;
 
-/// `run.episodes` of a settings TOML text, if it has one.
-pub(crate) fn episodes_of(text: &str) -> Option<usize> {
-    let t = text.parse::<toml::Table>().ok()?;
-    let n = t.get("run")?.as_table()?.get("episodes")?.as_integer()?;
-    usize::try_from(n).ok()
-}
-
 fn section<F: FnOnce(&mut Encoder)>(f: F) -> Vec<u8> {
     let mut e = Encoder::new();
     f(&mut e);
@@ -95,27 +88,17 @@ impl Trainer {
         let toml = settings.to_toml();
         if !crate::experiment::settings::same_run(&checkpoint.settings, &toml) {
             // Only the episode count apart: an extension stopped while it was setting up.
-            let hint = episodes_of(&checkpoint.settings)
-                .filter(|&n| {
-                    let mut t = toml.parse::<toml::Table>().ok();
-                    if let Some(run) = t
-                        .as_mut()
-                        .and_then(|t| t.get_mut("run"))
-                        .and_then(|r| r.as_table_mut())
-                    {
-                        run.insert("episodes".into(), toml::Value::Integer(n as i64));
-                    }
-                    t.is_some_and(|t| {
-                        crate::experiment::settings::same_run(&checkpoint.settings, &t.to_string())
-                    })
-                })
-                .map(|_| {
-                    format!(
-                        "; only run.episodes differs (an extension stopped early): continue with --episodes {}",
-                        settings.run().episodes
-                    )
-                })
-                .unwrap_or_default();
+            let hint = if crate::experiment::settings::same_run_but_episodes(
+                &checkpoint.settings,
+                &toml,
+            ) {
+                format!(
+                    "; only run.episodes differs (an extension stopped early): continue with --episodes {}",
+                    settings.run().episodes
+                )
+            } else {
+                String::new()
+            };
             return Err(bad(format!(
                 "it was written for other settings than config.toml ({}){hint}",
                 first_difference(&checkpoint.settings, &toml)

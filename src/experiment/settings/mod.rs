@@ -585,10 +585,23 @@ pub fn identity_toml(s: &Settings) -> String {
 /// `run.threads`, which changes speed, never results. Unparsable text is never the
 /// same run.
 pub fn same_run(a: &str, b: &str) -> bool {
+    same_apart_from(a, b, &["threads"])
+}
+
+/// [`same_run`] apart from `run.episodes` too: the same run, possibly extended
+/// (the schedules depend on the episode index, not on the total).
+pub fn same_run_but_episodes(a: &str, b: &str) -> bool {
+    same_apart_from(a, b, &["threads", "episodes"])
+}
+
+/// Equal TOML apart from the given keys of the `run` section.
+fn same_apart_from(a: &str, b: &str, run_keys: &[&str]) -> bool {
     let strip = |t: &str| {
         let mut table = t.parse::<Table>().ok()?;
         if let Some(run) = table.get_mut("run").and_then(|r| r.as_table_mut()) {
-            run.remove("threads");
+            for k in run_keys {
+                run.remove(*k);
+            }
         }
         Some(table)
     };
@@ -596,6 +609,13 @@ pub fn same_run(a: &str, b: &str) -> bool {
         (Some(x), Some(y)) => x == y,
         _ => false,
     }
+}
+
+/// `run.episodes` of a settings TOML text, if it has one.
+pub fn run_episodes(text: &str) -> Option<usize> {
+    let t = text.parse::<Table>().ok()?;
+    let n = t.get("run")?.as_table()?.get("episodes")?.as_integer()?;
+    usize::try_from(n).ok()
 }
 
 /// Reads a string key (e.g. `run.task`) of a config table, if present.
@@ -621,6 +641,24 @@ mod tests {
         assert!(same_run(&a, &b));
         assert!(!same_run(&a, &c));
         assert!(!same_run(&a, "not [toml"));
+    }
+
+    #[test]
+    fn an_extension_is_the_same_run_apart_from_its_episode_count() {
+        let s = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        let mut longer = s.clone();
+        longer.run.episodes = s.run.episodes + 10;
+        longer.run.threads = 2;
+        let mut other = longer.clone();
+        other.run.seed = 1;
+        let text = |x: &UncheckedSettings| toml::to_string(&x.to_table()).unwrap();
+        let (a, b, c) = (text(&s), text(&longer), text(&other));
+        assert!(!same_run(&a, &b));
+        assert!(same_run_but_episodes(&a, &b));
+        assert!(!same_run_but_episodes(&a, &c));
+        assert_eq!(run_episodes(&b), Some(s.run.episodes + 10));
+        assert_eq!(run_episodes("[run]\nseed = 1\n"), None);
+        assert_eq!(run_episodes("[run]\nepisodes = -3\n"), None);
     }
 
     #[test]
