@@ -80,7 +80,8 @@ pub(crate) struct Common {
     /// Output root; a run goes to OUT/TASK/METHOD/seedN.
     #[arg(long, default_value = "runs")]
     pub(crate) out: PathBuf,
-    /// Training episodes (overrides the preset's run.episodes).
+    /// Training episodes (overrides the preset's run.episodes; with `train --resume`, the
+    /// count to extend the run to).
     #[arg(long, allow_negative_numbers = true)]
     pub(crate) episodes: Option<i64>,
     /// Override a setting: --set section.key=value (repeatable).
