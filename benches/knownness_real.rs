@@ -19,7 +19,10 @@
 //!
 //! Per set: the index build (every point inserted, one tree), the batch of one update
 //! on the k-d tree and on the scan (checked equal bit for bit), and the batch against
-//! one update of the plain agent on the task's shapes.
+//! one update of the plain agent on the task's shapes. For a checkpoint, also the
+//! update's own call to the run's explorer, twice: every candidate's optimistic value
+//! and each state's argmax (the `Explorer` default), and DOIE's bounded search of
+//! each state's best candidate (`explore::optimistic`), checked equal bit for bit.
 
 use std::path::Path;
 
@@ -55,6 +58,21 @@ struct Case {
     queries: Vec<f32>,
     candidates: usize,
     act: usize,
+    /// The covering radius of the run (scaled units; 0 for sets built here).
+    epsilon: f32,
+    /// The update's own call to the explorer (checkpoint cases only).
+    update: Option<UpdateCall>,
+}
+
+/// The explorer of a checkpoint and the candidates one update of its agent handed it.
+struct UpdateCall {
+    explorer: Box<dyn doie::explore::Explorer>,
+    n: usize,
+    obs: usize,
+    states: Vec<f32>,
+    actions: Vec<f32>,
+    /// The target network's Q at the candidates, before optimism.
+    q: Vec<f32>,
 }
 
 fn queries(
@@ -137,6 +155,8 @@ fn cases(arg: &str) -> Vec<Case> {
             queries: queries(&states, obs, act, centroids, &f, 1),
             candidates: centroids,
             act,
+            epsilon: cover.epsilon(),
+            update: None,
         }];
     }
     // Visited states with uniform actions, under the preset's fixed factors.
@@ -163,6 +183,8 @@ fn cases(arg: &str) -> Vec<Case> {
             queries: queries(&states, obs, act, centroids, &f, 2),
             candidates: centroids,
             act,
+            epsilon: 0.0,
+            update: None,
         })
         .collect()
 }
@@ -170,6 +192,9 @@ fn cases(arg: &str) -> Vec<Case> {
 /// Records the candidates an update hands its explorer (and makes it optimistic).
 struct Recorder {
     queries: Vec<f32>,
+    states: Vec<f32>,
+    actions: Vec<f32>,
+    q: Vec<f32>,
     k: usize,
 }
 
@@ -184,8 +209,11 @@ impl doie::explore::Explorer for Recorder {
         &mut self,
         _phase: doie::explore::Phase,
         c: &doie::explore::Candidates<'_>,
-        _q: &mut [f32],
+        q: &mut [f32],
     ) {
+        self.q = q.to_vec();
+        self.states = c.states.to_vec();
+        self.actions = c.actions.to_vec();
         self.k = c.k;
         self.queries.clear();
         for j in 0..c.n {
@@ -223,11 +251,19 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
     let bytes = ck.section("explorer").expect("explorer section");
     k.load_state(&mut doie::persist::Decoder::new(bytes, "explorer"))
         .expect("covering set");
+    let mut explorer =
+        doie::experiment::build::build_explorer(&settings, &spec).map_err(|e| e.to_string())?;
+    explorer
+        .load_state(&mut doie::persist::Decoder::new(bytes, "explorer"))
+        .expect("explorer state");
     let mut batch = doie::replay::Batch::new(STATES, obs, act);
     let mut r = doie::rng::stream(3, "bench-real-batch");
     t.replay().sample_into(&mut r, &mut batch);
     let mut rec = Recorder {
         queries: Vec::new(),
+        states: Vec::new(),
+        actions: Vec::new(),
+        q: Vec::new(),
         k: 1,
     };
     t.agent_mut().update(&batch, &mut rec);
@@ -253,6 +289,15 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
         queries: scale(&rec.queries),
         candidates: rec.k,
         act,
+        epsilon: cover.epsilon(),
+        update: Some(UpdateCall {
+            explorer,
+            n: STATES,
+            obs,
+            states: rec.states,
+            actions: rec.actions,
+            q: rec.q,
+        }),
     })
 }
 
@@ -334,7 +379,8 @@ fn main() {
         return;
     }
     for a in &args {
-        for c in cases(a) {
+        for mut c in cases(a) {
+            let mut bounded_secs = None;
             let n = c.points.len() / c.dim;
             println!(
                 "== {}: {n} points, {} queries ({STATES} states x {})",
@@ -371,6 +417,46 @@ fn main() {
             report("   one update's batch, k-d tree, one search per state", &tg);
             let ts = time(0, 3, || scan.nearest_sq_batch(&c.queries, &mut b));
             report("   one update's batch, scan", &ts);
+            let within = b.iter().filter(|d2| d2.sqrt() <= c.epsilon).count();
+            println!(
+                "   queries within epsilon {} of a covering point: {within} of {nq}",
+                c.epsilon
+            );
+            if let Some(u) = &mut c.update {
+                // The update's own call: every candidate's value and the argmax of each
+                // state (the default hook), against DOIE's bounded search of the best.
+                use doie::explore::{Candidates, Phase};
+                let k = c.candidates;
+                let cands = Candidates {
+                    n: u.n,
+                    k,
+                    obs_dim: u.obs,
+                    act_dim: c.act,
+                    states: &u.states,
+                    actions: &u.actions,
+                };
+                let (mut qa, mut qb) = (u.q.clone(), u.q.clone());
+                let (mut all, mut bounded) = (vec![(0, 0f32); u.n], vec![(0, 0f32); u.n]);
+                let tv = time(1, 7, || {
+                    qa.copy_from_slice(&u.q);
+                    u.explorer
+                        .optimistic_values(Phase::Bootstrap, &cands, &mut qa);
+                    doie::explore::argmax_rows(&qa, k, &mut all);
+                });
+                report("   the update's call: every candidate's value, argmax", &tv);
+                let tb = time(1, 7, || {
+                    qb.copy_from_slice(&u.q);
+                    u.explorer
+                        .optimistic_argmax(Phase::Bootstrap, &cands, &mut qb, &mut bounded);
+                });
+                report("   the update's call: the best candidates, bounded", &tb);
+                let same = all
+                    .iter()
+                    .zip(&bounded)
+                    .all(|(a, b)| a.0 == b.0 && a.1.to_bits() == b.1.to_bits());
+                assert!(same, "the bounded best candidates differ");
+                bounded_secs = Some((tv.median, tb.median));
+            }
             let same = |x: &[f32]| x.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
             assert!(same(&a) && same(&g), "tree and scan differ");
             // The faster search again on two threads (the batch cut in two parts).
@@ -414,12 +500,19 @@ fn main() {
             report("   one plain RBFDQN update at these shapes", &up);
             let fastest = tt.median.min(tg.median).min(ts.median);
             println!(
-                "   scan / tree: {:.1}x; scan / grouped tree: {:.1}x; fastest search / update: {:.2}; auto's choice / update: {:.2}\n",
+                "   scan / tree: {:.1}x; scan / grouped tree: {:.1}x; fastest search / update: {:.2}; auto's choice / update: {:.2}",
                 ts.median / tt.median.max(1e-12),
                 ts.median / tg.median.max(1e-12),
                 fastest / up.median.max(1e-12),
                 ta.median / up.median.max(1e-12)
             );
+            if let Some((all, bounded)) = bounded_secs {
+                println!(
+                    "   the update's explorer call / update: every value {:.2}, bounded best {:.2}\n",
+                    all / up.median.max(1e-12),
+                    bounded / up.median.max(1e-12)
+                );
+            }
             if let Ok(dir) = std::env::var("DOIE_BENCH_DUMP") {
                 dump(Path::new(&dir), &c, &b);
             }

@@ -18,6 +18,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use super::knownness::{io, ConfigError, DoieConfig, Knownness};
+use super::optimistic::{self, blend, Blend};
 use super::q_max::QMax;
 use super::{Candidates, Explorer, Phase};
 use crate::replay::Episode;
@@ -29,6 +30,8 @@ pub struct DoieExplorer {
     q_max: Box<dyn QMax>,
     clip_targets: bool,
     k_buf: Vec<f32>,
+    /// `Q_max(s)` of each state of a call.
+    qm_buf: Vec<f32>,
     window_secs: f64,
     window_calls: u64,
     last_mean: f64,
@@ -56,6 +59,7 @@ impl DoieExplorer {
             q_max,
             clip_targets,
             k_buf: Vec::new(),
+            qm_buf: Vec::new(),
             window_secs: 0.0,
             window_calls: 0,
             last_mean: 0.0,
@@ -67,7 +71,9 @@ impl DoieExplorer {
         &self.knownness
     }
 
-    /// The knownness values of the last [`Explorer::optimistic_values`] call (`n * k`).
+    /// The knownness values of the last call that computed every candidate's
+    /// (`n * k`): [`Explorer::optimistic_values`], or an [`Explorer::optimistic_argmax`]
+    /// that did not bound them (acting, warm-up, no trees).
     pub fn last_knownness(&self) -> &[f32] {
         &self.k_buf
     }
@@ -84,13 +90,6 @@ impl DoieExplorer {
             self.last_mean
         }
     }
-}
-
-/// The blend of one candidate: `k * Q' + (1 - k) * q_max`, `Q' = min(q, q_max)` if clip.
-#[inline]
-pub fn blend(q: f32, k: f32, q_max: f32, clip: bool) -> f32 {
-    let q = if clip { q.min(q_max) } else { q };
-    k * q + (1.0 - k) * q_max
 }
 
 impl Explorer for DoieExplorer {
@@ -145,6 +144,47 @@ impl Explorer for DoieExplorer {
             self.window_secs += t0.elapsed().as_secs_f64();
             self.window_calls += 1;
         }
+    }
+
+    /// In the TD target, with trees: [`optimistic::best_candidates`], which searches
+    /// exactly only the candidates that may be the best (the same answers as every
+    /// value's argmax). Elsewhere every value, as the default does: acting asks for
+    /// one state's candidates, where bounding saves little.
+    fn optimistic_argmax(
+        &mut self,
+        phase: Phase,
+        c: &Candidates<'_>,
+        q: &mut [f32],
+        best: &mut [(usize, f32)],
+    ) {
+        let bounded = phase == Phase::Bootstrap
+            && c.k <= optimistic::MAX_CANDIDATES
+            && !self.knownness.warming_up()
+            && self.knownness.cover().index().uses_tree();
+        if !bounded {
+            self.optimistic_values(phase, c, q);
+            super::argmax_rows(q, c.k, best);
+            return;
+        }
+        let t0 = Instant::now();
+        assert_eq!(q.len(), c.n * c.k, "Q-values must be n * k");
+        assert_eq!(best.len(), c.n, "one best candidate per state");
+        self.qm_buf.clear();
+        for i in 0..c.n {
+            let s = &c.states[i * c.obs_dim..(i + 1) * c.obs_dim];
+            self.qm_buf.push(self.q_max.value(s));
+        }
+        let b = Blend {
+            kernel: self.knownness.kernel(),
+            d0: self.knownness.d0(),
+            clip: self.clip_targets,
+        };
+        let (cover, scaled) = self
+            .knownness
+            .scaled_candidates(c.n, c.k, c.states, c.actions);
+        optimistic::best_candidates(cover, b, scaled, c.k, q, &self.qm_buf, best);
+        self.window_secs += t0.elapsed().as_secs_f64();
+        self.window_calls += 1;
     }
 
     fn stat_names(&self) -> Vec<String> {

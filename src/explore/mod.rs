@@ -11,6 +11,7 @@
 //! | [`Explorer::shape_rewards`] | reward shaping, OPIQ's count bonus |
 //! | [`Explorer::bootstrap_bonus`] | RND, MPE |
 //! | [`Explorer::optimistic_values`] | DOIE (`Q+`), OPIQ (`Q + C (N+1)^-M`) |
+//! | [`Explorer::optimistic_argmax`] | DOIE (the best `Q+` without every candidate's knownness) |
 //! | [`Explorer::train`] | RND, MPE (their predictors) |
 //!
 //! Evaluation episodes act with [`Phase::Evaluate`], where no method adds optimism
@@ -22,6 +23,7 @@ pub mod knownness;
 pub mod none;
 pub mod normalizer;
 pub mod opt_bias;
+pub mod optimistic;
 pub mod prediction;
 pub mod q_max;
 pub mod reward_shaping;
@@ -61,6 +63,14 @@ pub struct Candidates<'a> {
     pub actions: &'a [f32],
 }
 
+/// `best[i]` = [`crate::nn::rbf::argmax`] of row `i` of `q` (rows of `k` values).
+pub fn argmax_rows(q: &[f32], k: usize, best: &mut [(usize, f32)]) {
+    assert_eq!(q.len(), best.len() * k, "rows of k values");
+    for (i, b) in best.iter_mut().enumerate() {
+        *b = crate::nn::rbf::argmax(&q[i * k..(i + 1) * k]);
+    }
+}
+
 /// One exploration method. All hooks but [`Explorer::name`] have neutral defaults.
 pub trait Explorer: Send {
     /// Method name (for logs).
@@ -95,6 +105,23 @@ pub trait Explorer: Send {
     /// Turns the candidates' Q-values (`n * k`, row-major) into optimistic values in
     /// place.
     fn optimistic_values(&mut self, _phase: Phase, _cands: &Candidates<'_>, _q: &mut [f32]) {}
+
+    /// The best candidate of each state under the optimistic values: `best[i]` gets
+    /// the index and value of the first largest of [`Explorer::optimistic_values`]'s
+    /// values in state `i`'s row, as [`crate::nn::rbf::argmax`] picks it, for agents
+    /// that need only that (RBFDQN's TD target and action). `q` holds the agent's
+    /// values and is left unspecified. The default computes every value; DOIE overrides
+    /// it to search exactly only the candidates that may win (the same answers).
+    fn optimistic_argmax(
+        &mut self,
+        phase: Phase,
+        cands: &Candidates<'_>,
+        q: &mut [f32],
+        best: &mut [(usize, f32)],
+    ) {
+        self.optimistic_values(phase, cands, q);
+        argmax_rows(q, cands.k, best);
+    }
 
     /// Trains the method's own models on the agent's batch (once per agent update).
     fn train(&mut self, _batch: &Batch) {}

@@ -170,9 +170,16 @@ impl Agent for Rbfdqn {
                 states: obs,
                 actions: &self.one.centroids[..k * d],
             };
-            explorer.optimistic_values(phase, &cands, &mut self.one.q[..k]);
+            explorer.optimistic_argmax(
+                phase,
+                &cands,
+                &mut self.one.q[..k],
+                &mut self.one.best[..1],
+            );
+        } else {
+            crate::explore::argmax_rows(&self.one.q[..k], k, &mut self.one.best[..1]);
         }
-        let (i, _) = rbf::argmax(&self.one.q[..k]);
+        let i = self.one.best[0].0;
         action.copy_from_slice(&self.one.centroids[i * d..(i + 1) * d]);
     }
 

@@ -54,6 +54,8 @@ pub(super) struct Work {
     pub(super) values: Vec<f32>,
     /// `cap * N` Q at the centroids.
     pub(super) q: Vec<f32>,
+    /// `cap` best centroids (index, value) under the explorer's values.
+    pub(super) best: Vec<(usize, f32)>,
     pub(super) dist: Vec<f32>,
     pub(super) weights: Vec<f32>,
     pub(super) qsa: Vec<f32>,
@@ -118,6 +120,7 @@ impl Networks {
             centroids: vec![0.0; cap * k * d],
             values: vec![0.0; cap * k],
             q: vec![0.0; cap * k],
+            best: vec![(0, 0.0); cap],
             dist: vec![0.0; cap * k],
             weights: vec![0.0; cap * k],
             qsa: vec![0.0; cap],

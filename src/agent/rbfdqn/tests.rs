@@ -578,7 +578,18 @@ fn doie_targets_are_q_max_far_from_data_and_the_clipped_network_value_where_know
         let y = f64::from(agent.twork.y[j]);
         assert!((y - w).abs() < 1e-4, "target {j}: {y} vs {w}");
     }
-    // The knownness behind them: ~0 at the far next states, 1 at the observed ones.
+    // The knownness behind them (every candidate's, which the update itself need not
+    // compute): ~0 at the far next states, 1 at the observed ones.
+    let cands = Candidates {
+        n: 4,
+        k,
+        obs_dim: 2,
+        act_dim: 2,
+        states: &b.next_states,
+        actions: &agent.twork.centroids[..4 * k * 2],
+    };
+    let mut q = vec![0.0; 4 * k];
+    ex.optimistic_values(Phase::Bootstrap, &cands, &mut q);
     let kn = ex.last_knownness();
     assert_eq!(kn.len(), 4 * k);
     assert!(kn[..2 * k].iter().all(|&v| v < 1e-6), "{kn:?}");
@@ -837,5 +848,86 @@ fn polyak_averages_both_target_networks() {
                 "{what}[{i}]: {t} vs {want}"
             );
         }
+    }
+}
+
+/// DOIE with the trait's default `optimistic_argmax` (every candidate's value, then the
+/// argmax), to compare with DOIE's own bounded search.
+struct EveryValue(DoieExplorer);
+
+impl Explorer for EveryValue {
+    fn name(&self) -> &str {
+        "doie-every-value"
+    }
+    fn is_optimistic(&self, p: Phase) -> bool {
+        self.0.is_optimistic(p)
+    }
+    fn optimistic_values(&mut self, p: Phase, c: &Candidates<'_>, q: &mut [f32]) {
+        self.0.optimistic_values(p, c, q)
+    }
+}
+
+#[test]
+fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
+    let mut cfg = tiny(31);
+    cfg.centroids = 12;
+    let doie = |clip: bool| {
+        let c = DoieConfig {
+            d0: 0.3,
+            epsilon: 0.05,
+            min_points: 0,
+            clip_targets: clip,
+            ..DoieConfig::default()
+        };
+        DoieExplorer::new(&c, 2, 2, Box::new(ConstantQMax(0.4))).unwrap()
+    };
+    let mut rng = crate::rng::stream(32, "observed");
+    let mut ep = Episode::new(2, 2);
+    for _ in 0..600 {
+        let s = [rng.gen_range(-1.0f32..1.0), rng.gen_range(-1.0f32..1.0)];
+        let a = [rng.gen_range(-1.0f32..1.0), rng.gen_range(-2.0f32..2.0)];
+        ep.push(&s, &a, 0.0, &s, false);
+    }
+    for clip in [true, false] {
+        let (mut a, mut b) = (Rbfdqn::new(cfg.clone()), Rbfdqn::new(cfg.clone()));
+        let (mut ea, mut eb) = (doie(clip), EveryValue(doie(clip)));
+        ea.observe_episode(&ep);
+        eb.0.observe_episode(&ep);
+        assert!(
+            ea.knownness().cover().index().uses_tree(),
+            "the bounded path"
+        );
+        for step in 0..25 {
+            let batch = random_batch(100 + step, 64, 2, 2);
+            a.update(&batch, &mut ea);
+            b.update(&batch, &mut eb);
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(&a.twork.y[..64]),
+                bits(&b.twork.y[..64]),
+                "targets, step {step}"
+            );
+            assert_eq!(bits(&a.online.value), bits(&b.online.value), "step {step}");
+            assert_eq!(bits(&a.online.loc), bits(&b.online.loc), "step {step}");
+        }
+        // The knownness of the last batch's candidates is neither all 0 nor all 1.
+        let batch = random_batch(124, 64, 2, 2);
+        let cands = Candidates {
+            n: 64,
+            k: 12,
+            obs_dim: 2,
+            act_dim: 2,
+            states: &batch.next_states,
+            actions: &a.twork.centroids[..64 * 12 * 2],
+        };
+        let mut q = vec![0.0; 64 * 12];
+        ea.optimistic_values(Phase::Bootstrap, &cands, &mut q);
+        let kn = ea.last_knownness();
+        let high = kn.iter().filter(|&&v| v > 0.5).count();
+        assert!(
+            high > 50 && high < 64 * 12 - 50,
+            "{high} of {} above 0.5",
+            kn.len()
+        );
     }
 }

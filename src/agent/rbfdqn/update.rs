@@ -73,11 +73,18 @@ impl Rbfdqn {
                     states: &batch.next_states[..n * s],
                     actions: &tw.centroids[..n * k * d],
                 };
-                explorer.optimistic_values(Phase::Bootstrap, &cands, &mut tw.q[..n * k]);
+                explorer.optimistic_argmax(
+                    Phase::Bootstrap,
+                    &cands,
+                    &mut tw.q[..n * k],
+                    &mut tw.best[..n],
+                );
                 explore_seconds = t0.elapsed().as_secs_f64();
+            } else {
+                crate::explore::argmax_rows(&tw.q[..n * k], k, &mut tw.best[..n]);
             }
             for j in 0..n {
-                let mut m = rbf::argmax(&tw.q[j * k..(j + 1) * k]).1;
+                let mut m = tw.best[j].1;
                 if has_bonus {
                     m += tw.bonus[j];
                 }

@@ -274,13 +274,35 @@ impl CoveringSet {
         Ok(())
     }
 
+    /// The approximate distance `max(sqrt(d2) - epsilon, 0)` of a squared nearest
+    /// distance `d2`, as every search of this set computes it.
+    #[inline]
+    pub fn approx_distance(&self, d2: f32) -> f32 {
+        (d2.sqrt() - self.epsilon).max(0.0)
+    }
+
+    /// The largest squared distance whose approximate distance is 0 (`sqrt(x) <=
+    /// epsilon` in `f32`): a query with any covering point at most this far has
+    /// approximate distance 0, whichever point is the nearest.
+    pub fn zero_sq(&self) -> f32 {
+        let eps = self.epsilon;
+        let mut x = eps * eps;
+        while x > 0.0 && x.sqrt() > eps {
+            x = x.next_down();
+        }
+        while x.next_up().sqrt() <= eps {
+            x = x.next_up();
+        }
+        x
+    }
+
     /// Approximate distances `max(d_nearest - epsilon, 0)` of already *scaled* queries
     /// (`n * dim` values, `out.len() = n`). `+inf` when the set is empty. Allocates
     /// nothing.
     pub fn approx_distances_scaled(&self, scaled_queries: &[f32], out: &mut [f32]) {
         self.index.nearest_sq_batch(scaled_queries, out);
         for o in out.iter_mut() {
-            *o = (o.sqrt() - self.epsilon).max(0.0);
+            *o = self.approx_distance(*o);
         }
     }
 
@@ -289,7 +311,7 @@ impl CoveringSet {
     pub fn approx_distances_scaled_scan(&self, scaled_queries: &[f32], out: &mut [f32]) {
         self.index.nearest_sq_batch_scan(scaled_queries, out);
         for o in out.iter_mut() {
-            *o = (o.sqrt() - self.epsilon).max(0.0);
+            *o = self.approx_distance(*o);
         }
     }
 
@@ -305,7 +327,7 @@ impl CoveringSet {
     ) {
         self.index.nearest_sq_groups(scaled_queries, k, shared, out);
         for o in out.iter_mut() {
-            *o = (o.sqrt() - self.epsilon).max(0.0);
+            *o = self.approx_distance(*o);
         }
     }
 }
@@ -399,6 +421,22 @@ mod tests {
         let mut c = CoveringSet::new(0.0, Scaling::fixed(vec![1.0, 1.0]), IndexKind::Auto);
         c.add_episode(&[0.0, f32::NAN, 1.0, 1.0, f32::INFINITY, 0.0]);
         assert_eq!((c.len(), c.observed(), c.skipped()), (1, 1, 2));
+    }
+
+    #[test]
+    fn zero_sq_is_the_edge_of_distance_zero() {
+        for eps in [0.0f32, 1e-3, 0.1, 0.25, 0.3, 1.0, 7.77, 1e3] {
+            let c = CoveringSet::new(eps, Scaling::fixed(vec![1.0]), IndexKind::BruteForce);
+            let z = c.zero_sq();
+            assert_eq!(c.approx_distance(z), 0.0, "eps {eps}");
+            assert!(c.approx_distance(z.next_up()) > 0.0, "eps {eps}");
+            // Brute force over the neighbouring floats.
+            let mut x = (eps * eps).next_down().next_down().next_down().max(0.0);
+            for _ in 0..8 {
+                assert_eq!(c.approx_distance(x) == 0.0, x <= z, "eps {eps}, x {x}");
+                x = x.next_up();
+            }
+        }
     }
 
     #[test]

@@ -146,11 +146,15 @@ impl Forest {
     }
 
     /// The nearest point over every tree, starting from the candidate `best` (a row
-    /// and its squared distance): each tree only looks for strictly closer points.
+    /// and its squared distance; each tree only looks for strictly closer points),
+    /// that may stop once its best is at most `stop` ([`WideTree::nearest_until`]).
     #[inline]
-    fn nearest(&self, q: &[f32], mut best: (f32, usize)) -> (f32, usize) {
+    fn nearest_until(&self, q: &[f32], mut best: (f32, usize), stop: f32) -> (f32, usize) {
         for s in &self.segs {
-            let (d2, i) = s.tree.nearest_within(q, (best.0, usize::MAX));
+            if best.0 <= stop {
+                break;
+            }
+            let (d2, i) = s.tree.nearest_until(q, (best.0, usize::MAX), stop);
             if i != usize::MAX && d2 < best.0 {
                 best = (d2, s.start + i);
             }
@@ -282,6 +286,32 @@ impl NearestIndex {
         self.nearest_from(q, (f32::INFINITY, usize::MAX))
     }
 
+    /// An upper bound on the squared nearest distance of `q` and the row attaining it:
+    /// one descent per tree (see [`WideTree::descend`]) and the scan of the rows not yet
+    /// in a tree; the exact nearest without trees. The distance is computed like every
+    /// search's, so it is the exact squared distance to the returned row.
+    pub fn upper_sq(&self, q: &[f32]) -> (f32, usize) {
+        let Some(f) = &self.forest else {
+            return self.nearest(q);
+        };
+        let mut best = (f32::INFINITY, usize::MAX);
+        for s in &f.segs {
+            let mut b = (best.0, usize::MAX);
+            s.tree.descend(q, &mut b);
+            if b.1 != usize::MAX && b.0 < best.0 {
+                best = (b.0, s.start + b.1);
+            }
+        }
+        let from = f.covered();
+        if from < self.len {
+            let (d2, i) = scan_one(&self.cols, from, self.len, q);
+            if d2 < best.0 {
+                best = (d2, i);
+            }
+        }
+        best
+    }
+
     /// Squared distance from `q` to row `i`, summed like every search (dimension 0
     /// first, no fused multiply-add).
     pub fn dist_sq(&self, q: &[f32], i: usize) -> f32 {
@@ -297,11 +327,19 @@ impl NearestIndex {
     /// as [`NearestIndex::dist_sq`] gives it, and its row): the same answer, found with
     /// less search when the candidate is close.
     pub fn nearest_from(&self, q: &[f32], start: (f32, usize)) -> (f32, usize) {
+        self.nearest_until(q, start, -1.0)
+    }
+
+    /// [`NearestIndex::nearest_from`] that may stop as soon as its best is at most
+    /// `stop`: the exact nearest when that is above `stop`, otherwise some point at
+    /// most `stop` away, or `start` itself when it already is (a negative `stop`
+    /// never stops early). Points are looked for only strictly closer than `start`.
+    pub fn nearest_until(&self, q: &[f32], start: (f32, usize), stop: f32) -> (f32, usize) {
         let (mut best, from) = match &self.forest {
-            Some(f) => (f.nearest(q, start), f.covered()),
+            Some(f) => (f.nearest_until(q, start, stop), f.covered()),
             None => (start, 0),
         };
-        if from < self.len {
+        if from < self.len && best.0 > stop {
             let (d2, i) = scan_one(&self.cols, from, self.len, q);
             if d2 < best.0 {
                 best = (d2, i);
@@ -862,6 +900,46 @@ mod tests {
                 (f64::from(d2) - want).abs() <= 1e-5 * want + 1e-12,
                 "{d2} vs {want}"
             );
+        }
+    }
+
+    #[test]
+    fn upper_bounds_and_early_stops_keep_their_promises() {
+        let mut r = crate::rng::stream(12, "upper-stop");
+        for (dim, kind) in [
+            (3, IndexKind::KdTree),
+            (19, IndexKind::KdTree),
+            (4, IndexKind::BruteForce),
+        ] {
+            let mut idx = NearestIndex::new(dim, kind);
+            let mut pts = Vec::new();
+            // Trees of several sizes and a tail not yet in a tree.
+            for n in [700, 300, 90] {
+                for _ in 0..n {
+                    let p: Vec<f32> = (0..dim).map(|_| r.gen_range(-1.0f32..1.0)).collect();
+                    idx.insert(&p);
+                    pts.extend(p);
+                }
+            }
+            for _ in 0..200 {
+                let q: Vec<f32> = (0..dim).map(|_| r.gen_range(-1.3f32..1.3)).collect();
+                let exact = idx.nearest(&q);
+                let want = reference(&pts, dim, &q);
+                assert!((f64::from(exact.0) - want).abs() <= 1e-5 * want + 1e-12);
+                // An upper bound, attained by the row it names.
+                let u = idx.upper_sq(&q);
+                assert!(u.0 >= exact.0, "{} below the nearest {}", u.0, exact.0);
+                assert_eq!(u.0.to_bits(), idx.dist_sq(&q, u.1).to_bits());
+                for stop in [-1.0, 0.5 * exact.0, exact.0, 1.5 * exact.0, u.0, 2.0 * u.0] {
+                    let e = idx.nearest_until(&q, u, stop);
+                    if exact.0 > stop {
+                        assert_eq!(e.0.to_bits(), exact.0.to_bits(), "stop {stop}: exact");
+                    } else {
+                        assert!(e.0 <= stop, "stop {stop}: {} is farther", e.0);
+                        assert_eq!(e.0.to_bits(), idx.dist_sq(&q, e.1).to_bits());
+                    }
+                }
+            }
         }
     }
 

@@ -96,6 +96,28 @@ impl Kernel {
     }
 }
 
+impl Kernel {
+    /// The distance at which a non-increasing kernel falls to `k` (`0 < k < 1`): the
+    /// kernel is above `k` nearer than that (for `step`: at most `d0` away, the edge
+    /// of its support), in exact arithmetic. `None` for `step-release`, which grows
+    /// with the distance, and for `k` outside `(0, 1)`.
+    pub fn distance_at(self, k: f64, d0: f64) -> Option<f64> {
+        if !(k > 0.0 && k < 1.0) {
+            return None;
+        }
+        let u = match self {
+            Kernel::Polynomial => (1.0 / k - 1.0).sqrt(),
+            Kernel::Exponential => -k.ln(),
+            Kernel::Normal => (-k.ln()).sqrt(),
+            Kernel::InverseSquare => 1.0 / k.sqrt() - 1.0,
+            Kernel::Inverse => 1.0 / k - 1.0,
+            Kernel::Step => 1.0,
+            Kernel::StepRelease => return None,
+        };
+        Some(u * d0)
+    }
+}
+
 impl fmt::Display for Kernel {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
@@ -178,6 +200,29 @@ mod tests {
         // The release's step kernel is the inverse of the correct one.
         assert_eq!(Kernel::StepRelease.eval(0.0, 1.0), 0.0);
         assert_eq!(Kernel::StepRelease.eval(5.0, 1.0), 1.0);
+    }
+
+    #[test]
+    fn distance_at_inverts_each_kernel() {
+        for k in PROPER {
+            for d0 in [0.05f64, 0.3, 1.0, 7.0] {
+                for level in [1e-4, 0.01, 0.2, 0.5, 0.9, 0.999] {
+                    let r = k.distance_at(level, d0).expect("non-increasing");
+                    // Nearer than r the kernel is above the level, farther at most it.
+                    let (near, far) = ((r * 0.999) as f32, (r * 1.001 + 1e-9) as f32);
+                    assert!(f64::from(k.eval(near, d0 as f32)) > level, "{k} near {r}");
+                    assert!(f64::from(k.eval(far, d0 as f32)) <= level, "{k} far {r}");
+                    if k != Kernel::Step {
+                        let at = f64::from(k.eval(r as f32, d0 as f32));
+                        assert!((at - level).abs() < 1e-5, "{k} at {r}: {at} vs {level}");
+                    }
+                }
+            }
+            assert_eq!(k.distance_at(0.0, 1.0), None);
+            assert_eq!(k.distance_at(1.0, 1.0), None);
+            assert_eq!(k.distance_at(f64::NAN, 1.0), None);
+        }
+        assert_eq!(Kernel::StepRelease.distance_at(0.5, 1.0), None);
     }
 
     #[test]

@@ -433,23 +433,22 @@ impl Knownness {
         }
     }
 
-    /// Knownness of candidates: `n` states (`n * obs_dim`) each with `k` actions
-    /// (`n * k * act_dim`, candidate `j` of state `i` at row `i * k + j`), written to
-    /// `out` (`n * k`). Builds the scaled concatenations directly in an internal buffer:
-    /// no allocation once warm.
-    pub fn knownness_candidates(
+    /// The scaled concatenations of `n` states (`n * obs_dim`) each with `k` actions
+    /// (`n * k * act_dim`), candidate `j` of state `i` at row `i * k + j`, with the
+    /// covering set they are searched in. Reuses an internal buffer: no allocation
+    /// once warm.
+    pub fn scaled_candidates(
         &mut self,
         n: usize,
         k: usize,
         states: &[f32],
         actions: &[f32],
-        out: &mut [f32],
-    ) {
-        assert_eq!(out.len(), n * k, "knownness output length");
-        if self.warming_up() {
-            out.fill(0.0);
-            return;
-        }
+    ) -> (&CoveringSet, &[f32]) {
+        self.scale_candidates(n, k, states, actions);
+        (&self.cover, &self.scratch)
+    }
+
+    fn scale_candidates(&mut self, n: usize, k: usize, states: &[f32], actions: &[f32]) {
         let (o, a) = (self.obs_dim, self.act_dim);
         let d = o + a;
         assert_eq!(states.len(), n * o, "states length");
@@ -470,6 +469,27 @@ impl Knownness {
                 }
             }
         }
+    }
+
+    /// Knownness of candidates: `n` states (`n * obs_dim`) each with `k` actions
+    /// (`n * k * act_dim`, candidate `j` of state `i` at row `i * k + j`), written to
+    /// `out` (`n * k`). Builds the scaled concatenations directly in an internal buffer:
+    /// no allocation once warm.
+    pub fn knownness_candidates(
+        &mut self,
+        n: usize,
+        k: usize,
+        states: &[f32],
+        actions: &[f32],
+        out: &mut [f32],
+    ) {
+        assert_eq!(out.len(), n * k, "knownness output length");
+        if self.warming_up() {
+            out.fill(0.0);
+            return;
+        }
+        let o = self.obs_dim;
+        self.scale_candidates(n, k, states, actions);
         // The k candidates of a state share its coordinates: searched one by one, all
         // at once, or by the scan, whichever has been faster (the same results).
         let points = self.cover.len();

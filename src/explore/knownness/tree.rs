@@ -161,13 +161,38 @@ impl WideTree {
     /// previous query's nearest point, for queries that share their state) prunes from
     /// the first node on.
     pub fn nearest_within(&self, q: &[f32], start: (f32, usize)) -> (f32, usize) {
+        self.nearest_until(q, start, -1.0)
+    }
+
+    /// [`WideTree::nearest_within`] that may stop as soon as its best is at most
+    /// `stop`: the answer is the exact nearest when that is above `stop`, and otherwise
+    /// some point at most `stop` away (a negative `stop` never stops early).
+    pub fn nearest_until(&self, q: &[f32], start: (f32, usize), stop: f32) -> (f32, usize) {
         let mut best = start;
-        if self.nodes.is_empty() {
+        if self.nodes.is_empty() || best.0 <= stop {
             return best;
         }
         let mut off = [0f32; MAX_DIM];
-        self.visit_box(0, q, &mut off, &mut best);
+        self.visit_box(0, q, &mut off, &mut best, stop);
         best
+    }
+
+    /// Improves `best` with the points of the leaf whose cell holds `q` (one descent,
+    /// no backtracking): an upper bound on the nearest distance, at the cost of one leaf.
+    pub fn descend(&self, q: &[f32], best: &mut (f32, usize)) {
+        if self.nodes.is_empty() {
+            return;
+        }
+        let mut nd = self.nodes[0];
+        while nd.dim != NO_DIM {
+            let next = if q[nd.dim as usize] < nd.split {
+                nd.a
+            } else {
+                nd.b
+            };
+            nd = self.nodes[next as usize];
+        }
+        self.scan_leaf(nd, q, best);
     }
 
     /// The search with Arya and Mount's incremental distance: `off[d]` is the distance
@@ -182,7 +207,17 @@ impl WideTree {
     /// around their means, give tighter bounds but cost a full-dimensional distance
     /// per node, and made the search 2 to 3 times slower; a sweep over every leaf
     /// block without bounds was 1.2 times slower than the tree.)
-    fn visit_box(&self, node: usize, q: &[f32], off: &mut [f32; MAX_DIM], best: &mut (f32, usize)) {
+    fn visit_box(
+        &self,
+        node: usize,
+        q: &[f32],
+        off: &mut [f32; MAX_DIM],
+        best: &mut (f32, usize),
+        stop: f32,
+    ) {
+        if best.0 <= stop {
+            return;
+        }
         let nd = self.nodes[node];
         if nd.dim == NO_DIM {
             self.scan_leaf(nd, q, best);
@@ -195,7 +230,7 @@ impl WideTree {
         } else {
             (nd.b, nd.a, qd - nd.split)
         };
-        self.visit_box(near as usize, q, off, best);
+        self.visit_box(near as usize, q, off, best, stop);
         let old = off[k];
         off[k] = gap;
         // Summed afresh (no subtraction, so no cancellation): a sum of squares of the
@@ -205,7 +240,7 @@ impl WideTree {
             .map(|&o| f64::from(o) * f64::from(o))
             .sum();
         if may_beat(far_rd, best.0) {
-            self.visit_box(far as usize, q, off, best);
+            self.visit_box(far as usize, q, off, best, stop);
         }
         off[k] = old;
     }

@@ -1,0 +1,356 @@
+//! DOIE's optimistic blend, and the best candidate of each state under it found without
+//! the exact knownness of every candidate.
+//!
+//! `Q+ = k Q' + (1 - k) Q_max(s)` (paper eq. 2), `Q' = min(Q, Q_max(s))` when targets
+//! are clipped. The TD target (eq. 3) needs only the largest `Q+` among each next
+//! state's candidates, and `Q+` of a candidate is a monotone function of its nearest
+//! covering distance. So [`best_candidates`] bounds each candidate's value from a cheap
+//! upper bound on its distance (one descent of each tree), searches exactly only the
+//! candidates that may still be the best, in the order of their bounds, and stops a
+//! search early as soon as it finds a point near enough to prove that its candidate
+//! loses. The answers are those of computing every candidate's exact knownness and
+//! blend and taking [`crate::nn::rbf::argmax`] of each row, bit for bit: each winner's
+//! value is computed by the same formula from its exact nearest distance, and a
+//! candidate is dropped only when its value is below the winner's by more than any
+//! rounding of the formula (see `Values::slack`).
+
+use super::knownness::tree::MAX_GROUP;
+use super::knownness::{CoveringSet, Kernel, NearestIndex};
+
+/// The blend of one candidate: `k * Q' + (1 - k) * q_max`, `Q' = min(q, q_max)` if clip.
+#[inline]
+pub fn blend(q: f32, k: f32, q_max: f32, clip: bool) -> f32 {
+    let q = if clip { q.min(q_max) } else { q };
+    k * q + (1.0 - k) * q_max
+}
+
+/// Most candidates per state [`best_candidates`] serves (more: compute every value).
+pub const MAX_CANDIDATES: usize = MAX_GROUP;
+
+/// The knownness and blend settings of a call.
+#[derive(Debug, Clone, Copy)]
+pub struct Blend {
+    /// The knownness kernel.
+    pub kernel: Kernel,
+    /// Its lengthscale.
+    pub d0: f32,
+    /// Whether `Q` is clipped at `Q_max(s)` first.
+    pub clip: bool,
+}
+
+/// The values of one state's candidates as functions of their squared nearest
+/// distances (scaled units).
+struct Values<'a> {
+    q: &'a [f32],
+    q_max: f32,
+    cover: &'a CoveringSet,
+    b: Blend,
+}
+
+impl Values<'_> {
+    /// The value of candidate `j` at squared nearest distance `d2`, by the formula of
+    /// the full computation (approximate distance, kernel, blend).
+    #[inline]
+    fn at(&self, j: usize, d2: f32) -> f32 {
+        let k = self
+            .b
+            .kernel
+            .eval(self.cover.approx_distance(d2), self.b.d0);
+        blend(self.q[j], k, self.q_max, self.b.clip)
+    }
+
+    /// More than the formula's rounding can move a value away from the exact monotone
+    /// function of the distance it approximates: the blend's three roundings (a few
+    /// units in the last place of `|Q| + |Q_max|`) and the kernel's (a few units in
+    /// the last place of `k <= 1`, times `|Q_max - Q'| <= |Q| + |Q_max|`), with a
+    /// factor of about 40 to spare.
+    #[inline]
+    fn slack(&self, j: usize) -> f32 {
+        1e-5 * (self.q[j].abs() + self.q_max.abs()) + f32::MIN_POSITIVE
+    }
+
+    /// An upper bound on candidate `j`'s value when its squared nearest distance is
+    /// at most `d2` (the value is monotone in the distance, so the larger of its values
+    /// at 0 and `d2`, plus the slack).
+    #[inline]
+    fn upper(&self, j: usize, d2: f32) -> f32 {
+        self.at(j, 0.0).max(self.at(j, d2)) + self.slack(j)
+    }
+
+    /// A squared distance nearer than which candidate `j`'s value is below `best`
+    /// (a heuristic radius: every use checks with [`Values::upper`]). `None` when the
+    /// value does not grow with the distance (`Q' > Q_max` unclipped, or the kernel
+    /// grows with the distance) or no radius exists.
+    fn radius_sq(&self, j: usize, best: f32) -> Option<f32> {
+        let q = if self.b.clip {
+            self.q[j].min(self.q_max)
+        } else {
+            self.q[j]
+        };
+        let (qm, q) = (f64::from(self.q_max), f64::from(q));
+        if qm <= q {
+            return None;
+        }
+        // Q+ = qm - k (qm - q) < best  <=>  k > (qm - best) / (qm - q).
+        let level = (qm - f64::from(best - self.slack(j))) / (qm - q);
+        let d = self.b.kernel.distance_at(level, f64::from(self.b.d0))?;
+        let r = d + f64::from(self.cover.epsilon());
+        Some((r * r * (1.0 - 1e-4)) as f32)
+    }
+}
+
+/// The first of the largest values of a row (`(0, -inf)` when none is above `-inf`),
+/// as [`crate::nn::rbf::argmax`] picks it, from candidates that were computed.
+#[inline]
+fn better(v: f32, j: usize, best: (usize, f32)) -> bool {
+    v > best.1 || (v == best.1 && j < best.0)
+}
+
+/// For each of `n = best.len()` states: the first candidate with the largest blended
+/// value and that value, exactly as `rbf::argmax` over the row of blended values gives
+/// them (`(0, -inf)` when no value is above `-inf`).
+///
+/// `scaled` holds the states' `k` candidates, scaled, concatenated (`n * k * dim`, as
+/// [`super::knownness::Knownness::scaled_candidates`] gives them), `q` their Q-values
+/// (`n * k`), `q_max` each state's `Q_max(s)`. The index of `cover` should use trees
+/// (otherwise every candidate is searched exactly). `k <=` [`MAX_CANDIDATES`]. Runs
+/// on the run's threads for large batches, with the same answers.
+pub fn best_candidates(
+    cover: &CoveringSet,
+    b: Blend,
+    scaled: &[f32],
+    k: usize,
+    q: &[f32],
+    q_max: &[f32],
+    best: &mut [(usize, f32)],
+) {
+    let n = best.len();
+    let d = cover.dim();
+    assert!(k <= MAX_CANDIDATES, "at most {MAX_CANDIDATES} candidates");
+    assert_eq!(scaled.len(), n * k * d, "scaled candidates");
+    assert_eq!(q.len(), n * k, "Q-values");
+    assert_eq!(q_max.len(), n, "Q_max values");
+    let part = |from: usize, out: &mut [(usize, f32)]| {
+        for (i, o) in out.iter_mut().enumerate() {
+            let s = from + i;
+            let v = Values {
+                q: &q[s * k..(s + 1) * k],
+                q_max: q_max[s],
+                cover,
+                b,
+            };
+            *o = best_of_state(&v, &scaled[s * k * d..(s + 1) * k * d], k);
+        }
+    };
+    let threads = crate::nn::parallel::threads();
+    let work = (n * k).saturating_mul(cover.len().max(1));
+    if threads <= 1 || n < 2 || work < (1 << 20) {
+        return part(0, best);
+    }
+    use rayon::prelude::*;
+    let per = n.div_ceil(threads);
+    best.par_chunks_mut(per)
+        .enumerate()
+        .for_each(|(c, out)| part(c * per, out));
+}
+
+/// [`best_candidates`] for one state's `k` candidates `qs` (`k * dim`).
+fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize) -> (usize, f32) {
+    let idx: &NearestIndex = v.cover.index();
+    let d = v.cover.dim();
+    let row = |j: usize| &qs[j * d..(j + 1) * d];
+    let mut best = (0usize, f32::NEG_INFINITY);
+    let finite = v.q_max.is_finite()
+        && v.q.iter().all(|x| x.is_finite())
+        && qs.iter().all(|x| x.is_finite());
+    if !finite || d == 0 {
+        // Every candidate exactly (NaN values never win, as in `argmax`).
+        for j in 0..k {
+            let val = v.at(j, idx.nearest(row(j)).0);
+            if val > best.1 {
+                best = (j, val);
+            }
+        }
+        return best;
+    }
+    let zero = v.cover.zero_sq();
+    // Upper bounds on every candidate's distance and value; candidates by bound.
+    let mut hi = [(0f32, 0usize); MAX_CANDIDATES];
+    let mut order = [(0f32, 0usize); MAX_CANDIDATES];
+    for j in 0..k {
+        hi[j] = idx.upper_sq(row(j));
+        order[j] = (v.upper(j, hi[j].0), j);
+    }
+    let order = &mut order[..k];
+    order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let mut searched = false;
+    for &(bound, j) in order.iter() {
+        if searched && bound < best.1 {
+            // This and every later candidate stay below the best.
+            break;
+        }
+        // Any point within `zero` gives the exact value (distance 0); any point within
+        // `stop` may prove the candidate loses.
+        let mut stop = zero;
+        if searched {
+            if let Some(r) = v.radius_sq(j, best.1) {
+                stop = stop.max(r);
+            }
+        }
+        let mut e = idx.nearest_until(row(j), hi[j], stop);
+        if e.0 > zero && e.0 <= stop {
+            if v.upper(j, e.0) < best.1 {
+                continue;
+            }
+            // Not proven: finish the exact search.
+            e = idx.nearest_until(row(j), e, zero);
+        }
+        searched = true;
+        let val = v.at(j, e.0);
+        if better(val, j, best) {
+            best = (j, val);
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::explore::knownness::kernel::KERNELS;
+    use crate::explore::knownness::{IndexKind, Scaling};
+    use rand::Rng;
+
+    /// Every candidate's exact value, then `argmax` of each row: the definition.
+    fn full(
+        cover: &CoveringSet,
+        b: Blend,
+        scaled: &[f32],
+        k: usize,
+        q: &[f32],
+        q_max: &[f32],
+    ) -> Vec<(usize, f32)> {
+        let d = cover.dim();
+        // The covering points (scaling factors 1: stored as given), scanned.
+        let mut brute = NearestIndex::new(d, IndexKind::BruteForce);
+        for p in cover.points().chunks_exact(d) {
+            brute.insert(p);
+        }
+        let mut d2 = vec![0f32; q.len()];
+        brute.nearest_sq_batch(scaled, &mut d2);
+        (0..q_max.len())
+            .map(|i| {
+                let vals: Vec<f32> = (0..k)
+                    .map(|j| {
+                        let kn = b.kernel.eval(cover.approx_distance(d2[i * k + j]), b.d0);
+                        blend(q[i * k + j], kn, q_max[i], b.clip)
+                    })
+                    .collect();
+                crate::nn::rbf::argmax(&vals)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_best_candidates_equal_every_candidates_argmax_bit_for_bit() {
+        let mut r = crate::rng::stream(11, "optimistic-test");
+        let mut cases = 0;
+        for dim in [2usize, 5, 9] {
+            for eps in [0.0f32, 0.05, 0.3] {
+                let mut cover =
+                    CoveringSet::new(eps, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+                // Clustered points, so candidates are near some and far from others.
+                let centres: Vec<Vec<f32>> = (0..6)
+                    .map(|_| (0..dim).map(|_| r.gen_range(-2.0..2.0)).collect())
+                    .collect();
+                for _ in 0..4 {
+                    let mut ep = Vec::new();
+                    for _ in 0..300 {
+                        let c = &centres[r.gen_range(0..centres.len())];
+                        ep.extend(c.iter().map(|&x| x + r.gen_range(-0.3f32..0.3)));
+                    }
+                    cover.add_episode(&ep);
+                }
+                for &(name, kernel) in KERNELS {
+                    for clip in [true, false] {
+                        let (n, k) = (13, 1 + r.gen_range(0..24));
+                        let b = Blend {
+                            kernel,
+                            d0: r.gen_range(0.1..2.0),
+                            clip,
+                        };
+                        let mut scaled = Vec::new();
+                        for _ in 0..n {
+                            let c = &centres[r.gen_range(0..centres.len())];
+                            let s: Vec<f32> =
+                                (0..dim).map(|i| c[i] + r.gen_range(-0.6f32..0.6)).collect();
+                            for j in 0..k {
+                                scaled.extend_from_slice(&s[..dim / 2]);
+                                if j > 0 && r.gen_bool(0.2) {
+                                    // A repeated candidate: exact ties.
+                                    let prev = scaled.len() - dim - dim / 2;
+                                    let a: Vec<f32> = scaled[prev + dim / 2..prev + dim].to_vec();
+                                    scaled.extend(a);
+                                } else {
+                                    scaled.extend(
+                                        s[dim / 2..].iter().map(|&x| x + r.gen_range(-1.0..1.0)),
+                                    );
+                                }
+                            }
+                        }
+                        let q_max: Vec<f32> = (0..n).map(|_| r.gen_range(1.0..100.0)).collect();
+                        let mut q: Vec<f32> = (0..n * k)
+                            .map(|i| q_max[i / k] * r.gen_range(0.5f32..1.2))
+                            .collect();
+                        // A state with equal Q everywhere, one with a NaN.
+                        for j in 0..k {
+                            q[k + j] = q[k];
+                        }
+                        q[2 * k] = f32::NAN;
+                        let want = full(&cover, b, &scaled, k, &q, &q_max);
+                        let mut got = vec![(0usize, 0f32); n];
+                        best_candidates(&cover, b, &scaled, k, &q, &q_max, &mut got);
+                        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                            assert!(
+                                g.0 == w.0 && g.1.to_bits() == w.1.to_bits(),
+                                "dim {dim} eps {eps} {name} clip {clip} state {i}: {g:?} vs {w:?}"
+                            );
+                        }
+                        cases += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(cases, 3 * 3 * KERNELS.len() * 2);
+    }
+
+    #[test]
+    fn two_threads_give_the_answers_of_one() {
+        let mut r = crate::rng::stream(12, "optimistic-threads");
+        let dim = 6;
+        let mut cover = CoveringSet::new(0.1, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+        let pts: Vec<f32> = (0..3000 * dim).map(|_| r.gen_range(-1.0..1.0)).collect();
+        cover.add_episode(&pts);
+        let (n, k) = (300, 20);
+        let scaled: Vec<f32> = (0..n * k * dim).map(|_| r.gen_range(-1.2..1.2)).collect();
+        let q: Vec<f32> = (0..n * k).map(|_| r.gen_range(0.0..10.0)).collect();
+        let q_max = vec![10.0; n];
+        let b = Blend {
+            kernel: Kernel::Polynomial,
+            d0: 0.5,
+            clip: true,
+        };
+        let want = full(&cover, b, &scaled, k, &q, &q_max);
+        for threads in [1, 2] {
+            crate::nn::parallel::set_threads(threads);
+            let mut got = vec![(0usize, 0f32); n];
+            best_candidates(&cover, b, &scaled, k, &q, &q_max, &mut got);
+            crate::nn::parallel::set_threads(1);
+            let same = got
+                .iter()
+                .zip(&want)
+                .all(|(g, w)| g.0 == w.0 && g.1.to_bits() == w.1.to_bits());
+            assert!(same, "{threads} threads");
+        }
+    }
+}
