@@ -2,26 +2,38 @@
 //! the exact knownness of every candidate.
 //!
 //! `Q+ = k Q' + (1 - k) Q_max(s)` (paper eq. 2), `Q' = min(Q, Q_max(s))` when targets
-//! are clipped. The TD target (eq. 3) needs only the largest `Q+` among each next
-//! state's candidates, and `Q+` of a candidate is a monotone function of its nearest
-//! covering distance. So [`best_candidates`] bounds each candidate's value from a cheap
-//! upper bound on its distance (one descent of each tree), searches exactly only the
-//! candidates that may still be the best, in the order of their bounds, and stops a
-//! search early as soon as it finds a point near enough to prove that its candidate
-//! loses. The answers are those of computing every candidate's exact knownness and
-//! blend and taking [`crate::nn::rbf::argmax`] of each row, bit for bit: each winner's
-//! value is computed by the same formula from its exact nearest distance, and a
-//! candidate is dropped only when its value is below the winner's by more than any
-//! rounding of the formula (see `Values::slack`).
+//! are clipped, computed as `Q_max + k (Q' - Q_max)` ([`blend`]). The TD target (eq. 3)
+//! needs only the largest `Q+` among each next state's candidates, and `Q+` of a
+//! candidate is a monotone function of its nearest covering distance. So
+//! [`best_candidates`]:
+//! - bounds each candidate's value from a cheap upper bound on its distance (one
+//!   descent of each tree);
+//! - takes the candidates in the order of their fully known values (`Q'`), skipping
+//!   those whose bound is below the best so far, and those with `Q' = Q_max`, whose
+//!   value is `Q_max` without a search;
+//! - stops a search as soon as it finds a point near enough to prove that its
+//!   candidate loses (or within epsilon, where the value is exact), and otherwise
+//!   finishes it exactly.
+//!
+//! The answers are those of computing every candidate's exact knownness and blend and
+//! taking [`crate::nn::rbf::argmax`] of each row, bit for bit: each winner's value is
+//! computed by the same formula from its exact nearest distance, and a candidate is
+//! dropped only when its value cannot reach the winner's (the formula is exactly
+//! monotone in the distance; see `Values::slack` for the two kernels of `exp`).
 
 use super::knownness::tree::MAX_GROUP;
 use super::knownness::{CoveringSet, Kernel, NearestIndex};
 
-/// The blend of one candidate: `k * Q' + (1 - k) * q_max`, `Q' = min(q, q_max)` if clip.
+/// The blend of one candidate, `k Q' + (1 - k) q_max` with `Q' = min(q, q_max)` if
+/// clip, computed as `q_max + k (Q' - q_max)`. In `f32` this form is exactly monotone
+/// in `k` (one rounded product with a fixed factor, one rounded sum), it equals
+/// `q_max` whenever `Q' = q_max` or `k = 0`, and with the clip it never exceeds
+/// `q_max`; the form `k Q' + (1 - k) q_max` (the release's) rounds three times and
+/// can land an ulp above `q_max`.
 #[inline]
 pub fn blend(q: f32, k: f32, q_max: f32, clip: bool) -> f32 {
     let q = if clip { q.min(q_max) } else { q };
-    k * q + (1.0 - k) * q_max
+    q_max + k * (q - q_max)
 }
 
 /// Most candidates per state [`best_candidates`] serves (more: compute every value).
@@ -59,14 +71,32 @@ impl Values<'_> {
         blend(self.q[j], k, self.q_max, self.b.clip)
     }
 
-    /// More than the formula's rounding can move a value away from the exact monotone
-    /// function of the distance it approximates: the blend's three roundings (a few
-    /// units in the last place of `|Q| + |Q_max|`) and the kernel's (a few units in
-    /// the last place of `k <= 1`, times `|Q_max - Q'| <= |Q| + |Q_max|`), with a
-    /// factor of about 40 to spare.
+    /// More than the formula's rounding can move a value away from a monotone function
+    /// of the distance. The approximate distance, the blend and the kernels built of
+    /// basic operations (rounded correctly, hence monotone) are exactly monotone: no
+    /// slack. The two kernels of `exp` are monotone only up to `exp`'s rounding (a few
+    /// units in the last place of `k <= 1`, times `|Q' - q_max| <= |Q| + |q_max|`):
+    /// a slack about 40 times that.
     #[inline]
     fn slack(&self, j: usize) -> f32 {
-        1e-5 * (self.q[j].abs() + self.q_max.abs()) + f32::MIN_POSITIVE
+        match self.b.kernel {
+            Kernel::Exponential | Kernel::Normal => {
+                1e-5 * (self.q[j].abs() + self.q_max.abs()) + f32::MIN_POSITIVE
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// Whether candidate `j`'s value does not depend on its knownness (`Q' = q_max`:
+    /// the value is `q_max` exactly, at any distance).
+    #[inline]
+    fn constant(&self, j: usize) -> bool {
+        let q = if self.b.clip {
+            self.q[j].min(self.q_max)
+        } else {
+            self.q[j]
+        };
+        q == self.q_max
     }
 
     /// An upper bound on candidate `j`'s value when its squared nearest distance is
@@ -174,20 +204,35 @@ fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize) -> (usize, f32) {
         return best;
     }
     let zero = v.cover.zero_sq();
-    // Upper bounds on every candidate's distance and value; candidates by bound.
+    // Upper bounds on every candidate's distance, from one descent per tree.
     let mut hi = [(0f32, 0usize); MAX_CANDIDATES];
     let mut order = [(0f32, 0usize); MAX_CANDIDATES];
     for j in 0..k {
         hi[j] = idx.upper_sq(row(j));
-        order[j] = (v.upper(j, hi[j].0), j);
+        order[j] = (v.at(j, 0.0), j);
     }
+    // Candidates in the order of their fully known values (`Q'`): an update's next
+    // states are visited ones, where knownness is high and `Q'` decides. On Hopper's
+    // checkpoints this order needed fewer exact searches than the order of the bounds.
     let order = &mut order[..k];
     order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let loses = |bound: f32, j: usize, best: (usize, f32)| {
+        bound < best.1 || (bound == best.1 && j > best.0)
+    };
     let mut searched = false;
-    for &(bound, j) in order.iter() {
-        if searched && bound < best.1 {
-            // This and every later candidate stay below the best.
-            break;
+    for &(_, j) in order.iter() {
+        if searched && loses(v.upper(j, hi[j].0), j, best) {
+            // Below the best, or tied with an earlier candidate at the best.
+            continue;
+        }
+        if v.constant(j) {
+            // Exact without a search.
+            searched = true;
+            let val = v.at(j, hi[j].0);
+            if better(val, j, best) {
+                best = (j, val);
+            }
+            continue;
         }
         // Any point within `zero` gives the exact value (distance 0); any point within
         // `stop` may prove the candidate loses.
@@ -199,7 +244,7 @@ fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize) -> (usize, f32) {
         }
         let mut e = idx.nearest_until(row(j), hi[j], stop);
         if e.0 > zero && e.0 <= stop {
-            if v.upper(j, e.0) < best.1 {
+            if loses(v.upper(j, e.0), j, best) {
                 continue;
             }
             // Not proven: finish the exact search.
@@ -322,6 +367,39 @@ mod tests {
             }
         }
         assert_eq!(cases, 3 * 3 * KERNELS.len() * 2);
+    }
+
+    #[test]
+    fn the_blend_is_the_papers_formula_monotone_in_knownness_and_capped() {
+        let mut r = crate::rng::stream(13, "blend");
+        for _ in 0..2000 {
+            let qm = r.gen_range(-50.0f32..150.0);
+            let q = qm + r.gen_range(-80.0f32..40.0);
+            for clip in [true, false] {
+                let mut ks: Vec<f32> = (0..64).map(|_| r.gen_range(0.0f32..1.0)).collect();
+                ks.extend([0.0, 1.0]);
+                ks.sort_by(f32::total_cmp);
+                let vals: Vec<f32> = ks.iter().map(|&k| blend(q, k, qm, clip)).collect();
+                let qc = if clip { q.min(qm) } else { q };
+                for (&k, &v) in ks.iter().zip(&vals) {
+                    // The paper's k Q' + (1 - k) Q_max, in f64.
+                    let want = f64::from(k) * f64::from(qc) + (1.0 - f64::from(k)) * f64::from(qm);
+                    assert!((f64::from(v) - want).abs() <= 1e-5 * (want.abs() + 1.0));
+                    if clip {
+                        assert!(v <= qm, "{v} above Q_max {qm}");
+                    }
+                }
+                // Exactly monotone in k: towards Q' as k grows.
+                let steps = vals.windows(2);
+                if qc <= qm {
+                    assert!(steps.clone().all(|w| w[1] <= w[0]), "q {q} qm {qm}");
+                } else {
+                    assert!(steps.clone().all(|w| w[1] >= w[0]), "q {q} qm {qm}");
+                }
+                assert_eq!(vals[0], qm, "k = 0 gives Q_max exactly");
+                assert_eq!(blend(qm, 0.37, qm, clip), qm, "Q' = Q_max gives Q_max");
+            }
+        }
     }
 
     #[test]
