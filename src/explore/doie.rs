@@ -9,10 +9,13 @@
 //!
 //! Per-episode stats ([`Explorer::stat_names`], unit in brackets): `covering_points`,
 //! `observed_points`, `kept_share` (covering / observed), and
-//! `knownness_per_update[s]`, the mean time of one bootstrap-phase call (the knownness
-//! of a batch's next states at all candidate actions, plus the blend), that is the
+//! `knownness_per_update[s]`, the mean time of one bootstrap-phase call, that is the
 //! knownness time per update, averaged over the updates since the previous episode was
-//! observed (if there were none, the previous window's mean).
+//! observed (if there were none, the previous window's mean). For RBFDQN with trees
+//! the call is the bounded search of each next state's best candidate
+//! ([`optimistic::best_candidates`]); otherwise (TD3, no trees, warm-up) the knownness
+//! of every candidate plus the blend. Runs from before the bounded search timed every
+//! candidate's knownness, so their column is not comparable with today's.
 
 use std::path::Path;
 use std::time::Instant;
@@ -73,7 +76,8 @@ impl DoieExplorer {
 
     /// The knownness values of the last call that computed every candidate's
     /// (`n * k`): [`Explorer::optimistic_values`], or an [`Explorer::optimistic_argmax`]
-    /// that did not bound them (acting, warm-up, no trees).
+    /// that did not bound them (acting, evaluation, warm-up, an index without trees,
+    /// more than [`optimistic::MAX_CANDIDATES`] candidates).
     pub fn last_knownness(&self) -> &[f32] {
         &self.k_buf
     }

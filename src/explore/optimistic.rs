@@ -9,8 +9,8 @@
 //! - bounds each candidate's value from a cheap upper bound on its distance (one
 //!   descent of each tree);
 //! - takes the candidates in the order of their fully known values (`Q'`), skipping
-//!   those whose bound is below the best so far, and those with `Q' = Q_max`, whose
-//!   value is `Q_max` without a search;
+//!   those whose bound is below the best so far, and valuing those with `Q' = Q_max`
+//!   (`Q_max`, at any distance) without a search;
 //! - stops a search as soon as it finds a point near enough to prove that its
 //!   candidate loses (or within epsilon, where the value is exact), and otherwise
 //!   finishes it exactly.
@@ -29,14 +29,16 @@ use super::knownness::{CoveringSet, Kernel, NearestIndex};
 /// in `k` (one rounded product with a fixed factor, one rounded sum), it equals
 /// `q_max` whenever `Q' = q_max` or `k = 0`, and with the clip it never exceeds
 /// `q_max`; the form `k Q' + (1 - k) q_max` (the release's) rounds three times and
-/// can land an ulp above `q_max`.
+/// can land an ulp above `q_max`. The price: at `k = 1` it gives `Q'` only up to a
+/// rounding at the scale of `|Q' - q_max|` (the release's form gives `Q'` exactly).
 #[inline]
 pub fn blend(q: f32, k: f32, q_max: f32, clip: bool) -> f32 {
     let q = if clip { q.min(q_max) } else { q };
     q_max + k * (q - q_max)
 }
 
-/// Most candidates per state [`best_candidates`] serves (more: compute every value).
+/// Most candidates per state [`best_candidates`] serves, the size of its stack
+/// buffers (the tree's group size; more candidates: compute every value).
 pub const MAX_CANDIDATES: usize = MAX_GROUP;
 
 /// The knownness and blend settings of a call.
@@ -87,24 +89,29 @@ impl Values<'_> {
         }
     }
 
+    /// `Q'` of candidate `j`: its Q-value, clipped at `q_max` when the blend clips.
+    #[inline]
+    fn clipped(&self, j: usize) -> f32 {
+        if self.b.clip {
+            self.q[j].min(self.q_max)
+        } else {
+            self.q[j]
+        }
+    }
+
     /// Whether candidate `j`'s value does not depend on its knownness (`Q' = q_max`:
     /// the value is `q_max` exactly, at any distance).
     #[inline]
     fn constant(&self, j: usize) -> bool {
-        let q = if self.b.clip {
-            self.q[j].min(self.q_max)
-        } else {
-            self.q[j]
-        };
-        q == self.q_max
+        self.clipped(j) == self.q_max
     }
 
     /// An upper bound on candidate `j`'s value when its squared nearest distance is
-    /// at most `d2` (the value is monotone in the distance, so the larger of its values
-    /// at 0 and `d2`, plus the slack).
+    /// at most `d2`, given its value `at0` at distance 0 (the value is monotone in the
+    /// distance, so the larger of its values at 0 and `d2`, plus the slack).
     #[inline]
-    fn upper(&self, j: usize, d2: f32) -> f32 {
-        self.at(j, 0.0).max(self.at(j, d2)) + self.slack(j)
+    fn upper(&self, j: usize, at0: f32, d2: f32) -> f32 {
+        at0.max(self.at(j, d2)) + self.slack(j)
     }
 
     /// A squared distance nearer than which candidate `j`'s value is below `best`
@@ -112,12 +119,7 @@ impl Values<'_> {
     /// value does not grow with the distance (`Q' > Q_max` unclipped, or the kernel
     /// grows with the distance) or no radius exists.
     fn radius_sq(&self, j: usize, best: f32) -> Option<f32> {
-        let q = if self.b.clip {
-            self.q[j].min(self.q_max)
-        } else {
-            self.q[j]
-        };
-        let (qm, q) = (f64::from(self.q_max), f64::from(q));
+        let (qm, q) = (f64::from(self.q_max), f64::from(self.clipped(j)));
         if qm <= q {
             return None;
         }
@@ -160,6 +162,7 @@ pub fn best_candidates(
     assert_eq!(scaled.len(), n * k * d, "scaled candidates");
     assert_eq!(q.len(), n * k, "Q-values");
     assert_eq!(q_max.len(), n, "Q_max values");
+    let zero = cover.zero_sq();
     let part = |from: usize, out: &mut [(usize, f32)]| {
         for (i, o) in out.iter_mut().enumerate() {
             let s = from + i;
@@ -169,7 +172,7 @@ pub fn best_candidates(
                 cover,
                 b,
             };
-            *o = best_of_state(&v, &scaled[s * k * d..(s + 1) * k * d], k);
+            *o = best_of_state(&v, &scaled[s * k * d..(s + 1) * k * d], k, zero);
         }
     };
     let threads = crate::nn::parallel::threads();
@@ -184,8 +187,9 @@ pub fn best_candidates(
         .for_each(|(c, out)| part(c * per, out));
 }
 
-/// [`best_candidates`] for one state's `k` candidates `qs` (`k * dim`).
-fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize) -> (usize, f32) {
+/// [`best_candidates`] for one state's `k` candidates `qs` (`k * dim`); `zero` is the
+/// covering set's [`CoveringSet::zero_sq`].
+fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize, zero: f32) -> (usize, f32) {
     let idx: &NearestIndex = v.cover.index();
     let d = v.cover.dim();
     let row = |j: usize| &qs[j * d..(j + 1) * d];
@@ -193,8 +197,9 @@ fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize) -> (usize, f32) {
     let finite = v.q_max.is_finite()
         && v.q.iter().all(|x| x.is_finite())
         && qs.iter().all(|x| x.is_finite());
-    if !finite || d == 0 {
-        // Every candidate exactly (NaN values never win, as in `argmax`).
+    if !finite || d == 0 || !idx.uses_tree() {
+        // Every candidate exactly (NaN values never win, as in `argmax`); without
+        // trees a bound would cost a full scan.
         for j in 0..k {
             let val = v.at(j, idx.nearest(row(j)).0);
             if val > best.1 {
@@ -203,13 +208,14 @@ fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize) -> (usize, f32) {
         }
         return best;
     }
-    let zero = v.cover.zero_sq();
     // Upper bounds on every candidate's distance, from one descent per tree.
     let mut hi = [(0f32, 0usize); MAX_CANDIDATES];
     let mut order = [(0f32, 0usize); MAX_CANDIDATES];
+    let mut known = [0f32; MAX_CANDIDATES];
     for j in 0..k {
         hi[j] = idx.upper_sq(row(j));
-        order[j] = (v.at(j, 0.0), j);
+        known[j] = v.at(j, 0.0);
+        order[j] = (known[j], j);
     }
     // Candidates in the order of their fully known values (`Q'`): an update's next
     // states are visited ones, where knownness is high and `Q'` decides. On Hopper's
@@ -221,7 +227,8 @@ fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize) -> (usize, f32) {
     };
     let mut searched = false;
     for &(_, j) in order.iter() {
-        if searched && loses(v.upper(j, hi[j].0), j, best) {
+        let at0 = known[j];
+        if searched && loses(v.upper(j, at0, hi[j].0), j, best) {
             // Below the best, or tied with an earlier candidate at the best.
             continue;
         }
@@ -244,7 +251,7 @@ fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize) -> (usize, f32) {
         }
         let mut e = idx.nearest_until(row(j), hi[j], stop);
         if e.0 > zero && e.0 <= stop {
-            if loses(v.upper(j, e.0), j, best) {
+            if loses(v.upper(j, at0, e.0), j, best) {
                 continue;
             }
             // Not proven: finish the exact search.
@@ -318,7 +325,8 @@ mod tests {
                 }
                 for &(name, kernel) in KERNELS {
                     for clip in [true, false] {
-                        let (n, k) = (13, 1 + r.gen_range(0..24));
+                        let k = [1, 2, 64, 1 + r.gen_range(0..24)][cases % 4];
+                        let n = 13;
                         let b = Blend {
                             kernel,
                             d0: r.gen_range(0.1..2.0),
@@ -343,15 +351,23 @@ mod tests {
                                 }
                             }
                         }
-                        let q_max: Vec<f32> = (0..n).map(|_| r.gen_range(1.0..100.0)).collect();
+                        // Q_max of either sign; Q below and above it.
+                        let mut q_max: Vec<f32> =
+                            (0..n).map(|_| r.gen_range(-60.0..100.0)).collect();
                         let mut q: Vec<f32> = (0..n * k)
-                            .map(|i| q_max[i / k] * r.gen_range(0.5f32..1.2))
+                            .map(|i| {
+                                let m = q_max[i / k];
+                                m + (m.abs() + 1.0) * r.gen_range(-0.5f32..0.2)
+                            })
                             .collect();
-                        // A state with equal Q everywhere, one with a NaN.
+                        // A state with equal Q everywhere, one with a NaN, one at
+                        // Q_max = -0 with Q of +0 and -0.
                         for j in 0..k {
                             q[k + j] = q[k];
+                            q[3 * k + j] = if j % 2 == 0 { 0.0 } else { -0.0 };
                         }
                         q[2 * k] = f32::NAN;
+                        q_max[3] = -0.0;
                         let want = full(&cover, b, &scaled, k, &q, &q_max);
                         let mut got = vec![(0usize, 0f32); n];
                         best_candidates(&cover, b, &scaled, k, &q, &q_max, &mut got);
@@ -367,6 +383,87 @@ mod tests {
             }
         }
         assert_eq!(cases, 3 * 3 * KERNELS.len() * 2);
+    }
+
+    #[test]
+    fn an_empty_covering_set_gives_every_candidate_q_max() {
+        let cover = CoveringSet::new(0.1, Scaling::fixed(vec![1.0; 3]), IndexKind::KdTree);
+        let b = Blend {
+            kernel: Kernel::Polynomial,
+            d0: 1.0,
+            clip: true,
+        };
+        let scaled = [0.5f32; 2 * 4 * 3];
+        let q = [1.0f32, 3.0, -2.0, 7.0, 0.0, 0.5, 9.0, 1.0];
+        let q_max = [5.0f32, 0.25];
+        let mut got = [(9usize, 0f32); 2];
+        best_candidates(&cover, b, &scaled, 4, &q, &q_max, &mut got);
+        assert_eq!(got.to_vec(), full(&cover, b, &scaled, 4, &q, &q_max));
+        assert_eq!(
+            got,
+            [(0, 5.0), (0, 0.25)],
+            "nothing known: Q_max, first candidate"
+        );
+    }
+
+    /// The claim behind the zero slack: for the kernels of basic operations, a
+    /// candidate's value is exactly monotone in its squared distance, walked over
+    /// consecutive `f32` values.
+    #[test]
+    fn values_are_exactly_monotone_in_the_distance_for_the_kernels_without_exp() {
+        let mut r = crate::rng::stream(14, "monotone");
+        for &(name, kernel) in KERNELS {
+            if matches!(kernel, Kernel::Exponential | Kernel::Normal) {
+                continue;
+            }
+            for _ in 0..40 {
+                let eps = [0.0f32, 0.05, 0.25][r.gen_range(0..3)];
+                let cover = CoveringSet::new(eps, Scaling::fixed(vec![1.0]), IndexKind::KdTree);
+                let qm = r.gen_range(-50.0f32..100.0);
+                let q = [qm + r.gen_range(-40.0f32..10.0)];
+                let clip = r.gen_bool(0.5);
+                let d0 = r.gen_range(0.05f32..3.0);
+                let v = Values {
+                    q: &q,
+                    q_max: qm,
+                    cover: &cover,
+                    b: Blend { kernel, d0, clip },
+                };
+                // Walks of consecutive floats around random distances, and the edge of
+                // epsilon, and a coarse sweep over many scales.
+                let mut starts: Vec<f32> = (0..6).map(|_| r.gen_range(0.0f32..9.0)).collect();
+                starts.push(cover.zero_sq());
+                starts.push((d0 + eps) * (d0 + eps));
+                let mut dir = 0i8;
+                let mut check = |a: f32, b: f32| {
+                    let (va, vb) = (v.at(0, a), v.at(0, b));
+                    let s = if vb > va {
+                        1
+                    } else if vb < va {
+                        -1
+                    } else {
+                        0
+                    };
+                    assert!(s == 0 || dir == 0 || s == dir, "{name}: turns at d2 = {b}");
+                    if s != 0 {
+                        dir = s;
+                    }
+                };
+                let mut sweep: Vec<f32> = (0..400).map(|i| 1e-6 * 1.07f32.powi(i)).collect();
+                sweep.insert(0, 0.0);
+                for w in sweep.windows(2) {
+                    check(w[0], w[1]);
+                }
+                for x0 in starts {
+                    let mut x = x0.max(0.0);
+                    for _ in 0..3000 {
+                        let y = x.next_up();
+                        check(x, y);
+                        x = y;
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -714,7 +714,8 @@ fn doie_act_clips_q_to_q_max_and_breaks_ties_to_the_first_centroid() {
         ex.last_knownness().iter().all(|&v| v == 1.0),
         "setup: knownness 1"
     );
-    // The values acted on are min(Q, Q_max) at every centroid ...
+    // The values acted on are min(Q, Q_max) at every centroid (the hook leaves `q`
+    // unspecified, but DOIE computes every value when acting) ...
     let clipped: Vec<f64> = q.iter().map(|&v| v.min(f64::from(q_max))).collect();
     assert_all_close(&agent.one.q[..k], &clipped, 1e-5, "optimistic values");
     // ... and the action is the first of the tied best: i2 < i1.
@@ -893,9 +894,10 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
         let (mut ea, mut eb) = (doie(clip), EveryValue(doie(clip)));
         ea.observe_episode(&ep);
         eb.0.observe_episode(&ep);
+        let index = ea.knownness().cover().index();
         assert!(
-            ea.knownness().cover().index().uses_tree(),
-            "the bounded path"
+            index.uses_tree() && index.layout().0 >= 1,
+            "the bounded path: trees"
         );
         for step in 0..25 {
             let batch = random_batch(100 + step, 64, 2, 2);

@@ -287,6 +287,10 @@ impl CoveringSet {
     pub fn zero_sq(&self) -> f32 {
         let eps = self.epsilon;
         let mut x = eps * eps;
+        if x == f32::INFINITY {
+            // Every finite distance is within epsilon (epsilon above 1.8e19).
+            return x;
+        }
         while x > 0.0 && x.sqrt() > eps {
             x = x.next_down();
         }
@@ -425,7 +429,7 @@ mod tests {
 
     #[test]
     fn zero_sq_is_the_edge_of_distance_zero() {
-        for eps in [0.0f32, 1e-3, 0.1, 0.25, 0.3, 1.0, 7.77, 1e3] {
+        for eps in [0.0f32, 1e-3, 0.1, 0.25, 0.3, 1.0, 7.77, 1e3, 1e18] {
             let c = CoveringSet::new(eps, Scaling::fixed(vec![1.0]), IndexKind::BruteForce);
             let z = c.zero_sq();
             assert_eq!(c.approx_distance(z), 0.0, "eps {eps}");
@@ -436,6 +440,12 @@ mod tests {
                 assert_eq!(c.approx_distance(x) == 0.0, x <= z, "eps {eps}, x {x}");
                 x = x.next_up();
             }
+        }
+        // Beyond f32's range for the square: everything finite is at distance 0.
+        for eps in [1e20f32, f32::MAX] {
+            let c = CoveringSet::new(eps, Scaling::fixed(vec![1.0]), IndexKind::BruteForce);
+            assert_eq!(c.zero_sq(), f32::INFINITY);
+            assert_eq!(c.approx_distance(f32::MAX), 0.0);
         }
     }
 

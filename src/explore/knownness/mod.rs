@@ -100,11 +100,17 @@ impl DoieConfig {
     /// Checks every field for a task with the given dimensions. An empty `bound_scale`
     /// means 1 per state dimension; otherwise its length must be `obs_dim`.
     pub fn validate(&self, obs_dim: usize, act_dim: usize) -> Result<(), ConfigError> {
-        if !(self.d0.is_finite() && self.d0 > 0.0) {
-            return Err(bad("d0", self.d0, "a finite number > 0"));
+        // Both are used in f32: a value above f32's largest would become infinite.
+        let f32_max = f64::from(f32::MAX);
+        if !(self.d0.is_finite() && self.d0 > 0.0 && self.d0 <= f32_max) {
+            return Err(bad("d0", self.d0, "a finite number > 0 (at most 3.4e38)"));
         }
-        if !(self.epsilon.is_finite() && self.epsilon >= 0.0) {
-            return Err(bad("epsilon", self.epsilon, "a finite number >= 0"));
+        if !(self.epsilon.is_finite() && self.epsilon >= 0.0 && self.epsilon <= f32_max) {
+            return Err(bad(
+                "epsilon",
+                self.epsilon,
+                "a finite number >= 0 (at most 3.4e38)",
+            ));
         }
         if !(self.alpha.is_finite() && self.alpha > 0.0) {
             return Err(bad("alpha", self.alpha, "a finite number > 0"));
