@@ -22,7 +22,9 @@
 //! one update of the plain agent on the task's shapes. For a checkpoint, also the
 //! update's own call to the run's explorer, twice: every candidate's optimistic value
 //! and each state's argmax (the `Explorer` default), and DOIE's bounded search of
-//! each state's best candidate (`explore::optimistic`), checked equal bit for bit.
+//! each state's best candidate (`explore::optimistic`), checked equal bit for bit; and
+//! whole updates of the checkpoint's own agent on that batch, plain and with the
+//! explorer, against a fresh agent's plain update on the same batch.
 
 use std::path::Path;
 
@@ -67,6 +69,11 @@ struct Case {
 /// The explorer of a checkpoint and the candidates one update of its agent handed it.
 struct UpdateCall {
     explorer: Box<dyn doie::explore::Explorer>,
+    /// The checkpoint's trainer (its agent) and the batch of the recorded update.
+    trainer: doie::experiment::Trainer,
+    batch: doie::replay::Batch,
+    /// A fresh agent of the run's settings (untrained).
+    fresh: Box<dyn doie::agent::Agent>,
     n: usize,
     obs: usize,
     states: Vec<f32>,
@@ -292,6 +299,10 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
         epsilon: cover.epsilon(),
         update: Some(UpdateCall {
             explorer,
+            trainer: t,
+            batch,
+            fresh: doie::experiment::build::build_agent(&settings, &spec)
+                .map_err(|e| e.to_string())?,
             n: STATES,
             obs,
             states: rec.states,
@@ -456,6 +467,27 @@ fn main() {
                     .all(|(a, b)| a.0 == b.0 && a.1.to_bits() == b.1.to_bits());
                 assert!(same, "the bounded best candidates differ");
                 bounded_secs = Some((tv.median, tb.median));
+                // Whole updates of the checkpoint's agent on the recorded batch: plain,
+                // and with the explorer (is a DOIE update its plain update plus the call?).
+                let agent = u.trainer.agent_mut();
+                let tp = time(1, 15, || {
+                    agent.update(&u.batch, &mut doie::explore::none::NoExplorer);
+                });
+                report("   the checkpoint agent's update, plain", &tp);
+                let tz = time(1, 15, || {
+                    u.fresh
+                        .update(&u.batch, &mut doie::explore::none::NoExplorer);
+                });
+                report("   a fresh agent's update on that batch, plain", &tz);
+                let tf = time(1, 15, || {
+                    agent.update(&u.batch, u.explorer.as_mut());
+                });
+                report("   the checkpoint agent's update, with the explorer", &tf);
+                println!(
+                    "   with the explorer - plain: {} (the bounded call alone: {})",
+                    human(tf.median - tp.median),
+                    human(tb.median)
+                );
             }
             let same = |x: &[f32]| x.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
             assert!(same(&a) && same(&g), "tree and scan differ");

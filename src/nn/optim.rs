@@ -4,6 +4,25 @@ use rayon::prelude::*;
 
 use super::parallel::chunk_len;
 
+/// `x`, or 0 when `x` is subnormal. The optimisers store their running averages
+/// through it: an average that decays geometrically (a parameter whose gradient stays
+/// 0, such as a dead unit's) would otherwise sink through the subnormal range, where
+/// every operation on it costs the CPU a microcode assist. That made a trained RBFDQN
+/// agent's update 30 to 55% slower than a fresh one's (`knownness_real`, PointMaze
+/// after 300 episodes: 14.7 against 9.5 ms). Each step still uses the unflushed
+/// value, so the step itself is unchanged; a flushed average differs from the
+/// unflushed one by less than 1.2e-38, which reaches a later step only through
+/// `sqrt(v) + eps` (RMSprop: below half an ulp of `eps = 1e-8`, so never) or, for
+/// Adam's first moment, through steps below 1e-30.
+#[inline(always)]
+fn flush(x: f32) -> f32 {
+    if x.abs() < f32::MIN_POSITIVE {
+        0.0
+    } else {
+        x
+    }
+}
+
 /// RMSprop as `torch.optim.RMSprop` with `momentum = 0`, `centered = False`,
 /// `weight_decay = 0`: `v = alpha v + (1 - alpha) g^2`,
 /// `p -= lr * g / (sqrt(v) + eps)`, with `v` starting at zero.
@@ -41,7 +60,7 @@ impl RmsProp {
                 || {
                     for ((p, &g), v) in params.iter_mut().zip(grads).zip(sq.iter_mut()) {
                         let nv = a * *v + b * g * g;
-                        *v = nv;
+                        *v = flush(nv);
                         *p -= lr * g / (nv.sqrt() + eps);
                     }
                 },
@@ -86,7 +105,7 @@ impl RmsProp {
                         .zip(target.iter_mut())
                     {
                         let nv = a * *v + b * g * g;
-                        *v = nv;
+                        *v = flush(nv);
                         let np = *p - lr * g / (nv.sqrt() + eps);
                         *p = np;
                         *t = tau * np + keep * *t;
@@ -180,9 +199,10 @@ impl Adam {
                         .zip(ms.iter_mut())
                         .zip(vs.iter_mut())
                     {
-                        *m = b1 * *m + (1.0 - b1) * g;
-                        *v = b2 * *v + (1.0 - b2) * g * g;
-                        *p -= step * *m / (v.sqrt() * inv_sqrt_bc2 + eps);
+                        let nm = b1 * *m + (1.0 - b1) * g;
+                        let nv = b2 * *v + (1.0 - b2) * g * g;
+                        *p -= step * nm / (nv.sqrt() * inv_sqrt_bc2 + eps);
+                        (*m, *v) = (flush(nm), flush(nv));
                     }
                 },
             )
@@ -224,6 +244,72 @@ pub fn polyak(target: &mut [f32], online: &[f32], tau: f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Gradients of three parameters at step `t`: a burst then zeros (a dead unit),
+    /// rare tiny ones, and steady small ones.
+    fn dying_grads(t: usize) -> [f32; 3] {
+        [
+            if t < 5 { 0.3 } else { 0.0 },
+            if t.is_multiple_of(7) { 1e-21 } else { 0.0 },
+            1e-3,
+        ]
+    }
+
+    #[test]
+    fn rmsprop_averages_never_stay_subnormal_and_the_steps_are_unchanged() {
+        let mut opt = RmsProp::new(3, 1e-3);
+        let mut p = vec![0.5f32, -0.25, 1.0];
+        // The same steps without the flush.
+        let (mut rp, mut rv) = (p.clone(), vec![0f32; 3]);
+        let (a, b) = (0.99f32, 1.0 - 0.99f32);
+        let mut saw_subnormal = false;
+        for t in 0..20_000 {
+            let g = dying_grads(t);
+            opt.step(&mut p, &g);
+            for i in 0..3 {
+                let nv = a * rv[i] + b * g[i] * g[i];
+                rv[i] = nv;
+                rp[i] -= 1e-3 * g[i] / (nv.sqrt() + 1e-8);
+            }
+            saw_subnormal |= rv.iter().any(|v| v.is_subnormal());
+            assert_eq!(bits(&p), bits(&rp), "step {t}");
+            assert!(opt.square_avg.iter().all(|v| !v.is_subnormal()), "step {t}");
+        }
+        assert!(saw_subnormal, "the unflushed average went subnormal");
+    }
+
+    #[test]
+    fn adam_moments_never_stay_subnormal_and_the_steps_are_unchanged() {
+        let mut opt = Adam::new(3, 1e-3);
+        let mut p = vec![0.5f32, -0.25, 1.0];
+        let (mut rp, mut rm, mut rv) = (p.clone(), vec![0f32; 3], vec![0f32; 3]);
+        let mut saw_subnormal = false;
+        for t in 0..20_000 {
+            let g = dying_grads(t);
+            opt.step(&mut p, &g);
+            let n = (t + 1) as i32;
+            let bc1 = 1.0 - 0.9f64.powi(n);
+            let bc2 = 1.0 - f64::from(0.999f32).powi(n);
+            let step = (1e-3f64 / bc1) as f32;
+            let inv = (1.0 / bc2.sqrt()) as f32;
+            for i in 0..3 {
+                rm[i] = 0.9 * rm[i] + (1.0 - 0.9) * g[i];
+                rv[i] = 0.999 * rv[i] + (1.0 - 0.999) * g[i] * g[i];
+                rp[i] -= step * rm[i] / (rv[i].sqrt() * inv + 1e-8);
+            }
+            saw_subnormal |= rm.iter().chain(&rv).any(|v| v.is_subnormal());
+            assert_eq!(bits(&p), bits(&rp), "step {t}");
+            assert!(
+                opt.m.iter().chain(&opt.v).all(|v| !v.is_subnormal()),
+                "step {t}"
+            );
+        }
+        assert!(saw_subnormal, "the unflushed moments went subnormal");
+    }
+
+    fn bits(v: &[f32]) -> Vec<u32> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
 
     #[test]
     fn rmsprop_matches_hand_computed_steps() {
