@@ -5,15 +5,21 @@ use rayon::prelude::*;
 use super::parallel::chunk_len;
 
 /// `x`, or 0 when `x` is subnormal. The optimisers store their running averages
-/// through it: an average that decays geometrically (a parameter whose gradient stays
-/// 0, such as a dead unit's) would otherwise sink through the subnormal range, where
-/// every operation on it costs the CPU a microcode assist. That made a trained RBFDQN
-/// agent's update 30 to 55% slower than a fresh one's (`knownness_real`, PointMaze
-/// after 300 episodes: 14.7 against 9.5 ms). Each step still uses the unflushed
-/// value, so the step itself is unchanged; a flushed average differs from the
-/// unflushed one by less than 1.2e-38, which reaches a later step only through
-/// `sqrt(v) + eps` (RMSprop: below half an ulp of `eps = 1e-8`, so never) or, for
-/// Adam's first moment, through steps below 1e-30.
+/// through it. An average that decays geometrically (a parameter whose gradient stays
+/// 0, such as a dead unit's) would otherwise sink into the subnormal range and stay
+/// there, and every operation on a subnormal costs the CPU a microcode assist. That made
+/// a trained RBFDQN agent's update 30 to 55% slower than a fresh one's
+/// (`knownness_real`, PointMaze after 300 episodes: 14.7 against 9.5 ms).
+///
+/// Each step still uses the unflushed value, so the step that flushes is the formula's.
+/// A later step can differ only as follows:
+/// - RMSprop: the two histories differ only while `b g^2 < 2^-102`, so `sqrt(v) <=
+///   2^-51`, at most half an ulp of `eps` when `eps >= 2^-26`. With the default `eps =
+///   1e-8` (just below that) a difference survives only an exact rounding tie at `v =
+///   2^-102`, and it then moves only parameters below about 1e-9 in magnitude.
+/// - Adam's first moment: a difference reaches a later step as at most `(lr / (1 -
+///   b1^t)) * 1.1e-38 / eps` (5.6e-33 at `lr = 1e-3`), which moves only parameters
+///   below about 1e-25 in magnitude.
 #[inline(always)]
 fn flush(x: f32) -> f32 {
     if x.abs() < f32::MIN_POSITIVE {
@@ -288,7 +294,7 @@ mod tests {
             let g = dying_grads(t);
             opt.step(&mut p, &g);
             let n = (t + 1) as i32;
-            let bc1 = 1.0 - 0.9f64.powi(n);
+            let bc1 = 1.0 - f64::from(0.9f32).powi(n);
             let bc2 = 1.0 - f64::from(0.999f32).powi(n);
             let step = (1e-3f64 / bc1) as f32;
             let inv = (1.0 / bc2.sqrt()) as f32;
