@@ -41,7 +41,7 @@ const CASES: &[(&str, &str)] = &[
     ),
     (
         "train --task pointmaze --method doie --set explore.epsilon=-1",
-        "[0, inf)",
+        "[0, 3.4e38]",
     ),
     (
         "train --task pointmaze --method doie --set explore.kernel=gauss",

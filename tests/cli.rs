@@ -216,7 +216,7 @@ fn bad_settings_fail_cleanly_before_creating_a_folder() {
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
     assert!(
-        e.contains("explore.epsilon") && e.contains("-1") && e.contains("[0, inf)"),
+        e.contains("explore.epsilon") && e.contains("-1") && e.contains("[0, 3.4e38]"),
         "{e}"
     );
     assert!(!e.contains("panicked"), "{e}");

@@ -166,9 +166,7 @@ impl Explorer for DoieExplorer {
             && !self.knownness.warming_up()
             && self.knownness.cover().index().uses_tree();
         if !bounded {
-            self.optimistic_values(phase, c, q);
-            super::argmax_rows(q, c.k, best);
-            return;
+            return super::every_value_argmax(self, phase, c, q, best);
         }
         let t0 = Instant::now();
         assert_eq!(q.len(), c.n * c.k, "Q-values must be n * k");

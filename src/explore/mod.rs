@@ -63,6 +63,20 @@ pub struct Candidates<'a> {
     pub actions: &'a [f32],
 }
 
+/// What [`Explorer::optimistic_argmax`] does by default: every candidate's value by
+/// [`Explorer::optimistic_values`], then each row's argmax. For overrides that fall
+/// back to it.
+pub fn every_value_argmax<E: Explorer + ?Sized>(
+    explorer: &mut E,
+    phase: Phase,
+    cands: &Candidates<'_>,
+    q: &mut [f32],
+    best: &mut [(usize, f32)],
+) {
+    explorer.optimistic_values(phase, cands, q);
+    argmax_rows(q, cands.k, best);
+}
+
 /// `best[i]` = [`crate::nn::rbf::argmax`] of row `i` of `q` (rows of `k` values).
 pub fn argmax_rows(q: &[f32], k: usize, best: &mut [(usize, f32)]) {
     assert_eq!(q.len(), best.len() * k, "rows of k values");
@@ -119,8 +133,7 @@ pub trait Explorer: Send {
         q: &mut [f32],
         best: &mut [(usize, f32)],
     ) {
-        self.optimistic_values(phase, cands, q);
-        argmax_rows(q, cands.k, best);
+        every_value_argmax(self, phase, cands, q, best);
     }
 
     /// Trains the method's own models on the agent's batch (once per agent update).

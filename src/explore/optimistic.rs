@@ -33,8 +33,17 @@ use super::knownness::{CoveringSet, Kernel, NearestIndex};
 /// rounding at the scale of `|Q' - q_max|` (the release's form gives `Q'` exactly).
 #[inline]
 pub fn blend(q: f32, k: f32, q_max: f32, clip: bool) -> f32 {
-    let q = if clip { q.min(q_max) } else { q };
-    q_max + k * (q - q_max)
+    q_max + k * (clipped(q, q_max, clip) - q_max)
+}
+
+/// `Q'`: `q`, clipped at `q_max` when `clip`.
+#[inline]
+fn clipped(q: f32, q_max: f32, clip: bool) -> f32 {
+    if clip {
+        q.min(q_max)
+    } else {
+        q
+    }
 }
 
 /// Most candidates per state [`best_candidates`] serves, the size of its stack
@@ -89,14 +98,10 @@ impl Values<'_> {
         }
     }
 
-    /// `Q'` of candidate `j`: its Q-value, clipped at `q_max` when the blend clips.
+    /// `Q'` of candidate `j`.
     #[inline]
     fn clipped(&self, j: usize) -> f32 {
-        if self.b.clip {
-            self.q[j].min(self.q_max)
-        } else {
-            self.q[j]
-        }
+        clipped(self.q[j], self.q_max, self.b.clip)
     }
 
     /// Whether candidate `j`'s value does not depend on its knownness (`Q' = q_max`:

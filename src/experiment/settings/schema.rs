@@ -86,6 +86,9 @@ fn fmt_num(x: f64) -> String {
         "inf".into()
     } else if x == f64::NEG_INFINITY {
         "-inf".into()
+    } else if x.abs() >= 1e15 {
+        // Bounds such as f32's largest, 3.4e38, rather than 39 digits.
+        format!("{x:.1e}")
     } else {
         format!("{x}")
     }
@@ -108,6 +111,21 @@ pub const fn pos() -> Kind {
         min_open: true,
         inf_ok: false,
     }
+}
+/// The largest `f32`, the bound of settings the knownness uses in `f32`.
+pub const F32_MAX: f64 = f32::MAX as f64;
+/// A real number `> 0` that fits in an `f32`.
+pub const fn pos_f32() -> Kind {
+    Kind::Float {
+        min: 0.0,
+        max: F32_MAX,
+        min_open: true,
+        inf_ok: false,
+    }
+}
+/// A real number `>= 0` that fits in an `f32`.
+pub const fn nonneg_f32() -> Kind {
+    float(0.0, F32_MAX)
 }
 /// A real number `> 0`, `inf` allowed.
 pub const fn pos_or_inf() -> Kind {
@@ -432,6 +450,12 @@ mod tests {
         let pi = spec(pos_or_inf());
         assert!(pi.check(&f(f64::INFINITY)).is_ok() && pi.check(&f(f64::NEG_INFINITY)).is_err());
         assert_eq!(pos_or_inf().to_string(), "a number in (0, inf]");
+        let p32 = spec(pos_f32());
+        assert!(p32.check(&f(F32_MAX)).is_ok() && p32.check(&f(1e39)).is_err());
+        assert!(p32.check(&f(0.0)).is_err());
+        assert_eq!(pos_f32().to_string(), "a number in (0, 3.4e38]");
+        let n32 = spec(nonneg_f32());
+        assert!(n32.check(&f(0.0)).is_ok() && n32.check(&f(1e39)).is_err());
         let u = spec(float(0.0, 1.0));
         assert!(u.check(&f(0.0)).is_ok() && u.check(&f(1.0)).is_ok() && u.check(&f(1.01)).is_err());
         assert!(u.check(&Value::Integer(1)).is_ok(), "integers are numbers");

@@ -9,7 +9,9 @@
 //! under which kernels, scalings, `Q_max` shapes and potentials are chosen) are here
 //! too, as enums.
 
-use super::schema::{choice, float, int, nonneg, pos, pos_or_inf, real, PerDim};
+use super::schema::{
+    choice, float, int, nonneg, nonneg_f32, pos, pos_f32, pos_or_inf, real, PerDim,
+};
 use crate::choices;
 use crate::env::Task;
 use crate::explore::knownness::{Kernel, ScalingMode};
@@ -267,9 +269,9 @@ crate::settings_section! {
         /// constant Q_max, or MountainCar value shaping 100 gamma^m (shaped: the paper's m; shaped-strict: max(0, m-1), a sound bound) / anti-shaping 100 gamma^-m
         q_max_shape: QMaxKind = QMaxKind::Constant, choice::<QMaxKind>();
         /// knownness lengthscale d0
-        d0: f64 = 1.0, pos();
+        d0: f64 = 1.0, pos_f32();
         /// covering radius epsilon (0 keeps every distinct point: exact knownness)
-        epsilon: f64 = 0.0, nonneg();
+        epsilon: f64 = 0.0, nonneg_f32();
         /// action scaling alpha of the knownness metric
         alpha: f64 = 1.0, pos();
         /// knownness kernel of the distance

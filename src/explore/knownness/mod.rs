@@ -100,7 +100,8 @@ impl DoieConfig {
     /// Checks every field for a task with the given dimensions. An empty `bound_scale`
     /// means 1 per state dimension; otherwise its length must be `obs_dim`.
     pub fn validate(&self, obs_dim: usize, act_dim: usize) -> Result<(), ConfigError> {
-        // Both are used in f32: a value above f32's largest would become infinite.
+        // Both are used in f32: a value above f32's largest would become infinite
+        // (the settings' own check, `schema::pos_f32`, says the same for files).
         let f32_max = f64::from(f32::MAX);
         if !(self.d0.is_finite() && self.d0 > 0.0 && self.d0 <= f32_max) {
             return Err(bad("d0", self.d0, "a finite number > 0 (at most 3.4e38)"));
@@ -878,6 +879,21 @@ mod tests {
                     ..ok.clone()
                 },
                 "epsilon",
+            ),
+            // Beyond f32's range (they are used in f32).
+            (
+                DoieConfig {
+                    epsilon: 1e39,
+                    ..ok.clone()
+                },
+                "epsilon",
+            ),
+            (
+                DoieConfig {
+                    d0: 1e39,
+                    ..ok.clone()
+                },
+                "d0",
             ),
             (
                 DoieConfig {
