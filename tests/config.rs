@@ -174,7 +174,10 @@ fn wrong_types_and_ranges_are_rejected_with_what_is_allowed() {
     assert!(e.contains("explore.d0") && e.contains("(0, 3.4e38]"), "{e}");
     // The knownness works in f32: values beyond its range are refused too.
     let e = err("pointmaze", "doie", &["explore.epsilon=1e39"]);
-    assert!(e.contains("explore.epsilon") && e.contains("[0, 3.4e38]"), "{e}");
+    assert!(
+        e.contains("explore.epsilon") && e.contains("[0, 3.4e38]"),
+        "{e}"
+    );
     // No clipping is a value of its own.
     assert!(settings_for(
         "pointmaze",
