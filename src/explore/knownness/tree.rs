@@ -173,7 +173,7 @@ impl WideTree {
             return best;
         }
         let mut off = [0f32; MAX_DIM];
-        self.visit_box(0, q, &mut off, &mut best, stop);
+        self.visit_box(0, q, &mut off, 0.0, &mut best, stop);
         best
     }
 
@@ -212,6 +212,7 @@ impl WideTree {
         node: usize,
         q: &[f32],
         off: &mut [f32; MAX_DIM],
+        rd: f64,
         best: &mut (f32, usize),
         stop: f32,
     ) {
@@ -230,19 +231,18 @@ impl WideTree {
         } else {
             (nd.b, nd.a, qd - nd.split)
         };
-        self.visit_box(near as usize, q, off, best, stop);
+        self.visit_box(near as usize, q, off, rd, best, stop);
         let old = off[k];
-        off[k] = gap;
-        // Summed afresh (no subtraction, so no cancellation): a sum of squares of the
-        // offsets, each rounded once.
-        let far_rd: f64 = off[..self.dim]
-            .iter()
-            .map(|&o| f64::from(o) * f64::from(o))
-            .sum();
+        // The far cell's bound, updated (Arya and Mount): the offset along `k` grows
+        // from `old` to `gap`. Squares of `f32` values are exact in `f64`, and the
+        // bound only grows down a path, so each rounding is relative to the result:
+        // the error stays below `1e-14` of it, far inside the margin of `may_beat`.
+        let far_rd = rd - f64::from(old) * f64::from(old) + f64::from(gap) * f64::from(gap);
         if may_beat(far_rd, best.0) {
-            self.visit_box(far as usize, q, off, best, stop);
+            off[k] = gap;
+            self.visit_box(far as usize, q, off, far_rd, best, stop);
+            off[k] = old;
         }
-        off[k] = old;
     }
 
     /// The nearest point of each of `k` queries that share their first `o` coordinates
@@ -315,6 +315,9 @@ impl WideTree {
             let (blk, ids) = self.block(nd);
             if d <= INLINE_MAX_DIM {
                 leaf_group(blk, ids, d, o, qs, best, active);
+            } else if self.simd == Level::Avx2 && avx2::available() {
+                // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
+                unsafe { avx2::leaf_group(blk, ids, d, o, qs, best, active) }
             } else {
                 simd::at(
                     self.simd,
@@ -398,6 +401,9 @@ impl WideTree {
         let (blk, ids) = self.block(nd);
         if self.dim <= INLINE_MAX_DIM {
             leaf_one(blk, ids, q, best);
+        } else if self.simd == Level::Avx2 && avx2::available() {
+            // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
+            unsafe { avx2::leaf_one(blk, ids, q, best) }
         } else {
             simd::at(
                 self.simd,
@@ -454,11 +460,31 @@ fn improve(acc: &[f32; LEAF], ids: &[u32], best: &mut (f32, usize)) {
     }
 }
 
+/// After how many of `d` coordinates a one-query leaf scan checks whether any slot
+/// can still improve (`d` above [`INLINE_MAX_DIM`]). Measured on Hopper's 19-D
+/// checkpoints (`benches/knownness_real.rs`): a third beat a half and a quarter.
+#[inline(always)]
+fn partial_dims(d: usize) -> usize {
+    d / 3
+}
+
 /// One query against one leaf block.
 #[inline(always)]
 fn leaf_one(blk: &[f32], ids: &[u32], q: &[f32], best: &mut (f32, usize)) {
     let mut acc = [0f32; LEAF];
-    add_terms(blk, q, 0, q.len(), &mut acc);
+    let d = q.len();
+    if d > INLINE_MAX_DIM {
+        // Adding non-negative terms never lowers an `f32` sum: when every slot's
+        // partial sum already reaches the best, none can improve.
+        let h = partial_dims(d);
+        add_terms(blk, q, 0, h, &mut acc);
+        if block_min(&acc) >= best.0 {
+            return;
+        }
+        add_terms(blk, q, h, d, &mut acc);
+    } else {
+        add_terms(blk, q, 0, d, &mut acc);
+    }
     improve(&acc, ids, best);
 }
 
@@ -490,6 +516,155 @@ fn leaf_group(
         let mut acc = shared;
         add_terms(blk, &qs[c * d..(c + 1) * d], o, d, &mut acc);
         improve(&acc, ids, &mut best[c]);
+    }
+}
+
+/// The leaf kernels written in AVX2 intrinsics. The compiler's own vectorisation of
+/// [`add_terms`] for AVX2 (two 8-lane halves of a 16-slot block) interleaves the
+/// halves with shuffles and permutes, more instructions than the arithmetic itself
+/// (seen in `perf annotate` on an AMD EPYC without AVX-512). These are the same
+/// operations, slot by slot and term by term in dimension order (a subtraction, a
+/// product and a sum, each rounded, no fused multiply-add), so every distance has the
+/// bits of [`leaf_one`] and [`leaf_group`], hence of the scan.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{improve, partial_dims, LEAF};
+    use std::arch::x86_64::*;
+
+    const _: () = assert!(LEAF == 16, "two 8-lane halves per block");
+
+    /// Whether the CPU has AVX2 (cached by the standard library).
+    #[inline(always)]
+    pub fn available() -> bool {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+
+    /// Adds coordinates `from..to`' squared differences between the block at `p` and
+    /// `q` to the halves `a`.
+    ///
+    /// # Safety
+    /// AVX2; `p` points at a block of at least `to` coordinates of `LEAF` slots;
+    /// `q.len() >= to`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn terms(p: *const f32, q: &[f32], from: usize, to: usize, a: &mut [__m256; 2]) {
+        debug_assert!(q.len() >= to);
+        // An index loop: an iterator's `next` is not inlined into a function of
+        // another target feature.
+        let mut i = from;
+        while i < to {
+            let qv = _mm256_set1_ps(*q.get_unchecked(i));
+            let t0 = _mm256_sub_ps(_mm256_loadu_ps(p.add(i * LEAF)), qv);
+            let t1 = _mm256_sub_ps(_mm256_loadu_ps(p.add(i * LEAF + 8)), qv);
+            a[0] = _mm256_add_ps(a[0], _mm256_mul_ps(t0, t0));
+            a[1] = _mm256_add_ps(a[1], _mm256_mul_ps(t1, t1));
+            i += 1;
+        }
+    }
+
+    /// Whether some slot of `a` is strictly below `lim`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn any_below(a: &[__m256; 2], lim: f32) -> bool {
+        let l = _mm256_set1_ps(lim);
+        let below = _mm256_or_ps(
+            _mm256_cmp_ps::<_CMP_LT_OQ>(a[0], l),
+            _mm256_cmp_ps::<_CMP_LT_OQ>(a[1], l),
+        );
+        _mm256_movemask_ps(below) != 0
+    }
+
+    /// Stores the halves as the slots' sums.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn slots(a: &[__m256; 2]) -> [f32; LEAF] {
+        let mut out = [0f32; LEAF];
+        let (lo, hi) = out.split_at_mut(8);
+        // SAFETY: each half of `out` holds 8 floats.
+        unsafe {
+            _mm256_storeu_ps(lo.as_mut_ptr(), a[0]);
+            _mm256_storeu_ps(hi.as_mut_ptr(), a[1]);
+        }
+        out
+    }
+
+    /// [`super::leaf_one`] in intrinsics.
+    ///
+    /// # Safety
+    /// AVX2; `blk` is a whole block (`q.len() * LEAF` values), `ids` its `LEAF` rows.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn leaf_one(blk: &[f32], ids: &[u32], q: &[f32], best: &mut (f32, usize)) {
+        let d = q.len();
+        assert!(blk.len() >= d * LEAF && ids.len() == LEAF);
+        let p = blk.as_ptr();
+        let mut a = [_mm256_setzero_ps(); 2];
+        let h = partial_dims(d);
+        terms(p, q, 0, h, &mut a);
+        if !any_below(&a, best.0) {
+            return;
+        }
+        terms(p, q, h, d, &mut a);
+        if any_below(&a, best.0) {
+            improve(&slots(&a), ids, best);
+        }
+    }
+
+    /// [`super::leaf_group`] in intrinsics.
+    ///
+    /// # Safety
+    /// AVX2; `blk` is a whole block (`d * LEAF` values), `ids` its `LEAF` rows, `qs`
+    /// holds the group's rows of `d` coordinates, `o <= d`.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn leaf_group(
+        blk: &[f32],
+        ids: &[u32],
+        d: usize,
+        o: usize,
+        qs: &[f32],
+        best: &mut [(f32, usize)],
+        active: u64,
+    ) {
+        assert!(blk.len() >= d * LEAF && ids.len() == LEAF && o <= d);
+        let p = blk.as_ptr();
+        let mut shared = [_mm256_setzero_ps(); 2];
+        terms(p, &qs[..d], 0, o, &mut shared);
+        let mut m = active;
+        while m != 0 {
+            let c = m.trailing_zeros() as usize;
+            m &= m - 1;
+            // Adding non-negative terms never lowers an `f32` sum.
+            if !any_below(&shared, best[c].0) {
+                continue;
+            }
+            let mut a = shared;
+            terms(p, &qs[c * d..(c + 1) * d], o, d, &mut a);
+            if any_below(&a, best[c].0) {
+                improve(&slots(&a), ids, &mut best[c]);
+            }
+        }
+    }
+}
+
+/// Elsewhere: no AVX2 (the plain kernels run).
+#[cfg(not(target_arch = "x86_64"))]
+mod avx2 {
+    pub fn available() -> bool {
+        false
+    }
+    pub unsafe fn leaf_one(b: &[f32], i: &[u32], q: &[f32], best: &mut (f32, usize)) {
+        super::leaf_one(b, i, q, best)
+    }
+    #[allow(clippy::too_many_arguments)]
+    pub unsafe fn leaf_group(
+        b: &[f32],
+        i: &[u32],
+        d: usize,
+        o: usize,
+        qs: &[f32],
+        best: &mut [(f32, usize)],
+        active: u64,
+    ) {
+        super::leaf_group(b, i, d, o, qs, best, active)
     }
 }
 
