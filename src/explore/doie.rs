@@ -150,10 +150,11 @@ impl Explorer for DoieExplorer {
         }
     }
 
-    /// In the TD target, with trees: [`optimistic::best_candidates`], which searches
-    /// exactly only the candidates that may be the best (the same answers as every
-    /// value's argmax). Elsewhere every value, as the default does: acting asks for
-    /// one state's candidates, where bounding saves little.
+    /// In the TD target and in acting, with trees: [`optimistic::best_candidates`],
+    /// which searches exactly only the candidates that may be the best (the same
+    /// answers as every value's argmax). Elsewhere (evaluation, the warm-up, a scan
+    /// only, more than [`optimistic::MAX_CANDIDATES`] candidates) every value, as the
+    /// default does. Only the TD target's calls count in `knownness_per_update`.
     fn optimistic_argmax(
         &mut self,
         phase: Phase,
@@ -161,7 +162,7 @@ impl Explorer for DoieExplorer {
         q: &mut [f32],
         best: &mut [(usize, f32)],
     ) {
-        let bounded = phase == Phase::Bootstrap
+        let bounded = matches!(phase, Phase::Bootstrap | Phase::Act)
             && c.k <= optimistic::MAX_CANDIDATES
             && !self.knownness.warming_up()
             && self.knownness.cover().index().uses_tree();
@@ -185,8 +186,10 @@ impl Explorer for DoieExplorer {
             .knownness
             .scaled_candidates(c.n, c.k, c.states, c.actions);
         optimistic::best_candidates(cover, b, scaled, c.k, q, &self.qm_buf, best);
-        self.window_secs += t0.elapsed().as_secs_f64();
-        self.window_calls += 1;
+        if phase == Phase::Bootstrap {
+            self.window_secs += t0.elapsed().as_secs_f64();
+            self.window_calls += 1;
+        }
     }
 
     fn stat_names(&self) -> Vec<String> {

@@ -710,14 +710,24 @@ fn doie_act_clips_q_to_q_max_and_breaks_ties_to_the_first_centroid() {
     let mut ex = exact_doie(q_max, true);
     ex.observe_episode(&ep);
     agent.act(&obs, &mut ex, Phase::Act, &mut a);
+    // The values acted on are min(Q, Q_max) at every centroid (the hook leaves the
+    // agent's `q` unspecified, so they are asked for on the same candidates) ...
+    let cands = Candidates {
+        n: 1,
+        k,
+        obs_dim: 2,
+        act_dim: d,
+        states: &obs,
+        actions: &agent.one.centroids[..k * d],
+    };
+    let mut values: Vec<f32> = q.iter().map(|&v| v as f32).collect();
+    ex.optimistic_values(Phase::Act, &cands, &mut values);
     assert!(
         ex.last_knownness().iter().all(|&v| v == 1.0),
         "setup: knownness 1"
     );
-    // The values acted on are min(Q, Q_max) at every centroid (the hook leaves `q`
-    // unspecified, but DOIE computes every value when acting) ...
     let clipped: Vec<f64> = q.iter().map(|&v| v.min(f64::from(q_max))).collect();
-    assert_all_close(&agent.one.q[..k], &clipped, 1e-5, "optimistic values");
+    assert_all_close(&values, &clipped, 1e-5, "optimistic values");
     // ... and the action is the first of the tied best: i2 < i1.
     assert_all_close(&a, &c[i2 * d..(i2 + 1) * d], 1e-5, "clipped action");
 
@@ -889,6 +899,7 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
         let a = [rng.gen_range(-1.0f32..1.0), rng.gen_range(-2.0f32..2.0)];
         ep.push(&s, &a, 0.0, &s, false);
     }
+    let mut picked = std::collections::BTreeSet::new();
     for clip in [true, false] {
         let (mut a, mut b) = (Rbfdqn::new(cfg.clone()), Rbfdqn::new(cfg.clone()));
         let (mut ea, mut eb) = (doie(clip), EveryValue(doie(clip)));
@@ -911,6 +922,15 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
             );
             assert_eq!(bits(&a.online.value), bits(&b.online.value), "step {step}");
             assert_eq!(bits(&a.online.loc), bits(&b.online.loc), "step {step}");
+            // Acting (the bounded search too) picks the same actions.
+            for i in 0..16 {
+                let s = &batch.next_states[i * 2..(i + 1) * 2];
+                let (mut xa, mut xb) = ([0f32; 2], [0f32; 2]);
+                a.act(s, &mut ea, Phase::Act, &mut xa);
+                b.act(s, &mut eb, Phase::Act, &mut xb);
+                assert_eq!(bits(&xa), bits(&xb), "action {i}, step {step}");
+                picked.insert(a.one.best[0].0);
+            }
         }
         // The knownness of the last batch's candidates is neither all 0 nor all 1.
         let batch = random_batch(124, 64, 2, 2);
@@ -932,4 +952,6 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
             kn.len()
         );
     }
+    // The actions compared come from many of the 12 candidates.
+    assert!(picked.len() >= 6, "candidates picked: {picked:?}");
 }
