@@ -75,9 +75,10 @@ impl DoieExplorer {
     }
 
     /// The knownness values of the last call that computed every candidate's
-    /// (`n * k`): [`Explorer::optimistic_values`], or an [`Explorer::optimistic_argmax`]
-    /// that did not bound them (acting, evaluation, warm-up, an index without trees,
-    /// more than [`optimistic::MAX_CANDIDATES`] candidates).
+    /// (`n * k`): [`Explorer::optimistic_values`] outside evaluation, or an
+    /// [`Explorer::optimistic_argmax`] that did not bound them (the warm-up, an index
+    /// without trees, more than [`optimistic::MAX_CANDIDATES`] candidates). Evaluation
+    /// computes none.
     pub fn last_knownness(&self) -> &[f32] {
         &self.k_buf
     }

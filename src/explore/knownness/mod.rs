@@ -184,8 +184,9 @@ pub struct Knownness {
     cover: CoveringSet,
     scratch: Vec<f32>,
     buf: Vec<f32>,
-    /// Separate choices for one state (acting) and batches (updates): their shapes,
-    /// hence the faster search, differ.
+    /// Separate choices for one state (acting when every value is computed: the
+    /// warm-up, more than 64 centroids, a library caller) and batches (updates): their
+    /// shapes, hence the faster search, differ.
     search: [SearchChoice; 2],
 }
 

@@ -196,11 +196,12 @@ impl WideTree {
     }
 
     /// The search with Arya and Mount's incremental distance: `off[d]` is the distance
-    /// along `d` from `q` to the current node's cell (0 inside it); the sum of their
-    /// squares (in `f64`) is a lower bound on the squared distance to any point below.
-    /// A subtree is skipped only when that bound, shrunk by a margin far above `f32`
-    /// rounding, still reaches the best distance: no point whose computed distance is
-    /// smaller is ever skipped, so the result is the scan's.
+    /// along `d` from `q` to the current node's cell (0 inside it), and `rd` the sum of
+    /// their squares (in `f64`, kept up to date as one offset at a time grows), a lower
+    /// bound on the squared distance to any point below. A subtree is skipped only
+    /// when that bound, shrunk by a margin far above the rounding of `f32` distances
+    /// and of `rd`, still reaches the best distance: no point whose computed distance
+    /// is smaller is ever skipped, so the result is the scan's.
     ///
     /// (Measured and dropped, on Hopper's 19-D state-actions with the agent's own
     /// queries, `benches/knownness_real.rs`: bounding boxes of every node, and balls
@@ -233,6 +234,9 @@ impl WideTree {
         };
         self.visit_box(near as usize, q, off, rd, best, stop);
         let old = off[k];
+        // A split is a coordinate of one of the node's points, so it lies within the
+        // cell along `k`, and the far side is no nearer than the cell: `old <= gap`.
+        debug_assert!(old <= gap, "offset {old} beyond the split's gap {gap}");
         // The far cell's bound, updated (Arya and Mount): the offset along `k` grows
         // from `old` to `gap`. Squares of `f32` values are exact in `f64`, and the
         // bound only grows down a path, so each rounding is relative to the result:
@@ -654,7 +658,6 @@ mod avx2 {
     pub unsafe fn leaf_one(b: &[f32], i: &[u32], q: &[f32], best: &mut (f32, usize)) {
         super::leaf_one(b, i, q, best)
     }
-    #[allow(clippy::too_many_arguments)]
     pub unsafe fn leaf_group(
         b: &[f32],
         i: &[u32],
