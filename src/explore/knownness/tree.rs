@@ -466,7 +466,8 @@ fn improve(acc: &[f32; LEAF], ids: &[u32], best: &mut (f32, usize)) {
 
 /// After how many of `d` coordinates a one-query leaf scan checks whether any slot
 /// can still improve (`d` above [`INLINE_MAX_DIM`]). Measured on Hopper's 19-D
-/// checkpoints (`benches/knownness_real.rs`): a third beat a half and a quarter.
+/// episode-10 checkpoint (`benches/knownness_real.rs`, a busy machine): a third
+/// beat a half; a quarter was within the noise of a third.
 #[inline(always)]
 fn partial_dims(d: usize) -> usize {
     d / 3
