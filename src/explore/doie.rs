@@ -69,6 +69,15 @@ impl DoieExplorer {
         }
     }
 
+    /// Adds a call started at `t0` (see [`window_start`]) to the window behind
+    /// `knownness_per_update`.
+    fn count_window(&mut self, t0: Option<Instant>) {
+        if let Some(t0) = t0 {
+            self.window_secs += t0.elapsed().as_secs_f64();
+            self.window_calls += 1;
+        }
+    }
+
     /// The knownness module.
     pub fn knownness(&self) -> &Knownness {
         &self.knownness
@@ -97,6 +106,11 @@ impl DoieExplorer {
     }
 }
 
+/// The start of a call that `knownness_per_update` times: the TD target's only.
+fn window_start(phase: Phase) -> Option<Instant> {
+    (phase == Phase::Bootstrap).then(Instant::now)
+}
+
 impl Explorer for DoieExplorer {
     fn name(&self) -> &str {
         "doie"
@@ -116,7 +130,7 @@ impl Explorer for DoieExplorer {
     }
 
     fn optimistic_values(&mut self, phase: Phase, c: &Candidates<'_>, q: &mut [f32]) {
-        let t0 = Instant::now();
+        let t0 = window_start(phase);
         let nk = c.n * c.k;
         assert_eq!(q.len(), nk, "Q-values must be n * k");
         if phase == Phase::Evaluate {
@@ -145,10 +159,7 @@ impl Explorer for DoieExplorer {
                 *qv = blend(*qv, k, qm, self.clip_targets);
             }
         }
-        if phase == Phase::Bootstrap {
-            self.window_secs += t0.elapsed().as_secs_f64();
-            self.window_calls += 1;
-        }
+        self.count_window(t0);
     }
 
     /// In the TD target and in acting, with trees: [`optimistic::best_candidates`],
@@ -170,7 +181,7 @@ impl Explorer for DoieExplorer {
         if !bounded {
             return super::every_value_argmax(self, phase, c, q, best);
         }
-        let t0 = Instant::now();
+        let t0 = window_start(phase);
         assert_eq!(q.len(), c.n * c.k, "Q-values must be n * k");
         assert_eq!(best.len(), c.n, "one best candidate per state");
         self.qm_buf.clear();
@@ -187,10 +198,7 @@ impl Explorer for DoieExplorer {
             .knownness
             .scaled_candidates(c.n, c.k, c.states, c.actions);
         optimistic::best_candidates(cover, b, scaled, c.k, q, &self.qm_buf, best);
-        if phase == Phase::Bootstrap {
-            self.window_secs += t0.elapsed().as_secs_f64();
-            self.window_calls += 1;
-        }
+        self.count_window(t0);
     }
 
     fn stat_names(&self) -> Vec<String> {
