@@ -28,7 +28,7 @@
 
 use std::path::Path;
 
-use doie::bench_util::{human, machine_line, report, time};
+use doie::bench_util::{human, machine_line, paired, report, report_paired, time};
 use doie::csv::{self, ReadOptions};
 use doie::explore::knownness::{
     io, CoveringSet, IndexKind, Kernel, Knownness, NearestIndex, Scaling,
@@ -470,10 +470,26 @@ fn main() {
                 // Whole updates of the checkpoint's agent on the recorded batch: plain,
                 // and with the explorer (is a DOIE update its plain update plus the call?).
                 let agent = u.trainer.agent_mut();
-                let tp = time(1, 15, || {
-                    agent.update(&u.batch, &mut doie::explore::none::NoExplorer);
-                });
-                report("   the checkpoint agent's update, plain", &tp);
+                // The plain update and the bounded call in alternating blocks: their
+                // ratio on this host whatever its speed does meanwhile.
+                let explorer = &mut u.explorer;
+                let pr = paired(
+                    5,
+                    3,
+                    || {
+                        agent.update(&u.batch, &mut doie::explore::none::NoExplorer);
+                    },
+                    || {
+                        qb.copy_from_slice(&u.q);
+                        explorer.optimistic_argmax(Phase::Bootstrap, &cands, &mut qb, &mut bounded);
+                    },
+                );
+                let tp = pr.a;
+                report_paired(
+                    "   the checkpoint agent's update, plain",
+                    "   the update's call: the best candidates, bounded (again)",
+                    &pr,
+                );
                 let tz = time(1, 15, || {
                     u.fresh
                         .update(&u.batch, &mut doie::explore::none::NoExplorer);

@@ -10,7 +10,7 @@
 
 use doie::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use doie::agent::Agent;
-use doie::bench_util::{machine_line, report, time};
+use doie::bench_util::{machine_line, paired, report, time};
 use doie::explore::none::NoExplorer;
 use doie::explore::Phase;
 use doie::replay::Batch;
@@ -150,12 +150,12 @@ fn products_time(s: usize, a: usize, k: usize) -> f64 {
         .sum()
 }
 
-/// Median wall time of all of an update's products called one after another, each
-/// call on buffers of its own, so operands come from wherever the previous calls left
-/// the caches rather than staying hot as in [`products_time`]. Colder than the update
-/// itself, whose backward re-reads the forward's activations and weights: an upper
-/// bound on the products' time inside the update, as `products_time` is a lower one.
-fn products_sequence_time(s: usize, a: usize, k: usize) -> f64 {
+/// All of an update's products called one after another, each call on buffers of its
+/// own, so operands come from wherever the previous calls left the caches rather than
+/// staying hot as in [`products_time`]. Colder than the update itself, whose backward
+/// re-reads the forward's activations and weights: an upper bound on the products'
+/// time inside the update, as `products_time` is a lower one.
+fn products_sequence(s: usize, a: usize, k: usize) -> impl FnMut() {
     use doie::nn::matmul::{matmul, Op};
     let op = |t: bool| if t { Op::T } else { Op::N };
     let mut calls = Vec::new();
@@ -173,13 +173,12 @@ fn products_sequence_time(s: usize, a: usize, k: usize) -> f64 {
             ));
         }
     }
-    time(3, 30, || {
+    move || {
         for (m, n, kk, ta, tb, x, w, c) in calls.iter_mut() {
             matmul(*m, *n, *kk, c, false, x, *ta, w, *tb);
         }
         std::hint::black_box(&calls);
-    })
-    .median
+    }
 }
 
 /// The parts of one update outside its matrix products, each timed alone on the
@@ -310,12 +309,20 @@ fn main() {
             doie::bench_util::human(p),
             t.median / p
         );
-        let ps = products_sequence_time(s, a, k);
+        // The update and its products in a row, in alternating blocks: the update's
+        // overhead on this host whatever its speed does meanwhile.
+        let mut seq = products_sequence(s, a, k);
+        let pr = paired(8, 5, &mut seq, || {
+            std::hint::black_box(agent.update(&b, &mut ex));
+        });
         println!(
-            "{:<60} the same products in a row on their own buffers: {}; update / those: {:.3}",
+            "{:<60} the same products in a row on their own buffers: {}; update / those: {:.3} (median over {} rounds of alternating blocks; quartiles {:.3} to {:.3})",
             "",
-            doie::bench_util::human(ps),
-            t.median / ps
+            doie::bench_util::human(pr.a.median),
+            pr.ratio,
+            pr.ratios,
+            pr.quartiles.0,
+            pr.quartiles.1
         );
         let o = overhead_parts(s, a, k);
         println!(

@@ -2,12 +2,14 @@
 //! 2, action 2, 30 centroids) and at Hopper's (state 15, action 4, 20 centroids),
 //! batch 256, 3 x 512 value network, no exploration method; and TD3 at PointMaze's.
 //! The results are bit-identical across thread counts (tested in the training loop);
-//! this measures the time. `cargo bench --bench threads` on an otherwise idle machine.
+//! this measures the time, alternating blocks of updates at the two thread counts so a
+//! drifting host slows both alike (the ratio is the median of the rounds' ratios).
+//! `cargo bench --bench threads` on an otherwise idle machine.
 
 use doie::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use doie::agent::td3::{Td3, Td3Config};
 use doie::agent::Agent;
-use doie::bench_util::{machine_line, report, time};
+use doie::bench_util::{machine_line, paired, report_paired};
 use doie::explore::none::NoExplorer;
 use doie::nn::parallel::set_threads;
 use doie::replay::Batch;
@@ -25,22 +27,26 @@ fn batch(obs: usize, act: usize) -> Batch {
     b
 }
 
-/// Times updates of a fresh agent from `make` on 1 and 2 threads and prints the ratio.
+/// Times updates of one fresh agent from `make` on 1 and on 2 threads in alternating
+/// blocks of 5 (the results do not depend on the count, and one agent keeps the caches
+/// alike for both), and prints both and the ratio. Blocks, not single updates: on a
+/// virtual machine a worker left idle for one update's time can take most of the next
+/// update to start again (measured: after 15 ms idle, a two-thread PointMaze update
+/// took as long as one thread's; back to back, 8.5 ms against 15.5).
 fn one_vs_two(name: &str, b: &Batch, make: impl Fn() -> Box<dyn Agent>) {
-    let mut one = 0.0;
-    for threads in [1, 2] {
+    set_threads(2); // sizes the pool; each call below sets its own count
+    let agent = std::cell::RefCell::new(make());
+    let update = |threads: usize| {
         set_threads(threads);
-        let mut agent = make();
-        let t = time(5, 40, || {
-            agent.update(b, &mut NoExplorer);
-        });
-        report(&format!("{name}, {threads} thread(s)"), &t);
-        if threads == 1 {
-            one = t.median;
-        } else {
-            println!("{:<60} 2 threads / 1 thread: {:.3}", "", t.median / one);
-        }
-    }
+        agent.borrow_mut().update(b, &mut NoExplorer);
+    };
+    let p = paired(12, 5, || update(1), || update(2));
+    set_threads(1);
+    report_paired(
+        &format!("{name}, 1 thread"),
+        &format!("{name}, 2 threads"),
+        &p,
+    );
 }
 
 fn main() {
