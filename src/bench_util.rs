@@ -78,7 +78,7 @@ pub fn paired<FA: FnMut(), FB: FnMut()>(
     let (rounds, block) = (rounds.max(1), block.max(1));
     let (mut ta, mut tb) = (Vec::new(), Vec::new());
     let (mut sa, mut sb) = (Vec::with_capacity(rounds), Vec::with_capacity(rounds));
-    let mut run = |f: &mut dyn FnMut(), times: &mut Vec<f64>, medians: &mut Vec<f64>| {
+    let run = |f: &mut dyn FnMut(), times: &mut Vec<f64>, medians: &mut Vec<f64>| {
         f();
         let mut t: Vec<f64> = (0..block).map(|_| seconds(f)).collect();
         times.extend_from_slice(&t);
