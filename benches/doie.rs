@@ -92,6 +92,7 @@ fn main() {
                 act_dim: 2,
                 states: &b.next_states,
                 actions: &acts,
+                keys: None,
             };
             x.optimistic_values(Phase::Bootstrap, &c, &mut q);
         });

@@ -80,6 +80,9 @@ struct UpdateCall {
     actions: Vec<f32>,
     /// The target network's Q at the candidates, before optimism.
     q: Vec<f32>,
+    /// The replay slots of the batch's transitions (the batch itself has none, so
+    /// that repeated updates on it take no hints from each other).
+    slots: Vec<u32>,
 }
 
 fn queries(
@@ -235,6 +238,101 @@ impl doie::explore::Explorer for Recorder {
     }
 }
 
+/// Updates between two samplings of the same transition in a Hopper run at the
+/// paper's settings (batch 256, one update per step, about 60,000 transitions by
+/// episode 60: each is sampled about every 250 updates).
+const HINT_AGE: usize = 250;
+
+/// The TD target's call as training makes it on a state seen before: the explorer
+/// handles the recorded update's candidates under their replay slots (keeping the
+/// rows it finds), the agent makes `age` updates with it on other batches, and then the
+/// same next states come again with the target network's new centroids. Times the
+/// bounded call on those without hints and with the hints kept from the first call
+/// (restored before each timed call, as each call replaces them), and checks that
+/// both give the same answers; also the ratio, round by round, of the hinted call to
+/// the checkpoint agent's plain update. The covering set does not grow meanwhile, as
+/// it would in a run (by about a quarter of an episode's points).
+fn hinted_call(
+    u: &mut UpdateCall,
+    k: usize,
+    act: usize,
+    age: usize,
+) -> (doie::bench_util::Timing, doie::bench_util::Timing, f64) {
+    use doie::explore::{Candidates, Phase};
+    let keys = u.slots.clone();
+    let mut best = vec![(0usize, 0f32); u.n];
+    let mut q = u.q.clone();
+    let first = |e: &mut dyn doie::explore::Explorer, q: &mut [f32], best: &mut [(usize, f32)]| {
+        q.copy_from_slice(&u.q);
+        let c = Candidates {
+            n: u.n,
+            k,
+            obs_dim: u.obs,
+            act_dim: act,
+            states: &u.states,
+            actions: &u.actions,
+            keys: Some(&keys),
+        };
+        e.optimistic_argmax(Phase::Bootstrap, &c, q, best);
+    };
+    first(u.explorer.as_mut(), &mut q, &mut best);
+    let mut other = doie::replay::Batch::new(u.n, u.obs, act);
+    let mut r = doie::rng::stream(5, "bench-real-hints");
+    for _ in 0..age {
+        u.trainer.replay().sample_into(&mut r, &mut other);
+        u.trainer.agent_mut().update(&other, u.explorer.as_mut());
+    }
+    let mut rec = Recorder {
+        queries: Vec::new(),
+        states: Vec::new(),
+        actions: Vec::new(),
+        q: Vec::new(),
+        k: 1,
+    };
+    u.trainer.agent_mut().update(&u.batch, &mut rec);
+    let again = |hinted: bool| Candidates {
+        n: u.n,
+        k,
+        obs_dim: u.obs,
+        act_dim: act,
+        states: &rec.states,
+        actions: &rec.actions,
+        keys: hinted.then_some(&keys[..]),
+    };
+    let (mut q2, mut got) = (rec.q.clone(), vec![(0usize, 0f32); u.n]);
+    let mut want = vec![(0usize, 0f32); u.n];
+    let plain = time(1, 7, || {
+        q2.copy_from_slice(&rec.q);
+        u.explorer
+            .optimistic_argmax(Phase::Bootstrap, &again(false), &mut q2, &mut want);
+    });
+    // Each round: the hints restored (untimed), the hinted call, and the checkpoint
+    // agent's plain update on the recorded batch, for the ratio of the two.
+    let (mut samples, mut updates) = (Vec::new(), Vec::new());
+    for i in 0..10 {
+        first(u.explorer.as_mut(), &mut q, &mut best);
+        q2.copy_from_slice(&rec.q);
+        let t0 = std::time::Instant::now();
+        u.explorer
+            .optimistic_argmax(Phase::Bootstrap, &again(true), &mut q2, &mut got);
+        let t1 = std::time::Instant::now();
+        u.trainer
+            .agent_mut()
+            .update(&u.batch, &mut doie::explore::none::NoExplorer);
+        if i > 0 {
+            samples.push((t1 - t0).as_secs_f64());
+            updates.push(t1.elapsed().as_secs_f64());
+        }
+        let same = got
+            .iter()
+            .zip(&want)
+            .all(|(a, b)| a.0 == b.0 && a.1.to_bits() == b.1.to_bits());
+        assert!(same, "the hinted call's answers differ");
+    }
+    let (ratio, _) = doie::bench_util::ratio_summary(&updates, &samples);
+    (plain, doie::bench_util::summarize(samples), ratio)
+}
+
 /// The covering set of a DOIE run's checkpoint and the (scaled) queries of one update
 /// of its agent on a batch from its replay buffer.
 fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
@@ -266,6 +364,7 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
     let mut batch = doie::replay::Batch::new(STATES, obs, act);
     let mut r = doie::rng::stream(3, "bench-real-batch");
     t.replay().sample_into(&mut r, &mut batch);
+    let slots = std::mem::replace(&mut batch.slots, vec![doie::replay::NO_SLOT; STATES]);
     let mut rec = Recorder {
         queries: Vec::new(),
         states: Vec::new(),
@@ -308,6 +407,7 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
             states: rec.states,
             actions: rec.actions,
             q: rec.q,
+            slots,
         }),
     })
 }
@@ -392,6 +492,7 @@ fn main() {
     for a in &args {
         for mut c in cases(a) {
             let mut bounded_secs = None;
+            let mut hinted_secs = None;
             let n = c.points.len() / c.dim;
             println!(
                 "== {}: {n} points, {} queries ({STATES} states x {})",
@@ -445,6 +546,7 @@ fn main() {
                     act_dim: c.act,
                     states: &u.states,
                     actions: &u.actions,
+                    keys: None,
                 };
                 let (mut qa, mut qb) = (u.q.clone(), u.q.clone());
                 let (mut all, mut bounded) = (vec![(0, 0f32); u.n], vec![(0, 0f32); u.n]);
@@ -504,6 +606,20 @@ fn main() {
                     human(tf.median - tp.median),
                     human(tb.median)
                 );
+                let (plain, hinted, ratio) = hinted_call(u, k, c.act, HINT_AGE);
+                report(
+                    &format!("   {HINT_AGE} updates later, the same states, no hints"),
+                    &plain,
+                );
+                report(
+                    &format!("   {HINT_AGE} updates later, the same states, hinted"),
+                    &hinted,
+                );
+                println!(
+                    "{:<60} hinted call / the checkpoint agent's plain update, round by round: {ratio:.3}",
+                    ""
+                );
+                hinted_secs = Some(hinted.median);
             }
             let same = |x: &[f32]| x.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());
             assert!(same(&a) && same(&g), "tree and scan differ");
@@ -556,9 +672,10 @@ fn main() {
             );
             if let Some((all, bounded)) = bounded_secs {
                 println!(
-                    "   the update's explorer call / update: every value {:.2}, bounded best {:.2}\n",
+                    "   the update's explorer call / update: every value {:.2}, bounded best {:.2}, hinted {:.2}\n",
                     all / up.median.max(1e-12),
-                    bounded / up.median.max(1e-12)
+                    bounded / up.median.max(1e-12),
+                    hinted_secs.unwrap_or(f64::NAN) / up.median.max(1e-12)
                 );
             }
             if let Ok(dir) = std::env::var("DOIE_BENCH_DUMP") {

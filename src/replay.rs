@@ -92,7 +92,14 @@ pub struct Batch {
     pub next_states: Vec<f32>,
     /// `size` terminal flags as 0.0 / 1.0.
     pub terminals: Vec<f32>,
+    /// `size` replay slots the transitions were sampled from ([`NO_SLOT`] when a
+    /// transition does not come from a replay buffer): a key under which an explorer
+    /// may keep work on a transition's next state for the next time it is sampled.
+    pub slots: Vec<u32>,
 }
+
+/// [`Batch::slots`] of a transition that does not come from a replay buffer.
+pub const NO_SLOT: u32 = u32::MAX;
 
 impl Batch {
     /// A zeroed batch of the given shape.
@@ -106,6 +113,7 @@ impl Batch {
             rewards: vec![0.0; size],
             next_states: vec![0.0; size * obs_dim],
             terminals: vec![0.0; size],
+            slots: vec![NO_SLOT; size],
         }
     }
 
@@ -124,6 +132,7 @@ impl Batch {
                 .iter()
                 .map(|&t| f32::from(u8::from(t)))
                 .collect(),
+            slots: vec![NO_SLOT; ep.len()],
         }
     }
 }
@@ -274,6 +283,7 @@ impl ReplayBuffer {
             batch.next_states[j * o..(j + 1) * o]
                 .copy_from_slice(&self.next_states[i * o..(i + 1) * o]);
             batch.terminals[j] = self.terminals[i];
+            batch.slots[j] = u32::try_from(i).unwrap_or(NO_SLOT);
         }
     }
 

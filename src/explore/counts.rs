@@ -420,6 +420,7 @@ mod tests {
             act_dim: 1,
             states: &states,
             actions: &actions,
+            keys: None,
         };
         let mut q = [0.0f32, 0.0];
         o.optimistic_values(Phase::Bootstrap, &cands, &mut q);

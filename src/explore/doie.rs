@@ -35,6 +35,12 @@ pub struct DoieExplorer {
     k_buf: Vec<f32>,
     /// `Q_max(s)` of each state of a call.
     qm_buf: Vec<f32>,
+    /// The covering rows found near each next state's candidates, by replay slot: the
+    /// next search of the same state starts from them. Not saved with a checkpoint:
+    /// they change no answer, only the time.
+    hints: optimistic::HintCache,
+    /// One call's hints.
+    hint_buf: Vec<u32>,
     window_secs: f64,
     window_calls: u64,
     last_mean: f64,
@@ -63,6 +69,8 @@ impl DoieExplorer {
             clip_targets,
             k_buf: Vec::new(),
             qm_buf: Vec::new(),
+            hints: optimistic::HintCache::default(),
+            hint_buf: Vec::new(),
             window_secs: 0.0,
             window_calls: 0,
             last_mean: 0.0,
@@ -194,10 +202,28 @@ impl Explorer for DoieExplorer {
             d0: self.knownness.d0(),
             clip: self.clip_targets,
         };
+        // Hints in the TD target, whose states have keys (their replay slots).
+        let keys = c
+            .keys
+            .filter(|k| phase == Phase::Bootstrap && k.len() == c.n);
+        self.hint_buf.clear();
+        self.hint_buf.resize(c.n * c.k, optimistic::NO_ROW);
+        if let Some(keys) = keys {
+            self.hints.gather(keys, c.k, &mut self.hint_buf);
+        }
         let (cover, scaled) = self
             .knownness
             .scaled_candidates(c.n, c.k, c.states, c.actions);
-        optimistic::best_candidates(cover, b, scaled, c.k, q, &self.qm_buf, best);
+        let values = optimistic::CandidateValues {
+            scaled,
+            k: c.k,
+            q,
+            q_max: &self.qm_buf,
+        };
+        optimistic::best_candidates(cover, b, &values, &mut self.hint_buf, best);
+        if let Some(keys) = keys {
+            self.hints.store(keys, c.k, &self.hint_buf);
+        }
         self.count_window(t0);
     }
 
@@ -235,6 +261,8 @@ impl Explorer for DoieExplorer {
     }
 
     fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
+        // Rows of another covering set would only be poor hints; start afresh.
+        self.hints = optimistic::HintCache::default();
         self.knownness.load_state(inp)
     }
 }
@@ -270,6 +298,7 @@ mod tests {
             act_dim: 1,
             states: &states,
             actions: &actions,
+            keys: None,
         };
         let mut ex = explorer(true);
         assert!(ex.is_optimistic(Phase::Evaluate));
@@ -302,6 +331,7 @@ mod tests {
             act_dim: 1,
             states: &states,
             actions: &actions,
+            keys: None,
         };
         let mut q = [4.0f32, 4.0, 30.0];
         ex.optimistic_values(Phase::Bootstrap, &c, &mut q);
@@ -359,6 +389,7 @@ mod tests {
                 act_dim: 1,
                 states: &states,
                 actions: &actions,
+                keys: None,
             };
             ex.optimistic_values(Phase::Bootstrap, &c, &mut q);
             let ks = ex.last_knownness().to_vec();
@@ -384,6 +415,7 @@ mod tests {
             act_dim: 1,
             states: &[0.0],
             actions: &[0.0],
+            keys: None,
         };
         let mut q = [-3.0f32];
         ex.optimistic_values(Phase::Act, &c, &mut q);

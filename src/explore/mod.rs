@@ -61,6 +61,13 @@ pub struct Candidates<'a> {
     pub states: &'a [f32],
     /// `n * k * act_dim` actions, candidate `j` of state `i` at row `i * k + j`.
     pub actions: &'a [f32],
+    /// Per state, when known, a key that names it across calls (in the TD target, the
+    /// replay slot of each next state, [`crate::replay::Batch::slots`]; `NO_SLOT` for
+    /// none): an explorer may keep work done on a state under its key and start from it
+    /// the next time the key comes. A key may be reused by another state (a replay
+    /// slot is overwritten once the buffer is full), so what is kept must serve only to
+    /// find an answer faster, never change it.
+    pub keys: Option<&'a [u32]>,
 }
 
 /// What [`Explorer::optimistic_argmax`] does by default: every candidate's value by

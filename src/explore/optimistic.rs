@@ -143,33 +143,58 @@ fn better(v: f32, j: usize, best: (usize, f32)) -> bool {
     v > best.1 || (v == best.1 && j < best.0)
 }
 
+/// One call's candidates and their values for [`best_candidates`].
+#[derive(Debug, Clone, Copy)]
+pub struct CandidateValues<'a> {
+    /// `n * k * dim` scaled candidates (see [`best_candidates`]).
+    pub scaled: &'a [f32],
+    /// Candidates per state.
+    pub k: usize,
+    /// `n * k` Q-values.
+    pub q: &'a [f32],
+    /// `n` values of `Q_max(s)`.
+    pub q_max: &'a [f32],
+}
+
 /// For each of `n = best.len()` states: the first candidate with the largest blended
 /// value and that value, exactly as `rbf::argmax` over the row of blended values gives
 /// them (`(0, -inf)` when no value is above `-inf`).
 ///
-/// `scaled` holds the states' `k` candidates, scaled, concatenated (`n * k * dim`, as
+/// In `c`, `scaled` holds the states' `k` candidates, scaled, concatenated (`n * k * dim`, as
 /// [`super::knownness::Knownness::scaled_candidates`] gives them), `q` their Q-values
 /// (`n * k`), `q_max` each state's `Q_max(s)`. The index of `cover` should use trees
 /// (otherwise every candidate is searched exactly). `k <=` [`MAX_CANDIDATES`]. Runs
 /// on the run's threads for large batches, with the same answers.
+///
+/// `hints` (`n * k`) name for each candidate a covering row to start its search from
+/// ([`NO_ROW`], or any row not in the set: none), such as the row found for the same
+/// state and candidate in an earlier call ([`HintCache`]). Any hint gives the same
+/// answers; a near one saves the search most of its work. On return each holds a row
+/// near its candidate: the nearest where the search was exact, else the nearest
+/// found.
 pub fn best_candidates(
     cover: &CoveringSet,
     b: Blend,
-    scaled: &[f32],
-    k: usize,
-    q: &[f32],
-    q_max: &[f32],
+    c: &CandidateValues<'_>,
+    hints: &mut [u32],
     best: &mut [(usize, f32)],
 ) {
+    let CandidateValues {
+        scaled,
+        k,
+        q,
+        q_max,
+    } = *c;
     let n = best.len();
     let d = cover.dim();
     assert!(k <= MAX_CANDIDATES, "at most {MAX_CANDIDATES} candidates");
     assert_eq!(scaled.len(), n * k * d, "scaled candidates");
     assert_eq!(q.len(), n * k, "Q-values");
     assert_eq!(q_max.len(), n, "Q_max values");
+    assert_eq!(hints.len(), n * k, "one hint per candidate");
     let zero = cover.zero_sq();
-    let part = |from: usize, out: &mut [(usize, f32)]| {
-        for (i, o) in out.iter_mut().enumerate() {
+    let part = |from: usize, out: &mut [(usize, f32)], hints: &mut [u32]| {
+        for (i, (o, h)) in out.iter_mut().zip(hints.chunks_exact_mut(k)).enumerate() {
             let s = from + i;
             let v = Values {
                 q: &q[s * k..(s + 1) * k],
@@ -177,24 +202,121 @@ pub fn best_candidates(
                 cover,
                 b,
             };
-            *o = best_of_state(&v, &scaled[s * k * d..(s + 1) * k * d], k, zero);
+            *o = best_of_state(&v, &scaled[s * k * d..(s + 1) * k * d], k, zero, h);
         }
     };
     let threads = crate::nn::parallel::threads();
     let work = (n * k).saturating_mul(cover.len().max(1));
-    if threads <= 1 || n < 2 || work < (1 << 20) {
-        return part(0, best);
+    if threads <= 1 || n < 2 || work < (1 << 20) || k == 0 {
+        return part(0, best, hints);
     }
     use rayon::prelude::*;
     let per = n.div_ceil(threads);
     best.par_chunks_mut(per)
+        .zip(hints.par_chunks_mut(per * k))
         .enumerate()
-        .for_each(|(c, out)| part(c * per, out));
+        .for_each(|(c, (out, h))| part(c * per, out, h));
 }
 
-/// [`best_candidates`] for one state's `k` candidates `qs` (`k * dim`); `zero` is the
-/// covering set's [`CoveringSet::zero_sq`].
-fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize, zero: f32) -> (usize, f32) {
+/// [`best_candidates`]'s "no hint" (and a row nothing was found for).
+pub const NO_ROW: u32 = u32::MAX;
+
+/// The rows [`best_candidates`] found near each state's candidates, kept under the
+/// states' keys (their replay slots) for the next call on the same state: after a few
+/// hundred updates the target network's centroids have barely moved and the nearest
+/// row is mostly the same. Direct-mapped: a key's entry lives in slot `key mod size`
+/// with the key as its tag, so a key that lost its slot to another simply has no
+/// hints. At most [`HintCache::MAX_SLOTS`] entries of `k + 1` words; the table grows
+/// with the largest key seen (dropping its entries, which costs only time).
+#[derive(Debug, Clone, Default)]
+pub struct HintCache {
+    k: usize,
+    slots: usize,
+    /// Per slot, the key it holds (`NO_KEY`: empty).
+    tags: Vec<u32>,
+    /// Per slot, `k` rows.
+    rows: Vec<u32>,
+}
+
+/// A key that names no state ([`crate::replay::NO_SLOT`]).
+pub const NO_KEY: u32 = crate::replay::NO_SLOT;
+
+impl HintCache {
+    /// Most entries (states) kept: 2^17, about 10 MB at 20 candidates.
+    pub const MAX_SLOTS: usize = 1 << 17;
+
+    /// Writes the kept rows of the states `keys` (`k` each, [`NO_ROW`] where none) to
+    /// `out` (`keys.len() * k`).
+    pub fn gather(&mut self, keys: &[u32], k: usize, out: &mut [u32]) {
+        assert_eq!(out.len(), keys.len() * k, "k hints per key");
+        self.fit(keys, k);
+        for (&key, o) in keys.iter().zip(out.chunks_exact_mut(k.max(1))) {
+            match self.slot(key) {
+                Some(s) if self.tags[s] == key => o.copy_from_slice(&self.rows[s * k..(s + 1) * k]),
+                _ => o.fill(NO_ROW),
+            }
+        }
+    }
+
+    /// Keeps `rows` (`keys.len() * k`) under `keys`, replacing what their slots held.
+    pub fn store(&mut self, keys: &[u32], k: usize, rows: &[u32]) {
+        assert_eq!(rows.len(), keys.len() * k, "k rows per key");
+        self.fit(keys, k);
+        for (&key, r) in keys.iter().zip(rows.chunks_exact(k.max(1))) {
+            if let Some(s) = self.slot(key) {
+                self.tags[s] = key;
+                self.rows[s * k..(s + 1) * k].copy_from_slice(r);
+            }
+        }
+    }
+
+    /// Entries kept now.
+    pub fn len(&self) -> usize {
+        self.tags.iter().filter(|&&t| t != NO_KEY).count()
+    }
+
+    /// Whether nothing is kept.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    fn slot(&self, key: u32) -> Option<usize> {
+        (key != NO_KEY && self.slots > 0).then(|| key as usize % self.slots)
+    }
+
+    /// Sizes the table for `k` candidates and keys up to the largest of `keys` (a power
+    /// of two, at most `MAX_SLOTS`); a new size or `k` starts empty.
+    fn fit(&mut self, keys: &[u32], k: usize) {
+        let top = keys
+            .iter()
+            .filter(|&&x| x != NO_KEY)
+            .max()
+            .map_or(0, |&x| x as usize + 1);
+        let want = top.next_power_of_two().min(Self::MAX_SLOTS).max(self.slots);
+        if k != self.k || want != self.slots {
+            self.k = k;
+            self.slots = want;
+            self.tags = vec![NO_KEY; want];
+            self.rows = vec![NO_ROW; want * k];
+        }
+    }
+}
+
+/// A row as a hint (`NO_ROW` for none or one beyond `u32`).
+#[inline]
+fn hint_of(row: usize) -> u32 {
+    u32::try_from(row).unwrap_or(NO_ROW)
+}
+
+/// [`best_candidates`] for one state's `k` candidates `qs` (`k * dim`) and their
+/// `hints` (`k`, updated); `zero` is the covering set's [`CoveringSet::zero_sq`].
+fn best_of_state(
+    v: &Values<'_>,
+    qs: &[f32],
+    k: usize,
+    zero: f32,
+    hints: &mut [u32],
+) -> (usize, f32) {
     let idx: &NearestIndex = v.cover.index();
     let d = v.cover.dim();
     let row = |j: usize| &qs[j * d..(j + 1) * d];
@@ -205,20 +327,30 @@ fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize, zero: f32) -> (usize, f32
     if !finite || d == 0 || !idx.uses_tree() {
         // Every candidate exactly (NaN values never win, as in `argmax`); without
         // trees a bound would cost a full scan.
-        for j in 0..k {
-            let val = v.at(j, idx.nearest(row(j)).0);
+        for (j, h) in hints.iter_mut().enumerate().take(k) {
+            let (d2, r) = idx.nearest(row(j));
+            *h = hint_of(r);
+            let val = v.at(j, d2);
             if val > best.1 {
                 best = (j, val);
             }
         }
         return best;
     }
-    // Upper bounds on every candidate's distance, from one descent per tree.
+    // Upper bounds on every candidate's distance: the distance to its hint, else one
+    // descent per tree (with Hopper's hints from 250 updates before, 98% of them were
+    // still the nearest row, and the descents cost more than they tightened).
     let mut hi = [(0f32, 0usize); MAX_CANDIDATES];
     let mut order = [(0f32, 0usize); MAX_CANDIDATES];
     let mut known = [0f32; MAX_CANDIDATES];
     for j in 0..k {
-        hi[j] = idx.upper_sq(row(j));
+        let h = hints[j] as usize;
+        hi[j] = if hints[j] != NO_ROW && h < idx.len() {
+            (idx.dist_sq(row(j), h), h)
+        } else {
+            idx.upper_sq(row(j))
+        };
+        hints[j] = hint_of(hi[j].1);
         known[j] = v.at(j, 0.0);
         order[j] = (known[j], j);
     }
@@ -255,12 +387,14 @@ fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize, zero: f32) -> (usize, f32
             }
         }
         let mut e = idx.nearest_until(row(j), hi[j], stop);
+        hints[j] = hint_of(e.1);
         if e.0 > zero && e.0 <= stop {
             if loses(v.upper(j, at0, e.0), j, best) {
                 continue;
             }
             // Not proven: finish the exact search.
             e = idx.nearest_until(row(j), e, zero);
+            hints[j] = hint_of(e.1);
         }
         searched = true;
         let val = v.at(j, e.0);
@@ -374,12 +508,41 @@ mod tests {
                         q[2 * k] = f32::NAN;
                         q_max[3] = -0.0;
                         let want = full(&cover, b, &scaled, k, &q, &q_max);
-                        let mut got = vec![(0usize, 0f32); n];
-                        best_candidates(&cover, b, &scaled, k, &q, &q_max, &mut got);
-                        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                        // No hints; then the rows the first call returns; random rows,
+                        // some beyond the set; the exact nearest rows.
+                        let len = cover.len();
+                        let nearest: Vec<u32> = scaled
+                            .chunks_exact(dim)
+                            .map(|x| cover.index().nearest(x).1 as u32)
+                            .collect();
+                        let random: Vec<u32> =
+                            (0..n * k).map(|_| r.gen_range(0..len as u32 + 3)).collect();
+                        let mut hints = vec![NO_ROW; n * k];
+                        for (h, from) in
+                            [(0, None), (1, None), (2, Some(random)), (3, Some(nearest))]
+                        {
+                            if let Some(from) = from {
+                                hints = from;
+                            }
+                            let mut got = vec![(0usize, 0f32); n];
+                            let c = CandidateValues {
+                                scaled: &scaled,
+                                k,
+                                q: &q,
+                                q_max: &q_max,
+                            };
+                            best_candidates(&cover, b, &c, &mut hints, &mut got);
+                            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                                assert!(
+                                    g.0 == w.0 && g.1.to_bits() == w.1.to_bits(),
+                                    "dim {dim} eps {eps} {name} clip {clip} hints {h} state {i}: {g:?} vs {w:?}"
+                                );
+                            }
+                            // Every candidate comes back with a row of the set (the
+                            // NaN state's too: its candidates are searched exactly).
                             assert!(
-                                g.0 == w.0 && g.1.to_bits() == w.1.to_bits(),
-                                "dim {dim} eps {eps} {name} clip {clip} state {i}: {g:?} vs {w:?}"
+                                hints.iter().all(|&x| (x as usize) < len),
+                                "hints {h}: a row outside the set"
                             );
                         }
                         cases += 1;
@@ -402,7 +565,15 @@ mod tests {
         let q = [1.0f32, 3.0, -2.0, 7.0, 0.0, 0.5, 9.0, 1.0];
         let q_max = [5.0f32, 0.25];
         let mut got = [(9usize, 0f32); 2];
-        best_candidates(&cover, b, &scaled, 4, &q, &q_max, &mut got);
+        let mut hints = [3u32; 8];
+        let c = CandidateValues {
+            scaled: &scaled,
+            k: 4,
+            q: &q,
+            q_max: &q_max,
+        };
+        best_candidates(&cover, b, &c, &mut hints, &mut got);
+        assert_eq!(hints, [NO_ROW; 8], "no row to hint at");
         assert_eq!(got.to_vec(), full(&cover, b, &scaled, 4, &q, &q_max));
         assert_eq!(
             got,
@@ -521,16 +692,66 @@ mod tests {
             clip: true,
         };
         let want = full(&cover, b, &scaled, k, &q, &q_max);
+        // Hints of every kind, the same for both thread counts.
+        let start: Vec<u32> = (0..n * k)
+            .map(|i| match i % 3 {
+                0 => NO_ROW,
+                1 => r.gen_range(0..3000),
+                _ => i as u32,
+            })
+            .collect();
+        let mut rows = Vec::new();
         for threads in [1, 2] {
             crate::nn::parallel::set_threads(threads);
             let mut got = vec![(0usize, 0f32); n];
-            best_candidates(&cover, b, &scaled, k, &q, &q_max, &mut got);
+            let mut hints = start.clone();
+            let c = CandidateValues {
+                scaled: &scaled,
+                k,
+                q: &q,
+                q_max: &q_max,
+            };
+            best_candidates(&cover, b, &c, &mut hints, &mut got);
             crate::nn::parallel::set_threads(1);
             let same = got
                 .iter()
                 .zip(&want)
                 .all(|(g, w)| g.0 == w.0 && g.1.to_bits() == w.1.to_bits());
             assert!(same, "{threads} threads");
+            rows.push(hints);
         }
+        assert_eq!(
+            rows[0], rows[1],
+            "the returned hints do not depend on the threads"
+        );
+    }
+
+    #[test]
+    fn the_hint_cache_returns_what_was_stored_under_each_key_and_nothing_else() {
+        let mut c = HintCache::default();
+        let mut out = vec![0u32; 3 * 2];
+        c.gather(&[0, 5, NO_KEY], 2, &mut out);
+        assert_eq!(out, [NO_ROW; 6], "empty at first");
+        c.store(&[0, 5, NO_KEY], 2, &[10, 11, 50, 51, 90, 91]);
+        assert_eq!(c.len(), 2, "the keyless state is not kept");
+        let mut out = vec![0u32; 8];
+        c.gather(&[5, 0, 7, NO_KEY], 2, &mut out);
+        assert_eq!(out, [50, 51, 10, 11, NO_ROW, NO_ROW, NO_ROW, NO_ROW]);
+        // A larger key grows the table, which starts empty; so does another k.
+        c.gather(&[1000], 2, &mut [0u32; 2]);
+        assert!(c.is_empty());
+        c.store(&[1000, 3], 2, &[1, 2, 3, 4]);
+        let mut out = vec![0u32; 3];
+        c.gather(&[1000], 3, &mut out);
+        assert_eq!(out, [NO_ROW; 3]);
+        // At the largest table, keys wrap around it: a key sharing a slot with another
+        // takes it over, and the other then has no hints.
+        let big = HintCache::MAX_SLOTS as u32;
+        c.store(&[4, 2 * big - 1], 3, &[4, 5, 6, 0, 0, 0]);
+        c.store(&[big + 4], 3, &[7, 8, 9]);
+        let mut out = vec![0u32; 6];
+        c.gather(&[big + 4, 4], 3, &mut out);
+        assert_eq!(out, [7, 8, 9, NO_ROW, NO_ROW, NO_ROW]);
+        assert_eq!(c.slots, HintCache::MAX_SLOTS);
     }
 }

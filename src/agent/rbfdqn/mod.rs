@@ -169,6 +169,7 @@ impl Agent for Rbfdqn {
                 act_dim: d,
                 states: obs,
                 actions: &self.one.centroids[..k * d],
+                keys: None,
             };
             explorer.optimistic_argmax(
                 phase,

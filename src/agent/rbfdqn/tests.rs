@@ -587,6 +587,7 @@ fn doie_targets_are_q_max_far_from_data_and_the_clipped_network_value_where_know
         act_dim: 2,
         states: &b.next_states,
         actions: &agent.twork.centroids[..4 * k * 2],
+        keys: None,
     };
     let mut q = vec![0.0; 4 * k];
     ex.optimistic_values(Phase::Bootstrap, &cands, &mut q);
@@ -719,6 +720,7 @@ fn doie_act_clips_q_to_q_max_and_breaks_ties_to_the_first_centroid() {
         act_dim: d,
         states: &obs,
         actions: &agent.one.centroids[..k * d],
+        keys: None,
     };
     let mut values: Vec<f32> = q.iter().map(|&v| v as f32).collect();
     ex.optimistic_values(Phase::Act, &cands, &mut values);
@@ -941,6 +943,7 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
             act_dim: 2,
             states: &batch.next_states,
             actions: &a.twork.centroids[..64 * 12 * 2],
+            keys: None,
         };
         let mut q = vec![0.0; 64 * 12];
         ea.optimistic_values(Phase::Bootstrap, &cands, &mut q);

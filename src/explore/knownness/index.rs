@@ -169,6 +169,9 @@ pub struct NearestIndex {
     kind: IndexKind,
     /// `cols[d][i]` = coordinate `d` of row `i`.
     cols: Vec<Vec<f32>>,
+    /// The same points row-major, `rows[i * dim + d]`, for [`NearestIndex::dist_sq`]
+    /// (one or two cache lines per row where the columns take one per coordinate).
+    rows: Vec<f32>,
     len: usize,
     /// `None`: scan only.
     forest: Option<Forest>,
@@ -194,6 +197,7 @@ impl NearestIndex {
             dim,
             kind,
             cols: vec![Vec::new(); dim],
+            rows: Vec::new(),
             len: 0,
             forest,
         }
@@ -248,6 +252,7 @@ impl NearestIndex {
         for (c, &v) in self.cols.iter_mut().zip(p) {
             c.push(v);
         }
+        self.rows.extend_from_slice(p);
         self.len += 1;
         if let Some(f) = &mut self.forest {
             if self.len - f.covered() >= TAIL_ROWS {
@@ -265,6 +270,7 @@ impl NearestIndex {
         for (c, &v) in self.cols.iter_mut().zip(p) {
             c.push(v);
         }
+        self.rows.extend_from_slice(p);
         self.len += 1;
     }
 
@@ -316,8 +322,8 @@ impl NearestIndex {
     /// first, no fused multiply-add).
     pub fn dist_sq(&self, q: &[f32], i: usize) -> f32 {
         let mut acc = 0.0f32;
-        for (c, &y) in self.cols.iter().zip(q) {
-            let t = c[i] - y;
+        for (&c, &y) in self.rows[i * self.dim..(i + 1) * self.dim].iter().zip(q) {
+            let t = c - y;
             acc += t * t;
         }
         acc
