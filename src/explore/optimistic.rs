@@ -227,7 +227,7 @@ pub const NO_ROW: u32 = u32::MAX;
 /// row is mostly the same. Direct-mapped: a key's entry lives in slot `key mod size`
 /// with the key as its tag, so a key that lost its slot to another simply has no
 /// hints. At most [`HintCache::MAX_SLOTS`] entries of `k + 1` words; the table grows
-/// with the largest key seen (dropping its entries, which costs only time).
+/// with the largest key seen.
 #[derive(Debug, Clone, Default)]
 pub struct HintCache {
     k: usize,
@@ -285,7 +285,9 @@ impl HintCache {
     }
 
     /// Sizes the table for `k` candidates and keys up to the largest of `keys` (a power
-    /// of two, at most `MAX_SLOTS`); a new size or `k` starts empty.
+    /// of two, at most `MAX_SLOTS`). Growing keeps the entries: below `MAX_SLOTS` every
+    /// kept key is smaller than the old size, so its slot (the key itself) stays. A new
+    /// `k` starts empty.
     fn fit(&mut self, keys: &[u32], k: usize) {
         let top = keys
             .iter()
@@ -293,11 +295,15 @@ impl HintCache {
             .max()
             .map_or(0, |&x| x as usize + 1);
         let want = top.next_power_of_two().min(Self::MAX_SLOTS).max(self.slots);
-        if k != self.k || want != self.slots {
+        if k != self.k {
             self.k = k;
             self.slots = want;
             self.tags = vec![NO_KEY; want];
             self.rows = vec![NO_ROW; want * k];
+        } else if want != self.slots {
+            self.slots = want;
+            self.tags.resize(want, NO_KEY);
+            self.rows.resize(want * k, NO_ROW);
         }
     }
 }
@@ -737,13 +743,16 @@ mod tests {
         let mut out = vec![0u32; 8];
         c.gather(&[5, 0, 7, NO_KEY], 2, &mut out);
         assert_eq!(out, [50, 51, 10, 11, NO_ROW, NO_ROW, NO_ROW, NO_ROW]);
-        // A larger key grows the table, which starts empty; so does another k.
-        c.gather(&[1000], 2, &mut [0u32; 2]);
-        assert!(c.is_empty());
+        // A larger key grows the table, which keeps its entries; another k empties it.
         c.store(&[1000, 3], 2, &[1, 2, 3, 4]);
+        assert_eq!(c.slots, 1024);
+        let mut out = vec![0u32; 6];
+        c.gather(&[0, 5, 1000], 2, &mut out);
+        assert_eq!(out, [10, 11, 50, 51, 1, 2]);
         let mut out = vec![0u32; 3];
         c.gather(&[1000], 3, &mut out);
         assert_eq!(out, [NO_ROW; 3]);
+        assert!(c.is_empty());
         // At the largest table, keys wrap around it: a key sharing a slot with another
         // takes it over, and the other then has no hints.
         let big = HintCache::MAX_SLOTS as u32;
