@@ -80,9 +80,8 @@ struct UpdateCall {
     actions: Vec<f32>,
     /// The target network's Q at the candidates, before optimism.
     q: Vec<f32>,
-    /// The replay slots of the batch's transitions (the batch itself has none, so
-    /// that repeated updates on it take no hints from each other).
-    slots: Vec<u32>,
+    /// DOIE's parts for [`hinted_call`].
+    hints: Hints,
 }
 
 fn queries(
@@ -243,40 +242,38 @@ impl doie::explore::Explorer for Recorder {
 /// episode 60: each is sampled about every 250 updates).
 const HINT_AGE: usize = 250;
 
-/// The TD target's call as training makes it on a state seen before: the explorer
-/// handles the recorded update's candidates under their replay slots (keeping the
-/// rows it finds), the agent makes `age` updates with it on other batches, and then the
+/// The TD target's call as training makes it on a state seen before: the recorded
+/// update's candidates are searched as DOIE's explorer searches them
+/// ([`best_candidates`]: the scaling, `Q_max(s)` and the bounded search), keeping the
+/// rows found as their hints; the agent makes `age` updates on other batches; then the
 /// same next states come again with the target network's new centroids. Times the
-/// bounded call on those without hints and with the hints kept from the first call
-/// (restored before each timed call, as each call replaces them), and checks that
-/// both give the same answers; also the ratio, round by round, of the hinted call to
-/// the checkpoint agent's plain update. The covering set does not grow meanwhile, as
-/// it would in a run (by about a quarter of an episode's points).
-fn hinted_call(
-    u: &mut UpdateCall,
-    k: usize,
-    act: usize,
-    age: usize,
-) -> (doie::bench_util::Timing, doie::bench_util::Timing, f64) {
+/// call on those from no hints and from the kept ones (a fresh copy before each call,
+/// as a call replaces them), in alternating blocks, and the hinted call against the
+/// checkpoint agent's plain update on the recorded batch the same way; checks that
+/// all give the explorer's answers. The covering set does not grow meanwhile, as it
+/// would in a run (by about a quarter of an episode's points).
+fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
+    use doie::explore::optimistic::{best_candidates, CandidateValues, NO_ROW};
     use doie::explore::{Candidates, Phase};
-    let keys = u.slots.clone();
-    let mut best = vec![(0usize, 0f32); u.n];
-    let mut q = u.q.clone();
-    let first = |e: &mut dyn doie::explore::Explorer, q: &mut [f32], best: &mut [(usize, f32)]| {
-        q.copy_from_slice(&u.q);
-        let c = Candidates {
-            n: u.n,
+    let n = u.n;
+    // One call of the explorer's bounded search, as `DoieExplorer` makes it.
+    let search = |h: &mut Hints, states: &[f32], actions: &[f32], q: &[f32], hints: &mut [u32]| {
+        h.q_max.clear();
+        for s in states.chunks_exact(u.obs) {
+            h.q_max.push(h.provider.value(s));
+        }
+        let (cover, scaled) = h.knownness.scaled_candidates(n, k, states, actions);
+        let c = CandidateValues {
+            scaled,
             k,
-            obs_dim: u.obs,
-            act_dim: act,
-            states: &u.states,
-            actions: &u.actions,
-            keys: Some(&keys),
+            q,
+            q_max: &h.q_max,
         };
-        e.optimistic_argmax(Phase::Bootstrap, &c, q, best);
+        best_candidates(cover, h.blend, &c, hints, &mut h.best);
     };
-    first(u.explorer.as_mut(), &mut q, &mut best);
-    let mut other = doie::replay::Batch::new(u.n, u.obs, act);
+    let mut kept = vec![NO_ROW; n * k];
+    search(&mut u.hints, &u.states, &u.actions, &u.q, &mut kept);
+    let mut other = doie::replay::Batch::new(n, u.obs, act);
     let mut r = doie::rng::stream(5, "bench-real-hints");
     for _ in 0..age {
         u.trainer.replay().sample_into(&mut r, &mut other);
@@ -290,47 +287,68 @@ fn hinted_call(
         k: 1,
     };
     u.trainer.agent_mut().update(&u.batch, &mut rec);
-    let again = |hinted: bool| Candidates {
-        n: u.n,
+    // The explorer's own answers on the new candidates (no keys: no hints).
+    let c = Candidates {
+        n,
         k,
         obs_dim: u.obs,
         act_dim: act,
         states: &rec.states,
         actions: &rec.actions,
-        keys: hinted.then_some(&keys[..]),
+        keys: None,
     };
-    let (mut q2, mut got) = (rec.q.clone(), vec![(0usize, 0f32); u.n]);
-    let mut want = vec![(0usize, 0f32); u.n];
-    let plain = time(1, 7, || {
-        q2.copy_from_slice(&rec.q);
-        u.explorer
-            .optimistic_argmax(Phase::Bootstrap, &again(false), &mut q2, &mut want);
-    });
-    // Each round: the hints restored (untimed), the hinted call, and the checkpoint
-    // agent's plain update on the recorded batch, for the ratio of the two.
-    let (mut samples, mut updates) = (Vec::new(), Vec::new());
-    for i in 0..10 {
-        first(u.explorer.as_mut(), &mut q, &mut best);
-        q2.copy_from_slice(&rec.q);
-        let t0 = std::time::Instant::now();
-        u.explorer
-            .optimistic_argmax(Phase::Bootstrap, &again(true), &mut q2, &mut got);
-        let t1 = std::time::Instant::now();
-        u.trainer
-            .agent_mut()
-            .update(&u.batch, &mut doie::explore::none::NoExplorer);
-        if i > 0 {
-            samples.push((t1 - t0).as_secs_f64());
-            updates.push(t1.elapsed().as_secs_f64());
+    let (mut q, mut want) = (rec.q.clone(), vec![(0usize, 0f32); n]);
+    u.explorer
+        .optimistic_argmax(Phase::Bootstrap, &c, &mut q, &mut want);
+    let h = std::cell::RefCell::new((&mut u.hints, vec![0u32; n * k]));
+    let call = |from: Option<&[u32]>| {
+        let (hs, hints) = &mut *h.borrow_mut();
+        match from {
+            Some(kept) => hints.copy_from_slice(kept),
+            None => hints.fill(NO_ROW),
         }
-        let same = got
+        search(hs, &rec.states, &rec.actions, &rec.q, hints);
+        let same = hs
+            .best
             .iter()
             .zip(&want)
             .all(|(a, b)| a.0 == b.0 && a.1.to_bits() == b.1.to_bits());
         assert!(same, "the hinted call's answers differ");
+    };
+    let against_none = paired(6, 3, || call(None), || call(Some(&kept)));
+    let trainer = &mut u.trainer;
+    let batch = &u.batch;
+    let against_update = paired(
+        6,
+        3,
+        || {
+            trainer
+                .agent_mut()
+                .update(batch, &mut doie::explore::none::NoExplorer);
+        },
+        || call(Some(&kept)),
+    );
+    Hinted {
+        against_none,
+        against_update,
     }
-    let (ratio, _) = doie::bench_util::ratio_summary(&updates, &samples);
-    (plain, doie::bench_util::summarize(samples), ratio)
+}
+
+/// [`hinted_call`]'s timings: the call from no hints against the hinted one, and the
+/// checkpoint agent's plain update against the hinted call.
+struct Hinted {
+    against_none: doie::bench_util::Paired,
+    against_update: doie::bench_util::Paired,
+}
+
+/// What [`hinted_call`] needs of DOIE besides the explorer: its knownness (the
+/// checkpoint's covering set), its `Q_max` and its blend.
+struct Hints {
+    knownness: doie::explore::knownness::Knownness,
+    provider: Box<dyn doie::explore::q_max::QMax>,
+    blend: doie::explore::optimistic::Blend,
+    q_max: Vec<f32>,
+    best: Vec<(usize, f32)>,
 }
 
 /// The covering set of a DOIE run's checkpoint and the (scaled) queries of one update
@@ -364,7 +382,8 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
     let mut batch = doie::replay::Batch::new(STATES, obs, act);
     let mut r = doie::rng::stream(3, "bench-real-batch");
     t.replay().sample_into(&mut r, &mut batch);
-    let slots = std::mem::replace(&mut batch.slots, vec![doie::replay::NO_SLOT; STATES]);
+    // No slots: repeated updates on this batch must not take hints from each other.
+    batch.slots.fill(doie::replay::NO_SLOT);
     let mut rec = Recorder {
         queries: Vec::new(),
         states: Vec::new(),
@@ -373,16 +392,31 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
         k: 1,
     };
     t.agent_mut().update(&batch, &mut rec);
-    let cover = k.cover();
     let d = obs + act;
-    let scale = |raw: &[f32]| {
-        let mut out = Vec::with_capacity(raw.len());
-        let mut s = vec![0f32; d];
-        for p in raw.chunks_exact(d) {
-            cover.scaling().apply(p, &mut s);
-            out.extend_from_slice(&s);
-        }
-        out
+    let (points, queries, epsilon) = {
+        let cover = k.cover();
+        let scale = |raw: &[f32]| {
+            let mut out = Vec::with_capacity(raw.len());
+            let mut s = vec![0f32; d];
+            for p in raw.chunks_exact(d) {
+                cover.scaling().apply(p, &mut s);
+                out.extend_from_slice(&s);
+            }
+            out
+        };
+        (scale(cover.points()), scale(&rec.queries), cover.epsilon())
+    };
+    let blend = doie::explore::optimistic::Blend {
+        kernel: k.kernel(),
+        d0: k.d0(),
+        clip: cfg.clip_targets,
+    };
+    let hints = Hints {
+        knownness: k,
+        provider: doie::experiment::build::q_max_provider(&settings),
+        blend,
+        q_max: Vec::new(),
+        best: vec![(0, 0.0); STATES],
     };
     Ok(Case {
         name: format!(
@@ -391,11 +425,11 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
             settings.agent().kind
         ),
         dim: d,
-        points: scale(cover.points()),
-        queries: scale(&rec.queries),
+        points,
+        queries,
         candidates: rec.k,
         act,
-        epsilon: cover.epsilon(),
+        epsilon,
         update: Some(UpdateCall {
             explorer,
             trainer: t,
@@ -407,7 +441,7 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
             states: rec.states,
             actions: rec.actions,
             q: rec.q,
-            slots,
+            hints,
         }),
     })
 }
@@ -606,19 +640,18 @@ fn main() {
                     human(tf.median - tp.median),
                     human(tb.median)
                 );
-                let (plain, hinted, ratio) = hinted_call(u, k, c.act, HINT_AGE);
-                report(
+                let h = hinted_call(u, k, c.act, HINT_AGE);
+                report_paired(
                     &format!("   {HINT_AGE} updates later, the same states, no hints"),
-                    &plain,
-                );
-                report(
                     &format!("   {HINT_AGE} updates later, the same states, hinted"),
-                    &hinted,
+                    &h.against_none,
                 );
-                println!(
-                    "{:<60} hinted call / the checkpoint agent's plain update, round by round: {ratio:.3}",
-                    ""
+                report_paired(
+                    "   the checkpoint agent's update, plain",
+                    "   the hinted call",
+                    &h.against_update,
                 );
+                let hinted = h.against_none.b;
                 hinted_secs = Some(hinted.median);
             }
             let same = |x: &[f32]| x.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());

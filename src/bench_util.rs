@@ -200,6 +200,13 @@ mod tests {
         // Ratios 0.5, 1, 2, 4 sorted: median index 2, quartiles at 1 and 3.
         let (med, (lo, hi)) = ratio_summary(&[4.0, 1.0, 2.0, 1.0], &[2.0, 1.0, 4.0, 4.0]);
         assert_eq!((med, lo, hi), (2.0, 1.0, 4.0));
+        // Where they differ: rounds' ratios 3, 1, 1 (median 1), medians 2 and 3 (1.5).
+        let (a, b) = ([1.0, 2.0, 10.0], [3.0, 2.0, 10.0]);
+        assert_eq!(ratio_summary(&a, &b).0, 1.0);
+        assert_eq!(
+            summarize(b.to_vec()).median / summarize(a.to_vec()).median,
+            1.5
+        );
     }
 
     #[test]

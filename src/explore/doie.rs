@@ -77,6 +77,12 @@ impl DoieExplorer {
         }
     }
 
+    /// States whose hints are kept (tests).
+    #[cfg(test)]
+    pub(crate) fn hint_entries(&self) -> usize {
+        self.hints.len()
+    }
+
     /// Adds a call started at `t0` (see [`window_start`]) to the window behind
     /// `knownness_per_update`.
     fn count_window(&mut self, t0: Option<Instant>) {

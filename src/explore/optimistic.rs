@@ -6,8 +6,9 @@
 //! needs only the largest `Q+` among each next state's candidates, and `Q+` of a
 //! candidate is a monotone function of its nearest covering distance. So
 //! [`best_candidates`]:
-//! - bounds each candidate's value from a cheap upper bound on its distance (one
-//!   descent of each tree);
+//! - bounds each candidate's value from a cheap upper bound on its distance: the
+//!   distance to its hint (the row found for the same state and candidate in an
+//!   earlier call, see [`HintCache`]), else one descent of each tree;
 //! - takes the candidates in the order of their fully known values (`Q'`), skipping
 //!   those whose bound is below the best so far, and valuing those with `Q' = Q_max`
 //!   (`Q_max`, at any distance) without a search;
@@ -192,6 +193,11 @@ pub fn best_candidates(
     assert_eq!(q.len(), n * k, "Q-values");
     assert_eq!(q_max.len(), n, "Q_max values");
     assert_eq!(hints.len(), n * k, "one hint per candidate");
+    if k == 0 {
+        // No candidate: no value is above -inf.
+        best.fill((0, f32::NEG_INFINITY));
+        return;
+    }
     let zero = cover.zero_sq();
     let part = |from: usize, out: &mut [(usize, f32)], hints: &mut [u32]| {
         for (i, (o, h)) in out.iter_mut().zip(hints.chunks_exact_mut(k)).enumerate() {
@@ -207,7 +213,7 @@ pub fn best_candidates(
     };
     let threads = crate::nn::parallel::threads();
     let work = (n * k).saturating_mul(cover.len().max(1));
-    if threads <= 1 || n < 2 || work < (1 << 20) || k == 0 {
+    if threads <= 1 || n < 2 || work < (1 << 20) {
         return part(0, best, hints);
     }
     use rayon::prelude::*;
@@ -344,8 +350,9 @@ fn best_of_state(
         return best;
     }
     // Upper bounds on every candidate's distance: the distance to its hint, else one
-    // descent per tree (with Hopper's hints from 250 updates before, 98% of them were
-    // still the nearest row, and the descents cost more than they tightened).
+    // descent per tree. (On Hopper's episode-60 checkpoint, the nearest rows of an
+    // update's candidates were still the nearest for 98% of the same states' candidates
+    // 250 updates later, and a descent on top of the hint cost more than it saved.)
     let mut hi = [(0f32, 0usize); MAX_CANDIDATES];
     let mut order = [(0f32, 0usize); MAX_CANDIDATES];
     let mut known = [0f32; MAX_CANDIDATES];
@@ -586,6 +593,15 @@ mod tests {
             [(0, 5.0), (0, 0.25)],
             "nothing known: Q_max, first candidate"
         );
+        // No candidates at all: the first, at -inf, for every state.
+        let none = CandidateValues {
+            scaled: &[],
+            k: 0,
+            q: &[],
+            q_max: &q_max,
+        };
+        best_candidates(&cover, b, &none, &mut [], &mut got);
+        assert_eq!(got, [(0, f32::NEG_INFINITY); 2]);
     }
 
     /// The claim behind the zero slack: for the kernels of basic operations, a

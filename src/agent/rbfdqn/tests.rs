@@ -902,6 +902,7 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
         ep.push(&s, &a, 0.0, &s, false);
     }
     let mut picked = std::collections::BTreeSet::new();
+    let mut hinted = 0;
     for clip in [true, false] {
         let (mut a, mut b) = (Rbfdqn::new(cfg.clone()), Rbfdqn::new(cfg.clone()));
         let (mut ea, mut eb) = (doie(clip), EveryValue(doie(clip)));
@@ -913,7 +914,17 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
             "the bounded path: trees"
         );
         for step in 0..25 {
-            let batch = random_batch(100 + step, 64, 2, 2);
+            // Five batches in turn, so next states come again; their replay slots name
+            // them on even steps and mislabel them on odd ones (hints of other states).
+            let mut batch = random_batch(100 + step % 5, 64, 2, 2);
+            for (j, slot) in batch.slots.iter_mut().enumerate() {
+                let j = j as u64 + 64 * (step % 5);
+                *slot = (if step % 2 == 0 {
+                    j
+                } else {
+                    (j * 7 + step) % 320
+                }) as u32;
+            }
             a.update(&batch, &mut ea);
             b.update(&batch, &mut eb);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
@@ -934,6 +945,7 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
                 picked.insert(a.one.best[0].0);
             }
         }
+        hinted += ea.hint_entries();
         // The knownness of the last batch's candidates is neither all 0 nor all 1.
         let batch = random_batch(124, 64, 2, 2);
         let cands = Candidates {
@@ -957,4 +969,6 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
     }
     // The actions compared come from many of the 12 candidates.
     assert!(picked.len() >= 6, "candidates picked: {picked:?}");
+    // The bounded targets ran with hints kept under the slots.
+    assert!(hinted > 0, "no hints were kept");
 }

@@ -72,7 +72,7 @@ impl Rbfdqn {
                     act_dim: d,
                     states: &batch.next_states[..n * s],
                     actions: &tw.centroids[..n * k * d],
-                    keys: Some(&batch.slots[..n]),
+                    keys: batch.slots.get(..n),
                 };
                 explorer.optimistic_argmax(
                     Phase::Bootstrap,

@@ -385,7 +385,7 @@ impl Td3 {
                 act_dim: a,
                 states: next,
                 actions: &w.act[..n * a],
-                keys: Some(&batch.slots[..n]),
+                keys: batch.slots.get(..n),
             };
             explorer.optimistic_values(Phase::Bootstrap, &cands, &mut w.y[..n]);
             explore_seconds = t0.elapsed().as_secs_f64();
