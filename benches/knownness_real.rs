@@ -207,6 +207,18 @@ struct Recorder {
     k: usize,
 }
 
+impl Recorder {
+    fn new() -> Self {
+        Recorder {
+            queries: Vec::new(),
+            states: Vec::new(),
+            actions: Vec::new(),
+            q: Vec::new(),
+            k: 1,
+        }
+    }
+}
+
 impl doie::explore::Explorer for Recorder {
     fn name(&self) -> &str {
         "recorder"
@@ -279,13 +291,7 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
         u.trainer.replay().sample_into(&mut r, &mut other);
         u.trainer.agent_mut().update(&other, u.explorer.as_mut());
     }
-    let mut rec = Recorder {
-        queries: Vec::new(),
-        states: Vec::new(),
-        actions: Vec::new(),
-        q: Vec::new(),
-        k: 1,
-    };
+    let mut rec = Recorder::new();
     u.trainer.agent_mut().update(&u.batch, &mut rec);
     // The explorer's own answers on the new candidates (no keys: no hints).
     let c = Candidates {
@@ -384,13 +390,7 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
     t.replay().sample_into(&mut r, &mut batch);
     // No slots: repeated updates on this batch must not take hints from each other.
     batch.slots.fill(doie::replay::NO_SLOT);
-    let mut rec = Recorder {
-        queries: Vec::new(),
-        states: Vec::new(),
-        actions: Vec::new(),
-        q: Vec::new(),
-        k: 1,
-    };
+    let mut rec = Recorder::new();
     t.agent_mut().update(&batch, &mut rec);
     let d = obs + act;
     let (points, queries, epsilon) = {

@@ -180,7 +180,9 @@ impl Explorer for DoieExplorer {
     /// which searches exactly only the candidates that may be the best (the same
     /// answers as every value's argmax). Elsewhere (evaluation, the warm-up, a scan
     /// only, more than [`optimistic::MAX_CANDIDATES`] candidates) every value, as the
-    /// default does. Only the TD target's calls count in `knownness_per_update`.
+    /// default does. In the TD target, when the states have keys, each search starts
+    /// from the rows kept for that state the last time (its hints). Only the TD
+    /// target's calls count in `knownness_per_update`.
     fn optimistic_argmax(
         &mut self,
         phase: Phase,
