@@ -80,8 +80,11 @@ struct UpdateCall {
     actions: Vec<f32>,
     /// The target network's Q at the candidates, before optimism.
     q: Vec<f32>,
-    /// DOIE's parts for [`hinted_call`].
-    hints: Hints,
+    /// A DOIE explorer over the checkpoint's covering set, for [`hinted_call`].
+    doie: doie::explore::doie::DoieExplorer,
+    /// The replay slots of the batch's transitions (the batch itself has none, so
+    /// that repeated updates on it take no hints from each other).
+    slots: Vec<u32>,
 }
 
 fn queries(
@@ -254,37 +257,40 @@ impl doie::explore::Explorer for Recorder {
 /// episode 60: each is sampled about every 250 updates).
 const HINT_AGE: usize = 250;
 
-/// The TD target's call as training makes it on a state seen before: the recorded
-/// update's candidates are searched as DOIE's explorer searches them
-/// ([`best_candidates`]: the scaling, `Q_max(s)` and the bounded search), keeping the
-/// rows found as their hints; the agent makes `age` updates on other batches; then the
-/// same next states come again with the target network's new centroids. Times the
-/// call on those from no hints and from the kept ones (a fresh copy before each call,
-/// as a call replaces them), in alternating blocks, and the hinted call against the
-/// checkpoint agent's plain update on the recorded batch the same way; checks that
-/// all give the explorer's answers. The covering set does not grow meanwhile, as it
+/// The TD target's call as training makes it on a state seen before: a DOIE explorer
+/// over the checkpoint's covering set handles the recorded update's candidates under
+/// their replay slots (keeping the rows it finds as their hints); the agent makes `age`
+/// updates on other batches; then the same next states come again with the target
+/// network's new centroids. Times the explorer's call on those without keys (no
+/// hints) and with them, the kept hints put back before each call (a call replaces
+/// them), in alternating blocks; and the hinted call against the checkpoint agent's
+/// plain update on the recorded batch the same way. Checks that every call gives the
+/// answers of the run's own explorer. The covering set does not grow meanwhile, as it
 /// would in a run (by about a quarter of an episode's points).
 fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
-    use doie::explore::optimistic::{best_candidates, CandidateValues, NO_ROW};
-    use doie::explore::{Candidates, Phase};
+    use doie::explore::optimistic::NO_ROW;
+    use doie::explore::{Candidates, Explorer as _, Phase};
     let n = u.n;
-    // One call of the explorer's bounded search, as `DoieExplorer` makes it.
-    let search = |h: &mut Hints, states: &[f32], actions: &[f32], q: &[f32], hints: &mut [u32]| {
-        h.q_max.clear();
-        for s in states.chunks_exact(u.obs) {
-            h.q_max.push(h.provider.value(s));
-        }
-        let (cover, scaled) = h.knownness.scaled_candidates(n, k, states, actions);
-        let c = CandidateValues {
-            scaled,
-            k,
-            q,
-            q_max: &h.q_max,
-        };
-        best_candidates(cover, h.blend, &c, hints, &mut h.best);
+    let keys = u.slots.clone();
+    let (obs, keys_ref) = (u.obs, &keys[..]);
+    let cands = move |states, actions, hinted: bool| Candidates {
+        n,
+        k,
+        obs_dim: obs,
+        act_dim: act,
+        states,
+        actions,
+        keys: hinted.then_some(keys_ref),
     };
+    let (mut q, mut best) = (u.q.clone(), vec![(0usize, 0f32); n]);
+    u.doie.optimistic_argmax(
+        Phase::Bootstrap,
+        &cands(&u.states, &u.actions, true),
+        &mut q,
+        &mut best,
+    );
     let mut kept = vec![NO_ROW; n * k];
-    search(&mut u.hints, &u.states, &u.actions, &u.q, &mut kept);
+    u.doie.hints_mut().gather(&keys, k, &mut kept);
     let mut other = doie::replay::Batch::new(n, u.obs, act);
     let mut r = doie::rng::stream(5, "bench-real-hints");
     for _ in 0..age {
@@ -293,35 +299,36 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
     }
     let mut rec = Recorder::new();
     u.trainer.agent_mut().update(&u.batch, &mut rec);
-    // The explorer's own answers on the new candidates (no keys: no hints).
-    let c = Candidates {
-        n,
-        k,
-        obs_dim: u.obs,
-        act_dim: act,
-        states: &rec.states,
-        actions: &rec.actions,
-        keys: None,
+    let want = {
+        let (mut q, mut want) = (rec.q.clone(), vec![(0usize, 0f32); n]);
+        u.explorer.optimistic_argmax(
+            Phase::Bootstrap,
+            &cands(&rec.states, &rec.actions, false),
+            &mut q,
+            &mut want,
+        );
+        want
     };
-    let (mut q, mut want) = (rec.q.clone(), vec![(0usize, 0f32); n]);
-    u.explorer
-        .optimistic_argmax(Phase::Bootstrap, &c, &mut q, &mut want);
-    let h = std::cell::RefCell::new((&mut u.hints, vec![0u32; n * k]));
-    let call = |from: Option<&[u32]>| {
-        let (hs, hints) = &mut *h.borrow_mut();
-        match from {
-            Some(kept) => hints.copy_from_slice(kept),
-            None => hints.fill(NO_ROW),
+    let state = std::cell::RefCell::new((&mut u.doie, q, best));
+    let call = |hinted: bool| {
+        let (doie, q, best) = &mut *state.borrow_mut();
+        if hinted {
+            doie.hints_mut().store(&keys, k, &kept);
         }
-        search(hs, &rec.states, &rec.actions, &rec.q, hints);
-        let same = hs
-            .best
+        q.copy_from_slice(&rec.q);
+        doie.optimistic_argmax(
+            Phase::Bootstrap,
+            &cands(&rec.states, &rec.actions, hinted),
+            q,
+            best,
+        );
+        let same = best
             .iter()
             .zip(&want)
             .all(|(a, b)| a.0 == b.0 && a.1.to_bits() == b.1.to_bits());
         assert!(same, "the hinted call's answers differ");
     };
-    let against_none = paired(6, 3, || call(None), || call(Some(&kept)));
+    let against_none = paired(6, 3, || call(false), || call(true));
     let trainer = &mut u.trainer;
     let batch = &u.batch;
     let against_update = paired(
@@ -332,7 +339,7 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
                 .agent_mut()
                 .update(batch, &mut doie::explore::none::NoExplorer);
         },
-        || call(Some(&kept)),
+        || call(true),
     );
     Hinted {
         against_none,
@@ -345,16 +352,6 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
 struct Hinted {
     against_none: doie::bench_util::Paired,
     against_update: doie::bench_util::Paired,
-}
-
-/// What [`hinted_call`] needs of DOIE besides the explorer: its knownness (the
-/// checkpoint's covering set), its `Q_max` and its blend.
-struct Hints {
-    knownness: doie::explore::knownness::Knownness,
-    provider: Box<dyn doie::explore::q_max::QMax>,
-    blend: doie::explore::optimistic::Blend,
-    q_max: Vec<f32>,
-    best: Vec<(usize, f32)>,
 }
 
 /// The covering set of a DOIE run's checkpoint and the (scaled) queries of one update
@@ -388,8 +385,9 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
     let mut batch = doie::replay::Batch::new(STATES, obs, act);
     let mut r = doie::rng::stream(3, "bench-real-batch");
     t.replay().sample_into(&mut r, &mut batch);
-    // No slots: repeated updates on this batch must not take hints from each other.
-    batch.slots.fill(doie::replay::NO_SLOT);
+    // No slots in the batch: repeated updates on it must not take hints from each
+    // other (`hinted_call` keys its calls itself).
+    let slots = std::mem::replace(&mut batch.slots, vec![doie::replay::NO_SLOT; STATES]);
     let mut rec = Recorder::new();
     t.agent_mut().update(&batch, &mut rec);
     let d = obs + act;
@@ -406,18 +404,11 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
         };
         (scale(cover.points()), scale(&rec.queries), cover.epsilon())
     };
-    let blend = doie::explore::optimistic::Blend {
-        kernel: k.kernel(),
-        d0: k.d0(),
-        clip: cfg.clip_targets,
-    };
-    let hints = Hints {
-        knownness: k,
-        provider: doie::experiment::build::q_max_provider(&settings),
-        blend,
-        q_max: Vec::new(),
-        best: vec![(0, 0.0); STATES],
-    };
+    let doie = doie::explore::doie::DoieExplorer::from_knownness(
+        k,
+        doie::experiment::build::q_max_provider(&settings),
+        cfg.clip_targets,
+    );
     Ok(Case {
         name: format!(
             "{task} ({d}-D) checkpoint after episode {}, the {:?} agent's own queries",
@@ -441,7 +432,8 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
             states: rec.states,
             actions: rec.actions,
             q: rec.q,
-            hints,
+            doie,
+            slots,
         }),
     })
 }

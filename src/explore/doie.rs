@@ -77,10 +77,10 @@ impl DoieExplorer {
         }
     }
 
-    /// States whose hints are kept (tests).
-    #[cfg(test)]
-    pub(crate) fn hint_entries(&self) -> usize {
-        self.hints.len()
+    /// The hints kept for the TD target's states, by key (a benchmark puts back the
+    /// ones an earlier call left, to time the same call again).
+    pub fn hints_mut(&mut self) -> &mut optimistic::HintCache {
+        &mut self.hints
     }
 
     /// Adds a call started at `t0` (see [`window_start`]) to the window behind

@@ -237,8 +237,7 @@ pub const NO_ROW: u32 = u32::MAX;
 #[derive(Debug, Clone, Default)]
 pub struct HintCache {
     k: usize,
-    slots: usize,
-    /// Per slot, the key it holds (`NO_KEY`: empty).
+    /// Per slot, the key it holds (`NO_KEY`: empty); as many as the table has slots.
     tags: Vec<u32>,
     /// Per slot, `k` rows.
     rows: Vec<u32>,
@@ -287,7 +286,8 @@ impl HintCache {
     }
 
     fn slot(&self, key: u32) -> Option<usize> {
-        (key != NO_KEY && self.slots > 0).then(|| key as usize % self.slots)
+        let slots = self.tags.len();
+        (key != NO_KEY && slots > 0).then(|| key as usize % slots)
     }
 
     /// Sizes the table for `k` candidates and keys up to the largest of `keys` (a power
@@ -300,14 +300,15 @@ impl HintCache {
             .filter(|&&x| x != NO_KEY)
             .max()
             .map_or(0, |&x| x as usize + 1);
-        let want = top.next_power_of_two().min(Self::MAX_SLOTS).max(self.slots);
+        let want = top
+            .next_power_of_two()
+            .min(Self::MAX_SLOTS)
+            .max(self.tags.len());
         if k != self.k {
             self.k = k;
-            self.slots = want;
             self.tags = vec![NO_KEY; want];
             self.rows = vec![NO_ROW; want * k];
-        } else if want != self.slots {
-            self.slots = want;
+        } else if want != self.tags.len() {
             self.tags.resize(want, NO_KEY);
             self.rows.resize(want * k, NO_ROW);
         }
@@ -356,6 +357,9 @@ fn best_of_state(
     let mut hi = [(0f32, 0usize); MAX_CANDIDATES];
     let mut order = [(0f32, 0usize); MAX_CANDIDATES];
     let mut known = [0f32; MAX_CANDIDATES];
+    // Each candidate's value bound at its first distance bound (the skip test's, and
+    // the order's when every candidate has a hint).
+    let mut ub = [0f32; MAX_CANDIDATES];
     let mut hinted = 0;
     for j in 0..k {
         let h = hints[j] as usize;
@@ -367,6 +371,7 @@ fn best_of_state(
         };
         hints[j] = hint_of(hi[j].1);
         known[j] = v.at(j, 0.0);
+        ub[j] = v.upper(j, known[j], hi[j].0);
         order[j] = (known[j], j);
     }
     // Candidates in the order of their fully known values (`Q'`) when some have no
@@ -377,8 +382,8 @@ fn best_of_state(
     // others are skipped on their bounds: one exact search per state (on Hopper's
     // episode-60 checkpoint the hinted call went from 5.4 to 3.8 ms).
     if hinted == k {
-        for (j, o) in order.iter_mut().enumerate().take(k) {
-            o.0 = v.upper(j, known[j], hi[j].0);
+        for (o, &u) in order.iter_mut().zip(&ub[..k]) {
+            o.0 = u;
         }
     }
     let order = &mut order[..k];
@@ -389,7 +394,7 @@ fn best_of_state(
     let mut searched = false;
     for &(_, j) in order.iter() {
         let at0 = known[j];
-        if searched && loses(v.upper(j, at0, hi[j].0), j, best) {
+        if searched && loses(ub[j], j, best) {
             // Below the best, or tied with an earlier candidate at the best.
             continue;
         }
@@ -772,7 +777,7 @@ mod tests {
         assert_eq!(out, [50, 51, 10, 11, NO_ROW, NO_ROW, NO_ROW, NO_ROW]);
         // A larger key grows the table, which keeps its entries; another k empties it.
         c.store(&[1000, 3], 2, &[1, 2, 3, 4]);
-        assert_eq!(c.slots, 1024);
+        assert_eq!(c.tags.len(), 1024);
         let mut out = vec![0u32; 6];
         c.gather(&[0, 5, 1000], 2, &mut out);
         assert_eq!(out, [10, 11, 50, 51, 1, 2]);
@@ -788,6 +793,6 @@ mod tests {
         let mut out = vec![0u32; 6];
         c.gather(&[big + 4, 4], 3, &mut out);
         assert_eq!(out, [7, 8, 9, NO_ROW, NO_ROW, NO_ROW]);
-        assert_eq!(c.slots, HintCache::MAX_SLOTS);
+        assert_eq!(c.tags.len(), HintCache::MAX_SLOTS);
     }
 }

@@ -945,7 +945,7 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
                 picked.insert(a.one.best[0].0);
             }
         }
-        hinted += ea.hint_entries();
+        hinted += ea.hints_mut().len();
         // The knownness of the last batch's candidates is neither all 0 nor all 1.
         let batch = random_batch(124, 64, 2, 2);
         let cands = Candidates {
