@@ -259,15 +259,17 @@ const HINT_AGE: usize = 250;
 
 /// The TD target's call as training makes it on a state seen before: a DOIE explorer
 /// over the checkpoint's covering set handles the recorded update's candidates under
-/// their replay slots (keeping the rows it finds as their hints); the agent makes `age`
-/// updates on other batches; then the same next states come again with the target
-/// network's new centroids. Times the explorer's call on those without keys (no
-/// hints) and with them, the kept hints put back before each call (a call replaces
-/// them), in alternating blocks; and the hinted call against the checkpoint agent's
-/// plain update on the recorded batch the same way. Checks that every call gives the
+/// their replay slots twice (the first call keeps the rows it finds as their hints,
+/// the second builds neighbour lists from them); the agent makes `age` updates on
+/// other batches; then the same next states come again with the target network's new
+/// centroids. Times the explorer's call on those without keys (no hints), with the
+/// kept hints, and with the hints and the lists, each put back before each call (a
+/// call replaces them), in alternating blocks; and the call with both against the
+/// checkpoint agent's plain update on the recorded batch the same way. Checks that every call gives the
 /// answers of the run's own explorer. The covering set does not grow meanwhile, as it
 /// would in a run (by about a quarter of an episode's points).
 fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
+    use doie::explore::knownness::near_list::NearList;
     use doie::explore::optimistic::NO_ROW;
     use doie::explore::{Candidates, Explorer as _, Phase};
     let n = u.n;
@@ -283,14 +285,21 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
         keys: hinted.then_some(keys_ref),
     };
     let (mut q, mut best) = (u.q.clone(), vec![(0usize, 0f32); n]);
-    u.doie.optimistic_argmax(
-        Phase::Bootstrap,
-        &cands(&u.states, &u.actions, true),
-        &mut q,
-        &mut best,
-    );
+    // Two visits: the first finds the hints, the second (from them) builds the lists.
+    for _ in 0..2 {
+        q.copy_from_slice(&u.q);
+        u.doie.optimistic_argmax(
+            Phase::Bootstrap,
+            &cands(&u.states, &u.actions, true),
+            &mut q,
+            &mut best,
+        );
+    }
     let mut kept = vec![NO_ROW; n * k];
-    u.doie.hints_mut().gather(&keys, k, &mut kept);
+    let mut kept_lists = vec![NearList::default(); n];
+    u.doie
+        .hints_mut()
+        .gather(&keys, k, &mut kept, &mut kept_lists);
     let mut other = doie::replay::Batch::new(n, u.obs, act);
     let mut r = doie::rng::stream(5, "bench-real-hints");
     for _ in 0..age {
@@ -310,11 +319,15 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
         want
     };
     let state = std::cell::RefCell::new((&mut u.doie, q, best));
-    let call = |hinted: bool| {
+    // The call without keys (no hints, no lists), or with the kept hints and, if
+    // `lists`, the kept lists put back first.
+    let call = |hinted: bool, lists: bool| {
         let (doie, q, best) = &mut *state.borrow_mut();
         if hinted {
-            doie.hints_mut().store(&keys, k, &kept);
+            let l: &[NearList] = if lists { &kept_lists } else { &[] };
+            doie.hints_mut().store(&keys, k, &kept, l);
         }
+        doie.set_lists(lists);
         q.copy_from_slice(&rec.q);
         doie.optimistic_argmax(
             Phase::Bootstrap,
@@ -328,7 +341,29 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
             .all(|(a, b)| a.0 == b.0 && a.1.to_bits() == b.1.to_bits());
         assert!(same, "the hinted call's answers differ");
     };
-    let against_none = paired(6, 3, || call(false), || call(true));
+    let against_none = paired(6, 3, || call(false, false), || call(true, false));
+    let lists = paired(6, 3, || call(true, false), || call(true, true));
+    // How many of the kept lists serve the winner's query now.
+    let served = {
+        let (doie, _, _) = &mut *state.borrow_mut();
+        let kn = doie.knownness();
+        let cover = kn.cover();
+        let f = &cover.scaling().factors;
+        (0..n)
+            .filter(|&i| {
+                let j = want[i].0;
+                let s = &rec.states[i * obs..(i + 1) * obs];
+                let a = &rec.actions[(i * k + j) * act..(i * k + j + 1) * act];
+                let x: Vec<f32> = s
+                    .iter()
+                    .chain(a)
+                    .zip(f)
+                    .map(|(&v, &fa)| (f64::from(v) * fa) as f32)
+                    .collect();
+                kept_lists[i].lookup(cover, &x).is_some()
+            })
+            .count()
+    };
     let trainer = &mut u.trainer;
     let batch = &u.batch;
     let against_update = paired(
@@ -339,11 +374,14 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
                 .agent_mut()
                 .update(batch, &mut doie::explore::none::NoExplorer);
         },
-        || call(true),
+        || call(true, true),
     );
     Hinted {
         against_none,
+        lists,
         against_update,
+        kept: kept_lists.iter().filter(|l| l.is_some()).count(),
+        served,
     }
 }
 
@@ -351,7 +389,12 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
 /// checkpoint agent's plain update against the hinted call.
 struct Hinted {
     against_none: doie::bench_util::Paired,
+    /// The hinted call without lists against the one with them.
+    lists: doie::bench_util::Paired,
     against_update: doie::bench_util::Paired,
+    /// States with a kept list, and those whose list serves their winner's query.
+    kept: usize,
+    served: usize,
 }
 
 /// The covering set of a DOIE run's checkpoint and the (scaled) queries of one update
@@ -639,11 +682,20 @@ fn main() {
                     &h.against_none,
                 );
                 report_paired(
+                    &format!("   {HINT_AGE} updates later, hinted, no neighbour lists"),
+                    &format!("   {HINT_AGE} updates later, hinted, with the lists"),
+                    &h.lists,
+                );
+                println!(
+                    "   neighbour lists kept: {} of {} states; serving the winner's query: {}",
+                    h.kept, u.n, h.served
+                );
+                report_paired(
                     "   the checkpoint agent's update, plain",
-                    "   the hinted call",
+                    "   the hinted call, with the lists",
                     &h.against_update,
                 );
-                let hinted = h.against_none.b;
+                let hinted = h.lists.b;
                 hinted_secs = Some(hinted.median);
             }
             let same = |x: &[f32]| x.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits());

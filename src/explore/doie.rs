@@ -20,6 +20,8 @@
 use std::path::Path;
 use std::time::Instant;
 
+use super::hints;
+use super::knownness::near_list::{self, NearList};
 use super::knownness::{io, ConfigError, DoieConfig, Knownness};
 use super::optimistic::{self, blend, Blend};
 use super::q_max::QMax;
@@ -35,12 +37,16 @@ pub struct DoieExplorer {
     k_buf: Vec<f32>,
     /// `Q_max(s)` of each state of a call.
     qm_buf: Vec<f32>,
-    /// The covering rows found near each next state's candidates, by replay slot: the
-    /// next search of the same state starts from them. Not saved with a checkpoint:
-    /// they change no answer, only the time.
-    hints: optimistic::HintCache,
-    /// One call's hints.
+    /// The covering rows found near each next state's candidates and its neighbour
+    /// list, by replay slot: the next search of the same state starts from them. Not
+    /// saved with a checkpoint: they change no answer, only the time.
+    hints: hints::HintCache,
+    /// Whether the TD target keeps neighbour lists (`None`: from
+    /// [`near_list::MIN_DIM`] dimensions on; set only to measure them).
+    lists: Option<bool>,
+    /// One call's hints and lists.
     hint_buf: Vec<u32>,
+    list_buf: Vec<NearList>,
     window_secs: f64,
     window_calls: u64,
     last_mean: f64,
@@ -69,8 +75,10 @@ impl DoieExplorer {
             clip_targets,
             k_buf: Vec::new(),
             qm_buf: Vec::new(),
-            hints: optimistic::HintCache::default(),
+            hints: hints::HintCache::default(),
+            lists: None,
             hint_buf: Vec::new(),
+            list_buf: Vec::new(),
             window_secs: 0.0,
             window_calls: 0,
             last_mean: 0.0,
@@ -79,8 +87,21 @@ impl DoieExplorer {
 
     /// The hints kept for the TD target's states, by key (a benchmark puts back the
     /// ones an earlier call left, to time the same call again).
-    pub fn hints_mut(&mut self) -> &mut optimistic::HintCache {
+    pub fn hints_mut(&mut self) -> &mut hints::HintCache {
         &mut self.hints
+    }
+
+    /// Keeps neighbour lists in the TD target or not, whatever the dimension (by
+    /// default: from [`near_list::MIN_DIM`] dimensions on). Changes no answer: for
+    /// benchmarks that measure them.
+    pub fn set_lists(&mut self, on: bool) {
+        self.lists = Some(on);
+    }
+
+    /// Whether the TD target keeps neighbour lists.
+    fn lists_on(&self) -> bool {
+        self.lists
+            .unwrap_or(self.knownness.cover().dim() >= near_list::MIN_DIM)
     }
 
     /// Adds a call started at `t0` (see [`window_start`]) to the window behind
@@ -216,8 +237,13 @@ impl Explorer for DoieExplorer {
             .filter(|k| phase == Phase::Bootstrap && k.len() == c.n);
         self.hint_buf.clear();
         self.hint_buf.resize(c.n * c.k, optimistic::NO_ROW);
+        self.list_buf.clear();
         if let Some(keys) = keys {
-            self.hints.gather(keys, c.k, &mut self.hint_buf);
+            if self.lists_on() {
+                self.list_buf.resize(c.n, NearList::default());
+            }
+            self.hints
+                .gather(keys, c.k, &mut self.hint_buf, &mut self.list_buf);
         }
         let (cover, scaled) = self
             .knownness
@@ -228,9 +254,16 @@ impl Explorer for DoieExplorer {
             q,
             q_max: &self.qm_buf,
         };
-        optimistic::best_candidates(cover, b, &values, &mut self.hint_buf, best);
+        optimistic::best_candidates(
+            cover,
+            b,
+            &values,
+            &mut self.hint_buf,
+            &mut self.list_buf,
+            best,
+        );
         if let Some(keys) = keys {
-            self.hints.store(keys, c.k, &self.hint_buf);
+            self.hints.store(keys, c.k, &self.hint_buf, &self.list_buf);
         }
         self.count_window(t0);
     }
@@ -270,7 +303,7 @@ impl Explorer for DoieExplorer {
 
     fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
         // Rows of another covering set would only be poor hints; start afresh.
-        self.hints = optimistic::HintCache::default();
+        self.hints = hints::HintCache::default();
         self.knownness.load_state(inp)
     }
 }

@@ -19,6 +19,7 @@
 
 pub mod counts;
 pub mod doie;
+pub mod hints;
 pub mod knownness;
 pub mod none;
 pub mod normalizer;

@@ -8,7 +8,8 @@
 //! [`best_candidates`]:
 //! - bounds each candidate's value from a cheap upper bound on its distance: the
 //!   distance to its hint (the row found for the same state and candidate in an
-//!   earlier call, see [`HintCache`]), else one descent of each tree;
+//!   earlier call, see [`crate::explore::hints::HintCache`]), else one descent of
+//!   each tree;
 //! - takes the candidates in the order of their fully known values (`Q'`), skipping
 //!   those whose bound is below the best so far, and valuing those with `Q' = Q_max`
 //!   (`Q_max`, at any distance) without a search;
@@ -22,6 +23,7 @@
 //! dropped only when its value cannot reach the winner's (the formula is exactly
 //! monotone in the distance; see `Values::slack` for the two kernels of `exp`).
 
+use super::knownness::near_list::NearList;
 use super::knownness::tree::MAX_GROUP;
 use super::knownness::{CoveringSet, Kernel, NearestIndex};
 
@@ -173,11 +175,18 @@ pub struct CandidateValues<'a> {
 /// answers; a near one saves the search most of its work. On return each holds a row
 /// near its candidate: the nearest where the search was exact, else the nearest
 /// found.
+///
+/// `lists` holds one neighbour list per state ([`NearList`], kept from an earlier
+/// call; empty ones where none), or is empty (no lists). An exact search whose query
+/// a state's list serves takes its answer from the list; the first exact search of a
+/// state from a hint builds its list when the list serves none of its candidates. Any
+/// lists give the same answers.
 pub fn best_candidates(
     cover: &CoveringSet,
     b: Blend,
     c: &CandidateValues<'_>,
     hints: &mut [u32],
+    lists: &mut [NearList],
     best: &mut [(usize, f32)],
 ) {
     let CandidateValues {
@@ -193,127 +202,107 @@ pub fn best_candidates(
     assert_eq!(q.len(), n * k, "Q-values");
     assert_eq!(q_max.len(), n, "Q_max values");
     assert_eq!(hints.len(), n * k, "one hint per candidate");
+    assert!(
+        lists.is_empty() || lists.len() == n,
+        "one neighbour list per state, or none"
+    );
     if k == 0 {
         // No candidate: no value is above -inf.
         best.fill((0, f32::NEG_INFINITY));
         return;
     }
     let zero = cover.zero_sq();
-    let part = |from: usize, out: &mut [(usize, f32)], hints: &mut [u32]| {
-        for (i, (o, h)) in out.iter_mut().zip(hints.chunks_exact_mut(k)).enumerate() {
-            let s = from + i;
-            let v = Values {
-                q: &q[s * k..(s + 1) * k],
-                q_max: q_max[s],
-                cover,
-                b,
-            };
-            *o = best_of_state(&v, &scaled[s * k * d..(s + 1) * k * d], k, zero, h);
-        }
-    };
+    let part =
+        |from: usize, out: &mut [(usize, f32)], hints: &mut [u32], lists: &mut [NearList]| {
+            let mut buf = Vec::new();
+            for (i, (o, h)) in out.iter_mut().zip(hints.chunks_exact_mut(k)).enumerate() {
+                let s = from + i;
+                let v = Values {
+                    q: &q[s * k..(s + 1) * k],
+                    q_max: q_max[s],
+                    cover,
+                    b,
+                };
+                let m = Memory {
+                    hints: h,
+                    list: lists.get_mut(i),
+                    buf: &mut buf,
+                };
+                *o = best_of_state(&v, &scaled[s * k * d..(s + 1) * k * d], k, zero, m);
+            }
+        };
     let threads = crate::nn::parallel::threads();
     let work = (n * k).saturating_mul(cover.len().max(1));
     if threads <= 1 || n < 2 || work < (1 << 20) {
-        return part(0, best, hints);
+        return part(0, best, hints, lists);
     }
     use rayon::prelude::*;
     let per = n.div_ceil(threads);
-    best.par_chunks_mut(per)
-        .zip(hints.par_chunks_mut(per * k))
-        .enumerate()
-        .for_each(|(c, (out, h))| part(c * per, out, h));
+    if lists.is_empty() {
+        best.par_chunks_mut(per)
+            .zip(hints.par_chunks_mut(per * k))
+            .enumerate()
+            .for_each(|(c, (out, h))| part(c * per, out, h, &mut []));
+    } else {
+        best.par_chunks_mut(per)
+            .zip(hints.par_chunks_mut(per * k))
+            .zip(lists.par_chunks_mut(per))
+            .enumerate()
+            .for_each(|(c, ((out, h), l))| part(c * per, out, h, l));
+    }
+}
+
+/// What one state's search starts from and leaves behind: its candidates' hints
+/// (updated), its neighbour list (if lists are kept), and scratch space for building
+/// a list.
+struct Memory<'a> {
+    hints: &'a mut [u32],
+    list: Option<&'a mut NearList>,
+    buf: &'a mut Vec<(f32, u32)>,
+}
+
+/// A state's neighbour list in one call.
+struct Near<'a> {
+    list: Option<&'a mut NearList>,
+    buf: &'a mut Vec<(f32, u32)>,
+    /// Whether this call leaves the list as it is: it built (or tried to build) it
+    /// already, or the list serves one of the state's candidates.
+    keep: bool,
+}
+
+impl Near<'_> {
+    /// The nearest row of `q` as `nearest_until(q, start, stop)` gives it, and whether
+    /// it is the exact nearest: from the list when it serves `q`; else a search, which
+    /// first builds the list when `build` (an exact search from a hint's distance)
+    /// unless the list is to be kept.
+    fn search(
+        &mut self,
+        cover: &CoveringSet,
+        q: &[f32],
+        start: (f32, usize),
+        stop: f32,
+        build: bool,
+    ) -> ((f32, usize), bool) {
+        if start.0 <= stop {
+            return (start, false);
+        }
+        if let Some(l) = self.list.as_deref_mut() {
+            if let Some(e) = l.lookup(cover, q) {
+                return (e, true);
+            }
+            if build && !self.keep {
+                self.keep = true;
+                if let Some(e) = l.build(cover, q, start.0, self.buf) {
+                    return (e, true);
+                }
+            }
+        }
+        (cover.index().nearest_until(q, start, stop), false)
+    }
 }
 
 /// [`best_candidates`]'s "no hint" (and a row nothing was found for).
 pub const NO_ROW: u32 = u32::MAX;
-
-/// The rows [`best_candidates`] found near each state's candidates, kept under the
-/// states' keys (their replay slots) for the next call on the same state: after a few
-/// hundred updates the target network's centroids have barely moved and the nearest
-/// row is mostly the same. Direct-mapped: a key's entry lives in slot `key mod size`
-/// with the key as its tag, so a key that lost its slot to another simply has no
-/// hints. At most [`HintCache::MAX_SLOTS`] entries of `k + 1` words; the table grows
-/// with the largest key seen.
-#[derive(Debug, Clone, Default)]
-pub struct HintCache {
-    k: usize,
-    /// Per slot, the key it holds (`NO_KEY`: empty); as many as the table has slots.
-    tags: Vec<u32>,
-    /// Per slot, `k` rows.
-    rows: Vec<u32>,
-}
-
-/// A key that names no state ([`crate::replay::NO_SLOT`]).
-pub const NO_KEY: u32 = crate::replay::NO_SLOT;
-
-impl HintCache {
-    /// Most entries (states) kept: 2^17, about 10 MB at 20 candidates.
-    pub const MAX_SLOTS: usize = 1 << 17;
-
-    /// Writes the kept rows of the states `keys` (`k` each, [`NO_ROW`] where none) to
-    /// `out` (`keys.len() * k`).
-    pub fn gather(&mut self, keys: &[u32], k: usize, out: &mut [u32]) {
-        assert_eq!(out.len(), keys.len() * k, "k hints per key");
-        self.fit(keys, k);
-        for (&key, o) in keys.iter().zip(out.chunks_exact_mut(k.max(1))) {
-            match self.slot(key) {
-                Some(s) if self.tags[s] == key => o.copy_from_slice(&self.rows[s * k..(s + 1) * k]),
-                _ => o.fill(NO_ROW),
-            }
-        }
-    }
-
-    /// Keeps `rows` (`keys.len() * k`) under `keys`, replacing what their slots held.
-    pub fn store(&mut self, keys: &[u32], k: usize, rows: &[u32]) {
-        assert_eq!(rows.len(), keys.len() * k, "k rows per key");
-        self.fit(keys, k);
-        for (&key, r) in keys.iter().zip(rows.chunks_exact(k.max(1))) {
-            if let Some(s) = self.slot(key) {
-                self.tags[s] = key;
-                self.rows[s * k..(s + 1) * k].copy_from_slice(r);
-            }
-        }
-    }
-
-    /// Entries kept now.
-    pub fn len(&self) -> usize {
-        self.tags.iter().filter(|&&t| t != NO_KEY).count()
-    }
-
-    /// Whether nothing is kept.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    fn slot(&self, key: u32) -> Option<usize> {
-        let slots = self.tags.len();
-        (key != NO_KEY && slots > 0).then(|| key as usize % slots)
-    }
-
-    /// Sizes the table for `k` candidates and keys up to the largest of `keys` (a power
-    /// of two, at most `MAX_SLOTS`). Growing keeps the entries: below `MAX_SLOTS` every
-    /// kept key is smaller than the old size, so its slot (the key itself) stays. A new
-    /// `k` starts empty.
-    fn fit(&mut self, keys: &[u32], k: usize) {
-        let top = keys
-            .iter()
-            .filter(|&&x| x != NO_KEY)
-            .max()
-            .map_or(0, |&x| x as usize + 1);
-        let want = top
-            .next_power_of_two()
-            .min(Self::MAX_SLOTS)
-            .max(self.tags.len());
-        if k != self.k {
-            self.k = k;
-            self.tags = vec![NO_KEY; want];
-            self.rows = vec![NO_ROW; want * k];
-        } else if want != self.tags.len() {
-            self.tags.resize(want, NO_KEY);
-            self.rows.resize(want * k, NO_ROW);
-        }
-    }
-}
 
 /// A row as a hint (`NO_ROW` for none or one beyond `u32`).
 #[inline]
@@ -323,13 +312,13 @@ fn hint_of(row: usize) -> u32 {
 
 /// [`best_candidates`] for one state's `k` candidates `qs` (`k * dim`) and their
 /// `hints` (`k`, updated); `zero` is the covering set's [`CoveringSet::zero_sq`].
-fn best_of_state(
-    v: &Values<'_>,
-    qs: &[f32],
-    k: usize,
-    zero: f32,
-    hints: &mut [u32],
-) -> (usize, f32) {
+fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize, zero: f32, m: Memory<'_>) -> (usize, f32) {
+    let Memory { hints, list, buf } = m;
+    let mut near = Near {
+        list,
+        buf,
+        keep: false,
+    };
     let idx: &NearestIndex = v.cover.index();
     let d = v.cover.dim();
     let row = |j: usize| &qs[j * d..(j + 1) * d];
@@ -360,11 +349,13 @@ fn best_of_state(
     // Each candidate's value bound at its first distance bound (the skip test's, and
     // the order's when every candidate has a hint).
     let mut ub = [0f32; MAX_CANDIDATES];
+    let mut from_hint = [false; MAX_CANDIDATES];
     let mut hinted = 0;
     for j in 0..k {
         let h = hints[j] as usize;
         hi[j] = if hints[j] != NO_ROW && h < idx.len() {
             hinted += 1;
+            from_hint[j] = true;
             (idx.dist_sq(row(j), h), h)
         } else {
             idx.upper_sq(row(j))
@@ -391,6 +382,12 @@ fn best_of_state(
     let loses = |bound: f32, j: usize, best: (usize, f32)| {
         bound < best.1 || (bound == best.1 && j > best.0)
     };
+    // A list that serves one of the candidates is kept (not rebuilt for another: on
+    // Hopper's episode-116 checkpoint, rebuilding it for the first candidate searched
+    // threw away lists that would have served the winner).
+    if let Some(l) = near.list.as_deref() {
+        near.keep = (0..k).any(|j| l.serves(v.cover, row(j)));
+    }
     let mut searched = false;
     for &(_, j) in order.iter() {
         let at0 = known[j];
@@ -415,14 +412,17 @@ fn best_of_state(
                 stop = stop.max(r);
             }
         }
-        let mut e = idx.nearest_until(row(j), hi[j], stop);
+        // A list serves the state's searches exactly (its value then decides); the
+        // first exact search from a hint builds it.
+        let (mut e, exact) =
+            near.search(v.cover, row(j), hi[j], stop, from_hint[j] && stop == zero);
         hints[j] = hint_of(e.1);
-        if e.0 > zero && e.0 <= stop {
+        if !exact && e.0 > zero && e.0 <= stop {
             if loses(v.upper(j, at0, e.0), j, best) {
                 continue;
             }
             // Not proven: finish the exact search.
-            e = idx.nearest_until(row(j), e, zero);
+            (e, _) = near.search(v.cover, row(j), e, zero, false);
             hints[j] = hint_of(e.1);
         }
         searched = true;
@@ -475,6 +475,7 @@ mod tests {
     fn the_best_candidates_equal_every_candidates_argmax_bit_for_bit() {
         let mut r = crate::rng::stream(11, "optimistic-test");
         let mut cases = 0;
+        let mut built = 0;
         for dim in [2usize, 5, 9] {
             for eps in [0.0f32, 0.05, 0.3] {
                 let mut cover =
@@ -547,39 +548,52 @@ mod tests {
                         let random: Vec<u32> =
                             (0..n * k).map(|_| r.gen_range(0..len as u32 + 3)).collect();
                         let mut hints = vec![NO_ROW; n * k];
+                        // Neighbour lists kept across the calls below (built from
+                        // the hints of each, served to the next).
+                        let mut lists = vec![NearList::default(); n];
                         for (h, from) in
                             [(0, None), (1, None), (2, Some(random)), (3, Some(nearest))]
                         {
                             if let Some(from) = from {
                                 hints = from;
                             }
-                            let mut got = vec![(0usize, 0f32); n];
-                            let c = CandidateValues {
-                                scaled: &scaled,
-                                k,
-                                q: &q,
-                                q_max: &q_max,
-                            };
-                            best_candidates(&cover, b, &c, &mut hints, &mut got);
-                            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                            for with_lists in [false, true] {
+                                let mut got = vec![(0usize, 0f32); n];
+                                let c = CandidateValues {
+                                    scaled: &scaled,
+                                    k,
+                                    q: &q,
+                                    q_max: &q_max,
+                                };
+                                let mut hs = hints.clone();
+                                let l: &mut [NearList] =
+                                    if with_lists { &mut lists } else { &mut [] };
+                                best_candidates(&cover, b, &c, &mut hs, l, &mut got);
+                                for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                                    assert!(
+                                        g.0 == w.0 && g.1.to_bits() == w.1.to_bits(),
+                                        "dim {dim} eps {eps} {name} clip {clip} hints {h} lists {with_lists} state {i}: {g:?} vs {w:?}"
+                                    );
+                                }
+                                // Every candidate comes back with a row of the set (the
+                                // NaN state's too: its candidates are searched exactly).
                                 assert!(
-                                    g.0 == w.0 && g.1.to_bits() == w.1.to_bits(),
-                                    "dim {dim} eps {eps} {name} clip {clip} hints {h} state {i}: {g:?} vs {w:?}"
+                                    hs.iter().all(|&x| (x as usize) < len),
+                                    "hints {h}: a row outside the set"
                                 );
+                                if with_lists {
+                                    hints = hs;
+                                }
                             }
-                            // Every candidate comes back with a row of the set (the
-                            // NaN state's too: its candidates are searched exactly).
-                            assert!(
-                                hints.iter().all(|&x| (x as usize) < len),
-                                "hints {h}: a row outside the set"
-                            );
                         }
+                        built += lists.iter().filter(|l| l.is_some()).count();
                         cases += 1;
                     }
                 }
             }
         }
         assert_eq!(cases, 3 * 3 * KERNELS.len() * 2);
+        assert!(built > 100, "only {built} neighbour lists were built");
     }
 
     #[test]
@@ -601,7 +615,7 @@ mod tests {
             q: &q,
             q_max: &q_max,
         };
-        best_candidates(&cover, b, &c, &mut hints, &mut got);
+        best_candidates(&cover, b, &c, &mut hints, &mut [], &mut got);
         assert_eq!(hints, [NO_ROW; 8], "no row to hint at");
         assert_eq!(got.to_vec(), full(&cover, b, &scaled, 4, &q, &q_max));
         assert_eq!(
@@ -616,7 +630,7 @@ mod tests {
             q: &[],
             q_max: &q_max,
         };
-        best_candidates(&cover, b, &none, &mut [], &mut got);
+        best_candidates(&cover, b, &none, &mut [], &mut [], &mut got);
         assert_eq!(got, [(0, f32::NEG_INFINITY); 2]);
     }
 
@@ -738,61 +752,41 @@ mod tests {
                 _ => i as u32,
             })
             .collect();
+        let c = CandidateValues {
+            scaled: &scaled,
+            k,
+            q: &q,
+            q_max: &q_max,
+        };
+        // Lists built by an earlier call on these states (from the near hints of the
+        // call before), for half of them.
+        let mut kept = vec![NearList::default(); n];
+        let mut got = vec![(0usize, 0f32); n];
+        let mut near = start.clone();
+        best_candidates(&cover, b, &c, &mut near, &mut [], &mut got);
+        best_candidates(&cover, b, &c, &mut near, &mut kept, &mut got);
+        for l in kept.iter_mut().step_by(2) {
+            *l = NearList::default();
+        }
         let mut rows = Vec::new();
         for threads in [1, 2] {
             crate::nn::parallel::set_threads(threads);
             let mut got = vec![(0usize, 0f32); n];
             let mut hints = start.clone();
-            let c = CandidateValues {
-                scaled: &scaled,
-                k,
-                q: &q,
-                q_max: &q_max,
-            };
-            best_candidates(&cover, b, &c, &mut hints, &mut got);
+            let mut lists = kept.clone();
+            best_candidates(&cover, b, &c, &mut hints, &mut lists, &mut got);
             crate::nn::parallel::set_threads(1);
             let same = got
                 .iter()
                 .zip(&want)
                 .all(|(g, w)| g.0 == w.0 && g.1.to_bits() == w.1.to_bits());
             assert!(same, "{threads} threads");
-            rows.push(hints);
+            rows.push((hints, lists));
         }
-        assert_eq!(
-            rows[0], rows[1],
-            "the returned hints do not depend on the threads"
+        assert!(
+            rows[0] == rows[1],
+            "the returned hints and lists do not depend on the threads"
         );
-    }
-
-    #[test]
-    fn the_hint_cache_returns_what_was_stored_under_each_key_and_nothing_else() {
-        let mut c = HintCache::default();
-        let mut out = vec![0u32; 3 * 2];
-        c.gather(&[0, 5, NO_KEY], 2, &mut out);
-        assert_eq!(out, [NO_ROW; 6], "empty at first");
-        c.store(&[0, 5, NO_KEY], 2, &[10, 11, 50, 51, 90, 91]);
-        assert_eq!(c.len(), 2, "the keyless state is not kept");
-        let mut out = vec![0u32; 8];
-        c.gather(&[5, 0, 7, NO_KEY], 2, &mut out);
-        assert_eq!(out, [50, 51, 10, 11, NO_ROW, NO_ROW, NO_ROW, NO_ROW]);
-        // A larger key grows the table, which keeps its entries; another k empties it.
-        c.store(&[1000, 3], 2, &[1, 2, 3, 4]);
-        assert_eq!(c.tags.len(), 1024);
-        let mut out = vec![0u32; 6];
-        c.gather(&[0, 5, 1000], 2, &mut out);
-        assert_eq!(out, [10, 11, 50, 51, 1, 2]);
-        let mut out = vec![0u32; 3];
-        c.gather(&[1000], 3, &mut out);
-        assert_eq!(out, [NO_ROW; 3]);
-        assert!(c.is_empty());
-        // At the largest table, keys wrap around it: a key sharing a slot with another
-        // takes it over, and the other then has no hints.
-        let big = HintCache::MAX_SLOTS as u32;
-        c.store(&[4, 2 * big - 1], 3, &[4, 5, 6, 0, 0, 0]);
-        c.store(&[big + 4], 3, &[7, 8, 9]);
-        let mut out = vec![0u32; 6];
-        c.gather(&[big + 4, 4], 3, &mut out);
-        assert_eq!(out, [7, 8, 9, NO_ROW, NO_ROW, NO_ROW]);
-        assert_eq!(c.tags.len(), HintCache::MAX_SLOTS);
+        assert!(rows[0].1.iter().any(|l| l.is_some()), "no list was kept");
     }
 }

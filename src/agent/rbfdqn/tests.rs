@@ -902,10 +902,12 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
         ep.push(&s, &a, 0.0, &s, false);
     }
     let mut picked = std::collections::BTreeSet::new();
-    let mut hinted = 0;
+    let (mut hinted, mut listed) = (0, 0);
     for clip in [true, false] {
         let (mut a, mut b) = (Rbfdqn::new(cfg.clone()), Rbfdqn::new(cfg.clone()));
         let (mut ea, mut eb) = (doie(clip), EveryValue(doie(clip)));
+        // Neighbour lists too (by default only from 12 dimensions on).
+        ea.set_lists(true);
         ea.observe_episode(&ep);
         eb.0.observe_episode(&ep);
         let index = ea.knownness().cover().index();
@@ -946,6 +948,7 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
             }
         }
         hinted += ea.hints_mut().len();
+        listed += ea.hints_mut().lists();
         // The knownness of the last batch's candidates is neither all 0 nor all 1.
         let batch = random_batch(124, 64, 2, 2);
         let cands = Candidates {
@@ -971,4 +974,5 @@ fn doie_updates_with_the_bounded_best_equal_those_with_every_value() {
     assert!(picked.len() >= 6, "candidates picked: {picked:?}");
     // The bounded targets ran with hints kept under the slots.
     assert!(hinted > 0, "no hints were kept");
+    assert!(listed > 0, "no neighbour lists were kept");
 }

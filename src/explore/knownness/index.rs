@@ -329,6 +329,50 @@ impl NearestIndex {
         acc
     }
 
+    /// Every row whose squared distance to `q` (as [`NearestIndex::dist_sq`] computes
+    /// it) is at most `r2`, appended to `out` with its distance, in no particular
+    /// order: a range search of every tree and a scan of the rest. Gives up (false,
+    /// `out` partial) once more than `cap` rows were found. `q` finite, of length
+    /// `dim`; `r2` finite.
+    pub fn within(&self, q: &[f32], r2: f32, cap: usize, out: &mut Vec<(f32, u32)>) -> bool {
+        debug_assert_eq!(q.len(), self.dim);
+        let from = match &self.forest {
+            Some(f) => {
+                for s in &f.segs {
+                    let at = out.len();
+                    if !s.tree.within(q, r2, cap, out) {
+                        return false;
+                    }
+                    for e in &mut out[at..] {
+                        e.1 += s.start as u32;
+                    }
+                }
+                f.covered()
+            }
+            None => 0,
+        };
+        for i in from..self.len {
+            let d2 = self.dist_sq(q, i);
+            if d2 <= r2 {
+                out.push((d2, i as u32));
+                if out.len() > cap {
+                    return false;
+                }
+            }
+        }
+        true
+    }
+
+    /// The nearest of rows `from..to` (exact, by scanning; `(+inf, usize::MAX)` when
+    /// the range is empty), its distance computed as [`NearestIndex::dist_sq`] does.
+    pub fn nearest_in_rows(&self, q: &[f32], from: usize, to: usize) -> (f32, usize) {
+        let to = to.min(self.len);
+        if from >= to {
+            return (f32::INFINITY, usize::MAX);
+        }
+        scan_one(&self.cols, from, to, q)
+    }
+
     /// [`NearestIndex::nearest`] starting from a known candidate (its squared distance
     /// as [`NearestIndex::dist_sq`] gives it, and its row): the same answer, found with
     /// less search when the candidate is close.
@@ -859,6 +903,57 @@ mod tests {
             crate::nn::parallel::set_threads(1);
             assert!(a[5].is_infinite());
             assert!(a.iter().filter(|&&x| x == 0.0).count() >= 13);
+        }
+    }
+
+    #[test]
+    fn within_finds_exactly_the_rows_in_the_ball_and_gives_up_past_its_cap() {
+        let mut r = crate::rng::stream(31, "index-within");
+        for (dim, kind) in [
+            (7, IndexKind::KdTree),
+            (19, IndexKind::KdTree),
+            (5, IndexKind::BruteForce),
+        ] {
+            let mut idx = NearestIndex::new(dim, kind);
+            // Inserted one by one: several trees and a scanned tail; duplicates too.
+            for i in 0..3000 {
+                let p: Vec<f32> = if i % 10 == 9 {
+                    (0..dim).map(|d| idx.coord(i - 1, d)).collect()
+                } else {
+                    (0..dim).map(|_| r.gen_range(-1.0..1.0)).collect()
+                };
+                idx.insert(&p);
+            }
+            assert!(kind == IndexKind::BruteForce || idx.layout().0 > 1 && idx.layout().1 > 0);
+            let mut out = Vec::new();
+            for t in 0..60 {
+                let q: Vec<f32> = (0..dim).map(|_| r.gen_range(-1.2..1.2)).collect();
+                let mut d2: Vec<(f32, u32)> = (0..idx.len())
+                    .map(|i| (idx.dist_sq(&q, i), i as u32))
+                    .collect();
+                d2.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                // A radius at a point's exact distance (that point is in), or between.
+                let m = [0, 3, 40, 200][t % 4];
+                let r2 = if t % 3 == 0 {
+                    d2[m].0
+                } else {
+                    (d2[m].0 + d2[m + 1].0) / 2.0
+                };
+                let want: Vec<(f32, u32)> = d2.iter().copied().filter(|e| e.0 <= r2).collect();
+                out.clear();
+                assert!(idx.within(&q, r2, 3000, &mut out));
+                out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                assert_eq!(out, want, "dim {dim} {kind:?} ball of {} rows", want.len());
+                out.clear();
+                if want.len() > 1 {
+                    assert!(
+                        !idx.within(&q, r2, want.len() - 1, &mut out),
+                        "past the cap"
+                    );
+                }
+                out.clear();
+                assert!(idx.within(&q, r2, want.len(), &mut out));
+            }
         }
     }
 

@@ -17,6 +17,7 @@ pub mod cover;
 pub mod index;
 pub mod io;
 pub mod kernel;
+pub mod near_list;
 pub mod scaling;
 pub mod tree;
 

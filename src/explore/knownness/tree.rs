@@ -195,6 +195,72 @@ impl WideTree {
         self.scan_leaf(nd, q, best);
     }
 
+    /// Every point whose squared distance to `q`, computed as every search computes it,
+    /// is at most `r2` (finite), appended to `out` as (its distance, its row relative to
+    /// the range's start), in no particular order. Gives up (false, `out` partial) once
+    /// more than `cap` points were found.
+    pub fn within(&self, q: &[f32], r2: f32, cap: usize, out: &mut Vec<(f32, u32)>) -> bool {
+        if self.nodes.is_empty() {
+            return true;
+        }
+        let mut off = [0f32; MAX_DIM];
+        self.visit_range(0, q, &mut off, 0.0, r2, cap, out)
+    }
+
+    /// [`WideTree::within`]'s traversal: [`WideTree::visit_box`]'s cell bounds against
+    /// the fixed radius (a cell is skipped only when no point in it can have a computed
+    /// distance at most `r2`).
+    #[allow(clippy::too_many_arguments)]
+    fn visit_range(
+        &self,
+        node: usize,
+        q: &[f32],
+        off: &mut [f32; MAX_DIM],
+        rd: f64,
+        r2: f32,
+        cap: usize,
+        out: &mut Vec<(f32, u32)>,
+    ) -> bool {
+        let nd = self.nodes[node];
+        if nd.dim == NO_DIM {
+            let (blk, ids) = self.block(nd);
+            let d = self.dim;
+            let mut acc = [0f32; LEAF];
+            let h = partial_dims(d);
+            add_terms(blk, q, 0, h, &mut acc);
+            if block_min(&acc) > r2 {
+                return true;
+            }
+            add_terms(blk, q, h, d, &mut acc);
+            for (&a, &id) in acc.iter().zip(ids) {
+                if a <= r2 {
+                    out.push((a, id));
+                }
+            }
+            return out.len() <= cap;
+        }
+        let k = nd.dim as usize;
+        let qd = q[k];
+        let (near, far, gap) = if qd < nd.split {
+            (nd.a, nd.b, nd.split - qd)
+        } else {
+            (nd.b, nd.a, qd - nd.split)
+        };
+        if !self.visit_range(near as usize, q, off, rd, r2, cap, out) {
+            return false;
+        }
+        let old = off[k];
+        let far_rd = rd - f64::from(old) * f64::from(old) + f64::from(gap) * f64::from(gap);
+        // `may_beat` is strict: a point at exactly `r2` is below the next float up.
+        if may_beat(far_rd, r2.next_up()) {
+            off[k] = gap;
+            let ok = self.visit_range(far as usize, q, off, far_rd, r2, cap, out);
+            off[k] = old;
+            return ok;
+        }
+        true
+    }
+
     /// The search with Arya and Mount's incremental distance: `off[d]` is the distance
     /// along `d` from `q` to the current node's cell (0 inside it), and `rd` the sum of
     /// their squares (in `f64`, kept up to date as one offset at a time grows), a lower

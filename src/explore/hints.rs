@@ -1,0 +1,184 @@
+//! What DOIE's bounded search remembers about each state of the TD target between
+//! calls, under the state's key (its replay slot): the rows it found near each
+//! candidate (hints, where the next search starts) and a neighbour list
+//! ([`NearList`]: the exact nearest of queries near the one it was built for). After
+//! a few hundred updates the target network's centroids have barely moved, so the
+//! nearest row is mostly the same and the winner's query is mostly within its list's
+//! reach. Neither changes an answer; both save searches.
+
+use super::knownness::near_list::NearList;
+use super::optimistic::NO_ROW;
+
+/// A key that names no state ([`crate::replay::NO_SLOT`]).
+pub const NO_KEY: u32 = crate::replay::NO_SLOT;
+
+/// The hints and neighbour lists of states, by key. Direct-mapped: a key's entry
+/// lives in slot `key mod size` with the key as its tag, so a key that lost its slot
+/// to another simply has nothing kept. At most [`HintCache::MAX_SLOTS`] entries of
+/// `k + 1` words and one list; the table grows with the largest key seen.
+#[derive(Debug, Clone, Default)]
+pub struct HintCache {
+    k: usize,
+    /// Per slot, the key it holds (`NO_KEY`: empty); as many as the table has slots.
+    tags: Vec<u32>,
+    /// Per slot, `k` rows.
+    rows: Vec<u32>,
+    /// Per slot, one neighbour list.
+    lists: Vec<NearList>,
+}
+
+impl HintCache {
+    /// Most entries (states) kept: 2^17, about 10 MB of hints at 20 candidates and
+    /// 37 MB of lists.
+    pub const MAX_SLOTS: usize = 1 << 17;
+
+    /// Writes the kept hints of the states `keys` (`k` each, [`NO_ROW`] where none)
+    /// to `out` (`keys.len() * k`), and their lists to `lists` (empty where none)
+    /// unless `lists` is empty.
+    pub fn gather(&mut self, keys: &[u32], k: usize, out: &mut [u32], lists: &mut [NearList]) {
+        assert_eq!(out.len(), keys.len() * k, "k hints per key");
+        assert!(
+            lists.is_empty() || lists.len() == keys.len(),
+            "one list per key, or none"
+        );
+        self.fit(keys, k);
+        for (i, (&key, o)) in keys.iter().zip(out.chunks_exact_mut(k.max(1))).enumerate() {
+            let kept = self.slot(key).filter(|&s| self.tags[s] == key);
+            match kept {
+                Some(s) => o.copy_from_slice(&self.rows[s * k..(s + 1) * k]),
+                None => o.fill(NO_ROW),
+            }
+            if let Some(l) = lists.get_mut(i) {
+                *l = kept.map_or_else(NearList::default, |s| self.lists[s]);
+            }
+        }
+    }
+
+    /// Keeps `rows` (`keys.len() * k`) and `lists` (one per key, or none: the slots
+    /// then keep no list) under `keys`, replacing what their slots held.
+    pub fn store(&mut self, keys: &[u32], k: usize, rows: &[u32], lists: &[NearList]) {
+        assert_eq!(rows.len(), keys.len() * k, "k rows per key");
+        assert!(
+            lists.is_empty() || lists.len() == keys.len(),
+            "one list per key, or none"
+        );
+        self.fit(keys, k);
+        for (i, (&key, r)) in keys.iter().zip(rows.chunks_exact(k.max(1))).enumerate() {
+            if let Some(s) = self.slot(key) {
+                self.tags[s] = key;
+                self.rows[s * k..(s + 1) * k].copy_from_slice(r);
+                self.lists[s] = lists.get(i).copied().unwrap_or_default();
+            }
+        }
+    }
+
+    /// Entries kept now.
+    pub fn len(&self) -> usize {
+        self.tags.iter().filter(|&&t| t != NO_KEY).count()
+    }
+
+    /// Whether nothing is kept.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Entries that hold a neighbour list.
+    pub fn lists(&self) -> usize {
+        self.tags
+            .iter()
+            .zip(&self.lists)
+            .filter(|(&t, l)| t != NO_KEY && l.is_some())
+            .count()
+    }
+
+    fn slot(&self, key: u32) -> Option<usize> {
+        let slots = self.tags.len();
+        (key != NO_KEY && slots > 0).then(|| key as usize % slots)
+    }
+
+    /// Sizes the table for `k` candidates and keys up to the largest of `keys` (a power
+    /// of two, at most `MAX_SLOTS`). Growing keeps the entries: below `MAX_SLOTS` every
+    /// kept key is smaller than the old size, so its slot (the key itself) stays. A new
+    /// `k` starts empty.
+    fn fit(&mut self, keys: &[u32], k: usize) {
+        let top = keys
+            .iter()
+            .filter(|&&x| x != NO_KEY)
+            .max()
+            .map_or(0, |&x| x as usize + 1);
+        let want = top
+            .next_power_of_two()
+            .min(Self::MAX_SLOTS)
+            .max(self.tags.len());
+        if k != self.k {
+            self.k = k;
+            self.tags = vec![NO_KEY; want];
+            self.rows = vec![NO_ROW; want * k];
+            self.lists = vec![NearList::default(); want];
+        } else if want != self.tags.len() {
+            self.tags.resize(want, NO_KEY);
+            self.rows.resize(want * k, NO_ROW);
+            self.lists.resize(want, NearList::default());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_hint_cache_returns_what_was_stored_under_each_key_and_nothing_else() {
+        let mut c = HintCache::default();
+        let mut out = vec![0u32; 3 * 2];
+        c.gather(&[0, 5, NO_KEY], 2, &mut out, &mut []);
+        assert_eq!(out, [NO_ROW; 6], "empty at first");
+        c.store(&[0, 5, NO_KEY], 2, &[10, 11, 50, 51, 90, 91], &[]);
+        assert_eq!(c.len(), 2, "the keyless state is not kept");
+        let mut out = vec![0u32; 8];
+        c.gather(&[5, 0, 7, NO_KEY], 2, &mut out, &mut []);
+        assert_eq!(out, [50, 51, 10, 11, NO_ROW, NO_ROW, NO_ROW, NO_ROW]);
+        // A larger key grows the table, which keeps its entries; another k empties it.
+        c.store(&[1000, 3], 2, &[1, 2, 3, 4], &[]);
+        assert_eq!(c.tags.len(), 1024);
+        let mut out = vec![0u32; 6];
+        c.gather(&[0, 5, 1000], 2, &mut out, &mut []);
+        assert_eq!(out, [10, 11, 50, 51, 1, 2]);
+        let mut out = vec![0u32; 3];
+        c.gather(&[1000], 3, &mut out, &mut []);
+        assert_eq!(out, [NO_ROW; 3]);
+        assert!(c.is_empty());
+        // At the largest table, keys wrap around it: a key sharing a slot with another
+        // takes it over, and the other then has no hints.
+        let big = HintCache::MAX_SLOTS as u32;
+        c.store(&[4, 2 * big - 1], 3, &[4, 5, 6, 0, 0, 0], &[]);
+        c.store(&[big + 4], 3, &[7, 8, 9], &[]);
+        let mut out = vec![0u32; 6];
+        c.gather(&[big + 4, 4], 3, &mut out, &mut []);
+        assert_eq!(out, [7, 8, 9, NO_ROW, NO_ROW, NO_ROW]);
+        assert_eq!(c.tags.len(), HintCache::MAX_SLOTS);
+    }
+
+    #[test]
+    fn lists_are_kept_with_their_keys_and_dropped_with_them() {
+        use crate::explore::knownness::{CoveringSet, IndexKind, Scaling};
+        let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; 2]), IndexKind::KdTree);
+        cover.add_episode(&[0.0, 0.0, 1.0, 0.0, 0.0, 1.0]);
+        let mut built = NearList::default();
+        let mut buf = Vec::new();
+        assert!(built.build(&cover, &[0.1, 0.0], 0.01, &mut buf).is_some());
+        let mut c = HintCache::default();
+        c.store(&[3, 8], 1, &[0, 1], &[built, NearList::default()]);
+        assert_eq!((c.len(), c.lists()), (2, 1));
+        let mut lists = vec![NearList::default(); 3];
+        let mut out = vec![0u32; 3];
+        c.gather(&[8, 3, 9], 1, &mut out, &mut lists);
+        assert_eq!(out, [1, 0, NO_ROW]);
+        assert!(!lists[0].is_some() && lists[1].is_some() && !lists[2].is_some());
+        let want = cover.index().dist_sq(&[0.1, 0.0], 0);
+        assert_eq!(lists[1].lookup(&cover, &[0.1, 0.0]), Some((want, 0)));
+        // Hints stored without lists drop the slot's list.
+        c.store(&[3], 1, &[2], &[]);
+        assert_eq!(c.lists(), 0);
+    }
+}

@@ -1,0 +1,298 @@
+//! Neighbour lists: the exact nearest covering point of a query that moves little
+//! between calls, from a handful of rows instead of a search.
+//!
+//! An update's next states come back every few hundred updates, and by then the target
+//! network's centroid actions have barely moved: on Hopper's episode-116 checkpoint
+//! (100,755 points, 19-D), 250 updates move the winning candidate of a state by a
+//! median 1.6% of its nearest distance `r` (95% of them by less than 5.5%), and a
+//! ball of radius `1.2 r` around it holds a median 7 covering points (at most 30).
+//! So a state keeps a [`NearList`]: a query `q0`, its nearest distance `r0`, and every
+//! row within a radius `R > r0` of it. For a later query `q` at distance `delta` of
+//! `q0` with `r0 + 2 delta <= R`, the nearest row among those of the list's time is in
+//! the list (its distance to `q` is at most `r0 + delta`, so its distance to `q0` is at
+//! most `r0 + 2 delta`), and the rows added since are scanned: the exact nearest, the
+//! same bits as a search (the same sums), from about ten distances. (In molecular
+//! dynamics this is a Verlet list.) A list is kept only while the covering set's rows
+//! keep their coordinates (a rescaling rebuilds them: [`CoveringSet::rebuilds`]).
+
+use super::tree::MAX_DIM;
+use super::{CoveringSet, NearestIndex};
+
+/// Most rows a list holds (a larger ball keeps no list).
+pub const LIST_ROWS: usize = 32;
+
+/// A list's radius over the nearest distance found when it is built: it serves queries
+/// within `(MARGIN - 1) / 2` of that distance from the built one (10%).
+pub const MARGIN: f32 = 1.2;
+
+/// The smallest dimension where DOIE keeps lists by default. Below it an exact search
+/// costs about as little as a lookup with its upkeep: in `benches/knownness_real.rs`
+/// (the hinted call 250 updates on, with lists over without) PointMaze (4-D) 1.02,
+/// MountainCar (3-D) 1.06, Acrobot (7-D) 1.15, Ball in cup (10-D, too few points for
+/// a list) 1.03, and Hopper (19-D) 0.54.
+pub const MIN_DIM: usize = 12;
+
+/// Most rows added since a list was built that a lookup scans (more: rebuild it).
+pub const MAX_NEW_ROWS: usize = 4096;
+
+/// Relative slack on every distance of the validity test: a summed `f32` squared
+/// distance in up to 32 dimensions is within `2e-6` of the exact one.
+const REL: f64 = 4e-5;
+
+/// Absolute slack on distances (squares below `f32`'s normal range are inexact).
+const ABS: f64 = 1e-18;
+
+const NO_GENERATION: u64 = u64::MAX;
+
+/// The rows near one built query; see the module's documentation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NearList {
+    /// The covering set's [`CoveringSet::rebuilds`] when built ([`NO_GENERATION`]:
+    /// no list).
+    generation: u64,
+    /// The set's length when built; later rows are scanned.
+    rows_then: u32,
+    len: u32,
+    /// The built query's nearest distance (computed, not squared).
+    near: f32,
+    /// Every row of the time whose computed squared distance to `q0` is at most the
+    /// square of this is in `rows`.
+    radius: f32,
+    q0: [f32; MAX_DIM],
+    rows: [u32; LIST_ROWS],
+}
+
+impl Default for NearList {
+    fn default() -> Self {
+        NearList {
+            generation: NO_GENERATION,
+            rows_then: 0,
+            len: 0,
+            near: 0.0,
+            radius: 0.0,
+            q0: [0.0; MAX_DIM],
+            rows: [0; LIST_ROWS],
+        }
+    }
+}
+
+impl NearList {
+    /// Whether it holds a list.
+    pub fn is_some(&self) -> bool {
+        self.generation != NO_GENERATION
+    }
+
+    /// The exact nearest row of `q` (its squared distance as
+    /// [`NearestIndex::dist_sq`] computes it, and the first such row), when the list
+    /// serves `q`: built over this `cover`'s current rows, `q` near enough to the
+    /// built query, few enough rows added since. `None` otherwise.
+    pub fn lookup(&self, cover: &CoveringSet, q: &[f32]) -> Option<(f32, usize)> {
+        if !self.serves(cover, q) {
+            return None;
+        }
+        let idx = cover.index();
+        let then = self.rows_then as usize;
+        let mut best = idx.nearest_in_rows(q, then, idx.len());
+        for &r in &self.rows[..self.len as usize] {
+            let d2 = idx.dist_sq(q, r as usize);
+            if d2 < best.0 || (d2 == best.0 && (r as usize) < best.1) {
+                best = (d2, r as usize);
+            }
+        }
+        Some(best)
+    }
+
+    /// Whether [`NearList::lookup`] answers `q`.
+    pub fn serves(&self, cover: &CoveringSet, q: &[f32]) -> bool {
+        let idx = cover.index();
+        let then = self.rows_then as usize;
+        if self.generation != cover.rebuilds()
+            || q.len() != idx.dim()
+            || then > idx.len()
+            || idx.len() - then > MAX_NEW_ROWS
+        {
+            return false;
+        }
+        let delta = q
+            .iter()
+            .zip(&self.q0)
+            .map(|(&a, &b)| {
+                let t = f64::from(a) - f64::from(b);
+                t * t
+            })
+            .sum::<f64>()
+            .sqrt();
+        let need = (f64::from(self.near) + 2.0 * delta) * (1.0 + REL) + ABS;
+        need <= f64::from(self.radius) * (1.0 - REL) - ABS
+    }
+
+    /// Builds the list of `q` from `upper`, a squared distance at least its nearest one
+    /// (a hint's): every row within `MARGIN` times its square root. Returns the exact
+    /// nearest row as [`NearList::lookup`] would; `None` (and no list) when the ball
+    /// holds more than [`LIST_ROWS`] rows or `upper` was not an upper bound. `buf` is
+    /// scratch space.
+    pub fn build(
+        &mut self,
+        cover: &CoveringSet,
+        q: &[f32],
+        upper: f32,
+        buf: &mut Vec<(f32, u32)>,
+    ) -> Option<(f32, usize)> {
+        self.generation = NO_GENERATION;
+        let idx: &NearestIndex = cover.index();
+        let d = idx.dim();
+        let radius = upper.sqrt() * MARGIN;
+        let r2 = radius * radius;
+        if q.len() != d || d > MAX_DIM || !r2.is_finite() || idx.len() > u32::MAX as usize {
+            return None;
+        }
+        buf.clear();
+        if !idx.within(q, r2, LIST_ROWS, buf) {
+            return None;
+        }
+        let mut best = (f32::INFINITY, usize::MAX);
+        for (i, &(d2, r)) in buf.iter().enumerate() {
+            self.rows[i] = r;
+            if d2 < best.0 || (d2 == best.0 && (r as usize) < best.1) {
+                best = (d2, r as usize);
+            }
+        }
+        if best.1 == usize::MAX {
+            return None;
+        }
+        self.len = buf.len() as u32;
+        self.rows_then = idx.len() as u32;
+        self.near = best.0.sqrt();
+        // The claim holds for every row whose computed squared distance is at most
+        // `r2`, so for the radius `sqrt(r2)` (rounded down by the validity test).
+        self.radius = r2.sqrt();
+        self.q0[..d].copy_from_slice(q);
+        self.generation = cover.rebuilds();
+        Some(best)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::explore::knownness::{IndexKind, Scaling, ScalingMode};
+    use rand::Rng;
+
+    /// The exact nearest squared distance by brute force over the set's scaled rows
+    /// (distances summed as every search sums them).
+    fn brute(cover: &CoveringSet, q: &[f32]) -> f32 {
+        let idx = cover.index();
+        (0..idx.len())
+            .map(|i| idx.dist_sq(q, i))
+            .fold(f32::INFINITY, f32::min)
+    }
+
+    fn clustered(r: &mut impl Rng, dim: usize, n: usize, centres: &[Vec<f32>]) -> Vec<f32> {
+        let mut p = Vec::with_capacity(n * dim);
+        for _ in 0..n {
+            let c = &centres[r.gen_range(0..centres.len())];
+            p.extend(c.iter().map(|&x| x + r.gen_range(-0.4f32..0.4)));
+        }
+        p
+    }
+
+    #[test]
+    fn lookups_are_the_exact_nearest_as_queries_drift_and_the_set_grows() {
+        let mut r = crate::rng::stream(21, "near-list-test");
+        let dim = 8;
+        let centres: Vec<Vec<f32>> = (0..5)
+            .map(|_| (0..dim).map(|_| r.gen_range(-2.0..2.0)).collect())
+            .collect();
+        let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+        cover.add_episode(&clustered(&mut r, dim, 3000, &centres));
+        let (mut served, mut refused, mut grown) = (0, 0, 0);
+        let mut buf = Vec::new();
+        for t in 0..300 {
+            let q0: Vec<f32> = clustered(&mut r, dim, 1, &centres)
+                .iter()
+                .map(|&x| x + r.gen_range(-0.3f32..0.3))
+                .collect();
+            let exact = brute(&cover, &q0);
+            // From the exact distance or a looser bound.
+            let upper = if t % 2 == 0 { exact } else { exact * 1.1 };
+            let mut l = NearList::default();
+            let Some(e) = l.build(&cover, &q0, upper, &mut buf) else {
+                assert!(!l.is_some(), "a refused build keeps no list");
+                continue;
+            };
+            assert_eq!(e.0.to_bits(), exact.to_bits(), "the build's nearest");
+            assert_eq!(cover.index().dist_sq(&q0, e.1).to_bits(), exact.to_bits());
+            let r0 = exact.sqrt();
+            for f in [0.0f32, 0.01, 0.04, 0.08, 0.12, 0.3] {
+                let dir: Vec<f32> = (0..dim).map(|_| r.gen_range(-1.0f32..1.0)).collect();
+                let norm = dir.iter().map(|x| x * x).sum::<f32>().sqrt();
+                let q: Vec<f32> = q0
+                    .iter()
+                    .zip(&dir)
+                    .map(|(&a, &b)| a + b / norm * f * r0)
+                    .collect();
+                match l.lookup(&cover, &q) {
+                    Some(got) => {
+                        served += 1;
+                        assert_eq!(got.0.to_bits(), brute(&cover, &q).to_bits(), "f {f}");
+                        assert_eq!(cover.index().dist_sq(&q, got.1).to_bits(), got.0.to_bits());
+                        // Its reach: (1.2 sqrt(upper / exact) - 1) / 2 of r.
+                        let reach = if t % 2 == 0 { 0.11 } else { 0.14 };
+                        assert!(f < reach, "served a query {f} of r away: beyond its reach");
+                    }
+                    None => {
+                        refused += 1;
+                        // Within its reach (a tenth of r from the exact bound).
+                        assert!(!(t % 2 == 0 && f < 0.09), "refused a query {f} of r away");
+                    }
+                }
+            }
+            if t % 50 == 49 {
+                // New rows, one of them next to the last list's query: scanned.
+                let mut ep = clustered(&mut r, dim, 200, &centres);
+                ep.extend(q0.iter().map(|&x| x + 1e-3));
+                cover.add_episode(&ep);
+                let got = l
+                    .lookup(&cover, &q0)
+                    .expect("the list still serves its query");
+                assert_eq!(got.0.to_bits(), brute(&cover, &q0).to_bits());
+                assert_eq!(got.1, cover.len() - 1, "the new row is the nearest");
+                grown += 1;
+            }
+        }
+        assert!(
+            served > 500 && refused > 200 && grown == 6,
+            "{served} {refused} {grown}"
+        );
+    }
+
+    #[test]
+    fn a_rescaled_set_or_too_many_new_rows_serve_no_lookup() {
+        let mut r = crate::rng::stream(22, "near-list-rescale");
+        let dim = 3;
+        let scaling = Scaling::new(ScalingMode::Adaptive, vec![1.0; dim], 1e-6);
+        let mut cover = CoveringSet::new(0.0, scaling, IndexKind::KdTree);
+        let pts: Vec<f32> = (0..500 * dim).map(|_| r.gen_range(-1.0..1.0)).collect();
+        cover.add_episode(&pts);
+        let q0 = vec![0.1f32; dim];
+        let mut l = NearList::default();
+        let mut buf = Vec::new();
+        assert!(l.build(&cover, &q0, brute(&cover, &q0), &mut buf).is_some());
+        assert!(l.lookup(&cover, &q0).is_some());
+        // A wider range changes the factors: every row moves.
+        cover.add_episode(&[5.0, 5.0, 5.0]);
+        assert!(cover.rebuilds() > 0);
+        assert_eq!(l.lookup(&cover, &q0), None);
+        // Too many rows added since the build: rebuild rather than scan them.
+        assert!(l.build(&cover, &q0, brute(&cover, &q0), &mut buf).is_some());
+        let far: Vec<f32> = (0..(MAX_NEW_ROWS + 1) * dim)
+            .map(|_| r.gen_range(-0.9..0.9))
+            .collect();
+        cover.add_episode(&far);
+        assert_eq!(cover.rebuilds(), 1, "no rescaling meanwhile");
+        assert_eq!(l.lookup(&cover, &q0), None);
+        // A bound below the nearest distance, or a ball past the cap: no list.
+        assert!(l.build(&cover, &q0, 0.0, &mut buf).is_none() && !l.is_some());
+        assert!(l.build(&cover, &q0, 4.0, &mut buf).is_none() && !l.is_some());
+    }
+}
