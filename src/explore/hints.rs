@@ -16,8 +16,10 @@ pub const NO_KEY: u32 = crate::replay::NO_SLOT;
 /// lives in slot `key mod size` with the key as its tag, so a key that lost its slot
 /// to another simply has nothing kept. At most [`HintCache::MAX_SLOTS`] entries of
 /// `k + 1` words and one list; the table grows with the largest key seen.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct HintCache {
+    /// Most slots (a power of two).
+    max_slots: usize,
     k: usize,
     /// Per slot, the key it holds (`NO_KEY`: empty); as many as the table has slots.
     tags: Vec<u32>,
@@ -27,10 +29,30 @@ pub struct HintCache {
     lists: Vec<NearList>,
 }
 
+impl Default for HintCache {
+    fn default() -> Self {
+        Self::with_max_slots(Self::MAX_SLOTS)
+    }
+}
+
 impl HintCache {
-    /// Most entries (states) kept: 2^17, about 10 MB of hints at 20 candidates and
-    /// 37 MB of lists.
-    pub const MAX_SLOTS: usize = 1 << 17;
+    /// Most entries (states) kept by default: 2^19, more than the paper's largest
+    /// replay buffer (500,000 transitions), so no two of its states share a slot. At
+    /// that size, with 20 candidates: 42 MB of hints and 147 MB of lists. (At 2^17,
+    /// a Hopper run's knownness per update tripled from episode 131 to 167, as the
+    /// replay buffer grew past the table and states lost their hints to others.)
+    pub const MAX_SLOTS: usize = 1 << 19;
+
+    /// An empty cache of at most `max_slots` entries (rounded up to a power of two).
+    pub fn with_max_slots(max_slots: usize) -> Self {
+        HintCache {
+            max_slots: max_slots.max(1).next_power_of_two(),
+            k: 0,
+            tags: Vec::new(),
+            rows: Vec::new(),
+            lists: Vec::new(),
+        }
+    }
 
     /// Writes the kept hints of the states `keys` (`k` each, [`NO_ROW`] where none)
     /// to `out` (`keys.len() * k`), and their lists to `lists` (empty where none)
@@ -97,7 +119,7 @@ impl HintCache {
     }
 
     /// Sizes the table for `k` candidates and keys up to the largest of `keys` (a power
-    /// of two, at most `MAX_SLOTS`). Growing keeps the entries: below `MAX_SLOTS` every
+    /// of two, at most `max_slots`). Growing keeps the entries: below `max_slots` every
     /// kept key is smaller than the old size, so its slot (the key itself) stays. A new
     /// `k` starts empty.
     fn fit(&mut self, keys: &[u32], k: usize) {
@@ -108,7 +130,7 @@ impl HintCache {
             .map_or(0, |&x| x as usize + 1);
         let want = top
             .next_power_of_two()
-            .min(Self::MAX_SLOTS)
+            .min(self.max_slots)
             .max(self.tags.len());
         if k != self.k {
             self.k = k;
@@ -150,13 +172,19 @@ mod tests {
         assert!(c.is_empty());
         // At the largest table, keys wrap around it: a key sharing a slot with another
         // takes it over, and the other then has no hints.
-        let big = HintCache::MAX_SLOTS as u32;
+        let mut c = HintCache::with_max_slots(4096);
+        let big = 4096u32;
         c.store(&[4, 2 * big - 1], 3, &[4, 5, 6, 0, 0, 0], &[]);
         c.store(&[big + 4], 3, &[7, 8, 9], &[]);
         let mut out = vec![0u32; 6];
         c.gather(&[big + 4, 4], 3, &mut out, &mut []);
         assert_eq!(out, [7, 8, 9, NO_ROW, NO_ROW, NO_ROW]);
-        assert_eq!(c.tags.len(), HintCache::MAX_SLOTS);
+        assert_eq!(c.tags.len(), 4096);
+        assert_eq!(HintCache::default().max_slots, HintCache::MAX_SLOTS);
+        assert!(
+            HintCache::MAX_SLOTS >= 500_000,
+            "the paper's largest replay buffer"
+        );
     }
 
     #[test]
