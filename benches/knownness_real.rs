@@ -252,10 +252,17 @@ impl doie::explore::Explorer for Recorder {
     }
 }
 
-/// Updates between two samplings of the same transition in a Hopper run at the
-/// paper's settings (batch 256, one update per step, about 60,000 transitions by
-/// episode 60: each is sampled about every 250 updates).
-const HINT_AGE: usize = 250;
+/// Updates between two samplings of the same transition, on average: the replay
+/// buffer's transitions over the batch size (about 250 at Hopper's episode 60, with
+/// 60,000 transitions and batches of 256; 660 at episode 170). `DOIE_BENCH_AGE` sets
+/// it instead.
+fn hint_age(transitions: usize, batch: usize) -> usize {
+    std::env::var("DOIE_BENCH_AGE")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(transitions / batch.max(1))
+        .max(1)
+}
 
 /// The TD target's call as training makes it on a state seen before: a DOIE explorer
 /// over the checkpoint's covering set handles the recorded update's candidates under
@@ -675,15 +682,16 @@ fn main() {
                     human(tf.median - tp.median),
                     human(tb.median)
                 );
-                let h = hinted_call(u, k, c.act, HINT_AGE);
+                let age = hint_age(u.trainer.replay().len(), u.n);
+                let h = hinted_call(u, k, c.act, age);
                 report_paired(
-                    &format!("   {HINT_AGE} updates later, the same states, no hints"),
-                    &format!("   {HINT_AGE} updates later, the same states, hinted"),
+                    &format!("   {age} updates later, the same states, no hints"),
+                    &format!("   {age} updates later, the same states, hinted"),
                     &h.against_none,
                 );
                 report_paired(
-                    &format!("   {HINT_AGE} updates later, hinted, no neighbour lists"),
-                    &format!("   {HINT_AGE} updates later, hinted, with the lists"),
+                    &format!("   {age} updates later, hinted, no neighbour lists"),
+                    &format!("   {age} updates later, hinted, with the lists"),
                     &h.lists,
                 );
                 println!(

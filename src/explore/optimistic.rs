@@ -15,7 +15,10 @@
 //!   (`Q_max`, at any distance) without a search;
 //! - stops a search as soon as it finds a point near enough to prove that its
 //!   candidate loses (or within epsilon, where the value is exact), and otherwise
-//!   finishes it exactly.
+//!   finishes it exactly;
+//! - answers a search from the state's neighbour list instead when the list serves
+//!   its query (the exact nearest, see [`NearList`]), and builds the list on the
+//!   state's first exact search from a hint when it serves none of its candidates.
 //!
 //! The answers are those of computing every candidate's exact knownness and blend and
 //! taking [`crate::nn::rbf::argmax`] of each row, bit for bit: each winner's value is
@@ -223,12 +226,12 @@ pub fn best_candidates(
                     cover,
                     b,
                 };
-                let m = Memory {
-                    hints: h,
+                let near = Near {
                     list: lists.get_mut(i),
                     buf: &mut buf,
+                    keep: false,
                 };
-                *o = best_of_state(&v, &scaled[s * k * d..(s + 1) * k * d], k, zero, m);
+                *o = best_of_state(&v, &scaled[s * k * d..(s + 1) * k * d], k, zero, h, near);
             }
         };
     let threads = crate::nn::parallel::threads();
@@ -252,16 +255,8 @@ pub fn best_candidates(
     }
 }
 
-/// What one state's search starts from and leaves behind: its candidates' hints
-/// (updated), its neighbour list (if lists are kept), and scratch space for building
-/// a list.
-struct Memory<'a> {
-    hints: &'a mut [u32],
-    list: Option<&'a mut NearList>,
-    buf: &'a mut Vec<(f32, u32)>,
-}
-
-/// A state's neighbour list in one call.
+/// A state's neighbour list (if lists are kept) in one call, with scratch space for
+/// building it.
 struct Near<'a> {
     list: Option<&'a mut NearList>,
     buf: &'a mut Vec<(f32, u32)>,
@@ -310,15 +305,16 @@ fn hint_of(row: usize) -> u32 {
     u32::try_from(row).unwrap_or(NO_ROW)
 }
 
-/// [`best_candidates`] for one state's `k` candidates `qs` (`k * dim`) and their
-/// `hints` (`k`, updated); `zero` is the covering set's [`CoveringSet::zero_sq`].
-fn best_of_state(v: &Values<'_>, qs: &[f32], k: usize, zero: f32, m: Memory<'_>) -> (usize, f32) {
-    let Memory { hints, list, buf } = m;
-    let mut near = Near {
-        list,
-        buf,
-        keep: false,
-    };
+/// [`best_candidates`] for one state's `k` candidates `qs` (`k * dim`), their `hints`
+/// (`k`, updated) and its list; `zero` is the covering set's [`CoveringSet::zero_sq`].
+fn best_of_state(
+    v: &Values<'_>,
+    qs: &[f32],
+    k: usize,
+    zero: f32,
+    hints: &mut [u32],
+    mut near: Near<'_>,
+) -> (usize, f32) {
     let idx: &NearestIndex = v.cover.index();
     let d = v.cover.dim();
     let row = |j: usize| &qs[j * d..(j + 1) * d];
