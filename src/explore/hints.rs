@@ -25,7 +25,7 @@ pub struct HintCache {
     tags: Vec<u32>,
     /// Per slot, `k` rows.
     rows: Vec<u32>,
-    /// Per slot, one neighbour list.
+    /// Per slot, one neighbour list; empty until lists are stored.
     lists: Vec<NearList>,
 }
 
@@ -38,7 +38,8 @@ impl Default for HintCache {
 impl HintCache {
     /// Most entries (states) kept by default: 2^19, more than the paper's largest
     /// replay buffer (500,000 transitions), so no two of its states share a slot. At
-    /// that size, with 20 candidates: 42 MB of hints and 147 MB of lists. (At 2^17,
+    /// that size, with 20 candidates: 42 MB of hints and, where lists are kept, 147 MB
+    /// of lists. (At 2^17,
     /// a Hopper run's knownness per update tripled from episode 131 to 167, as the
     /// replay buffer grew past the table and states lost their hints to others.)
     pub const MAX_SLOTS: usize = 1 << 19;
@@ -71,7 +72,9 @@ impl HintCache {
                 None => o.fill(NO_ROW),
             }
             if let Some(l) = lists.get_mut(i) {
-                *l = kept.map_or_else(NearList::default, |s| self.lists[s]);
+                *l = kept
+                    .and_then(|s| self.lists.get(s).copied())
+                    .unwrap_or_default();
             }
         }
     }
@@ -85,11 +88,17 @@ impl HintCache {
             "one list per key, or none"
         );
         self.fit(keys, k);
+        if !lists.is_empty() && self.lists.len() != self.tags.len() {
+            // The lists' table exists only once lists are kept.
+            self.lists.resize(self.tags.len(), NearList::default());
+        }
         for (i, (&key, r)) in keys.iter().zip(rows.chunks_exact(k.max(1))).enumerate() {
             if let Some(s) = self.slot(key) {
                 self.tags[s] = key;
                 self.rows[s * k..(s + 1) * k].copy_from_slice(r);
-                self.lists[s] = lists.get(i).copied().unwrap_or_default();
+                if let Some(l) = self.lists.get_mut(s) {
+                    *l = lists.get(i).copied().unwrap_or_default();
+                }
             }
         }
     }
@@ -106,6 +115,7 @@ impl HintCache {
 
     /// Entries that hold a neighbour list.
     pub fn lists(&self) -> usize {
+        // (`zip` stops at the shorter: no lists' table, no lists.)
         self.tags
             .iter()
             .zip(&self.lists)
@@ -136,11 +146,13 @@ impl HintCache {
             self.k = k;
             self.tags = vec![NO_KEY; want];
             self.rows = vec![NO_ROW; want * k];
-            self.lists = vec![NearList::default(); want];
+            self.lists.clear();
         } else if want != self.tags.len() {
             self.tags.resize(want, NO_KEY);
             self.rows.resize(want * k, NO_ROW);
-            self.lists.resize(want, NearList::default());
+            if !self.lists.is_empty() {
+                self.lists.resize(want, NearList::default());
+            }
         }
     }
 }
@@ -180,6 +192,7 @@ mod tests {
         c.gather(&[big + 4, 4], 3, &mut out, &mut []);
         assert_eq!(out, [7, 8, 9, NO_ROW, NO_ROW, NO_ROW]);
         assert_eq!(c.tags.len(), 4096);
+        assert!(c.lists.is_empty(), "no lists' table without lists");
         assert_eq!(HintCache::default().max_slots, HintCache::MAX_SLOTS);
         assert!(
             HintCache::MAX_SLOTS >= 500_000,

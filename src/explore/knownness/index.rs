@@ -336,6 +336,10 @@ impl NearestIndex {
     /// `dim`; `r2` finite.
     pub fn within(&self, q: &[f32], r2: f32, cap: usize, out: &mut Vec<(f32, u32)>) -> bool {
         debug_assert_eq!(q.len(), self.dim);
+        assert!(
+            self.len <= u32::MAX as usize,
+            "rows are u32 in a range search"
+        );
         let from = match &self.forest {
             Some(f) => {
                 for s in &f.segs {
