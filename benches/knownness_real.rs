@@ -292,7 +292,9 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
         keys: hinted.then_some(keys_ref),
     };
     let (mut q, mut best) = (u.q.clone(), vec![(0usize, 0f32); n]);
-    // Two visits: the first finds the hints, the second (from them) builds the lists.
+    // Two visits: the first finds the hints, the second (from them) builds the lists
+    // (on whatever the dimension: the timed calls set them on or off).
+    u.doie.set_lists(true);
     for _ in 0..2 {
         q.copy_from_slice(&u.q);
         u.doie.optimistic_argmax(

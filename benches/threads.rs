@@ -36,9 +36,16 @@ fn batch(obs: usize, act: usize) -> Batch {
 fn one_vs_two(name: &str, b: &Batch, make: impl Fn() -> Box<dyn Agent>) {
     set_threads(2); // sizes the pool; each call below sets its own count
     let agent = std::cell::RefCell::new(make());
+    let pooled = std::env::var("DOIE_BENCH_POOL").map_or(true, |v| v != "0");
     let update = |threads: usize| {
         set_threads(threads);
-        agent.borrow_mut().update(b, &mut NoExplorer);
+        let mut a = agent.borrow_mut();
+        if pooled {
+            let a: &mut dyn Agent = &mut **a;
+            doie::nn::parallel::on_pool(|| a.update(b, &mut NoExplorer));
+        } else {
+            a.update(b, &mut NoExplorer);
+        }
     };
     let p = paired(12, 5, || update(1), || update(2));
     set_threads(1);

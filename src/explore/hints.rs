@@ -38,7 +38,7 @@ impl Default for HintCache {
 impl HintCache {
     /// Most entries (states) kept by default: 2^19, more than the paper's largest
     /// replay buffer (500,000 transitions), so no two of its states share a slot. At
-    /// that size, with 20 candidates: 42 MB of hints and, where lists are kept, 147 MB
+    /// that size, with 20 candidates: 44 MB of hints and, where lists are kept, 147 MB
     /// of lists. (At 2^17,
     /// a Hopper run's knownness per update tripled from episode 131 to 167, as the
     /// replay buffer grew past the table and states lost their hints to others.)
@@ -146,7 +146,7 @@ impl HintCache {
             self.k = k;
             self.tags = vec![NO_KEY; want];
             self.rows = vec![NO_ROW; want * k];
-            self.lists.clear();
+            self.lists = Vec::new();
         } else if want != self.tags.len() {
             self.tags.resize(want, NO_KEY);
             self.rows.resize(want * k, NO_ROW);
@@ -194,10 +194,12 @@ mod tests {
         assert_eq!(c.tags.len(), 4096);
         assert!(c.lists.is_empty(), "no lists' table without lists");
         assert_eq!(HintCache::default().max_slots, HintCache::MAX_SLOTS);
-        assert!(
-            HintCache::MAX_SLOTS >= 500_000,
-            "the paper's largest replay buffer"
-        );
+        const {
+            assert!(
+                HintCache::MAX_SLOTS >= 500_000,
+                "the paper's largest replay buffer"
+            )
+        };
     }
 
     #[test]

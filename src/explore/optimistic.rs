@@ -174,16 +174,17 @@ pub struct CandidateValues<'a> {
 ///
 /// `hints` (`n * k`) name for each candidate a covering row to start its search from
 /// ([`NO_ROW`], or any row not in the set: none), such as the row found for the same
-/// state and candidate in an earlier call ([`HintCache`]). Any hint gives the same
+/// state and candidate in an earlier call ([`crate::explore::hints::HintCache`]). Any
+/// hint gives the same
 /// answers; a near one saves the search most of its work. On return each holds a row
 /// near its candidate: the nearest where the search was exact, else the nearest
 /// found.
 ///
 /// `lists` holds one neighbour list per state ([`NearList`], kept from an earlier
-/// call; empty ones where none), or is empty (no lists). An exact search whose query
-/// a state's list serves takes its answer from the list; the first exact search of a
-/// state from a hint builds its list when the list serves none of its candidates. Any
-/// lists give the same answers.
+/// call; empty ones where none), or is empty (no lists). A search whose query a
+/// state's list serves takes the exact nearest from the list (where an early stop
+/// would have done); the first exact search of a state from a hint builds its list
+/// when the list serves none of its candidates. Any lists give the same answers.
 pub fn best_candidates(
     cover: &CoveringSet,
     b: Blend,
@@ -266,10 +267,10 @@ struct Near<'a> {
 }
 
 impl Near<'_> {
-    /// The nearest row of `q` as `nearest_until(q, start, stop)` gives it, and whether
-    /// it is the exact nearest: from the list when it serves `q`; else a search, which
-    /// first builds the list when `build` (an exact search from a hint's distance)
-    /// unless the list is to be kept.
+    /// A row near `q` and whether it came from the list: the exact nearest from the
+    /// list when it serves `q` (or a list just built for it); else what
+    /// `nearest_until(q, start, stop)` gives. Builds the list first when `build` (an
+    /// exact search from a hint's distance) unless the list is to be kept.
     fn search(
         &mut self,
         cover: &CoveringSet,
@@ -410,10 +411,10 @@ fn best_of_state(
         }
         // A list serves the state's searches exactly (its value then decides); the
         // first exact search from a hint builds it.
-        let (mut e, exact) =
+        let (mut e, from_list) =
             near.search(v.cover, row(j), hi[j], stop, from_hint[j] && stop == zero);
         hints[j] = hint_of(e.1);
-        if !exact && e.0 > zero && e.0 <= stop {
+        if !from_list && e.0 > zero && e.0 <= stop {
             if loses(v.upper(j, at0, e.0), j, best) {
                 continue;
             }
@@ -590,6 +591,101 @@ mod tests {
         }
         assert_eq!(cases, 3 * 3 * KERNELS.len() * 2);
         assert!(built > 100, "only {built} neighbour lists were built");
+    }
+
+    #[test]
+    fn kept_lists_give_the_same_answers_as_queries_drift_and_the_set_grows() {
+        let mut r = crate::rng::stream(13, "optimistic-lists");
+        let dim = 19;
+        let mut cover = CoveringSet::new(0.05, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+        // Dense clusters, so a query that moves far has other nearest rows.
+        let centres: Vec<Vec<f32>> = (0..4)
+            .map(|_| (0..dim).map(|_| r.gen_range(-2.0..2.0)).collect())
+            .collect();
+        let episode = |r: &mut crate::rng::Rng, m: usize| -> Vec<f32> {
+            let mut ep = Vec::new();
+            for _ in 0..m {
+                let c = &centres[r.gen_range(0..centres.len())];
+                ep.extend(c.iter().map(|&x| x + r.gen_range(-0.2f32..0.2)));
+            }
+            ep
+        };
+        for _ in 0..3 {
+            let ep = episode(&mut r, 1000);
+            cover.add_episode(&ep);
+        }
+        let (n, k) = (40, 8);
+        // Candidates next to covering points (each state's first one and its others
+        // around it), Q-values that make the knownness decide.
+        let pts = cover.points().to_vec();
+        let mut scaled = Vec::new();
+        for _ in 0..n {
+            let p = r.gen_range(0..cover.len());
+            for _ in 0..k {
+                scaled.extend(
+                    pts[p * dim..(p + 1) * dim]
+                        .iter()
+                        .map(|&x| x + r.gen_range(-0.1f32..0.1)),
+                );
+            }
+        }
+        let q: Vec<f32> = (0..n * k).map(|_| r.gen_range(8.0..10.0)).collect();
+        let q_max = vec![10.0; n];
+        let b = Blend {
+            kernel: Kernel::Polynomial,
+            d0: 0.5,
+            clip: true,
+        };
+        let (mut hints, mut lists) = (vec![NO_ROW; n * k], vec![NearList::default(); n]);
+        let mut served = 0;
+        for call in 0..12 {
+            // The queries drift a little each call, and now and then some states' far
+            // (past their lists' reach, where other rows are the nearest).
+            for x in scaled.iter_mut() {
+                *x += r.gen_range(-0.003f32..0.003);
+            }
+            if call % 3 == 2 {
+                for i in (call..n).step_by(5) {
+                    let shift: Vec<f32> = (0..dim).map(|_| r.gen_range(-0.05f32..0.05)).collect();
+                    for row in scaled[i * k * dim..(i + 1) * k * dim].chunks_exact_mut(dim) {
+                        row.iter_mut().zip(&shift).for_each(|(x, s)| *x += s);
+                    }
+                }
+            }
+            // The set grows twice, with a point on every candidate of some states:
+            // their new nearest rows are the rows added since their lists' builds.
+            if call == 4 || call == 8 {
+                let mut ep = episode(&mut r, 300);
+                for i in (call % 4..n).step_by(4) {
+                    ep.extend_from_slice(&scaled[i * k * dim..(i + 1) * k * dim]);
+                }
+                cover.add_episode(&ep);
+            }
+            served += (0..n)
+                .filter(|&i| {
+                    (0..k).any(|j| {
+                        let at = (i * k + j) * dim;
+                        lists[i].serves(&cover, &scaled[at..at + dim])
+                    })
+                })
+                .count();
+            let want = full(&cover, b, &scaled, k, &q, &q_max);
+            let mut got = vec![(0usize, 0f32); n];
+            let c = CandidateValues {
+                scaled: &scaled,
+                k,
+                q: &q,
+                q_max: &q_max,
+            };
+            best_candidates(&cover, b, &c, &mut hints, &mut lists, &mut got);
+            for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+                assert!(
+                    g.0 == w.0 && g.1.to_bits() == w.1.to_bits(),
+                    "call {call} state {i}: {g:?} vs {w:?}"
+                );
+            }
+        }
+        assert!(served > 3 * n, "lists served only {served} state-calls");
     }
 
     #[test]

@@ -70,6 +70,24 @@ where
     }
 }
 
+/// Runs `f` on one of the pool's workers when more than one thread is in use (else
+/// here), with this thread's count, and waits for it. A whole update run this way
+/// makes its side-by-side passes from a worker: the other worker, spinning between
+/// passes, takes the second half, and the caller sleeps once per update instead of
+/// once per pass (a caller outside the pool blocks on every `join` it makes).
+pub fn on_pool<R, F>(f: F) -> R
+where
+    F: FnOnce() -> R + Send,
+    R: Send,
+{
+    let n = threads();
+    if n > 1 && rayon::current_thread_index().is_none() {
+        rayon::scope(|_| with_threads(n, f))
+    } else {
+        f()
+    }
+}
+
 /// Runs `f` with this thread's count set to `n`, then puts the old count back.
 fn with_threads<R>(n: usize, f: impl FnOnce() -> R) -> R {
     let old = THREADS.with(|t| t.replace(n));
@@ -101,5 +119,17 @@ mod tests {
         assert_eq!(both(|| both(threads, threads), threads), ((2, 2), 2));
         set_threads(1);
         assert_eq!(both(threads, threads), (1, 1));
+    }
+
+    #[test]
+    fn on_pool_runs_on_a_worker_with_the_callers_thread_count() {
+        let here = || (rayon::current_thread_index().is_some(), threads());
+        set_threads(2);
+        assert_eq!(on_pool(here), (true, 2), "on a worker, two threads");
+        // From a worker it runs in place; its halves still split.
+        assert_eq!(on_pool(|| on_pool(here)), (true, 2));
+        assert_eq!(on_pool(|| both(threads, threads)), (2, 2));
+        set_threads(1);
+        assert_eq!(on_pool(here), (false, 1), "one thread: right here");
     }
 }

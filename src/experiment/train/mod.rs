@@ -310,14 +310,19 @@ impl Trainer {
             let t1 = Instant::now();
             let (mut loss, mut q, mut opt_time, mut n_up) = (0.0, 0.0, 0.0, 0usize);
             if self.agent.learns() && self.replay.len() >= batch_size {
-                for _ in 0..run.updates_per_episode {
-                    self.replay.sample_into(&mut self.replay_rng, &mut batch);
-                    let st = self.agent.update(&batch, self.explorer.as_mut());
-                    loss += st.loss;
-                    q += st.mean_q;
-                    opt_time += st.explore_seconds;
-                    n_up += 1;
-                }
+                // The episode's updates on a worker of the pool (see `on_pool`).
+                let (agent, explorer) = (&mut self.agent, &mut self.explorer);
+                let (replay, rng, batch) = (&self.replay, &mut self.replay_rng, &mut batch);
+                crate::nn::parallel::on_pool(|| {
+                    for _ in 0..run.updates_per_episode {
+                        replay.sample_into(rng, batch);
+                        let st = agent.update(batch, explorer.as_mut());
+                        loss += st.loss;
+                        q += st.mean_q;
+                        opt_time += st.explore_seconds;
+                        n_up += 1;
+                    }
+                });
             }
             self.done.updates += n_up;
             let time_updates = t1.elapsed().as_secs_f64();

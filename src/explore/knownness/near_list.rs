@@ -32,7 +32,11 @@ pub const MARGIN: f32 = 1.2;
 /// a list) 1.03, and Hopper (19-D) 0.54.
 pub const MIN_DIM: usize = 12;
 
-/// Most rows added since a list was built that a lookup scans (more: rebuild it).
+/// Most rows added since a list was built that a lookup scans (more: rebuild it). At
+/// the paper's Hopper settings about 870 rows join the set per episode, and a state
+/// comes back every 250 to 660 updates (a quarter to two thirds of an episode), so a
+/// list scans at most a few episodes' rows; the scan is vectorised over the rows
+/// (not measured on its own).
 pub const MAX_NEW_ROWS: usize = 4096;
 
 /// Relative slack on every distance of the validity test: a summed `f32` squared
@@ -129,8 +133,9 @@ impl NearList {
     /// Builds the list of `q` from `upper`, a squared distance at least its nearest one
     /// (a hint's): every row within `MARGIN` times its square root. Returns the exact
     /// nearest row as [`NearList::lookup`] would; `None` (and no list) when the ball
-    /// holds more than [`LIST_ROWS`] rows or `upper` was not an upper bound. `buf` is
-    /// scratch space.
+    /// holds more than [`LIST_ROWS`] rows or no row (`upper` far below the nearest
+    /// distance; one a little below it still gives a correct list). `buf` is scratch
+    /// space.
     pub fn build(
         &mut self,
         cover: &CoveringSet,
