@@ -36,22 +36,29 @@ fn batch(obs: usize, act: usize) -> Batch {
 fn one_vs_two(name: &str, b: &Batch, make: impl Fn() -> Box<dyn Agent>) {
     set_threads(2); // sizes the pool; each call below sets its own count
     let agent = std::cell::RefCell::new(make());
-    let pooled = std::env::var("DOIE_BENCH_POOL").map_or(true, |v| v != "0");
-    let update = |threads: usize| {
+    // From a worker of the pool, as training runs its updates (`on_pool`), or from
+    // outside it.
+    let update = |threads: usize, pooled: bool| {
         set_threads(threads);
         let mut a = agent.borrow_mut();
+        let a: &mut dyn Agent = &mut **a;
         if pooled {
-            let a: &mut dyn Agent = &mut **a;
             doie::nn::parallel::on_pool(|| a.update(b, &mut NoExplorer));
         } else {
             a.update(b, &mut NoExplorer);
         }
     };
-    let p = paired(12, 5, || update(1), || update(2));
-    set_threads(1);
+    let p = paired(12, 5, || update(1, true), || update(2, true));
     report_paired(
         &format!("{name}, 1 thread"),
         &format!("{name}, 2 threads"),
+        &p,
+    );
+    let p = paired(12, 5, || update(2, false), || update(2, true));
+    set_threads(1);
+    report_paired(
+        &format!("{name}, 2 threads called from outside the pool"),
+        &format!("{name}, 2 threads from a worker (on_pool)"),
         &p,
     );
 }
