@@ -28,8 +28,8 @@ pub const MARGIN: f32 = 1.2;
 /// The smallest dimension where DOIE keeps lists by default. Below it an exact search
 /// costs about as little as a lookup with its upkeep: in `benches/knownness_real.rs`
 /// (the hinted call 250 updates on, with lists over without) PointMaze (4-D) 1.02,
-/// MountainCar (3-D) 1.06, Acrobot (7-D) 1.15, Ball in cup (10-D, too few points for
-/// a list) 1.03, and Hopper (19-D) 0.54.
+/// MountainCar (3-D) 1.06, Acrobot (7-D) 1.15, Ball in cup (10-D, where no list was
+/// kept) 1.03, and Hopper (19-D) 0.54.
 pub const MIN_DIM: usize = 12;
 
 /// Most rows added since a list was built that a lookup scans (more: rebuild it). At
