@@ -257,11 +257,16 @@ impl doie::explore::Explorer for Recorder {
 /// 60,000 transitions and batches of 256; 660 at episode 170). `DOIE_BENCH_AGE` sets
 /// it instead.
 fn hint_age(transitions: usize, batch: usize) -> usize {
-    std::env::var("DOIE_BENCH_AGE")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(transitions / batch.max(1))
-        .max(1)
+    match std::env::var("DOIE_BENCH_AGE") {
+        Ok(v) => match v.parse::<usize>() {
+            Ok(n) if n > 0 => n,
+            _ => {
+                eprintln!("DOIE_BENCH_AGE must be a positive whole number of updates, not {v:?}");
+                std::process::exit(2);
+            }
+        },
+        Err(_) => (transitions / batch.max(1)).max(1),
+    }
 }
 
 /// The TD target's call as training makes it on a state seen before: a DOIE explorer

@@ -63,6 +63,28 @@ struct Node {
     b: u32,
 }
 
+impl Node {
+    /// For an inner node and a query's coordinate `qd` along its split: the near child,
+    /// the far child, and the distance from `qd` to the split (the far cell's offset).
+    #[inline(always)]
+    fn sides(self, qd: f32) -> (u32, u32, f32) {
+        if qd < self.split {
+            (self.a, self.b, self.split - qd)
+        } else {
+            (self.b, self.a, qd - self.split)
+        }
+    }
+}
+
+/// The far cell's bound from its parent's `rd` (Arya and Mount): the offset along the
+/// split grows from `old` to `gap`. Squares of `f32` values are exact in `f64`, and the
+/// bound only grows down a path, so each rounding is relative to the result: the error
+/// stays below `1e-14` of it, far inside the margin of `may_beat`.
+#[inline(always)]
+fn far_bound(rd: f64, old: f32, gap: f32) -> f64 {
+    rd - f64::from(old) * f64::from(old) + f64::from(gap) * f64::from(gap)
+}
+
 /// An immutable k-d tree over a contiguous range of rows.
 #[derive(Debug, Clone)]
 pub struct WideTree {
@@ -241,16 +263,12 @@ impl WideTree {
         }
         let k = nd.dim as usize;
         let qd = q[k];
-        let (near, far, gap) = if qd < nd.split {
-            (nd.a, nd.b, nd.split - qd)
-        } else {
-            (nd.b, nd.a, qd - nd.split)
-        };
+        let (near, far, gap) = nd.sides(qd);
         if !self.visit_range(near as usize, q, off, rd, r2, cap, out) {
             return false;
         }
         let old = off[k];
-        let far_rd = rd - f64::from(old) * f64::from(old) + f64::from(gap) * f64::from(gap);
+        let far_rd = far_bound(rd, old, gap);
         // `may_beat` is strict: a point at exactly `r2` is below the next float up.
         if may_beat(far_rd, r2.next_up()) {
             off[k] = gap;
@@ -293,21 +311,14 @@ impl WideTree {
         }
         let k = nd.dim as usize;
         let qd = q[k];
-        let (near, far, gap) = if qd < nd.split {
-            (nd.a, nd.b, nd.split - qd)
-        } else {
-            (nd.b, nd.a, qd - nd.split)
-        };
+        let (near, far, gap) = nd.sides(qd);
         self.visit_box(near as usize, q, off, rd, best, stop);
         let old = off[k];
         // A split is a coordinate of one of the node's points, so it lies within the
         // cell along `k`, and the far side is no nearer than the cell: `old <= gap`.
         debug_assert!(old <= gap, "offset {old} beyond the split's gap {gap}");
-        // The far cell's bound, updated (Arya and Mount): the offset along `k` grows
-        // from `old` to `gap`. Squares of `f32` values are exact in `f64`, and the
-        // bound only grows down a path, so each rounding is relative to the result:
-        // the error stays below `1e-14` of it, far inside the margin of `may_beat`.
-        let far_rd = rd - f64::from(old) * f64::from(old) + f64::from(gap) * f64::from(gap);
+        // The far cell's bound, updated (see `far_bound`).
+        let far_rd = far_bound(rd, old, gap);
         if may_beat(far_rd, best.0) {
             off[k] = gap;
             self.visit_box(far as usize, q, off, far_rd, best, stop);
@@ -401,11 +412,7 @@ impl WideTree {
         if kd < o {
             // A shared coordinate: the same near and far child for every query.
             let qd = qs[kd];
-            let (near, far, gap) = if qd < nd.split {
-                (nd.a, nd.b, nd.split - qd)
-            } else {
-                (nd.b, nd.a, qd - nd.split)
-            };
+            let (near, far, gap) = nd.sides(qd);
             self.visit_group(near as usize, o, qs, off, own, best, active);
             let old = off[kd];
             off[kd] = gap;
