@@ -399,6 +399,39 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
     }
 }
 
+/// Whether `DOIE_BENCH_HINTED=1` asks for the hinted call alone (the part that the
+/// checkpoint's hint age decides; skips the covering set at epsilon 0, the scans and
+/// the module call).
+fn hinted_only() -> bool {
+    std::env::var("DOIE_BENCH_HINTED").is_ok_and(|v| v == "1")
+}
+
+/// Runs [`hinted_call`] at the checkpoint's hint age and prints its timings.
+fn report_hinted(u: &mut UpdateCall, k: usize, act: usize) -> Hinted {
+    let age = hint_age(u.trainer.replay().len(), u.n);
+    let h = hinted_call(u, k, act, age);
+    report_paired(
+        &format!("   {age} updates later, the same states, no hints"),
+        &format!("   {age} updates later, the same states, hinted"),
+        &h.against_none,
+    );
+    report_paired(
+        &format!("   {age} updates later, hinted, no neighbour lists"),
+        &format!("   {age} updates later, hinted, with the lists"),
+        &h.lists,
+    );
+    println!(
+        "   neighbour lists kept: {} of {} states; serving the winner's query: {}",
+        h.kept, u.n, h.served
+    );
+    report_paired(
+        "   the checkpoint agent's update, plain",
+        "   the hinted call, with the lists",
+        &h.against_update,
+    );
+    h
+}
+
 /// [`hinted_call`]'s timings: the call from no hints against the hinted one, and the
 /// checkpoint agent's plain update against the hinted call.
 struct Hinted {
@@ -577,6 +610,16 @@ fn main() {
             let mut bounded_secs = None;
             let mut hinted_secs = None;
             let n = c.points.len() / c.dim;
+            if hinted_only() {
+                println!("== {}: {n} points, the hinted call only", c.name);
+                match &mut c.update {
+                    Some(u) => {
+                        report_hinted(u, c.candidates, c.act);
+                    }
+                    None => println!("   (not a run's checkpoint: no update to time)"),
+                }
+                continue;
+            }
             println!(
                 "== {}: {n} points, {} queries ({STATES} states x {})",
                 c.name,
@@ -689,27 +732,7 @@ fn main() {
                     human(tf.median - tp.median),
                     human(tb.median)
                 );
-                let age = hint_age(u.trainer.replay().len(), u.n);
-                let h = hinted_call(u, k, c.act, age);
-                report_paired(
-                    &format!("   {age} updates later, the same states, no hints"),
-                    &format!("   {age} updates later, the same states, hinted"),
-                    &h.against_none,
-                );
-                report_paired(
-                    &format!("   {age} updates later, hinted, no neighbour lists"),
-                    &format!("   {age} updates later, hinted, with the lists"),
-                    &h.lists,
-                );
-                println!(
-                    "   neighbour lists kept: {} of {} states; serving the winner's query: {}",
-                    h.kept, u.n, h.served
-                );
-                report_paired(
-                    "   the checkpoint agent's update, plain",
-                    "   the hinted call, with the lists",
-                    &h.against_update,
-                );
+                let h = report_hinted(u, k, c.act);
                 let hinted = h.lists.b;
                 hinted_secs = Some(hinted.median);
             }

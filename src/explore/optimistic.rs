@@ -184,7 +184,8 @@ pub struct CandidateValues<'a> {
 /// call; empty ones where none), or is empty (no lists). A search whose query a
 /// state's list serves takes the exact nearest from the list (where an early stop
 /// would have done); the first exact search of a state from a hint builds its list
-/// when the list serves none of its candidates. Any lists give the same answers.
+/// when the list serves none of its candidates (unless a build was refused there
+/// lately, [`NearList::refused`]). Any lists give the same answers.
 pub fn best_candidates(
     cover: &CoveringSet,
     b: Blend,
@@ -286,7 +287,8 @@ impl Near<'_> {
             if let Some(e) = l.lookup(cover, q) {
                 return (e, true);
             }
-            if build && !self.keep {
+            // (Not where a build was refused lately: the ball held too many rows.)
+            if build && !self.keep && !l.refused(cover) {
                 self.keep = true;
                 if let Some(e) = l.build(cover, q, start.0, self.buf) {
                     return (e, true);

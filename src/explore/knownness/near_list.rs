@@ -7,13 +7,15 @@
 //! median 1.6% of its nearest distance `r` (95% of them by less than 5.5%), and a
 //! ball of radius `1.2 r` around it holds a median 7 covering points (at most 30).
 //! So a state keeps a [`NearList`]: a query `q0`, its nearest distance `r0`, and every
-//! row within a radius `R > r0` of it. For a later query `q` at distance `delta` of
-//! `q0` with `r0 + 2 delta <= R`, the nearest row among those of the list's time is in
-//! the list (its distance to `q` is at most `r0 + delta`, so its distance to `q0` is at
-//! most `r0 + 2 delta`), and the rows added since are scanned: the exact nearest, the
-//! same bits as a search (the same sums), from about ten distances. (In molecular
-//! dynamics this is a Verlet list.) A list is kept only while the covering set's rows
-//! keep their coordinates (a rescaling rebuilds them: [`CoveringSet::rebuilds`]).
+//! row within a radius `R > r0` of it. A row outside the list is farther than `R` from
+//! `q0`, so farther than `R - delta` from a later query `q` at distance `delta` of
+//! `q0`. So when the nearest of the list's rows and of the rows added since (scanned)
+//! is at most `R - delta` from `q`, it is the exact nearest: the same bits as a search
+//! (the same sums), from about ten distances. That always holds when `r0 + 2 delta <=
+//! R` (the list's nearest row is then at most `r0 + delta` away), and often farther
+//! out. (In molecular dynamics this is a Verlet list.) A list is kept only while the
+//! covering set's rows keep their coordinates (a rescaling rebuilds them:
+//! [`CoveringSet::rebuilds`]).
 
 use super::tree::MAX_DIM;
 use super::{CoveringSet, NearestIndex};
@@ -56,6 +58,8 @@ pub struct NearList {
     generation: u64,
     /// The set's length when built; later rows are scanned.
     rows_then: u32,
+    /// Rows in `rows`; 0 with a generation: a build refused for too many rows
+    /// ([`NearList::refused`]).
     len: u32,
     /// The built query's nearest distance (computed, not squared).
     near: f32,
@@ -83,15 +87,35 @@ impl Default for NearList {
 impl NearList {
     /// Whether it holds a list.
     pub fn is_some(&self) -> bool {
-        self.generation != NO_GENERATION
+        self.generation != NO_GENERATION && self.len > 0
+    }
+
+    /// Whether a build for this state was refused lately, its ball holding more than
+    /// [`LIST_ROWS`] rows: over this `cover`'s current rows, with at most
+    /// [`MAX_NEW_ROWS`] added since. Dense places stay dense, so a new build there
+    /// would most likely be refused too (on Hopper's 299,224-point checkpoint, 15 of
+    /// an update's 256 states were refused, each for about what the build of a list
+    /// costs). Retried once as many rows were added as a list would scan, or after
+    /// a rescaling.
+    pub fn refused(&self, cover: &CoveringSet) -> bool {
+        let n = cover.index().len();
+        let then = self.rows_then as usize;
+        self.generation == cover.rebuilds()
+            && self.len == 0
+            && then <= n
+            && n - then <= MAX_NEW_ROWS
     }
 
     /// The exact nearest row of `q` (its squared distance as
     /// [`NearestIndex::dist_sq`] computes it, and the first such row), when the list
-    /// serves `q`: built over this `cover`'s current rows, `q` near enough to the
-    /// built query, few enough rows added since. `None` otherwise.
+    /// proves it: built over this `cover`'s current rows, few enough rows added since,
+    /// and the nearest of its rows and of those added since within its radius less the
+    /// distance from `q` to the built query. `None` otherwise. Answers whenever
+    /// [`NearList::serves`] says so, and often beyond.
     pub fn lookup(&self, cover: &CoveringSet, q: &[f32]) -> Option<(f32, usize)> {
-        if !self.serves(cover, q) {
+        let delta = self.delta(cover, q)?;
+        let reach = f64::from(self.radius) * (1.0 - REL) - ABS - delta * (1.0 + REL);
+        if reach <= 0.0 {
             return None;
         }
         let idx = cover.index();
@@ -103,11 +127,15 @@ impl NearList {
                 best = (d2, r as usize);
             }
         }
-        Some(best)
+        // Every other row of the list's time is farther than `reach` (by the margins,
+        // in computed distances too), hence than the best.
+        let b = f64::from(best.0).sqrt() * (1.0 + REL) + ABS;
+        (b <= reach).then_some(best)
     }
 
-    /// Whether [`NearList::lookup`] answers `q`.
-    pub fn serves(&self, cover: &CoveringSet, q: &[f32]) -> bool {
+    /// The distance from `q` to the built query, when the list is over this `cover`'s
+    /// current rows with few enough added since (`None` otherwise).
+    fn delta(&self, cover: &CoveringSet, q: &[f32]) -> Option<f64> {
         let idx = cover.index();
         let then = self.rows_then as usize;
         if self.generation != cover.rebuilds()
@@ -115,7 +143,7 @@ impl NearList {
             || then > idx.len()
             || idx.len() - then > MAX_NEW_ROWS
         {
-            return false;
+            return None;
         }
         let delta = q
             .iter()
@@ -126,16 +154,27 @@ impl NearList {
             })
             .sum::<f64>()
             .sqrt();
-        let need = (f64::from(self.near) + 2.0 * delta) * (1.0 + REL) + ABS;
+        Some(delta)
+    }
+
+    /// Whether [`NearList::lookup`] answers `q` for certain, without computing a
+    /// distance to a row: `q` within `(R - r0) / 2` of the built query.
+    pub fn serves(&self, cover: &CoveringSet, q: &[f32]) -> bool {
+        let Some(delta) = self.delta(cover, q) else {
+            return false;
+        };
+        // Twice the margin: the list's nearest row, at most `r0 + delta` from `q` in
+        // exact distances, is within the lookup's test in computed ones.
+        let need = (f64::from(self.near) + 2.0 * delta) * (1.0 + 2.0 * REL) + ABS;
         need <= f64::from(self.radius) * (1.0 - REL) - ABS
     }
 
     /// Builds the list of `q` from `upper`, a squared distance at least its nearest one
     /// (a hint's): every row within `MARGIN` times its square root. Returns the exact
     /// nearest row as [`NearList::lookup`] would; `None` (and no list) when the ball
-    /// holds more than [`LIST_ROWS`] rows or no row (`upper` far below the nearest
-    /// distance; one a little below it still gives a correct list). `buf` is scratch
-    /// space.
+    /// holds more than [`LIST_ROWS`] rows (remembered: [`NearList::refused`]) or no row
+    /// (`upper` far below the nearest distance; one a little below it still gives a
+    /// correct list). `buf` is scratch space.
     pub fn build(
         &mut self,
         cover: &CoveringSet,
@@ -153,6 +192,11 @@ impl NearList {
         }
         buf.clear();
         if !idx.within(q, r2, LIST_ROWS, buf) {
+            *self = NearList {
+                generation: cover.rebuilds(),
+                rows_then: idx.len() as u32,
+                ..NearList::default()
+            };
             return None;
         }
         let mut best = (f32::INFINITY, usize::MAX);
@@ -210,7 +254,7 @@ mod tests {
             .collect();
         let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
         cover.add_episode(&clustered(&mut r, dim, 3000, &centres));
-        let (mut served, mut refused, mut grown) = (0, 0, 0);
+        let (mut served, mut refused, mut grown, mut beyond, mut toward) = (0, 0, 0, 0, 0);
         let mut buf = Vec::new();
         for t in 0..300 {
             let q0: Vec<f32> = clustered(&mut r, dim, 1, &centres)
@@ -241,9 +285,11 @@ mod tests {
                         served += 1;
                         assert_eq!(got.0.to_bits(), brute(&cover, &q).to_bits(), "f {f}");
                         assert_eq!(cover.index().dist_sq(&q, got.1).to_bits(), got.0.to_bits());
-                        // Its reach: (1.2 sqrt(upper / exact) - 1) / 2 of r.
-                        let reach = if t % 2 == 0 { 0.11 } else { 0.14 };
-                        assert!(f < reach, "served a query {f} of r away: beyond its reach");
+                        // The sure reach: (1.2 sqrt(upper / exact) - 1) / 2 of r.
+                        let reach = if t % 2 == 0 { 0.1 } else { 0.14 };
+                        if f > reach {
+                            beyond += 1;
+                        }
                     }
                     None => {
                         refused += 1;
@@ -252,6 +298,20 @@ mod tests {
                     }
                 }
             }
+            // Straight towards its nearest row, by 0.3 of `r`: three times the sure
+            // reach, and yet the list proves the nearest (every other row is farther
+            // than `1.2 r - 0.3 r` from the new query, the nearest is `0.7 r` away).
+            let p: Vec<f32> = (0..dim).map(|d| cover.index().coord(e.1, d)).collect();
+            let q: Vec<f32> = q0
+                .iter()
+                .zip(&p)
+                .map(|(&a, &b)| a + 0.3 * (b - a))
+                .collect();
+            let got = l
+                .lookup(&cover, &q)
+                .expect("served towards the nearest row");
+            assert_eq!(got.0.to_bits(), brute(&cover, &q).to_bits(), "towards");
+            toward += 1;
             if t % 50 == 49 {
                 // New rows, one of them next to the last list's query: scanned.
                 let mut ep = clustered(&mut r, dim, 200, &centres);
@@ -266,8 +326,8 @@ mod tests {
             }
         }
         assert!(
-            served > 500 && refused > 200 && grown == 6,
-            "{served} {refused} {grown}"
+            served > 500 && refused > 200 && grown == 6 && beyond > 20 && toward > 100,
+            "{served} {refused} {grown} {beyond} {toward}"
         );
     }
 
@@ -296,8 +356,29 @@ mod tests {
         cover.add_episode(&far);
         assert_eq!(cover.rebuilds(), 1, "no rescaling meanwhile");
         assert_eq!(l.lookup(&cover, &q0), None);
-        // A bound below the nearest distance, or a ball past the cap: no list.
+        // A bound below the nearest distance, or a ball past the cap: no list. The
+        // second refusal is remembered until a rescaling or enough new rows.
         assert!(l.build(&cover, &q0, 0.0, &mut buf).is_none() && !l.is_some());
+        assert!(!l.refused(&cover), "no row is not too many rows");
         assert!(l.build(&cover, &q0, 4.0, &mut buf).is_none() && !l.is_some());
+        assert!(l.refused(&cover) && l.lookup(&cover, &q0).is_none());
+        assert!(!l.serves(&cover, &q0));
+        let more: Vec<f32> = (0..(MAX_NEW_ROWS + 1) * dim)
+            .map(|_| r.gen_range(-0.9..0.9))
+            .collect();
+        let before = cover.len();
+        cover.add_episode(&more[..MAX_NEW_ROWS * dim]);
+        assert_eq!(cover.len() - before, MAX_NEW_ROWS, "distinct new rows");
+        assert_eq!(cover.rebuilds(), 1, "no rescaling meanwhile");
+        assert!(l.refused(&cover), "{MAX_NEW_ROWS} new rows: still refused");
+        cover.add_episode(&more[MAX_NEW_ROWS * dim..]);
+        assert!(!l.refused(&cover), "one row more: retry");
+        assert!(l.build(&cover, &q0, 4.0, &mut buf).is_none() && l.refused(&cover));
+        cover.add_episode(&[-9.0, -9.0, -9.0]);
+        assert!(
+            cover.rebuilds() > 1 && !l.refused(&cover),
+            "a rescaling: retry"
+        );
+        assert!(!NearList::default().refused(&cover));
     }
 }

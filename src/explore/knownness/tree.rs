@@ -245,20 +245,7 @@ impl WideTree {
     ) -> bool {
         let nd = self.nodes[node];
         if nd.dim == NO_DIM {
-            let (blk, ids) = self.block(nd);
-            let d = self.dim;
-            let mut acc = [0f32; LEAF];
-            let h = partial_dims(d);
-            add_terms(blk, q, 0, h, &mut acc);
-            if block_min(&acc) > r2 {
-                return true;
-            }
-            add_terms(blk, q, h, d, &mut acc);
-            for (&a, &id) in acc.iter().zip(ids) {
-                if a <= r2 {
-                    out.push((a, id));
-                }
-            }
+            self.range_leaf(nd, q, r2, out);
             return out.len() <= cap;
         }
         let k = nd.dim as usize;
@@ -473,6 +460,24 @@ impl WideTree {
         )
     }
 
+    /// [`leaf_range`] with the kernel [`WideTree::scan_leaf`] would use.
+    #[inline]
+    fn range_leaf(&self, nd: Node, q: &[f32], r2: f32, out: &mut Vec<(f32, u32)>) {
+        let (blk, ids) = self.block(nd);
+        if self.dim <= INLINE_MAX_DIM {
+            leaf_range(blk, ids, q, r2, out);
+        } else if self.simd == Level::Avx2 && avx2::available() {
+            // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
+            unsafe { avx2::leaf_range(blk, ids, q, r2, out) }
+        } else {
+            simd::at(
+                self.simd,
+                #[inline(always)]
+                || leaf_range(blk, ids, q, r2, out),
+            );
+        }
+    }
+
     #[inline]
     fn scan_leaf(&self, nd: Node, q: &[f32], best: &mut (f32, usize)) {
         let (blk, ids) = self.block(nd);
@@ -564,6 +569,26 @@ fn leaf_one(blk: &[f32], ids: &[u32], q: &[f32], best: &mut (f32, usize)) {
         add_terms(blk, q, 0, d, &mut acc);
     }
     improve(&acc, ids, best);
+}
+
+/// Appends the slots of a leaf block whose computed squared distance to `q` is at
+/// most `r2` (finite) to `out`, in slot order (unused slots, `+inf`, never are).
+#[inline(always)]
+fn leaf_range(blk: &[f32], ids: &[u32], q: &[f32], r2: f32, out: &mut Vec<(f32, u32)>) {
+    let mut acc = [0f32; LEAF];
+    let d = q.len();
+    // Adding non-negative terms never lowers an `f32` sum.
+    let h = partial_dims(d);
+    add_terms(blk, q, 0, h, &mut acc);
+    if block_min(&acc) > r2 {
+        return;
+    }
+    add_terms(blk, q, h, d, &mut acc);
+    for (&a, &id) in acc.iter().zip(ids) {
+        if a <= r2 {
+            out.push((a, id));
+        }
+    }
 }
 
 /// The queries of `active` (a bit per query) of a group sharing their first `o`
@@ -687,6 +712,40 @@ mod avx2 {
         }
     }
 
+    /// [`super::leaf_range`] in intrinsics.
+    ///
+    /// # Safety
+    /// AVX2; `blk` is a whole block (`q.len() * LEAF` values), `ids` its `LEAF` rows.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn leaf_range(
+        blk: &[f32],
+        ids: &[u32],
+        q: &[f32],
+        r2: f32,
+        out: &mut Vec<(f32, u32)>,
+    ) {
+        let d = q.len();
+        assert!(blk.len() >= d * LEAF && ids.len() == LEAF);
+        let p = blk.as_ptr();
+        let mut a = [_mm256_setzero_ps(); 2];
+        // At most `r2` is below the next float up (`+inf` for the largest: unused
+        // slots stay out).
+        let lim = r2.next_up();
+        let h = partial_dims(d);
+        terms(p, q, 0, h, &mut a);
+        if !any_below(&a, lim) {
+            return;
+        }
+        terms(p, q, h, d, &mut a);
+        if any_below(&a, lim) {
+            for (&x, &id) in slots(&a).iter().zip(ids) {
+                if x <= r2 {
+                    out.push((x, id));
+                }
+            }
+        }
+    }
+
     /// [`super::leaf_group`] in intrinsics.
     ///
     /// # Safety
@@ -731,6 +790,9 @@ mod avx2 {
     }
     pub unsafe fn leaf_one(b: &[f32], i: &[u32], q: &[f32], best: &mut (f32, usize)) {
         super::leaf_one(b, i, q, best)
+    }
+    pub unsafe fn leaf_range(b: &[f32], i: &[u32], q: &[f32], r2: f32, out: &mut Vec<(f32, u32)>) {
+        super::leaf_range(b, i, q, r2, out)
     }
     pub unsafe fn leaf_group(
         b: &[f32],
