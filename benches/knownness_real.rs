@@ -17,6 +17,9 @@
 //!   action, under the task's DOIE preset scaling, at epsilon 0 (every distinct point),
 //!   truncated to each of the `N_POINTS` sizes given (e.g. `runs/hopper/random/seed0:100000,300000`).
 //!
+//! `DOIE_BENCH_HINTED=1`: for a checkpoint, only the hinted call (see
+//! `hinted_call`); `DOIE_BENCH_AGE=N`: its updates between visits.
+//!
 //! Per set: the index build (every point inserted, one tree), the batch of one update
 //! on the k-d tree and on the scan (checked equal bit for bit), and the batch against
 //! one update of the plain agent on the task's shapes. For a checkpoint, also the
