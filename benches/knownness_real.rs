@@ -325,9 +325,10 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
     }
     let mut rec = Recorder::new();
     u.trainer.agent_mut().update(&u.batch, &mut rec);
-    let want = {
+    // The answers of the run's own explorer (again after the rescaling below).
+    let answers = |explorer: &mut dyn doie::explore::Explorer| {
         let (mut q, mut want) = (rec.q.clone(), vec![(0usize, 0f32); n]);
-        u.explorer.optimistic_argmax(
+        explorer.optimistic_argmax(
             Phase::Bootstrap,
             &cands(&rec.states, &rec.actions, false),
             &mut q,
@@ -335,6 +336,7 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
         );
         want
     };
+    let want = std::cell::RefCell::new(answers(u.explorer.as_mut()));
     let state = std::cell::RefCell::new((&mut u.doie, q, best));
     // The call without keys (no hints, no lists), or with the kept hints and, if
     // `lists`, the kept lists put back first.
@@ -354,18 +356,19 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
         );
         let same = best
             .iter()
-            .zip(&want)
+            .zip(want.borrow().iter())
             .all(|(a, b)| a.0 == b.0 && a.1.to_bits() == b.1.to_bits());
         assert!(same, "the hinted call's answers differ");
     };
     let against_none = paired(6, 3, || call(false, false), || call(true, false));
     let lists = paired(6, 3, || call(true, false), || call(true, true));
     // How many of the kept lists serve the winner's query now.
-    let served = {
+    let served_now = || {
         let (doie, _, _) = &mut *state.borrow_mut();
         let kn = doie.knownness();
         let cover = kn.cover();
         let f = &cover.scaling().factors;
+        let want = want.borrow();
         (0..n)
             .filter(|&i| {
                 let j = want[i].0;
@@ -381,6 +384,7 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
             })
             .count()
     };
+    let served = served_now();
     let trainer = &mut u.trainer;
     let batch = &u.batch;
     let against_update = paired(
@@ -393,9 +397,37 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
         },
         || call(true, true),
     );
+    // A rescaling, as an episode that widens a state coordinate's observed range
+    // gives a run: both explorers observe one transition 1% past the top of
+    // coordinate 0's range; the kept lists, of the scaling before, then carry over.
+    let rescaled = {
+        let (doie, _, _) = &mut *state.borrow_mut();
+        let sc = doie.knownness().cover().scaling();
+        let (lo, hi) = (sc.min[0], sc.max[0]);
+        let mut st = rec.states[..obs].to_vec();
+        st[0] = (hi + 0.01 * (hi - lo)) as f32;
+        let ep = doie::replay::Episode {
+            states: st.clone(),
+            actions: rec.actions[..act].to_vec(),
+            rewards: vec![0.0],
+            next_states: st,
+            terminals: vec![false],
+            ..doie::replay::Episode::new(obs, act)
+        };
+        let before = doie.knownness().cover().rebuilds();
+        doie.observe_episode(&ep);
+        u.explorer.observe_episode(&ep);
+        doie.knownness().cover().rebuilds() > before
+    };
+    assert!(rescaled, "the episode rescaled the covering set");
+    *want.borrow_mut() = answers(u.explorer.as_mut());
+    let after_rescaling = paired(6, 3, || call(true, false), || call(true, true));
+    let served_rescaled = served_now();
     Hinted {
         against_none,
         lists,
+        after_rescaling,
+        served_rescaled,
         against_update,
         kept: kept_lists.iter().filter(|l| l.is_some()).count(),
         served,
@@ -432,6 +464,15 @@ fn report_hinted(u: &mut UpdateCall, k: usize, act: usize) -> Hinted {
         "   the hinted call, with the lists",
         &h.against_update,
     );
+    report_paired(
+        "   after a rescaling (coordinate 0's range 1% wider), hinted, no lists",
+        "   after a rescaling, hinted, with the lists of the scaling before",
+        &h.after_rescaling,
+    );
+    println!(
+        "   winners the lists of the scaling before serve after it: {}",
+        h.served_rescaled
+    );
     h
 }
 
@@ -441,6 +482,10 @@ struct Hinted {
     against_none: doie::bench_util::Paired,
     /// The hinted call without lists against the one with them.
     lists: doie::bench_util::Paired,
+    /// The same after a rescaling (the kept lists of the scaling before), and the
+    /// winners they serve then.
+    after_rescaling: doie::bench_util::Paired,
+    served_rescaled: usize,
     against_update: doie::bench_util::Paired,
     /// States with a kept list, and those whose list serves their winner's query.
     kept: usize,

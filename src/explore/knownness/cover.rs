@@ -19,6 +19,9 @@ use super::index::{IndexKind, NearestIndex};
 use super::scaling::Scaling;
 use crate::persist::{invalid, Decoder, Encoder};
 
+/// Earlier generations of factors a covering set keeps ([`CoveringSet::factors_at`]).
+pub const FACTOR_HISTORY: usize = 32;
+
 /// An epsilon-covering set with its scaling and nearest-neighbour index.
 #[derive(Debug)]
 pub struct CoveringSet {
@@ -31,6 +34,12 @@ pub struct CoveringSet {
     observed: u64,
     skipped: u64,
     rebuilds: u64,
+    /// The factors the index's rows were scaled with (generation `rebuilds`).
+    indexed: Vec<f64>,
+    /// Earlier generations and their factors, oldest first, at most
+    /// [`FACTOR_HISTORY`]: what a neighbour list built under an earlier scaling needs
+    /// to carry over to this one ([`CoveringSet::factors_at`]).
+    history: Vec<(u64, Vec<f64>)>,
     scaled: Vec<f32>,
     /// With `epsilon = 0`: the rows by a hash of their scaled coordinates, so a new
     /// point is checked against its exact duplicates only (no nearest-neighbour search;
@@ -54,6 +63,7 @@ impl CoveringSet {
     /// dimension.
     pub fn new(epsilon: f32, scaling: Scaling, kind: IndexKind) -> Self {
         let dim = scaling.dim();
+        let indexed = scaling.factors.clone();
         CoveringSet {
             dim,
             epsilon,
@@ -63,6 +73,8 @@ impl CoveringSet {
             observed: 0,
             skipped: 0,
             rebuilds: 0,
+            indexed,
+            history: Vec::new(),
             scaled: vec![0.0; dim],
             exact: (epsilon == 0.0).then(Default::default),
         }
@@ -193,13 +205,34 @@ impl CoveringSet {
         self.len() - before
     }
 
-    /// Re-inserts every covering point under the current factors.
+    /// Re-inserts every covering point under the current factors, in the same row
+    /// order (neighbour lists keep their rows across a rescaling), as a new generation.
     fn rebuild_index(&mut self) {
         if self.raw.is_empty() {
+            // No row to move (and none a list could name).
+            self.indexed = self.scaling.factors.clone();
             return;
+        }
+        let old = std::mem::take(&mut self.indexed);
+        self.history.push((self.rebuilds, old));
+        if self.history.len() > FACTOR_HISTORY {
+            self.history.remove(0);
         }
         self.rebuilds += 1;
         self.reindex();
+    }
+
+    /// The factors the rows had in generation `generation` (a value of
+    /// [`CoveringSet::rebuilds`]), when it is the current one or one of the last
+    /// [`FACTOR_HISTORY`] before it.
+    pub fn factors_at(&self, generation: u64) -> Option<&[f64]> {
+        if generation == self.rebuilds {
+            return Some(&self.indexed);
+        }
+        self.history
+            .iter()
+            .find(|(g, _)| *g == generation)
+            .map(|(_, f)| &f[..])
     }
 
     /// The index (and duplicate map) of every covering point under the current factors.
@@ -215,6 +248,7 @@ impl CoveringSet {
             self.push_scaled(&s, true);
         }
         self.raw = raw;
+        self.indexed = self.scaling.factors.clone();
         self.index.compact();
     }
 
@@ -271,6 +305,8 @@ impl CoveringSet {
         (self.observed, self.skipped) = (observed, skipped);
         self.reindex();
         self.rebuilds = rebuilds;
+        // New rows: no earlier generation carries over.
+        self.history.clear();
         Ok(())
     }
 

@@ -13,9 +13,12 @@
 //! is at most `R - delta` from `q`, it is the exact nearest: the same bits as a search
 //! (the same sums), from about ten distances. That always holds when `r0 + 2 delta <=
 //! R` (the list's nearest row is then at most `r0 + delta` away), and often farther
-//! out. (In molecular dynamics this is a Verlet list.) A list is kept only while the
-//! covering set's rows keep their coordinates (a rescaling rebuilds them:
-//! [`CoveringSet::rebuilds`]).
+//! out. (In molecular dynamics this is a Verlet list.) A rescaling of the covering
+//! set ([`CoveringSet::rebuilds`]) moves every row, but keeps them in order, so a
+//! list carries over with its radius shrunk by the smallest ratio of new to old
+//! factor ([`CoveringSet::factors_at`]); adaptive factors only shrink, and late in a
+//! run by little. (On Hopper a state coordinate's range widened in 11 of episodes 280
+//! to 360 of a paper-length run, while a state comes back every 1.4 episodes.)
 
 use super::tree::MAX_DIM;
 use super::{CoveringSet, NearestIndex};
@@ -44,6 +47,10 @@ pub const MAX_NEW_ROWS: usize = 4096;
 /// Relative slack on every distance of the validity test: a summed `f32` squared
 /// distance in up to 32 dimensions is within `2e-6` of the exact one.
 const REL: f64 = 4e-5;
+
+/// Relative rounding of a scaled coordinate and of a computed distance, with room
+/// (`2^-24` and about `1.5e-6`, see [`NearList::frame`]).
+const ETA: f64 = 1e-6;
 
 /// Absolute slack on distances (squares below `f32`'s normal range are inexact).
 const ABS: f64 = 1e-18;
@@ -113,8 +120,8 @@ impl NearList {
     /// distance from `q` to the built query. `None` otherwise. Answers whenever
     /// [`NearList::serves`] says so, and often beyond.
     pub fn lookup(&self, cover: &CoveringSet, q: &[f32]) -> Option<(f32, usize)> {
-        let delta = self.delta(cover, q)?;
-        let reach = f64::from(self.radius) * (1.0 - REL) - ABS - delta * (1.0 + REL);
+        let (delta, radius, _) = self.frame(cover, q)?;
+        let reach = radius * (1.0 - REL) - ABS - delta * (1.0 + REL);
         if reach <= 0.0 {
             return None;
         }
@@ -133,40 +140,79 @@ impl NearList {
         (b <= reach).then_some(best)
     }
 
-    /// The distance from `q` to the built query, when the list is over this `cover`'s
-    /// current rows with few enough added since (`None` otherwise).
-    fn delta(&self, cover: &CoveringSet, q: &[f32]) -> Option<f64> {
+    /// For a list over this `cover`'s rows with few enough added since: the distance
+    /// from `q` to the built query, a radius beyond which every row of the list's
+    /// time not in it lies from that query, and a bound on the distance from it to its
+    /// nearest row of the list, all in the current scaling (`None` otherwise).
+    ///
+    /// Under the list's own scaling those are its radius `R` and nearest distance. A rescaling since (the
+    /// covering set keeps the rows, in order, and the factors of its last
+    /// generations) multiplies coordinate `i` of every row by `c_i`, the new factor
+    /// over the old, up to the rounding of the scaled `f32` coordinates (relative
+    /// `eta` below `2^-23`). With `q0' = c q0` (in `f64`), a row `P` outside the list
+    /// then has `|P' - q0'| >= (c_min - eta c_max) |P - q0| - eta c_max |q0|`, so the
+    /// radius becomes `(c_min - eta c_max) R - eta c_max |q0|` (adaptive factors only
+    /// shrink: `c_i <= 1`, and late in a run barely); the nearest row, `r0` from
+    /// `q0`, is at most `c_max (1 + eta) r0 + eta c_max (|q0| + r0)` from `q0'`.
+    fn frame(&self, cover: &CoveringSet, q: &[f32]) -> Option<(f64, f64, f64)> {
         let idx = cover.index();
         let then = self.rows_then as usize;
-        if self.generation != cover.rebuilds()
+        if self.generation == NO_GENERATION
             || q.len() != idx.dim()
             || then > idx.len()
             || idx.len() - then > MAX_NEW_ROWS
         {
             return None;
         }
-        let delta = q
-            .iter()
-            .zip(&self.q0)
-            .map(|(&a, &b)| {
-                let t = f64::from(a) - f64::from(b);
-                t * t
-            })
-            .sum::<f64>()
-            .sqrt();
-        Some(delta)
+        // The true distance to an outside row exceeds the radius less the rounding
+        // of its computed square (the range search's test) and of the square root.
+        let radius = f64::from(self.radius) * (1.0 - 4.0 * ETA);
+        if self.generation == cover.rebuilds() {
+            let delta = q
+                .iter()
+                .zip(&self.q0)
+                .map(|(&a, &b)| {
+                    let t = f64::from(a) - f64::from(b);
+                    t * t
+                })
+                .sum::<f64>()
+                .sqrt();
+            return Some((delta, f64::from(self.radius), f64::from(self.near)));
+        }
+        let (then_f, now_f) = (
+            cover.factors_at(self.generation)?,
+            cover.factors_at(cover.rebuilds())?,
+        );
+        let (mut c_min, mut c_max) = (f64::INFINITY, 0f64);
+        let (mut delta2, mut norm2) = (0f64, 0f64);
+        for ((&x, &x0), (&a, &b)) in q.iter().zip(&self.q0).zip(then_f.iter().zip(now_f)) {
+            let c = b / a;
+            if !(c.is_finite() && c > 0.0) {
+                return None;
+            }
+            c_min = c_min.min(c);
+            c_max = c_max.max(c);
+            let t = f64::from(x) - f64::from(x0) * c;
+            delta2 += t * t;
+            norm2 += f64::from(x0) * f64::from(x0);
+        }
+        let (norm, near) = (norm2.sqrt(), f64::from(self.near));
+        let r = (c_min - ETA * c_max) * radius - ETA * c_max * norm;
+        let near = c_max * (1.0 + ETA) * near + ETA * c_max * (norm + near);
+        (r > 0.0).then_some((delta2.sqrt(), r, near))
     }
 
     /// Whether [`NearList::lookup`] answers `q` for certain, without computing a
-    /// distance to a row: `q` within `(R - r0) / 2` of the built query.
+    /// distance to a row: `q` within `(R - r0) / 2` of the built query (in the
+    /// current scaling, see [`NearList::frame`]).
     pub fn serves(&self, cover: &CoveringSet, q: &[f32]) -> bool {
-        let Some(delta) = self.delta(cover, q) else {
+        let Some((delta, radius, near)) = self.frame(cover, q) else {
             return false;
         };
         // Twice the margin: the list's nearest row, at most `r0 + delta` from `q` in
         // exact distances, is within the lookup's test in computed ones.
-        let need = (f64::from(self.near) + 2.0 * delta) * (1.0 + 2.0 * REL) + ABS;
-        need <= f64::from(self.radius) * (1.0 - REL) - ABS
+        let need = (near + 2.0 * delta) * (1.0 + 2.0 * REL) + ABS;
+        need <= radius * (1.0 - REL) - ABS
     }
 
     /// Builds the list of `q` from `upper`, a squared distance at least its nearest one
@@ -224,6 +270,7 @@ impl NearList {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::explore::knownness::cover::FACTOR_HISTORY;
     use crate::explore::knownness::{IndexKind, Scaling, ScalingMode};
     use rand::Rng;
 
@@ -332,6 +379,85 @@ mod tests {
     }
 
     #[test]
+    fn lists_carry_over_rescalings_exactly() {
+        let mut r = crate::rng::stream(23, "near-list-carry");
+        let dim = 6;
+        let scaling = Scaling::new(ScalingMode::Adaptive, vec![1.0; dim], 1e-6);
+        let mut cover = CoveringSet::new(0.0, scaling, IndexKind::KdTree);
+        let centres: Vec<Vec<f32>> = (0..4)
+            .map(|_| (0..dim).map(|_| r.gen_range(-1.0..1.0)).collect())
+            .collect();
+        let raw = clustered(&mut r, dim, 4000, &centres);
+        cover.add_episode(&raw);
+        let scale = |cover: &CoveringSet, x: &[f32]| -> Vec<f32> {
+            let mut out = vec![0f32; dim];
+            cover.scaling().apply(x, &mut out);
+            out
+        };
+        // Lists of raw queries near the data, under the first scaling.
+        let mut buf = Vec::new();
+        let mut lists = Vec::new();
+        for _ in 0..200 {
+            let x: Vec<f32> = clustered(&mut r, dim, 1, &centres);
+            let q = scale(&cover, &x);
+            let mut l = NearList::default();
+            if l.build(&cover, &q, brute(&cover, &q), &mut buf).is_some() {
+                lists.push((x, l));
+            }
+        }
+        assert!(lists.len() > 150, "{} lists", lists.len());
+        // Rescalings: a range widened by 1% in one coordinate, then by 5% in two, then
+        // one doubled; the queries drift a little (raw units) meanwhile.
+        let widen = |cover: &mut CoveringSet, d: usize, f: f64| {
+            let s = cover.scaling();
+            let mut p: Vec<f32> = (0..dim).map(|i| s.min[i] as f32).collect();
+            p[d] = (s.min[d] + (s.max[d] - s.min[d]) * (1.0 + f)) as f32;
+            let before = cover.rebuilds();
+            cover.add_episode(&p);
+            assert_eq!(cover.rebuilds(), before + 1, "a rescaling");
+        };
+        let (mut served, mut sures) = (Vec::new(), 0);
+        for (step, (d, f)) in [(0, 0.01), (3, 0.05), (4, 0.05), (1, 1.0)]
+            .into_iter()
+            .enumerate()
+        {
+            widen(&mut cover, d, f);
+            let mut n = 0;
+            for (x, l) in &lists {
+                let moved: Vec<f32> = x.iter().map(|&v| v + r.gen_range(-0.003..0.003)).collect();
+                let q = scale(&cover, &moved);
+                let sure = l.serves(&cover, &q);
+                assert!(
+                    !sure || l.lookup(&cover, &q).is_some(),
+                    "serves, yet no lookup"
+                );
+                sures += usize::from(sure);
+                if let Some(got) = l.lookup(&cover, &q) {
+                    n += 1;
+                    assert_eq!(got.0.to_bits(), brute(&cover, &q).to_bits(), "step {step}");
+                    assert_eq!(cover.index().dist_sq(&q, got.1).to_bits(), got.0.to_bits());
+                }
+            }
+            served.push(n);
+        }
+        // The small rescalings keep most lists serving; halving a coordinate's factor
+        // shrinks every list's radius to below its nearest distance.
+        assert!(
+            served[0] > lists.len() / 2 && served[2] > lists.len() / 3,
+            "{served:?}"
+        );
+        assert!(served[3] < served[2], "{served:?}");
+        assert!(sures > lists.len() / 2, "serves is sure of {sures}");
+        // A list older than the kept factors serves nothing.
+        for _ in 0..FACTOR_HISTORY {
+            let d = r.gen_range(0..dim);
+            widen(&mut cover, d, 0.001);
+        }
+        let (x, l) = &lists[0];
+        assert_eq!(l.lookup(&cover, &scale(&cover, x)), None, "too old");
+    }
+
+    #[test]
     fn a_rescaled_set_or_too_many_new_rows_serve_no_lookup() {
         let mut r = crate::rng::stream(22, "near-list-rescale");
         let dim = 3;
@@ -344,10 +470,17 @@ mod tests {
         let mut buf = Vec::new();
         assert!(l.build(&cover, &q0, brute(&cover, &q0), &mut buf).is_some());
         assert!(l.lookup(&cover, &q0).is_some());
-        // A wider range changes the factors: every row moves.
+        // A wider range changes the factors: every row moves (by a third), and what
+        // a lookup answers is still exact.
         cover.add_episode(&[5.0, 5.0, 5.0]);
         assert!(cover.rebuilds() > 0);
-        assert_eq!(l.lookup(&cover, &q0), None);
+        let third: Vec<f32> = q0.iter().map(|&x| x / 3.0).collect();
+        for q in [&q0, &third] {
+            if let Some(got) = l.lookup(&cover, q) {
+                assert_eq!(got.0.to_bits(), brute(&cover, q).to_bits());
+            }
+            assert!(!l.serves(&cover, q) || l.lookup(&cover, q).is_some());
+        }
         // Too many rows added since the build: rebuild rather than scan them.
         assert!(l.build(&cover, &q0, brute(&cover, &q0), &mut buf).is_some());
         let far: Vec<f32> = (0..(MAX_NEW_ROWS + 1) * dim)
