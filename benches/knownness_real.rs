@@ -282,7 +282,10 @@ fn hint_age(transitions: usize, batch: usize) -> usize {
 /// call replaces them), in alternating blocks; and the call with both against the
 /// checkpoint agent's plain update on the recorded batch the same way. Checks that every call gives the
 /// answers of the run's own explorer. The covering set does not grow meanwhile, as it
-/// would in a run (by about a quarter of an episode's points).
+/// would in a run (by about a quarter of an episode's points). Last, both explorers
+/// observe one transition 1% past the top of coordinate 0's range, which rescales the
+/// set (and adds that row), and the calls without and with the lists of the scaling
+/// before are timed again.
 fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
     use doie::explore::knownness::near_list::NearList;
     use doie::explore::optimistic::NO_ROW;

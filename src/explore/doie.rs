@@ -302,7 +302,8 @@ impl Explorer for DoieExplorer {
     }
 
     fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
-        // Rows of another covering set would only be poor hints; start afresh.
+        // Rows of another covering set would be poor hints (and its lists are refused:
+        // the set's epoch changes); start afresh.
         self.hints = hints::HintCache::default();
         self.knownness.load_state(inp)
     }

@@ -22,6 +22,13 @@ use crate::persist::{invalid, Decoder, Encoder};
 /// Earlier generations of factors a covering set keeps ([`CoveringSet::factors_at`]).
 pub const FACTOR_HISTORY: usize = 32;
 
+/// The next [`CoveringSet::epoch`], unique in the process.
+static NEXT_EPOCH: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+fn new_epoch() -> u64 {
+    NEXT_EPOCH.fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+}
+
 /// An epsilon-covering set with its scaling and nearest-neighbour index.
 #[derive(Debug)]
 pub struct CoveringSet {
@@ -34,6 +41,9 @@ pub struct CoveringSet {
     observed: u64,
     skipped: u64,
     rebuilds: u64,
+    /// Names these rows in this process: a new set, and a loaded one, get a new epoch
+    /// (rows then change other than by appending).
+    epoch: u64,
     /// The factors the index's rows were scaled with (generation `rebuilds`).
     indexed: Vec<f64>,
     /// Earlier generations and their factors, oldest first, at most
@@ -73,6 +83,7 @@ impl CoveringSet {
             observed: 0,
             skipped: 0,
             rebuilds: 0,
+            epoch: new_epoch(),
             indexed,
             history: Vec::new(),
             scaled: vec![0.0; dim],
@@ -151,6 +162,13 @@ impl CoveringSet {
     /// Points ignored because a coordinate was not finite.
     pub fn skipped(&self) -> u64 {
         self.skipped
+    }
+
+    /// A number unique in the process to these rows, as they stand but for appended
+    /// rows and rescalings: a new set, and each [`CoveringSet::load_state`], get a new
+    /// one. What refers to rows (neighbour lists) checks it.
+    pub fn epoch(&self) -> u64 {
+        self.epoch
     }
 
     /// How many times the index was rebuilt because the scaling changed.
@@ -305,8 +323,9 @@ impl CoveringSet {
         (self.observed, self.skipped) = (observed, skipped);
         self.reindex();
         self.rebuilds = rebuilds;
-        // New rows: no earlier generation carries over.
+        // New rows: nothing kept for the old ones applies (lists check the epoch).
         self.history.clear();
+        self.epoch = new_epoch();
         Ok(())
     }
 

@@ -63,6 +63,8 @@ pub struct NearList {
     /// The covering set's [`CoveringSet::rebuilds`] when built ([`NO_GENERATION`]:
     /// no list).
     generation: u64,
+    /// The covering set's [`CoveringSet::epoch`] when built.
+    epoch: u64,
     /// The set's length when built; later rows are scanned.
     rows_then: u32,
     /// Rows in `rows`; 0 with a generation: a build refused for too many rows
@@ -81,6 +83,7 @@ impl Default for NearList {
     fn default() -> Self {
         NearList {
             generation: NO_GENERATION,
+            epoch: 0,
             rows_then: 0,
             len: 0,
             near: 0.0,
@@ -107,7 +110,9 @@ impl NearList {
     pub fn refused(&self, cover: &CoveringSet) -> bool {
         let n = cover.index().len();
         let then = self.rows_then as usize;
-        self.generation == cover.rebuilds()
+        self.generation != NO_GENERATION
+            && self.generation == cover.rebuilds()
+            && self.epoch == cover.epoch()
             && self.len == 0
             && then <= n
             && n - then <= MAX_NEW_ROWS
@@ -158,6 +163,7 @@ impl NearList {
         let idx = cover.index();
         let then = self.rows_then as usize;
         if self.generation == NO_GENERATION
+            || self.epoch != cover.epoch()
             || q.len() != idx.dim()
             || then > idx.len()
             || idx.len() - then > MAX_NEW_ROWS
@@ -204,7 +210,7 @@ impl NearList {
 
     /// Whether [`NearList::lookup`] answers `q` for certain, without computing a
     /// distance to a row: `q` within `(R - r0) / 2` of the built query (in the
-    /// current scaling, see [`NearList::frame`]).
+    /// current scaling; see `frame`, a private method, for the carry-over).
     pub fn serves(&self, cover: &CoveringSet, q: &[f32]) -> bool {
         let Some((delta, radius, near)) = self.frame(cover, q) else {
             return false;
@@ -240,6 +246,7 @@ impl NearList {
         if !idx.within(q, r2, LIST_ROWS, buf) {
             *self = NearList {
                 generation: cover.rebuilds(),
+                epoch: cover.epoch(),
                 rows_then: idx.len() as u32,
                 ..NearList::default()
             };
@@ -262,6 +269,7 @@ impl NearList {
         // `r2`, so for the radius `sqrt(r2)` (rounded down by the validity test).
         self.radius = r2.sqrt();
         self.q0[..d].copy_from_slice(q);
+        self.epoch = cover.epoch();
         self.generation = cover.rebuilds();
         Some(best)
     }
@@ -441,20 +449,60 @@ mod tests {
             served.push(n);
         }
         // The small rescalings keep most lists serving; halving a coordinate's factor
-        // shrinks every list's radius to below its nearest distance.
+        // shrinks the lists' radii, so fewer serve (here none).
         assert!(
             served[0] > lists.len() / 2 && served[2] > lists.len() / 3,
             "{served:?}"
         );
         assert!(served[3] < served[2], "{served:?}");
         assert!(sures > lists.len() / 2, "serves is sure of {sures}");
-        // A list older than the kept factors serves nothing.
+        // A list of the scaling `FACTOR_HISTORY` rescalings ago still serves (tiny
+        // ones, no drift); one more rescaling and it is too old to.
+        let x = clustered(&mut r, dim, 1, &centres);
+        let mut l = NearList::default();
+        let q = scale(&cover, &x);
+        l.build(&cover, &q, brute(&cover, &q), &mut buf)
+            .expect("a list");
         for _ in 0..FACTOR_HISTORY {
-            let d = r.gen_range(0..dim);
-            widen(&mut cover, d, 0.001);
+            widen(&mut cover, r.gen_range(0..dim), 1e-4);
         }
-        let (x, l) = &lists[0];
-        assert_eq!(l.lookup(&cover, &scale(&cover, x)), None, "too old");
+        let q = scale(&cover, &x);
+        let got = l.lookup(&cover, &q).expect("the oldest kept factors");
+        assert_eq!(got.0.to_bits(), brute(&cover, &q).to_bits());
+        widen(&mut cover, 0, 1e-4);
+        assert_eq!(l.lookup(&cover, &scale(&cover, &x)), None, "too old");
+    }
+
+    #[test]
+    fn lists_of_other_rows_serve_nothing() {
+        // The same points in a new set, and the set reloaded from its own state: the
+        // same generation and row count, but a new epoch.
+        let mut r = crate::rng::stream(24, "near-list-epoch");
+        let dim = 4;
+        let pts: Vec<f32> = (0..300 * dim).map(|_| r.gen_range(-1.0..1.0)).collect();
+        let make = || {
+            let mut c = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+            c.add_episode(&pts);
+            c
+        };
+        let (mut a, b) = (make(), make());
+        let q = vec![0.05f32; dim];
+        let (mut l, mut refused) = (NearList::default(), NearList::default());
+        let mut buf = Vec::new();
+        l.build(&a, &q, brute(&a, &q), &mut buf).expect("a list");
+        assert!(refused.build(&a, &q, 100.0, &mut buf).is_none() && refused.refused(&a));
+        assert!(l.lookup(&a, &q).is_some() && l.serves(&a, &q));
+        assert_eq!((a.rebuilds(), a.len()), (b.rebuilds(), b.len()));
+        assert!(l.lookup(&b, &q).is_none() && !l.serves(&b, &q) && !refused.refused(&b));
+        let mut out = crate::persist::Encoder::new();
+        a.save_state(&mut out);
+        let bytes = out.into_bytes();
+        a.load_state(&mut crate::persist::Decoder::new(&bytes, "test"))
+            .expect("reload");
+        assert!(
+            l.lookup(&a, &q).is_none() && !refused.refused(&a),
+            "reloaded"
+        );
     }
 
     #[test]
@@ -475,11 +523,11 @@ mod tests {
         cover.add_episode(&[5.0, 5.0, 5.0]);
         assert!(cover.rebuilds() > 0);
         let third: Vec<f32> = q0.iter().map(|&x| x / 3.0).collect();
-        for q in [&q0, &third] {
-            if let Some(got) = l.lookup(&cover, q) {
-                assert_eq!(got.0.to_bits(), brute(&cover, q).to_bits());
-            }
-            assert!(!l.serves(&cover, q) || l.lookup(&cover, q).is_some());
+        // (Every factor is a third of the old one: the built query, mapped, is served.)
+        let got = l.lookup(&cover, &third).expect("the mapped query");
+        assert_eq!(got.0.to_bits(), brute(&cover, &third).to_bits());
+        if let Some(got) = l.lookup(&cover, &q0) {
+            assert_eq!(got.0.to_bits(), brute(&cover, &q0).to_bits());
         }
         // Too many rows added since the build: rebuild rather than scan them.
         assert!(l.build(&cover, &q0, brute(&cover, &q0), &mut buf).is_some());
