@@ -441,7 +441,15 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
 /// checkpoint's hint age decides; skips the covering set at epsilon 0, the scans and
 /// the module call).
 fn hinted_only() -> bool {
-    std::env::var("DOIE_BENCH_HINTED").is_ok_and(|v| v == "1")
+    match std::env::var("DOIE_BENCH_HINTED") {
+        Err(_) => false,
+        Ok(v) if v == "0" => false,
+        Ok(v) if v == "1" => true,
+        Ok(v) => {
+            eprintln!("DOIE_BENCH_HINTED must be 1 (the hinted call alone) or 0, not {v:?}");
+            std::process::exit(2);
+        }
+    }
 }
 
 /// Runs [`hinted_call`] at the checkpoint's hint age and prints its timings.

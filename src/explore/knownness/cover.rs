@@ -19,8 +19,30 @@ use super::index::{IndexKind, NearestIndex};
 use super::scaling::Scaling;
 use crate::persist::{invalid, Decoder, Encoder};
 
-/// Earlier generations of factors a covering set keeps ([`CoveringSet::factors_at`]).
+/// Earlier generations of factors a covering set keeps ([`CoveringSet::carry_from`]).
 pub const FACTOR_HISTORY: usize = 32;
+
+/// How an earlier generation's rows map to the current ones: coordinate `i` of every
+/// row was multiplied by `ratio[i]` (new factor over old, up to the rounding of the
+/// scaled `f32` coordinates); `min` and `max` are the smallest and largest ratio.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Carry {
+    /// Per coordinate, the current factor over the generation's.
+    pub ratio: Vec<f64>,
+    /// The smallest ratio.
+    pub min: f64,
+    /// The largest ratio.
+    pub max: f64,
+}
+
+/// An earlier generation: its number, its factors and their [`Carry`] to the current.
+#[derive(Debug, Clone)]
+struct Generation {
+    number: u64,
+    factors: Vec<f64>,
+    /// `None` when some ratio is not a positive finite number.
+    carry: Option<Carry>,
+}
 
 /// The next [`CoveringSet::epoch`], unique in the process.
 static NEXT_EPOCH: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
@@ -46,10 +68,10 @@ pub struct CoveringSet {
     epoch: u64,
     /// The factors the index's rows were scaled with (generation `rebuilds`).
     indexed: Vec<f64>,
-    /// Earlier generations and their factors, oldest first, at most
-    /// [`FACTOR_HISTORY`]: what a neighbour list built under an earlier scaling needs
-    /// to carry over to this one ([`CoveringSet::factors_at`]).
-    history: Vec<(u64, Vec<f64>)>,
+    /// Earlier generations, oldest first, at most [`FACTOR_HISTORY`], with their
+    /// carry to the current factors: what a neighbour list built under an earlier
+    /// scaling needs ([`CoveringSet::carry_from`]).
+    history: Vec<Generation>,
     scaled: Vec<f32>,
     /// With `epsilon = 0`: the rows by a hash of their scaled coordinates, so a new
     /// point is checked against its exact duplicates only (no nearest-neighbour search;
@@ -231,26 +253,40 @@ impl CoveringSet {
             self.indexed = self.scaling.factors.clone();
             return;
         }
-        let old = std::mem::take(&mut self.indexed);
-        self.history.push((self.rebuilds, old));
+        let factors = std::mem::take(&mut self.indexed);
+        self.history.push(Generation {
+            number: self.rebuilds,
+            factors,
+            carry: None,
+        });
         if self.history.len() > FACTOR_HISTORY {
             self.history.remove(0);
         }
         self.rebuilds += 1;
         self.reindex();
+        // Once per rescaling, not per lookup: every kept generation's ratios to the
+        // new factors.
+        let now = &self.indexed;
+        for g in &mut self.history {
+            let ratio: Vec<f64> = now.iter().zip(&g.factors).map(|(b, a)| b / a).collect();
+            let ok = ratio.iter().all(|c| c.is_finite() && *c > 0.0);
+            g.carry = ok.then(|| Carry {
+                min: ratio.iter().copied().fold(f64::INFINITY, f64::min),
+                max: ratio.iter().copied().fold(0.0, f64::max),
+                ratio,
+            });
+        }
     }
 
-    /// The factors the rows had in generation `generation` (a value of
-    /// [`CoveringSet::rebuilds`]), when it is the current one or one of the last
-    /// [`FACTOR_HISTORY`] before it.
-    pub fn factors_at(&self, generation: u64) -> Option<&[f64]> {
-        if generation == self.rebuilds {
-            return Some(&self.indexed);
-        }
+    /// How the rows of an earlier generation `generation` (a past value of
+    /// [`CoveringSet::rebuilds`], one of the last [`FACTOR_HISTORY`]) map to the
+    /// current ones; `None` for another generation, or ratios that are not positive
+    /// finite numbers.
+    pub fn carry_from(&self, generation: u64) -> Option<&Carry> {
         self.history
             .iter()
-            .find(|(g, _)| *g == generation)
-            .map(|(_, f)| &f[..])
+            .find(|g| g.number == generation)
+            .and_then(|g| g.carry.as_ref())
     }
 
     /// The index (and duplicate map) of every covering point under the current factors.

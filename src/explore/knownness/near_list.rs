@@ -16,7 +16,7 @@
 //! out. (In molecular dynamics this is a Verlet list.) A rescaling of the covering
 //! set ([`CoveringSet::rebuilds`]) moves every row, but keeps them in order, so a
 //! list carries over with its radius shrunk by the smallest ratio of new to old
-//! factor ([`CoveringSet::factors_at`]); adaptive factors only shrink, and late in a
+//! factor ([`CoveringSet::carry_from`]); adaptive factors only shrink, and late in a
 //! run by little. (On Hopper a state coordinate's range widened in 11 of episodes 280
 //! to 360 of a paper-length run, while a state comes back every 1.4 episodes.)
 
@@ -170,9 +170,6 @@ impl NearList {
         {
             return None;
         }
-        // The true distance to an outside row exceeds the radius less the rounding
-        // of its computed square (the range search's test) and of the square root.
-        let radius = f64::from(self.radius) * (1.0 - 4.0 * ETA);
         if self.generation == cover.rebuilds() {
             let delta = q
                 .iter()
@@ -185,26 +182,19 @@ impl NearList {
                 .sqrt();
             return Some((delta, f64::from(self.radius), f64::from(self.near)));
         }
-        let (then_f, now_f) = (
-            cover.factors_at(self.generation)?,
-            cover.factors_at(cover.rebuilds())?,
-        );
-        let (mut c_min, mut c_max) = (f64::INFINITY, 0f64);
+        let c = cover.carry_from(self.generation)?;
         let (mut delta2, mut norm2) = (0f64, 0f64);
-        for ((&x, &x0), (&a, &b)) in q.iter().zip(&self.q0).zip(then_f.iter().zip(now_f)) {
-            let c = b / a;
-            if !(c.is_finite() && c > 0.0) {
-                return None;
-            }
-            c_min = c_min.min(c);
-            c_max = c_max.max(c);
-            let t = f64::from(x) - f64::from(x0) * c;
+        for ((&x, &x0), &ratio) in q.iter().zip(&self.q0).zip(&c.ratio) {
+            let t = f64::from(x) - f64::from(x0) * ratio;
             delta2 += t * t;
             norm2 += f64::from(x0) * f64::from(x0);
         }
+        // The true distance to an outside row exceeds the radius less the rounding
+        // of its computed square (the range search's test) and of the square root.
+        let radius = f64::from(self.radius) * (1.0 - 4.0 * ETA);
         let (norm, near) = (norm2.sqrt(), f64::from(self.near));
-        let r = (c_min - ETA * c_max) * radius - ETA * c_max * norm;
-        let near = c_max * (1.0 + ETA) * near + ETA * c_max * (norm + near);
+        let r = (c.min - ETA * c.max) * radius - ETA * c.max * norm;
+        let near = c.max * (1.0 + ETA) * near + ETA * c.max * (norm + near);
         (r > 0.0).then_some((delta2.sqrt(), r, near))
     }
 
@@ -386,12 +376,17 @@ mod tests {
         );
     }
 
+    /// An empty covering set at epsilon 0 under adaptive scaling (base factors 1).
+    fn adaptive_cover(dim: usize) -> CoveringSet {
+        let scaling = Scaling::new(ScalingMode::Adaptive, vec![1.0; dim], 1e-6);
+        CoveringSet::new(0.0, scaling, IndexKind::KdTree)
+    }
+
     #[test]
     fn lists_carry_over_rescalings_exactly() {
         let mut r = crate::rng::stream(23, "near-list-carry");
         let dim = 6;
-        let scaling = Scaling::new(ScalingMode::Adaptive, vec![1.0; dim], 1e-6);
-        let mut cover = CoveringSet::new(0.0, scaling, IndexKind::KdTree);
+        let mut cover = adaptive_cover(dim);
         let centres: Vec<Vec<f32>> = (0..4)
             .map(|_| (0..dim).map(|_| r.gen_range(-1.0..1.0)).collect())
             .collect();
@@ -506,11 +501,10 @@ mod tests {
     }
 
     #[test]
-    fn a_rescaled_set_or_too_many_new_rows_serve_no_lookup() {
+    fn lookups_stay_exact_after_a_rescaling_and_too_many_new_rows_serve_none() {
         let mut r = crate::rng::stream(22, "near-list-rescale");
         let dim = 3;
-        let scaling = Scaling::new(ScalingMode::Adaptive, vec![1.0; dim], 1e-6);
-        let mut cover = CoveringSet::new(0.0, scaling, IndexKind::KdTree);
+        let mut cover = adaptive_cover(dim);
         let pts: Vec<f32> = (0..500 * dim).map(|_| r.gen_range(-1.0..1.0)).collect();
         cover.add_episode(&pts);
         let q0 = vec![0.1f32; dim];
