@@ -17,8 +17,10 @@
 //!   candidate loses (or within epsilon, where the value is exact), and otherwise
 //!   finishes it exactly;
 //! - answers a search from the state's neighbour list instead when the list serves
-//!   its query (the exact nearest, see [`NearList`]), and builds the list on the
-//!   state's first exact search from a hint when it serves none of its candidates.
+//!   its query (the exact nearest, see [`NearList`]); the list is kept for the
+//!   candidate that won the state's last call, and built anew at that candidate's
+//!   search from its hint when it does not serve it (with no winner recorded: at the
+//!   first exact search, when it serves none of the candidates).
 //!
 //! The answers are those of computing every candidate's exact knownness and blend and
 //! taking [`crate::nn::rbf::argmax`] of each row, bit for bit: each winner's value is
@@ -183,9 +185,12 @@ pub struct CandidateValues<'a> {
 /// `lists` holds one neighbour list per state ([`NearList`], kept from an earlier
 /// call; empty ones where none), or is empty (no lists). A search whose query a
 /// state's list serves takes the exact nearest from the list (where an early stop
-/// would have done); the first exact search of a state from a hint builds its list
-/// when the list serves none of its candidates (unless a build was refused there
-/// lately, [`NearList::refused`]). Any lists give the same answers.
+/// would have done). Each list records the candidate that won its state's call
+/// ([`NearList::winner`]); when the list does not serve the last winner, that
+/// candidate's search from a hint (exact, or one that may stop early) builds it anew
+/// (with no winner recorded: the first exact search, when the list serves none of
+/// the candidates), unless a build was refused there lately ([`NearList::refused`]).
+/// Any lists give the same answers.
 pub fn best_candidates(
     cover: &CoveringSet,
     b: Blend,
@@ -263,15 +268,17 @@ struct Near<'a> {
     list: Option<&'a mut NearList>,
     buf: &'a mut Vec<(f32, u32)>,
     /// Whether this call leaves the list as it is: it built (or tried to build) it
-    /// already, or the list serves one of the state's candidates.
+    /// already, or the list serves the last winner (with none recorded: one of the
+    /// state's candidates).
     keep: bool,
 }
 
 impl Near<'_> {
     /// A row near `q` and whether it came from the list: the exact nearest from the
     /// list when it serves `q` (or a list just built for it); else what
-    /// `nearest_until(q, start, stop)` gives. Builds the list first when `build` (an
-    /// exact search from a hint's distance) unless the list is to be kept.
+    /// `nearest_until(q, start, stop)` gives. Builds the list first when `build` (a
+    /// search from a hint's distance) unless the list is to be kept. The list first
+    /// takes in the rows added since it last did ([`NearList::absorb`]).
     fn search(
         &mut self,
         cover: &CoveringSet,
@@ -284,6 +291,7 @@ impl Near<'_> {
             return (start, false);
         }
         if let Some(l) = self.list.as_deref_mut() {
+            l.absorb(cover, self.buf);
             if let Some(e) = l.lookup(cover, q) {
                 return (e, true);
             }
@@ -381,11 +389,23 @@ fn best_of_state(
     let loses = |bound: f32, j: usize, best: (usize, f32)| {
         bound < best.1 || (bound == best.1 && j > best.0)
     };
-    // A list that serves one of the candidates is kept (not rebuilt for another: on
-    // Hopper's episode-116 checkpoint, rebuilding it for the first candidate searched
-    // threw away lists that would have served the winner).
+    // The list is kept for the candidate that won the state's last call: on Hopper's
+    // 299,224-point run the same candidate won again at 83 to 85% of the visits. A list
+    // that does not serve it is rebuilt at that candidate's exact search. Without a
+    // recorded winner, a list that serves one of the candidates is kept (not rebuilt
+    // for another: on Hopper's episode-116 checkpoint, rebuilding it for the first
+    // candidate searched threw away lists that would have served the winner), else
+    // built at the first exact search.
+    let last = near
+        .list
+        .as_deref()
+        .and_then(NearList::winner)
+        .filter(|&w| w < k);
     if let Some(l) = near.list.as_deref() {
-        near.keep = (0..k).any(|j| l.serves(v.cover, row(j)));
+        near.keep = match last {
+            Some(w) => l.serves(v.cover, row(w)),
+            None => (0..k).any(|j| l.serves(v.cover, row(j))),
+        };
     }
     let mut searched = false;
     for &(_, j) in order.iter() {
@@ -411,10 +431,15 @@ fn best_of_state(
                 stop = stop.max(r);
             }
         }
-        // A list serves the state's searches exactly (its value then decides); the
-        // first exact search from a hint builds it.
-        let (mut e, from_list) =
-            near.search(v.cover, row(j), hi[j], stop, from_hint[j] && stop == zero);
+        // A list serves the state's searches exactly (its value then decides). It is
+        // built (from a hint's distance) at the last winner's search, whether exact or
+        // one that may stop early; with no winner recorded, at the first exact search.
+        let build = from_hint[j]
+            && match last {
+                Some(w) => w == j,
+                None => stop == zero,
+            };
+        let (mut e, from_list) = near.search(v.cover, row(j), hi[j], stop, build);
         hints[j] = hint_of(e.1);
         if !from_list && e.0 > zero && e.0 <= stop {
             if loses(v.upper(j, at0, e.0), j, best) {
@@ -429,6 +454,9 @@ fn best_of_state(
         if better(val, j, best) {
             best = (j, val);
         }
+    }
+    if let Some(l) = near.list {
+        l.set_winner(best.0);
     }
     best
 }
@@ -688,6 +716,84 @@ mod tests {
             }
         }
         assert!(served > 3 * n, "lists served only {served} state-calls");
+    }
+
+    #[test]
+    fn lists_are_kept_for_the_last_winner() {
+        let mut r = crate::rng::stream(17, "optimistic-winner-lists");
+        let dim = 19;
+        let mut cover = CoveringSet::new(0.05, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+        let centres: Vec<Vec<f32>> = (0..4)
+            .map(|_| (0..dim).map(|_| r.gen_range(-2.0..2.0)).collect())
+            .collect();
+        let mut ep = Vec::new();
+        for _ in 0..3000 {
+            let c = &centres[r.gen_range(0..centres.len())];
+            ep.extend(c.iter().map(|&x| x + r.gen_range(-0.2f32..0.2)));
+        }
+        cover.add_episode(&ep);
+        let (n, k) = (60, 8);
+        let pts = cover.points().to_vec();
+        let mut scaled = Vec::new();
+        for _ in 0..n {
+            let p = r.gen_range(0..cover.len());
+            for _ in 0..k {
+                scaled.extend(
+                    pts[p * dim..(p + 1) * dim]
+                        .iter()
+                        .map(|&x| x + r.gen_range(-0.15f32..0.15)),
+                );
+            }
+        }
+        let mut q: Vec<f32> = (0..n * k).map(|_| r.gen_range(5.0..9.0)).collect();
+        let q_max = vec![10.0; n];
+        let b = Blend {
+            kernel: Kernel::Polynomial,
+            d0: 0.2,
+            clip: true,
+        };
+        let query = |i: usize, j: usize| &scaled[(i * k + j) * dim..(i * k + j + 1) * dim];
+        let (mut hints, mut lists) = (vec![NO_ROW; n * k], vec![NearList::default(); n]);
+        let mut got = vec![(0usize, 0f32); n];
+        let mut call = |q: &[f32], hints: &mut [u32], lists: &mut [NearList]| {
+            let c = CandidateValues {
+                scaled: &scaled,
+                k,
+                q,
+                q_max: &q_max,
+            };
+            best_candidates(&cover, b, &c, hints, lists, &mut got);
+            assert_eq!(got, full(&cover, b, &scaled, k, q, &q_max));
+            got.clone()
+        };
+        // Twice on the same candidates (the first call, without hints, records the
+        // winners), then other candidates become the winners of some states, twice.
+        call(&q, &mut hints, &mut lists);
+        let first = call(&q, &mut hints, &mut lists);
+        for i in (0..n).step_by(2) {
+            let j = (first[i].0 + 1) % k;
+            q[i * k + j] = 9.9;
+        }
+        call(&q, &mut hints, &mut lists);
+        let last = call(&q, &mut hints, &mut lists);
+        let flipped = (0..n).filter(|&i| last[i].0 != first[i].0).count();
+        assert!(flipped > 10, "only {flipped} winners changed");
+        // Every list serves its state's (new) winner, or its build was refused.
+        let mut serving = 0;
+        for (i, l) in lists.iter().enumerate() {
+            assert_eq!(
+                l.winner(),
+                Some(last[i].0),
+                "state {i}: the winner recorded"
+            );
+            let serves = l.lookup(&cover, query(i, last[i].0)).is_some();
+            assert!(
+                serves || l.refused(&cover),
+                "state {i}: no list for the winner"
+            );
+            serving += usize::from(serves);
+        }
+        assert!(serving > n / 2, "only {serving} lists serve");
     }
 
     #[test]

@@ -367,6 +367,35 @@ impl NearestIndex {
         true
     }
 
+    /// Rows `from..to` whose squared distance to `q` (as [`NearestIndex::dist_sq`]
+    /// computes it) is at most `r2`, appended to `out` with it, in row order: a
+    /// vectorised scan of 16 rows at a time, and distances only where a block's
+    /// nearest is within `r2`.
+    pub fn rows_within(
+        &self,
+        q: &[f32],
+        from: usize,
+        to: usize,
+        r2: f32,
+        out: &mut Vec<(f32, u32)>,
+    ) {
+        debug_assert_eq!(q.len(), self.dim);
+        let to = to.min(self.len);
+        let mut s = from;
+        while s < to {
+            let e = (s + LANES).min(to);
+            if range_min(&self.cols, s, e, q) <= r2 {
+                for i in s..e {
+                    let d2 = self.dist_sq(q, i);
+                    if d2 <= r2 {
+                        out.push((d2, i as u32));
+                    }
+                }
+            }
+            s = e;
+        }
+    }
+
     /// The nearest of rows `from..to` (exact, by scanning; `(+inf, usize::MAX)` when
     /// the range is empty), its distance computed as [`NearestIndex::dist_sq`] does.
     pub fn nearest_in_rows(&self, q: &[f32], from: usize, to: usize) -> (f32, usize) {

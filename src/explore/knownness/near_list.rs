@@ -19,11 +19,21 @@
 //! factor ([`CoveringSet::carry_from`]); adaptive factors only shrink, and late in a
 //! run by little. (On Hopper a state coordinate's range widened in 11 of episodes 280
 //! to 360 of a paper-length run, while a state comes back every 1.4 episodes.)
+//!
+//! Three habits keep a list useful for long ([`crate::explore::optimistic`] uses them):
+//! - it is kept for the candidate that won its state's last call
+//!   ([`NearList::winner`]); at a later visit the same candidate won again 83 to 85%
+//!   of the time on Hopper's 299,224-point run;
+//! - a ball denser than [`LIST_ROWS`] rows keeps its nearest ones with a smaller
+//!   radius instead of being refused;
+//! - it takes in the rows added since ([`NearList::absorb`]), restated first in the
+//!   current scaling after a rescaling, so it neither scans them at every lookup nor
+//!   expires after [`MAX_NEW_ROWS`] of them.
 
 use super::tree::MAX_DIM;
 use super::{CoveringSet, NearestIndex};
 
-/// Most rows a list holds (a larger ball keeps no list).
+/// Most rows a list holds (a denser ball keeps its nearest, with a smaller radius).
 pub const LIST_ROWS: usize = 32;
 
 /// A list's radius over the nearest distance found when it is built: it serves queries
@@ -37,11 +47,12 @@ pub const MARGIN: f32 = 1.2;
 /// kept) 1.03, and Hopper (19-D) 0.54.
 pub const MIN_DIM: usize = 12;
 
-/// Most rows added since a list was built that a lookup scans (more: rebuild it). At
-/// the paper's Hopper settings about 870 rows join the set per episode, and a state
-/// comes back every 250 to 660 updates (a quarter to two thirds of an episode), so a
-/// list scans at most a few episodes' rows; the scan is vectorised over the rows
-/// (not measured on its own).
+/// Most rows added since a list was built or last took them in
+/// ([`NearList::absorb`]) that a lookup scans or a list takes in (more: rebuild it).
+/// At the paper's Hopper settings about 870 rows join the set per episode, and a
+/// state comes back every 250 to 1,400 updates (a quarter of an episode to 1.4), so
+/// a list that takes them in at each visit never meets the limit unless its state is
+/// not sampled for about four episodes; the scan is vectorised over the rows.
 pub const MAX_NEW_ROWS: usize = 4096;
 
 /// Relative slack on every distance of the validity test: a summed `f32` squared
@@ -57,6 +68,9 @@ const ABS: f64 = 1e-18;
 
 const NO_GENERATION: u64 = u64::MAX;
 
+/// [`NearList::winner`]'s "none known".
+const NO_WINNER: u8 = u8::MAX;
+
 /// The rows near one built query; see the module's documentation.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NearList {
@@ -65,18 +79,22 @@ pub struct NearList {
     generation: u64,
     /// The covering set's [`CoveringSet::epoch`] when built.
     epoch: u64,
-    /// The set's length when built; later rows are scanned.
+    /// The set's length when built or when it last took in the rows added since
+    /// ([`NearList::absorb`]); later rows are scanned.
     rows_then: u32,
-    /// Rows in `rows`; 0 with a generation: a build refused for too many rows
-    /// ([`NearList::refused`]).
+    /// Rows in `rows`; 0 with a generation: a build refused, or a list left unable
+    /// to serve its own query ([`NearList::refused`]).
     len: u32,
     /// The built query's nearest distance (computed, not squared).
     near: f32,
     /// Every row of the time whose computed squared distance to `q0` is at most the
-    /// square of this is in `rows`.
+    /// square of this (the `f32` product) is in `rows`.
     radius: f32,
     q0: [f32; MAX_DIM],
     rows: [u32; LIST_ROWS],
+    /// The candidate that won the state's last call ([`NO_WINNER`]: none known),
+    /// kept through builds.
+    winner: u8,
 }
 
 impl Default for NearList {
@@ -90,23 +108,41 @@ impl Default for NearList {
             radius: 0.0,
             q0: [0.0; MAX_DIM],
             rows: [0; LIST_ROWS],
+            winner: NO_WINNER,
         }
     }
 }
 
 impl NearList {
+    /// The candidate (its index among the state's candidates) that won the last call
+    /// on this state, if one was recorded ([`NearList::set_winner`]), with or without
+    /// a list. The next call's winner is mostly the same one (on Hopper's
+    /// 299,224-point run, 83 to 85% of the visits), so a list is kept for it.
+    pub fn winner(&self) -> Option<usize> {
+        (self.winner != NO_WINNER).then_some(self.winner as usize)
+    }
+
+    /// Records the candidate that won this call (ignored beyond 254).
+    pub fn set_winner(&mut self, j: usize) {
+        self.winner = u8::try_from(j)
+            .ok()
+            .filter(|&w| w != NO_WINNER)
+            .unwrap_or(NO_WINNER);
+    }
+
     /// Whether it holds a list.
     pub fn is_some(&self) -> bool {
         self.generation != NO_GENERATION && self.len > 0
     }
 
     /// Whether a build for this state was refused lately, its ball holding more than
-    /// [`LIST_ROWS`] rows: over this `cover`'s current rows, with at most
-    /// [`MAX_NEW_ROWS`] added since. Dense places stay dense, so a new build there
-    /// would most likely be refused too (on Hopper's 299,224-point checkpoint, 15 of
-    /// an update's 256 states were refused, each for about what the build of a list
-    /// costs). Retried once as many rows were added as a list would scan, or after
-    /// a rescaling.
+    /// `8 * LIST_ROWS` rows (or too many at about its nearest distance for a
+    /// useful radius), or a list it held was left so: over this `cover`'s current
+    /// rows, with at most [`MAX_NEW_ROWS`] added since. Dense places stay dense, so a
+    /// new build there would most likely be refused too (on Hopper's 299,224-point
+    /// checkpoint, before denser balls kept their nearest rows, 15 of an update's 256
+    /// states were refused, each for about what the build of a list costs). Retried
+    /// once as many rows were added as a list would scan, or after a rescaling.
     pub fn refused(&self, cover: &CoveringSet) -> bool {
         let n = cover.index().len();
         let then = self.rows_then as usize;
@@ -163,6 +199,7 @@ impl NearList {
         let idx = cover.index();
         let then = self.rows_then as usize;
         if self.generation == NO_GENERATION
+            || self.len == 0
             || self.epoch != cover.epoch()
             || q.len() != idx.dim()
             || then > idx.len()
@@ -213,10 +250,12 @@ impl NearList {
 
     /// Builds the list of `q` from `upper`, a squared distance at least its nearest one
     /// (a hint's): every row within `MARGIN` times its square root. Returns the exact
-    /// nearest row as [`NearList::lookup`] would; `None` (and no list) when the ball
-    /// holds more than [`LIST_ROWS`] rows (remembered: [`NearList::refused`]) or no row
-    /// (`upper` far below the nearest distance; one a little below it still gives a
-    /// correct list). `buf` is scratch space.
+    /// nearest row as [`NearList::lookup`] would. A ball of more than [`LIST_ROWS`]
+    /// rows keeps its nearest ones, with the radius shrunk to just below the first
+    /// row left out. `None` (and no list) when the ball holds more than `8 *
+    /// LIST_ROWS` rows or too many tied near its nearest distance (remembered:
+    /// [`NearList::refused`]), or no row (`upper` far below the nearest distance; one
+    /// a little below it still gives a correct list). `buf` is scratch space.
     pub fn build(
         &mut self,
         cover: &CoveringSet,
@@ -233,18 +272,21 @@ impl NearList {
             return None;
         }
         buf.clear();
-        if !idx.within(q, r2, LIST_ROWS, buf) {
-            *self = NearList {
+        let refuse = |l: &mut NearList| {
+            *l = NearList {
+                winner: l.winner,
                 generation: cover.rebuilds(),
                 epoch: cover.epoch(),
                 rows_then: idx.len() as u32,
                 ..NearList::default()
             };
+        };
+        if !idx.within(q, r2, SEARCH_ROWS, buf) {
+            refuse(self);
             return None;
         }
         let mut best = (f32::INFINITY, usize::MAX);
-        for (i, &(d2, r)) in buf.iter().enumerate() {
-            self.rows[i] = r;
+        for &(d2, r) in buf.iter() {
             if d2 < best.0 || (d2 == best.0 && (r as usize) < best.1) {
                 best = (d2, r as usize);
             }
@@ -252,17 +294,155 @@ impl NearList {
         if best.1 == usize::MAX {
             return None;
         }
+        // A dense ball keeps its nearest rows, with a smaller radius.
+        let radius = keep_nearest(buf, r2);
+        let near = best.0.sqrt();
+        if !useful(radius, near) {
+            refuse(self);
+            return None;
+        }
+        for (slot, &(_, r)) in self.rows.iter_mut().zip(buf.iter()) {
+            *slot = r;
+        }
         self.len = buf.len() as u32;
         self.rows_then = idx.len() as u32;
-        self.near = best.0.sqrt();
-        // The claim holds for every row whose computed squared distance is at most
-        // `r2`, so for the radius `sqrt(r2)` (rounded down by the validity test).
-        self.radius = r2.sqrt();
+        self.near = near;
+        self.radius = radius;
         self.q0[..d].copy_from_slice(q);
         self.epoch = cover.epoch();
         self.generation = cover.rebuilds();
         Some(best)
     }
+
+    /// Takes in the rows added to `cover` since the list was built or last took them
+    /// in (those within its radius of the built query join it; a full list keeps its
+    /// nearest and shrinks its radius), so that its lookups scan none, and it outlives
+    /// [`MAX_NEW_ROWS`] added rows. A list carried over rescalings is first restated
+    /// in the current scaling (its radius a little smaller). A list whose nearest
+    /// rows are too many and too close to its nearest distance to leave a radius
+    /// that proves its own query keeps no rows, as after a refused build
+    /// ([`NearList::refused`]); it serves nothing. `buf` is scratch space. Its
+    /// lookups stay the exact nearest: the list holds every row within its radius.
+    pub fn absorb(&mut self, cover: &CoveringSet, buf: &mut Vec<(f32, u32)>) {
+        if self.is_some() && self.generation != cover.rebuilds() {
+            self.reframe(cover);
+        }
+        let idx = cover.index();
+        let (then, n) = (self.rows_then as usize, idx.len());
+        if !self.is_some()
+            || self.generation != cover.rebuilds()
+            || self.epoch != cover.epoch()
+            || then >= n
+            || n - then > MAX_NEW_ROWS
+            || n > u32::MAX as usize
+        {
+            return;
+        }
+        let d = idx.dim();
+        let q0 = self.q0;
+        let q0 = &q0[..d];
+        let t2 = self.radius * self.radius;
+        buf.clear();
+        idx.rows_within(q0, then, n, t2, buf);
+        self.rows_then = n as u32;
+        if buf.is_empty() {
+            return;
+        }
+        for &(d2, _) in buf.iter() {
+            self.near = self.near.min(d2.sqrt());
+        }
+        // (Rows of a restated list may lie beyond its shrunk radius: not needed.)
+        for &r in &self.rows[..self.len as usize] {
+            let d2 = idx.dist_sq(q0, r as usize);
+            if d2 <= t2 {
+                buf.push((d2, r));
+            }
+        }
+        let radius = keep_nearest(buf, t2);
+        if !useful(radius, self.near) {
+            *self = NearList {
+                winner: self.winner,
+                generation: self.generation,
+                epoch: self.epoch,
+                rows_then: self.rows_then,
+                ..NearList::default()
+            };
+            return;
+        }
+        for (slot, &(_, r)) in self.rows.iter_mut().zip(buf.iter()) {
+            *slot = r;
+        }
+        self.len = buf.len() as u32;
+        self.radius = radius;
+    }
+}
+
+impl NearList {
+    /// Restates a list carried over rescalings in the current scaling (see `frame`):
+    /// its query becomes `q0' = c q0` rounded to `f32` (off by at most `eta |q0'|`),
+    /// its radius the carried one less that offset and the computed sums' rounding,
+    /// and its nearest distance a bound grown by the same. Left as it is when too old
+    /// or too small to serve its own query.
+    fn reframe(&mut self, cover: &CoveringSet) {
+        let d = cover.dim();
+        let q0 = self.q0;
+        let (Some((_, radius, near)), Some(c)) = (
+            self.frame(cover, &q0[..d]),
+            cover.carry_from(self.generation),
+        ) else {
+            return;
+        };
+        let mut moved = [0f32; MAX_DIM];
+        let mut norm2 = 0f64;
+        for ((m, &x), &ratio) in moved.iter_mut().zip(&q0[..d]).zip(&c.ratio) {
+            *m = (f64::from(x) * ratio) as f32;
+            norm2 += f64::from(*m) * f64::from(*m);
+        }
+        let off = ETA * norm2.sqrt();
+        let radius = ((radius - off) * (1.0 - REL) - ABS) as f32;
+        let near = ((near + off) * (1.0 + REL) + ABS) as f32;
+        if !useful(radius, near) {
+            return;
+        }
+        self.q0 = moved;
+        self.radius = radius;
+        self.near = near;
+        self.generation = cover.rebuilds();
+    }
+}
+
+/// Most rows a build's range search looks for (a ball with more keeps no list): a
+/// denser ball keeps its [`LIST_ROWS`] nearest with a smaller radius. On Hopper's
+/// 299,224-point run, builds refused for more than 32 rows left 16% of an update's
+/// winners without a list.
+const SEARCH_ROWS: usize = 8 * LIST_ROWS;
+
+/// Keeps in `buf` (rows with their computed squared distances to a query: every row
+/// whose distance is at most `t2`) at most [`LIST_ROWS`] of the nearest, and returns
+/// a radius `r` with `r * r` at most a threshold every other row lies beyond: `t2`
+/// when all fit, else just below the first dropped row's distance (rows tied with it
+/// go too), and never above `t2` (rows of `buf` beyond it say nothing of the rows
+/// not in it).
+fn keep_nearest(buf: &mut Vec<(f32, u32)>, t2: f32) -> f32 {
+    let t2 = if buf.len() > LIST_ROWS {
+        buf.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let cut = buf[LIST_ROWS].0;
+        buf.truncate(buf.partition_point(|e| e.0 < cut));
+        cut.next_down().min(t2)
+    } else {
+        t2
+    };
+    let mut r = t2.max(0.0).sqrt();
+    while r * r > t2 && r > 0.0 {
+        r = r.next_down();
+    }
+    r
+}
+
+/// Whether a list of this radius proves its own query's nearest row (`near` away):
+/// the least a list must do to serve anything (never for a radius of 0 or NaN).
+fn useful(radius: f32, near: f32) -> bool {
+    f64::from(near) * (1.0 + REL) + ABS <= f64::from(radius) * (1.0 - REL) - ABS
 }
 
 #[cfg(test)]
@@ -376,6 +556,256 @@ mod tests {
         );
     }
 
+    /// Every row whose computed squared distance to the list's query is at most the
+    /// square of its radius is in the list (brute force over the rows of its time).
+    fn holds_its_ball(cover: &CoveringSet, l: &NearList) {
+        let idx = cover.index();
+        let q0 = &l.q0[..idx.dim()];
+        let t2 = l.radius * l.radius;
+        let rows = &l.rows[..l.len as usize];
+        assert!(rows.len() <= LIST_ROWS);
+        for i in 0..l.rows_then as usize {
+            if idx.dist_sq(q0, i) <= t2 {
+                assert!(
+                    rows.contains(&(i as u32)),
+                    "row {i}, within the radius, is missing"
+                );
+            }
+        }
+    }
+
+    /// `q` moved by `f` times `scale` in a random direction.
+    fn moved(r: &mut impl Rng, q: &[f32], f: f32, scale: f32) -> Vec<f32> {
+        let dir: Vec<f32> = q.iter().map(|_| r.gen_range(-1.0f32..1.0)).collect();
+        let norm = dir.iter().map(|x| x * x).sum::<f32>().sqrt();
+        q.iter()
+            .zip(&dir)
+            .map(|(&a, &b)| a + b / norm * f * scale)
+            .collect()
+    }
+
+    #[test]
+    fn dense_balls_keep_their_nearest_rows() {
+        let mut r = crate::rng::stream(29, "near-list-dense");
+        let dim = 12;
+        // A flat grid of rows (spacing 0.01 in two coordinates) in a sparse
+        // background; queries 0.06 off the grid have about 50 rows within 1.2 times
+        // their nearest distance.
+        let centre: Vec<f32> = (0..dim).map(|_| r.gen_range(-1.0..1.0)).collect();
+        let mut pts = Vec::new();
+        for _ in 0..2000 {
+            pts.extend((0..dim).map(|_| r.gen_range(-3.0f32..3.0)));
+        }
+        for a in -10..=10 {
+            for b in -10..=10 {
+                let mut p = centre.clone();
+                p[0] += a as f32 * 0.01;
+                p[1] += b as f32 * 0.01;
+                pts.extend(p);
+            }
+        }
+        let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+        cover.add_episode(&pts);
+        let (mut dense, mut refused, mut served, mut buf) = (0, 0, 0, Vec::new());
+        for _ in 0..100 {
+            let mut q0 = centre.clone();
+            q0[0] += r.gen_range(-0.03f32..0.03);
+            q0[1] += r.gen_range(-0.03f32..0.03);
+            q0[2] += r.gen_range(0.03f32..0.09);
+            let exact = brute(&cover, &q0);
+            let t2 = (exact.sqrt() * MARGIN).powi(2);
+            let ball = (0..cover.len())
+                .filter(|&i| cover.index().dist_sq(&q0, i) <= t2)
+                .count();
+            let mut l = NearList::default();
+            let Some(e) = l.build(&cover, &q0, exact, &mut buf) else {
+                assert!(!l.is_some() && l.refused(&cover), "a refusal is remembered");
+                assert!(ball > LIST_ROWS, "a ball of {ball} rows refused");
+                refused += 1;
+                continue;
+            };
+            assert_eq!(e.0.to_bits(), exact.to_bits(), "the build's nearest");
+            holds_its_ball(&cover, &l);
+            if ball > LIST_ROWS {
+                dense += 1;
+                assert!(
+                    l.radius < exact.sqrt() * MARGIN,
+                    "a dense ball's radius shrinks"
+                );
+            }
+            let r0 = exact.sqrt();
+            for f in [0.0f32, 0.01, 0.03, 0.1] {
+                let q = moved(&mut r, &q0, f, r0);
+                if let Some(got) = l.lookup(&cover, &q) {
+                    served += 1;
+                    assert_eq!(got.0.to_bits(), brute(&cover, &q).to_bits(), "f {f}");
+                }
+            }
+        }
+        assert!(
+            dense > 20 && served > 3 * dense,
+            "{dense} dense, {served} served, {refused} refused"
+        );
+    }
+
+    #[test]
+    fn lists_take_in_new_rows_and_outlive_the_scan_limit() {
+        let mut r = crate::rng::stream(31, "near-list-absorb");
+        let dim = 12;
+        let centres: Vec<Vec<f32>> = (0..5)
+            .map(|_| (0..dim).map(|_| r.gen_range(-2.0..2.0)).collect())
+            .collect();
+        let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+        cover.add_episode(&clustered(&mut r, dim, 3000, &centres));
+        let mut buf = Vec::new();
+        let mut lists = Vec::new();
+        for _ in 0..100 {
+            let q0 = clustered(&mut r, dim, 1, &centres);
+            let mut l = NearList::default();
+            if l.build(&cover, &q0, brute(&cover, &q0), &mut buf).is_some() {
+                let radius = l.radius;
+                lists.push((q0, l, radius));
+            }
+        }
+        assert!(lists.len() > 80, "{} lists", lists.len());
+        let (mut shrunk, mut nearer, mut emptied, mut added) = (0, 0, 0, 0);
+        for round in 0..6 {
+            // 1000 new rows; next to the queries of every seventh list, one row nearer
+            // than its nearest; for every 20th, 40 of them between 0.3 and 1.1 times
+            // its nearest distance away (it fills, and shrinks); for every 50th, 40 at
+            // 0.3 times (too close together to leave a useful radius).
+            let mut ep = clustered(&mut r, dim, 1000, &centres);
+            for (t, (q0, l, _)) in lists.iter().enumerate() {
+                if (t + round) % 7 == 0 && l.is_some() {
+                    let many = if t % 20 == round || t % 50 == round {
+                        40
+                    } else {
+                        1
+                    };
+                    for _ in 0..many {
+                        let f = if t % 50 == round {
+                            0.3
+                        } else {
+                            r.gen_range(0.3..1.1)
+                        };
+                        ep.extend(moved(&mut r, q0, f, l.near));
+                    }
+                }
+            }
+            added += ep.len() / dim;
+            cover.add_episode(&ep);
+            for (q0, l, radius) in lists.iter_mut() {
+                let (before, had) = (l.near, l.is_some());
+                l.absorb(&cover, &mut buf);
+                let q = moved(&mut r, q0, 0.05, before);
+                if !l.is_some() {
+                    emptied += usize::from(had);
+                    // Serves nothing, whatever joined since.
+                    assert!(l.lookup(&cover, q0).is_none() && !l.serves(&cover, &q));
+                    continue;
+                }
+                assert_eq!(l.rows_then as usize, cover.len(), "took in every new row");
+                holds_its_ball(&cover, l);
+                nearer += usize::from(l.near < before);
+                shrunk += usize::from(l.radius < *radius);
+                let got = l.lookup(&cover, q0).expect("a list serves its own query");
+                assert_eq!(
+                    got.0.to_bits(),
+                    brute(&cover, q0).to_bits(),
+                    "round {round}"
+                );
+                if let Some(got) = l.lookup(&cover, &q) {
+                    assert_eq!(
+                        got.0.to_bits(),
+                        brute(&cover, &q).to_bits(),
+                        "round {round}"
+                    );
+                }
+            }
+        }
+        // More rows joined than a list scans, yet the lists still serve.
+        assert!(added > MAX_NEW_ROWS, "{added} rows");
+        let alive = lists.iter().filter(|(_, l, _)| l.is_some()).count();
+        assert!(
+            alive > 60 && nearer > 20 && shrunk > 2 && emptied > 0,
+            "{alive} alive, {nearer} nearer, {shrunk} shrunk, {emptied} emptied"
+        );
+    }
+
+    #[test]
+    fn restated_full_lists_take_in_rows_without_growing() {
+        let mut r = crate::rng::stream(37, "near-list-restate");
+        let dim = 12;
+        let mut restated = 0;
+        // Coordinate 0's range widens by `frac` (its factor shrinks, the others stay),
+        // so a full list's rows come closer by up to that much, rows that were just
+        // outside it too, and some of those now lie nearer than some of its rows.
+        for frac in [0.05f64, 0.1, 0.15, 0.2] {
+            let mut cover = adaptive_cover(dim);
+            // A flat grid of rows (spacing 0.01 in coordinates 0 and 1) in a sparse
+            // background whose spread sets the factors.
+            let centre: Vec<f32> = (0..dim).map(|_| r.gen_range(-1.0..1.0)).collect();
+            let mut pts = Vec::new();
+            for _ in 0..2000 {
+                pts.extend((0..dim).map(|_| r.gen_range(-3.0f32..3.0)));
+            }
+            for a in -12..=12 {
+                for b in -12..=12 {
+                    let mut p = centre.clone();
+                    p[0] += a as f32 * 0.01;
+                    p[1] += b as f32 * 0.01;
+                    pts.extend(p);
+                }
+            }
+            cover.add_episode(&pts);
+            let scale = |cover: &CoveringSet, x: &[f32]| -> Vec<f32> {
+                let mut out = vec![0f32; dim];
+                cover.scaling().apply(x, &mut out);
+                out
+            };
+            let mut buf = Vec::new();
+            let mut lists = Vec::new();
+            for _ in 0..150 {
+                let mut x = centre.clone();
+                x[0] += r.gen_range(-0.05f32..0.05);
+                x[1] += r.gen_range(-0.05f32..0.05);
+                x[2] += r.gen_range(0.02f32..0.06);
+                let q = scale(&cover, &x);
+                let mut l = NearList::default();
+                if l.build(&cover, &q, brute(&cover, &q), &mut buf).is_some()
+                    && l.len as usize == LIST_ROWS
+                {
+                    lists.push((x, l));
+                }
+            }
+            assert!(lists.len() > 15, "{} full lists", lists.len());
+            let s = cover.scaling();
+            let mut wide: Vec<f32> = (0..dim).map(|i| s.min[i] as f32).collect();
+            wide[0] = (s.min[0] + (s.max[0] - s.min[0]) * (1.0 + frac)) as f32;
+            let before = cover.rebuilds();
+            cover.add_episode(&wide);
+            assert_eq!(cover.rebuilds(), before + 1, "a rescaling");
+            // Then one row next to every list's query joins.
+            let mut ep = Vec::new();
+            for (x, _) in &lists {
+                ep.extend(x.iter().map(|&v| v + 1e-4));
+            }
+            cover.add_episode(&ep);
+            for (x, l) in lists.iter_mut() {
+                l.absorb(&cover, &mut buf);
+                let q = scale(&cover, x);
+                if l.is_some() && l.generation == cover.rebuilds() {
+                    restated += 1;
+                    holds_its_ball(&cover, l);
+                }
+                if let Some(got) = l.lookup(&cover, &q) {
+                    assert_eq!(got.0.to_bits(), brute(&cover, &q).to_bits(), "frac {frac}");
+                }
+            }
+        }
+        assert!(restated > 30, "{restated} restated");
+    }
+
     /// An empty covering set at epsilon 0 under adaptive scaling (base factors 1).
     fn adaptive_cover(dim: usize) -> CoveringSet {
         let scaling = Scaling::new(ScalingMode::Adaptive, vec![1.0; dim], 1e-6);
@@ -419,7 +849,7 @@ mod tests {
             cover.add_episode(&p);
             assert_eq!(cover.rebuilds(), before + 1, "a rescaling");
         };
-        let (mut served, mut sures) = (Vec::new(), 0);
+        let (mut served, mut sures, mut reframed) = (Vec::new(), 0, [0usize; 4]);
         for (step, (d, f)) in [(0, 0.01), (3, 0.05), (4, 0.05), (1, 1.0)]
             .into_iter()
             .enumerate()
@@ -429,6 +859,17 @@ mod tests {
             for (x, l) in &lists {
                 let moved: Vec<f32> = x.iter().map(|&v| v + r.gen_range(-0.003..0.003)).collect();
                 let q = scale(&cover, &moved);
+                // Restated in the current scaling, a list still holds its ball and
+                // answers exactly.
+                let mut m = *l;
+                m.absorb(&cover, &mut buf);
+                if m.is_some() && m.generation == cover.rebuilds() {
+                    reframed[step] += 1;
+                    holds_its_ball(&cover, &m);
+                    if let Some(got) = m.lookup(&cover, &q) {
+                        assert_eq!(got.0.to_bits(), brute(&cover, &q).to_bits(), "restated");
+                    }
+                }
                 let sure = l.serves(&cover, &q);
                 assert!(
                     !sure || l.lookup(&cover, &q).is_some(),
@@ -451,6 +892,7 @@ mod tests {
         );
         assert!(served[3] < served[2], "{served:?}");
         assert!(sures > lists.len() / 2, "serves is sure of {sures}");
+        assert!(reframed[0] > lists.len() / 2, "restated {reframed:?}");
         // A list of the scaling `FACTOR_HISTORY` rescalings ago still serves (tiny
         // ones, no drift); one more rescaling and it is too old to.
         let x = clustered(&mut r, dim, 1, &centres);
