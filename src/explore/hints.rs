@@ -38,7 +38,7 @@ impl Default for HintCache {
 impl HintCache {
     /// Most entries (states) kept by default: 2^19, more than the paper's largest
     /// replay buffer (500,000 transitions), so no two of its states share a slot. At
-    /// that size, with 20 candidates: 44 MB of hints and, where lists are kept, 147 MB
+    /// that size, with 20 candidates: 44 MB of hints and, where lists are kept, 155 MB
     /// of lists. (At 2^17, a Hopper run's knownness per update tripled between
     /// episodes 131 and 167, from when its replay buffer outgrew the table and states
     /// began to take each other's slots; the timing points there, not a test of it.)
