@@ -390,8 +390,8 @@ fn best_of_state(
         bound < best.1 || (bound == best.1 && j > best.0)
     };
     // The list is kept for the candidate that won the state's last call: on Hopper's
-    // 299,224-point run the same candidate won again at 83 to 85% of the visits. A list
-    // that does not serve it is rebuilt at that candidate's exact search. Without a
+    // 299,224-point run the same candidate won again at 83 to 89% of the visits. A list
+    // that does not serve it is rebuilt at that candidate's search. Without a
     // recorded winner, a list that serves one of the candidates is kept (not rebuilt
     // for another: on Hopper's episode-116 checkpoint, rebuilding it for the first
     // candidate searched threw away lists that would have served the winner), else

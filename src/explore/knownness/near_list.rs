@@ -22,7 +22,7 @@
 //!
 //! Three habits keep a list useful for long ([`crate::explore::optimistic`] uses them):
 //! - it is kept for the candidate that won its state's last call
-//!   ([`NearList::winner`]); at a later visit the same candidate won again 83 to 85%
+//!   ([`NearList::winner`]); at a later visit the same candidate won again 83 to 89%
 //!   of the time on Hopper's 299,224-point run;
 //! - a ball denser than [`LIST_ROWS`] rows keeps its nearest ones with a smaller
 //!   radius instead of being refused;
@@ -117,7 +117,7 @@ impl NearList {
     /// The candidate (its index among the state's candidates) that won the last call
     /// on this state, if one was recorded ([`NearList::set_winner`]), with or without
     /// a list. The next call's winner is mostly the same one (on Hopper's
-    /// 299,224-point run, 83 to 85% of the visits), so a list is kept for it.
+    /// 299,224-point run, 83 to 89% of the visits), so a list is kept for it.
     pub fn winner(&self) -> Option<usize> {
         (self.winner != NO_WINNER).then_some(self.winner as usize)
     }
@@ -272,17 +272,8 @@ impl NearList {
             return None;
         }
         buf.clear();
-        let refuse = |l: &mut NearList| {
-            *l = NearList {
-                winner: l.winner,
-                generation: cover.rebuilds(),
-                epoch: cover.epoch(),
-                rows_then: idx.len() as u32,
-                ..NearList::default()
-            };
-        };
         if !idx.within(q, r2, SEARCH_ROWS, buf) {
-            refuse(self);
+            self.refuse(cover);
             return None;
         }
         let mut best = (f32::INFINITY, usize::MAX);
@@ -298,7 +289,7 @@ impl NearList {
         let radius = keep_nearest(buf, r2);
         let near = best.0.sqrt();
         if !useful(radius, near) {
-            refuse(self);
+            self.refuse(cover);
             return None;
         }
         for (slot, &(_, r)) in self.rows.iter_mut().zip(buf.iter()) {
@@ -360,13 +351,7 @@ impl NearList {
         }
         let radius = keep_nearest(buf, t2);
         if !useful(radius, self.near) {
-            *self = NearList {
-                winner: self.winner,
-                generation: self.generation,
-                epoch: self.epoch,
-                rows_then: self.rows_then,
-                ..NearList::default()
-            };
+            self.refuse(cover);
             return;
         }
         for (slot, &(_, r)) in self.rows.iter_mut().zip(buf.iter()) {
@@ -375,9 +360,18 @@ impl NearList {
         self.len = buf.len() as u32;
         self.radius = radius;
     }
-}
 
-impl NearList {
+    /// No list, remembered as refused over `cover`'s current rows (the winner kept).
+    fn refuse(&mut self, cover: &CoveringSet) {
+        *self = NearList {
+            winner: self.winner,
+            generation: cover.rebuilds(),
+            epoch: cover.epoch(),
+            rows_then: cover.index().len() as u32,
+            ..NearList::default()
+        };
+    }
+
     /// Restates a list carried over rescalings in the current scaling (see `frame`):
     /// its query becomes `q0' = c q0` rounded to `f32` (off by at most `eta |q0'|`),
     /// its radius the carried one less that offset and the computed sums' rounding,
