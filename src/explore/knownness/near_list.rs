@@ -326,6 +326,7 @@ impl NearList {
             || then >= n
             || n - then > MAX_NEW_ROWS
             || n > u32::MAX as usize
+            || idx.dim() > MAX_DIM
         {
             return;
         }
@@ -379,6 +380,9 @@ impl NearList {
     /// or too small to serve its own query.
     fn reframe(&mut self, cover: &CoveringSet) {
         let d = cover.dim();
+        if d > MAX_DIM || self.epoch != cover.epoch() {
+            return;
+        }
         let q0 = self.q0;
         let (Some((_, radius, near)), Some(c)) = (
             self.frame(cover, &q0[..d]),
@@ -620,7 +624,8 @@ mod tests {
             };
             assert_eq!(e.0.to_bits(), exact.to_bits(), "the build's nearest");
             holds_its_ball(&cover, &l);
-            if ball > LIST_ROWS {
+            let is_dense = ball > LIST_ROWS;
+            if is_dense {
                 dense += 1;
                 assert!(
                     l.radius < exact.sqrt() * MARGIN,
@@ -631,14 +636,14 @@ mod tests {
             for f in [0.0f32, 0.01, 0.03, 0.1] {
                 let q = moved(&mut r, &q0, f, r0);
                 if let Some(got) = l.lookup(&cover, &q) {
-                    served += 1;
+                    served += usize::from(is_dense);
                     assert_eq!(got.0.to_bits(), brute(&cover, &q).to_bits(), "f {f}");
                 }
             }
         }
         assert!(
-            dense > 20 && served > 3 * dense,
-            "{dense} dense, {served} served, {refused} refused"
+            dense > 20 && served > 2 * dense,
+            "{dense} dense, {served} served by them, {refused} refused"
         );
     }
 
@@ -694,7 +699,8 @@ mod tests {
                 let q = moved(&mut r, q0, 0.05, before);
                 if !l.is_some() {
                     emptied += usize::from(had);
-                    // Serves nothing, whatever joined since.
+                    // Remembered as refused, and serves nothing, whatever joined since.
+                    assert!(!had || l.refused(&cover), "an emptied list is a refusal");
                     assert!(l.lookup(&cover, q0).is_none() && !l.serves(&cover, &q));
                     continue;
                 }
@@ -730,7 +736,7 @@ mod tests {
     fn restated_full_lists_take_in_rows_without_growing() {
         let mut r = crate::rng::stream(37, "near-list-restate");
         let dim = 12;
-        let mut restated = 0;
+        let (mut restated, mut served) = (0, 0);
         // Coordinate 0's range widens by `frac` (its factor shrinks, the others stay),
         // so a full list's rows come closer by up to that much, rows that were just
         // outside it too, and some of those now lie nearer than some of its rows.
@@ -786,18 +792,28 @@ mod tests {
             }
             cover.add_episode(&ep);
             for (x, l) in lists.iter_mut() {
+                l.reframe(&cover);
+                let restated_radius = l.radius;
                 l.absorb(&cover, &mut buf);
                 let q = scale(&cover, x);
                 if l.is_some() && l.generation == cover.rebuilds() {
                     restated += 1;
                     holds_its_ball(&cover, l);
+                    assert!(
+                        l.radius <= restated_radius,
+                        "the radius grew on taking in rows"
+                    );
                 }
                 if let Some(got) = l.lookup(&cover, &q) {
+                    served += 1;
                     assert_eq!(got.0.to_bits(), brute(&cover, &q).to_bits(), "frac {frac}");
                 }
             }
         }
-        assert!(restated > 30, "{restated} restated");
+        assert!(
+            restated > 30 && served > 30,
+            "{restated} restated, {served} served"
+        );
     }
 
     /// An empty covering set at epsilon 0 under adaptive scaling (base factors 1).
