@@ -623,31 +623,33 @@ mod tests {
         assert!(built > 100, "only {built} neighbour lists were built");
     }
 
-    #[test]
-    fn kept_lists_give_the_same_answers_as_queries_drift_and_the_set_grows() {
-        let mut r = crate::rng::stream(13, "optimistic-lists");
-        let dim = 19;
-        let mut cover = CoveringSet::new(0.05, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
-        // Dense clusters, so a query that moves far has other nearest rows.
-        let centres: Vec<Vec<f32>> = (0..4)
+    /// Four cluster centres in `[-2, 2)^dim`.
+    fn centres(r: &mut impl Rng, dim: usize) -> Vec<Vec<f32>> {
+        (0..4)
             .map(|_| (0..dim).map(|_| r.gen_range(-2.0..2.0)).collect())
-            .collect();
-        let episode = |r: &mut crate::rng::Rng, m: usize| -> Vec<f32> {
-            let mut ep = Vec::new();
-            for _ in 0..m {
-                let c = &centres[r.gen_range(0..centres.len())];
-                ep.extend(c.iter().map(|&x| x + r.gen_range(-0.2f32..0.2)));
-            }
-            ep
-        };
-        for _ in 0..3 {
-            let ep = episode(&mut r, 1000);
-            cover.add_episode(&ep);
+            .collect()
+    }
+
+    /// `m` rows, each within 0.2 per coordinate of a random one of `centres`.
+    fn around(r: &mut impl Rng, centres: &[Vec<f32>], m: usize) -> Vec<f32> {
+        let mut ep = Vec::new();
+        for _ in 0..m {
+            let c = &centres[r.gen_range(0..centres.len())];
+            ep.extend(c.iter().map(|&x| x + r.gen_range(-0.2f32..0.2)));
         }
-        let (n, k) = (40, 8);
-        // Candidates next to covering points (each state's first one and its others
-        // around it), Q-values that make the knownness decide.
-        let pts = cover.points().to_vec();
+        ep
+    }
+
+    /// `n` states of `k` candidates: each state's all within `spread` per coordinate
+    /// of one random covering row.
+    fn candidates_near_rows(
+        r: &mut impl Rng,
+        cover: &CoveringSet,
+        n: usize,
+        k: usize,
+        spread: f32,
+    ) -> Vec<f32> {
+        let (dim, pts) = (cover.dim(), cover.points());
         let mut scaled = Vec::new();
         for _ in 0..n {
             let p = r.gen_range(0..cover.len());
@@ -655,10 +657,27 @@ mod tests {
                 scaled.extend(
                     pts[p * dim..(p + 1) * dim]
                         .iter()
-                        .map(|&x| x + r.gen_range(-0.1f32..0.1)),
+                        .map(|&x| x + r.gen_range(-spread..spread)),
                 );
             }
         }
+        scaled
+    }
+
+    #[test]
+    fn kept_lists_give_the_same_answers_as_queries_drift_and_the_set_grows() {
+        let mut r = crate::rng::stream(13, "optimistic-lists");
+        let dim = 19;
+        let mut cover = CoveringSet::new(0.05, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+        // Dense clusters, so a query that moves far has other nearest rows.
+        let centres = centres(&mut r, dim);
+        for _ in 0..3 {
+            let ep = around(&mut r, &centres, 1000);
+            cover.add_episode(&ep);
+        }
+        let (n, k) = (40, 8);
+        // Candidates next to covering points, Q-values that make the knownness decide.
+        let mut scaled = candidates_near_rows(&mut r, &cover, n, k, 0.1);
         let q: Vec<f32> = (0..n * k).map(|_| r.gen_range(8.0..10.0)).collect();
         let q_max = vec![10.0; n];
         let b = Blend {
@@ -685,7 +704,7 @@ mod tests {
             // The set grows twice, with a point on every candidate of some states:
             // their new nearest rows are the rows added since their lists' builds.
             if call == 4 || call == 8 {
-                let mut ep = episode(&mut r, 300);
+                let mut ep = around(&mut r, &centres, 300);
                 for i in (call % 4..n).step_by(4) {
                     ep.extend_from_slice(&scaled[i * k * dim..(i + 1) * k * dim]);
                 }
@@ -723,28 +742,10 @@ mod tests {
         let mut r = crate::rng::stream(17, "optimistic-winner-lists");
         let dim = 19;
         let mut cover = CoveringSet::new(0.05, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
-        let centres: Vec<Vec<f32>> = (0..4)
-            .map(|_| (0..dim).map(|_| r.gen_range(-2.0..2.0)).collect())
-            .collect();
-        let mut ep = Vec::new();
-        for _ in 0..3000 {
-            let c = &centres[r.gen_range(0..centres.len())];
-            ep.extend(c.iter().map(|&x| x + r.gen_range(-0.2f32..0.2)));
-        }
-        cover.add_episode(&ep);
+        let centres = centres(&mut r, dim);
+        cover.add_episode(&around(&mut r, &centres, 3000));
         let (n, k) = (60, 8);
-        let pts = cover.points().to_vec();
-        let mut scaled = Vec::new();
-        for _ in 0..n {
-            let p = r.gen_range(0..cover.len());
-            for _ in 0..k {
-                scaled.extend(
-                    pts[p * dim..(p + 1) * dim]
-                        .iter()
-                        .map(|&x| x + r.gen_range(-0.15f32..0.15)),
-                );
-            }
-        }
+        let scaled = candidates_near_rows(&mut r, &cover, n, k, 0.15);
         let mut q: Vec<f32> = (0..n * k).map(|_| r.gen_range(5.0..9.0)).collect();
         let q_max = vec![10.0; n];
         let b = Blend {

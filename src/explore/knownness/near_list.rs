@@ -586,30 +586,14 @@ mod tests {
     fn dense_balls_keep_their_nearest_rows() {
         let mut r = crate::rng::stream(29, "near-list-dense");
         let dim = 12;
-        // A flat grid of rows (spacing 0.01 in two coordinates) in a sparse
-        // background; queries 0.06 off the grid have about 50 rows within 1.2 times
-        // their nearest distance.
-        let centre: Vec<f32> = (0..dim).map(|_| r.gen_range(-1.0..1.0)).collect();
-        let mut pts = Vec::new();
-        for _ in 0..2000 {
-            pts.extend((0..dim).map(|_| r.gen_range(-3.0f32..3.0)));
-        }
-        for a in -10..=10 {
-            for b in -10..=10 {
-                let mut p = centre.clone();
-                p[0] += a as f32 * 0.01;
-                p[1] += b as f32 * 0.01;
-                pts.extend(p);
-            }
-        }
+        // A flat grid of rows in a sparse background; queries 0.06 off the grid have
+        // about 50 rows within 1.2 times their nearest distance.
+        let (centre, pts) = grid_in_background(&mut r, dim, 10);
         let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
         cover.add_episode(&pts);
         let (mut dense, mut refused, mut served, mut buf) = (0, 0, 0, Vec::new());
         for _ in 0..100 {
-            let mut q0 = centre.clone();
-            q0[0] += r.gen_range(-0.03f32..0.03);
-            q0[1] += r.gen_range(-0.03f32..0.03);
-            q0[2] += r.gen_range(0.03f32..0.09);
+            let q0 = above_grid(&mut r, &centre, 0.03, 0.03..0.09);
             let exact = brute(&cover, &q0);
             let t2 = (exact.sqrt() * MARGIN).powi(2);
             let ball = (0..cover.len())
@@ -742,35 +726,14 @@ mod tests {
         // outside it too, and some of those now lie nearer than some of its rows.
         for frac in [0.05f64, 0.1, 0.15, 0.2] {
             let mut cover = adaptive_cover(dim);
-            // A flat grid of rows (spacing 0.01 in coordinates 0 and 1) in a sparse
-            // background whose spread sets the factors.
-            let centre: Vec<f32> = (0..dim).map(|_| r.gen_range(-1.0..1.0)).collect();
-            let mut pts = Vec::new();
-            for _ in 0..2000 {
-                pts.extend((0..dim).map(|_| r.gen_range(-3.0f32..3.0)));
-            }
-            for a in -12..=12 {
-                for b in -12..=12 {
-                    let mut p = centre.clone();
-                    p[0] += a as f32 * 0.01;
-                    p[1] += b as f32 * 0.01;
-                    pts.extend(p);
-                }
-            }
+            // A flat grid of rows in a sparse background whose spread sets the factors.
+            let (centre, pts) = grid_in_background(&mut r, dim, 12);
             cover.add_episode(&pts);
-            let scale = |cover: &CoveringSet, x: &[f32]| -> Vec<f32> {
-                let mut out = vec![0f32; dim];
-                cover.scaling().apply(x, &mut out);
-                out
-            };
             let mut buf = Vec::new();
             let mut lists = Vec::new();
             for _ in 0..150 {
-                let mut x = centre.clone();
-                x[0] += r.gen_range(-0.05f32..0.05);
-                x[1] += r.gen_range(-0.05f32..0.05);
-                x[2] += r.gen_range(0.02f32..0.06);
-                let q = scale(&cover, &x);
+                let x = above_grid(&mut r, &centre, 0.05, 0.02..0.06);
+                let q = scaled(&cover, &x);
                 let mut l = NearList::default();
                 if l.build(&cover, &q, brute(&cover, &q), &mut buf).is_some()
                     && l.len as usize == LIST_ROWS
@@ -779,12 +742,7 @@ mod tests {
                 }
             }
             assert!(lists.len() > 15, "{} full lists", lists.len());
-            let s = cover.scaling();
-            let mut wide: Vec<f32> = (0..dim).map(|i| s.min[i] as f32).collect();
-            wide[0] = (s.min[0] + (s.max[0] - s.min[0]) * (1.0 + frac)) as f32;
-            let before = cover.rebuilds();
-            cover.add_episode(&wide);
-            assert_eq!(cover.rebuilds(), before + 1, "a rescaling");
+            widen(&mut cover, 0, frac);
             // Then one row next to every list's query joins.
             let mut ep = Vec::new();
             for (x, _) in &lists {
@@ -795,7 +753,7 @@ mod tests {
                 l.reframe(&cover);
                 let restated_radius = l.radius;
                 l.absorb(&cover, &mut buf);
-                let q = scale(&cover, x);
+                let q = scaled(&cover, x);
                 if l.is_some() && l.generation == cover.rebuilds() {
                     restated += 1;
                     holds_its_ball(&cover, l);
@@ -822,6 +780,58 @@ mod tests {
         CoveringSet::new(0.0, scaling, IndexKind::KdTree)
     }
 
+    /// A raw point scaled as `cover` scales its rows.
+    fn scaled(cover: &CoveringSet, x: &[f32]) -> Vec<f32> {
+        let mut out = vec![0f32; x.len()];
+        cover.scaling().apply(x, &mut out);
+        out
+    }
+
+    /// Widens coordinate `d`'s range by `f` of it (one raw row at the others'
+    /// minimum), which rescales the set.
+    fn widen(cover: &mut CoveringSet, d: usize, f: f64) {
+        let s = cover.scaling();
+        let mut p: Vec<f32> = s.min.iter().map(|&m| m as f32).collect();
+        p[d] = (s.min[d] + (s.max[d] - s.min[d]) * (1.0 + f)) as f32;
+        let before = cover.rebuilds();
+        cover.add_episode(&p);
+        assert_eq!(cover.rebuilds(), before + 1, "a rescaling");
+    }
+
+    /// A centre and rows: 2000 uniform in a wide background, then a flat grid around
+    /// the centre, spacing 0.01 in coordinates 0 and 1, `half` steps each way.
+    fn grid_in_background(r: &mut impl Rng, dim: usize, half: i32) -> (Vec<f32>, Vec<f32>) {
+        let centre: Vec<f32> = (0..dim).map(|_| r.gen_range(-1.0..1.0)).collect();
+        let mut pts = Vec::new();
+        for _ in 0..2000 {
+            pts.extend((0..dim).map(|_| r.gen_range(-3.0f32..3.0)));
+        }
+        for a in -half..=half {
+            for b in -half..=half {
+                let mut p = centre.clone();
+                p[0] += a as f32 * 0.01;
+                p[1] += b as f32 * 0.01;
+                pts.extend(p);
+            }
+        }
+        (centre, pts)
+    }
+
+    /// A point above the grid of [`grid_in_background`]: within `spread` of the centre
+    /// in the grid's coordinates, `height` off it in coordinate 2.
+    fn above_grid(
+        r: &mut impl Rng,
+        centre: &[f32],
+        spread: f32,
+        height: std::ops::Range<f32>,
+    ) -> Vec<f32> {
+        let mut x = centre.to_vec();
+        x[0] += r.gen_range(-spread..spread);
+        x[1] += r.gen_range(-spread..spread);
+        x[2] += r.gen_range(height);
+        x
+    }
+
     #[test]
     fn lists_carry_over_rescalings_exactly() {
         let mut r = crate::rng::stream(23, "near-list-carry");
@@ -832,17 +842,12 @@ mod tests {
             .collect();
         let raw = clustered(&mut r, dim, 4000, &centres);
         cover.add_episode(&raw);
-        let scale = |cover: &CoveringSet, x: &[f32]| -> Vec<f32> {
-            let mut out = vec![0f32; dim];
-            cover.scaling().apply(x, &mut out);
-            out
-        };
         // Lists of raw queries near the data, under the first scaling.
         let mut buf = Vec::new();
         let mut lists = Vec::new();
         for _ in 0..200 {
             let x: Vec<f32> = clustered(&mut r, dim, 1, &centres);
-            let q = scale(&cover, &x);
+            let q = scaled(&cover, &x);
             let mut l = NearList::default();
             if l.build(&cover, &q, brute(&cover, &q), &mut buf).is_some() {
                 lists.push((x, l));
@@ -851,14 +856,6 @@ mod tests {
         assert!(lists.len() > 150, "{} lists", lists.len());
         // Rescalings: a range widened by 1% in one coordinate, then by 5% in two, then
         // one doubled; the queries drift a little (raw units) meanwhile.
-        let widen = |cover: &mut CoveringSet, d: usize, f: f64| {
-            let s = cover.scaling();
-            let mut p: Vec<f32> = (0..dim).map(|i| s.min[i] as f32).collect();
-            p[d] = (s.min[d] + (s.max[d] - s.min[d]) * (1.0 + f)) as f32;
-            let before = cover.rebuilds();
-            cover.add_episode(&p);
-            assert_eq!(cover.rebuilds(), before + 1, "a rescaling");
-        };
         let (mut served, mut sures, mut reframed) = (Vec::new(), 0, [0usize; 4]);
         for (step, (d, f)) in [(0, 0.01), (3, 0.05), (4, 0.05), (1, 1.0)]
             .into_iter()
@@ -868,7 +865,7 @@ mod tests {
             let mut n = 0;
             for (x, l) in &lists {
                 let moved: Vec<f32> = x.iter().map(|&v| v + r.gen_range(-0.003..0.003)).collect();
-                let q = scale(&cover, &moved);
+                let q = scaled(&cover, &moved);
                 // Restated in the current scaling, a list still holds its ball and
                 // answers exactly.
                 let mut m = *l;
@@ -907,17 +904,17 @@ mod tests {
         // ones, no drift); one more rescaling and it is too old to.
         let x = clustered(&mut r, dim, 1, &centres);
         let mut l = NearList::default();
-        let q = scale(&cover, &x);
+        let q = scaled(&cover, &x);
         l.build(&cover, &q, brute(&cover, &q), &mut buf)
             .expect("a list");
         for _ in 0..FACTOR_HISTORY {
             widen(&mut cover, r.gen_range(0..dim), 1e-4);
         }
-        let q = scale(&cover, &x);
+        let q = scaled(&cover, &x);
         let got = l.lookup(&cover, &q).expect("the oldest kept factors");
         assert_eq!(got.0.to_bits(), brute(&cover, &q).to_bits());
         widen(&mut cover, 0, 1e-4);
-        assert_eq!(l.lookup(&cover, &scale(&cover, &x)), None, "too old");
+        assert_eq!(l.lookup(&cover, &scaled(&cover, &x)), None, "too old");
     }
 
     #[test]
