@@ -287,7 +287,7 @@ fn hint_age(transitions: usize, batch: usize) -> usize {
 /// set (and adds that row), and the calls without and with the lists of the scaling
 /// before are timed again.
 fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
-    use doie::explore::knownness::near_list::NearList;
+    use doie::explore::knownness::near_list::StateLists;
     use doie::explore::optimistic::NO_ROW;
     use doie::explore::{Candidates, Explorer as _, Phase};
     let n = u.n;
@@ -316,7 +316,7 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
         );
     }
     let mut kept = vec![NO_ROW; n * k];
-    let mut kept_lists = vec![NearList::default(); n];
+    let mut kept_lists = vec![StateLists::default(); n];
     u.doie
         .hints_mut()
         .gather(&keys, k, &mut kept, &mut kept_lists);
@@ -346,7 +346,7 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
     let call = |hinted: bool, lists: bool| {
         let (doie, q, best) = &mut *state.borrow_mut();
         if hinted {
-            let l: &[NearList] = if lists { &kept_lists } else { &[] };
+            let l: &[StateLists] = if lists { &kept_lists } else { &[] };
             doie.hints_mut().store(&keys, k, &kept, l);
         }
         doie.set_lists(lists);
@@ -383,7 +383,9 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
                     .zip(f)
                     .map(|(&v, &fa)| (f64::from(v) * fa) as f32)
                     .collect();
-                kept_lists[i].lookup(cover, &x).is_some()
+                kept_lists[i]
+                    .of(j)
+                    .is_some_and(|l| l.lookup(cover, &x).is_some())
             })
             .count()
     };

@@ -21,7 +21,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use super::hints;
-use super::knownness::near_list::{self, NearList};
+use super::knownness::near_list::{self, StateLists};
 use super::knownness::{io, ConfigError, DoieConfig, Knownness};
 use super::optimistic::{self, blend, Blend};
 use super::q_max::QMax;
@@ -46,7 +46,7 @@ pub struct DoieExplorer {
     lists: Option<bool>,
     /// One call's hints and lists.
     hint_buf: Vec<u32>,
-    list_buf: Vec<NearList>,
+    list_buf: Vec<StateLists>,
     window_secs: f64,
     window_calls: u64,
     last_mean: f64,
@@ -240,7 +240,7 @@ impl Explorer for DoieExplorer {
         self.list_buf.clear();
         if let Some(keys) = keys {
             if self.lists_on() {
-                self.list_buf.resize(c.n, NearList::default());
+                self.list_buf.resize(c.n, StateLists::default());
             }
             self.hints
                 .gather(keys, c.k, &mut self.hint_buf, &mut self.list_buf);

@@ -1,12 +1,13 @@
 //! What DOIE's bounded search remembers about each state of the TD target between
 //! calls, under the state's key (its replay slot): the rows it found near each
-//! candidate (hints, where the next search starts) and a neighbour list
-//! ([`NearList`]: the exact nearest of queries near the one it was built for). After
+//! candidate (hints, where the next search starts) and neighbour lists for two of its
+//! candidates ([`StateLists`]: the exact nearest of queries near the one a list was
+//! built for). After
 //! a few hundred updates the target network's centroids have barely moved, so the
 //! nearest row is mostly the same and the winner's query is mostly within its list's
 //! reach. Neither changes an answer; both save searches.
 
-use super::knownness::near_list::NearList;
+use super::knownness::near_list::StateLists;
 use super::optimistic::NO_ROW;
 
 /// A key that names no state ([`crate::replay::NO_SLOT`]).
@@ -15,7 +16,7 @@ pub const NO_KEY: u32 = crate::replay::NO_SLOT;
 /// The hints and neighbour lists of states, by key. Direct-mapped: a key's entry
 /// lives in slot `key mod size` with the key as its tag, so a key that lost its slot
 /// to another simply has nothing kept. At most [`HintCache::MAX_SLOTS`] entries of
-/// `k + 1` words and one list; the table grows with the largest key seen.
+/// `k + 1` words and one state's lists; the table grows with the largest key seen.
 #[derive(Debug, Clone)]
 pub struct HintCache {
     /// Most slots (a power of two).
@@ -25,8 +26,8 @@ pub struct HintCache {
     tags: Vec<u32>,
     /// Per slot, `k` rows.
     rows: Vec<u32>,
-    /// Per slot, one neighbour list; empty until lists are stored.
-    lists: Vec<NearList>,
+    /// Per slot, one state's neighbour lists; empty until lists are stored.
+    lists: Vec<StateLists>,
 }
 
 impl Default for HintCache {
@@ -38,8 +39,8 @@ impl Default for HintCache {
 impl HintCache {
     /// Most entries (states) kept by default: 2^19, more than the paper's largest
     /// replay buffer (500,000 transitions), so no two of its states share a slot. At
-    /// that size, with 20 candidates: 44 MB of hints and, where lists are kept, 155 MB
-    /// of lists. (At 2^17, a Hopper run's knownness per update tripled between
+    /// that size, with 20 candidates: 44 MB of hints and, where lists are kept, 306 MB
+    /// of lists (two per state). (At 2^17, a Hopper run's knownness per update tripled between
     /// episodes 131 and 167, from when its replay buffer outgrew the table and states
     /// began to take each other's slots; the timing points there, not a test of it.)
     pub const MAX_SLOTS: usize = 1 << 19;
@@ -58,7 +59,7 @@ impl HintCache {
     /// Writes the kept hints of the states `keys` (`k` each, [`NO_ROW`] where none)
     /// to `out` (`keys.len() * k`), and their lists to `lists` (empty where none)
     /// unless `lists` is empty.
-    pub fn gather(&mut self, keys: &[u32], k: usize, out: &mut [u32], lists: &mut [NearList]) {
+    pub fn gather(&mut self, keys: &[u32], k: usize, out: &mut [u32], lists: &mut [StateLists]) {
         assert_eq!(out.len(), keys.len() * k, "k hints per key");
         assert!(
             lists.is_empty() || lists.len() == keys.len(),
@@ -81,7 +82,7 @@ impl HintCache {
 
     /// Keeps `rows` (`keys.len() * k`) and `lists` (one per key, or none: the slots
     /// then keep no list) under `keys`, replacing what their slots held.
-    pub fn store(&mut self, keys: &[u32], k: usize, rows: &[u32], lists: &[NearList]) {
+    pub fn store(&mut self, keys: &[u32], k: usize, rows: &[u32], lists: &[StateLists]) {
         assert_eq!(rows.len(), keys.len() * k, "k rows per key");
         assert!(
             lists.is_empty() || lists.len() == keys.len(),
@@ -90,7 +91,7 @@ impl HintCache {
         self.fit(keys, k);
         if !lists.is_empty() && self.lists.len() != self.tags.len() {
             // The lists' table exists only once lists are kept.
-            self.lists.resize(self.tags.len(), NearList::default());
+            self.lists.resize(self.tags.len(), StateLists::default());
         }
         for (i, (&key, r)) in keys.iter().zip(rows.chunks_exact(k.max(1))).enumerate() {
             if let Some(s) = self.slot(key) {
@@ -151,7 +152,7 @@ impl HintCache {
             self.tags.resize(want, NO_KEY);
             self.rows.resize(want * k, NO_ROW);
             if !self.lists.is_empty() {
-                self.lists.resize(want, NearList::default());
+                self.lists.resize(want, StateLists::default());
             }
         }
     }
@@ -207,19 +208,29 @@ mod tests {
         use crate::explore::knownness::{CoveringSet, IndexKind, Scaling};
         let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; 2]), IndexKind::KdTree);
         cover.add_episode(&[0.0, 0.0, 1.0, 0.0, 0.0, 1.0]);
-        let mut built = NearList::default();
+        let mut built = StateLists::default();
         let mut buf = Vec::new();
-        assert!(built.build(&cover, &[0.1, 0.0], 0.01, &mut buf).is_some());
+        assert!(built
+            .build(&cover, 0, &[0.1, 0.0], 0.01, &mut buf)
+            .is_some());
         let mut c = HintCache::default();
-        c.store(&[3, 8], 1, &[0, 1], &[built, NearList::default()]);
+        c.store(&[3, 8], 1, &[0, 1], &[built, StateLists::default()]);
         assert_eq!((c.len(), c.lists()), (2, 1));
-        let mut lists = vec![NearList::default(); 3];
+        let mut lists = vec![StateLists::default(); 3];
         let mut out = vec![0u32; 3];
         c.gather(&[8, 3, 9], 1, &mut out, &mut lists);
         assert_eq!(out, [1, 0, NO_ROW]);
         assert!(!lists[0].is_some() && lists[1].is_some() && !lists[2].is_some());
         let want = cover.index().dist_sq(&[0.1, 0.0], 0);
-        assert_eq!(lists[1].lookup(&cover, &[0.1, 0.0]), Some((want, 0)));
+        assert_eq!(
+            lists[1].lookup(&cover, 0, &[0.1, 0.0], &mut buf),
+            Some((want, 0))
+        );
+        assert_eq!(
+            lists[1].lookup(&cover, 1, &[0.1, 0.0], &mut buf),
+            None,
+            "not its list"
+        );
         // Hints stored without lists drop the slot's list.
         c.store(&[3], 1, &[2], &[]);
         assert_eq!(c.lists(), 0);

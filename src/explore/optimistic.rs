@@ -16,11 +16,12 @@
 //! - stops a search as soon as it finds a point near enough to prove that its
 //!   candidate loses (or within epsilon, where the value is exact), and otherwise
 //!   finishes it exactly;
-//! - answers a search from the state's neighbour list instead when the list serves
-//!   its query (the exact nearest, see [`NearList`]); the list is kept for the
-//!   candidate that won the state's last call, and built anew at that candidate's
-//!   search from its hint when it does not serve it (with no winner recorded: at the
-//!   first exact search, when it serves none of the candidates).
+//! - answers a candidate's search from its own neighbour list instead when the list
+//!   serves its query (the exact nearest, see [`StateLists`]); a state keeps lists for
+//!   two candidates, and builds one at most per call: for the candidate that won its
+//!   last call, at that candidate's search from its hint, when its list does not
+//!   serve it (with no winner recorded: at the first exact search, when no list
+//!   serves its candidate).
 //!
 //! The answers are those of computing every candidate's exact knownness and blend and
 //! taking [`crate::nn::rbf::argmax`] of each row, bit for bit: each winner's value is
@@ -28,7 +29,7 @@
 //! dropped only when its value cannot reach the winner's (the formula is exactly
 //! monotone in the distance; see `Values::slack` for the two kernels of `exp`).
 
-use super::knownness::near_list::NearList;
+use super::knownness::near_list::StateLists;
 use super::knownness::tree::MAX_GROUP;
 use super::knownness::{CoveringSet, Kernel, NearestIndex};
 
@@ -182,21 +183,22 @@ pub struct CandidateValues<'a> {
 /// near its candidate: the nearest where the search was exact, else the nearest
 /// found.
 ///
-/// `lists` holds one neighbour list per state ([`NearList`], kept from an earlier
-/// call; empty ones where none), or is empty (no lists). A search whose query a
-/// state's list serves takes the exact nearest from the list (where an early stop
-/// would have done). Each list records the candidate that won its state's call
-/// ([`NearList::winner`]); when the list does not serve the last winner, that
-/// candidate's search from a hint (exact, or one that may stop early) builds it anew
-/// (with no winner recorded: the first exact search, when the list serves none of
-/// the candidates), unless a build was refused there lately ([`NearList::refused`]).
-/// Any lists give the same answers.
+/// `lists` holds each state's neighbour lists ([`StateLists`], kept from an earlier
+/// call; empty ones where none), or is empty (no lists). A search whose query its
+/// candidate's list serves takes the exact nearest from the list (where an early stop
+/// would have done). Each state records the candidate that won its call
+/// ([`StateLists::winner`]); when that candidate's list does not serve it at the next
+/// call, its search from a hint (exact, or one that may stop early) builds the list
+/// anew, in place of its old one or of the less recently useful of the two (with no
+/// winner recorded: the first exact search, when no list serves its candidate),
+/// unless a build was refused there lately ([`StateLists::refused`]). Any lists give
+/// the same answers.
 pub fn best_candidates(
     cover: &CoveringSet,
     b: Blend,
     c: &CandidateValues<'_>,
     hints: &mut [u32],
-    lists: &mut [NearList],
+    lists: &mut [StateLists],
     best: &mut [(usize, f32)],
 ) {
     let CandidateValues {
@@ -223,7 +225,7 @@ pub fn best_candidates(
     }
     let zero = cover.zero_sq();
     let part =
-        |from: usize, out: &mut [(usize, f32)], hints: &mut [u32], lists: &mut [NearList]| {
+        |from: usize, out: &mut [(usize, f32)], hints: &mut [u32], lists: &mut [StateLists]| {
             let mut buf = Vec::new();
             for (i, (o, h)) in out.iter_mut().zip(hints.chunks_exact_mut(k)).enumerate() {
                 let s = from + i;
@@ -234,7 +236,7 @@ pub fn best_candidates(
                     b,
                 };
                 let near = Near {
-                    list: lists.get_mut(i),
+                    lists: lists.get_mut(i),
                     buf: &mut buf,
                     keep: false,
                 };
@@ -262,26 +264,26 @@ pub fn best_candidates(
     }
 }
 
-/// A state's neighbour list (if lists are kept) in one call, with scratch space for
-/// building it.
+/// A state's neighbour lists (if lists are kept) in one call, with scratch space for
+/// building them.
 struct Near<'a> {
-    list: Option<&'a mut NearList>,
+    lists: Option<&'a mut StateLists>,
     buf: &'a mut Vec<(f32, u32)>,
-    /// Whether this call leaves the list as it is: it built (or tried to build) it
-    /// already, or the list serves the last winner (with none recorded: one of the
-    /// state's candidates).
+    /// Whether this call builds no list: it built (or tried to build) one already, or
+    /// the last winner's list serves it (with no winner recorded: a list serves its
+    /// candidate).
     keep: bool,
 }
 
 impl Near<'_> {
-    /// A row near `q` and whether it came from the list: the exact nearest from the
-    /// list when it serves `q` (or a list just built for it); else what
-    /// `nearest_until(q, start, stop)` gives. Builds the list first when `build` (a
-    /// search from a hint's distance) unless the list is to be kept. The list first
-    /// takes in the rows added since it last did ([`NearList::absorb`]).
+    /// A row near candidate `j`'s query `q` and whether it came from a list: the exact
+    /// nearest from `j`'s list when it serves `q` (or from a list just built for it);
+    /// else what `nearest_until(q, start, stop)` gives. Builds `j`'s list first when
+    /// `build` (a search from a hint's distance) unless this call builds none.
     fn search(
         &mut self,
         cover: &CoveringSet,
+        j: usize,
         q: &[f32],
         start: (f32, usize),
         stop: f32,
@@ -290,15 +292,14 @@ impl Near<'_> {
         if start.0 <= stop {
             return (start, false);
         }
-        if let Some(l) = self.list.as_deref_mut() {
-            l.absorb(cover, self.buf);
-            if let Some(e) = l.lookup(cover, q) {
+        if let Some(l) = self.lists.as_deref_mut() {
+            if let Some(e) = l.lookup(cover, j, q, self.buf) {
                 return (e, true);
             }
             // (Not where a build was refused lately: the ball held too many rows.)
-            if build && !self.keep && !l.refused(cover) {
+            if build && !self.keep && !l.refused(cover, j) {
                 self.keep = true;
-                if let Some(e) = l.build(cover, q, start.0, self.buf) {
+                if let Some(e) = l.build(cover, j, q, start.0, self.buf) {
                     return (e, true);
                 }
             }
@@ -397,14 +398,14 @@ fn best_of_state(
     // candidate searched threw away lists that would have served the winner), else
     // built at the first exact search.
     let last = near
-        .list
+        .lists
         .as_deref()
-        .and_then(NearList::winner)
+        .and_then(StateLists::winner)
         .filter(|&w| w < k);
-    if let Some(l) = near.list.as_deref() {
+    if let Some(l) = near.lists.as_deref() {
         near.keep = match last {
-            Some(w) => l.serves(v.cover, row(w)),
-            None => (0..k).any(|j| l.serves(v.cover, row(j))),
+            Some(w) => l.serves(v.cover, w, row(w)),
+            None => l.owners().any(|j| j < k && l.serves(v.cover, j, row(j))),
         };
     }
     let mut searched = false;
@@ -439,14 +440,14 @@ fn best_of_state(
                 Some(w) => w == j,
                 None => stop == zero,
             };
-        let (mut e, from_list) = near.search(v.cover, row(j), hi[j], stop, build);
+        let (mut e, from_list) = near.search(v.cover, j, row(j), hi[j], stop, build);
         hints[j] = hint_of(e.1);
         if !from_list && e.0 > zero && e.0 <= stop {
             if loses(v.upper(j, at0, e.0), j, best) {
                 continue;
             }
             // Not proven: finish the exact search.
-            (e, _) = near.search(v.cover, row(j), e, zero, false);
+            (e, _) = near.search(v.cover, j, row(j), e, zero, false);
             hints[j] = hint_of(e.1);
         }
         searched = true;
@@ -455,7 +456,7 @@ fn best_of_state(
             best = (j, val);
         }
     }
-    if let Some(l) = near.list {
+    if let Some(l) = near.lists {
         l.set_winner(best.0);
     }
     best
@@ -577,7 +578,7 @@ mod tests {
                         let mut hints = vec![NO_ROW; n * k];
                         // Neighbour lists kept across the calls below (built from
                         // the hints of each, served to the next).
-                        let mut lists = vec![NearList::default(); n];
+                        let mut lists = vec![StateLists::default(); n];
                         for (h, from) in
                             [(0, None), (1, None), (2, Some(random)), (3, Some(nearest))]
                         {
@@ -593,7 +594,7 @@ mod tests {
                                     q_max: &q_max,
                                 };
                                 let mut hs = hints.clone();
-                                let l: &mut [NearList] =
+                                let l: &mut [StateLists] =
                                     if with_lists { &mut lists } else { &mut [] };
                                 best_candidates(&cover, b, &c, &mut hs, l, &mut got);
                                 for (i, (g, w)) in got.iter().zip(&want).enumerate() {
@@ -685,7 +686,7 @@ mod tests {
             d0: 0.5,
             clip: true,
         };
-        let (mut hints, mut lists) = (vec![NO_ROW; n * k], vec![NearList::default(); n]);
+        let (mut hints, mut lists) = (vec![NO_ROW; n * k], vec![StateLists::default(); n]);
         let mut served = 0;
         for call in 0..12 {
             // The queries drift a little each call, and now and then some states' far
@@ -714,7 +715,7 @@ mod tests {
                 .filter(|&i| {
                     (0..k).any(|j| {
                         let at = (i * k + j) * dim;
-                        lists[i].serves(&cover, &scaled[at..at + dim])
+                        lists[i].serves(&cover, j, &scaled[at..at + dim])
                     })
                 })
                 .count();
@@ -754,9 +755,9 @@ mod tests {
             clip: true,
         };
         let query = |i: usize, j: usize| &scaled[(i * k + j) * dim..(i * k + j + 1) * dim];
-        let (mut hints, mut lists) = (vec![NO_ROW; n * k], vec![NearList::default(); n]);
+        let (mut hints, mut lists) = (vec![NO_ROW; n * k], vec![StateLists::default(); n]);
         let mut got = vec![(0usize, 0f32); n];
-        let mut call = |q: &[f32], hints: &mut [u32], lists: &mut [NearList]| {
+        let mut call = |q: &[f32], hints: &mut [u32], lists: &mut [StateLists]| {
             let c = CandidateValues {
                 scaled: &scaled,
                 k,
@@ -779,22 +780,95 @@ mod tests {
         let last = call(&q, &mut hints, &mut lists);
         let flipped = (0..n).filter(|&i| last[i].0 != first[i].0).count();
         assert!(flipped > 10, "only {flipped} winners changed");
-        // Every list serves its state's (new) winner, or its build was refused.
+        // Every state's (new) winner has a list that serves it, or its build was
+        // refused.
         let mut serving = 0;
         for (i, l) in lists.iter().enumerate() {
-            assert_eq!(
-                l.winner(),
-                Some(last[i].0),
-                "state {i}: the winner recorded"
-            );
-            let serves = l.lookup(&cover, query(i, last[i].0)).is_some();
+            let w = last[i].0;
+            assert_eq!(l.winner(), Some(w), "state {i}: the winner recorded");
+            let serves = l
+                .of(w)
+                .is_some_and(|l| l.lookup(&cover, query(i, w)).is_some());
             assert!(
-                serves || l.refused(&cover),
+                serves || l.refused(&cover, w),
                 "state {i}: no list for the winner"
             );
             serving += usize::from(serves);
         }
         assert!(serving > n / 2, "only {serving} lists serve");
+    }
+
+    #[test]
+    fn a_winner_that_goes_back_and_forth_keeps_a_list_for_each() {
+        let mut r = crate::rng::stream(19, "optimistic-two-lists");
+        let dim = 19;
+        let mut cover = CoveringSet::new(0.05, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+        let centres = centres(&mut r, dim);
+        cover.add_episode(&around(&mut r, &centres, 3000));
+        let (n, k) = (60, 8);
+        let scaled = candidates_near_rows(&mut r, &cover, n, k, 0.15);
+        let qa: Vec<f32> = (0..n * k).map(|_| r.gen_range(5.0..9.0)).collect();
+        let q_max = vec![10.0; n];
+        let b = Blend {
+            kernel: Kernel::Polynomial,
+            d0: 0.2,
+            clip: true,
+        };
+        let (mut hints, mut lists) = (vec![NO_ROW; n * k], vec![StateLists::default(); n]);
+        let call = |q: &[f32], hints: &mut [u32], lists: &mut [StateLists]| {
+            let mut got = vec![(0usize, 0f32); n];
+            let c = CandidateValues {
+                scaled: &scaled,
+                k,
+                q,
+                q_max: &q_max,
+            };
+            best_candidates(&cover, b, &c, hints, lists, &mut got);
+            assert_eq!(got, full(&cover, b, &scaled, k, q, &q_max));
+            got.iter().map(|g| g.0).collect::<Vec<usize>>()
+        };
+        // Winners A (the first calls, which build their lists), then in every state
+        // another candidate B lifted to near Q_max wins, twice (the second call builds
+        // B's lists), then the winners go back and forth.
+        call(&qa, &mut hints, &mut lists);
+        let a = call(&qa, &mut hints, &mut lists);
+        let mut qb = qa.clone();
+        for i in 0..n {
+            qb[i * k + (a[i] + 1) % k] = 9.9;
+        }
+        call(&qb, &mut hints, &mut lists);
+        let bw = call(&qb, &mut hints, &mut lists);
+        // The states whose winners alternate as meant, with a list for each.
+        let both: Vec<usize> = (0..n)
+            .filter(|&i| bw[i] == (a[i] + 1) % k)
+            .filter(|&i| {
+                [a[i], bw[i]].iter().all(|&j| {
+                    lists[i]
+                        .of(j)
+                        .is_some_and(|l| l.is_some() && !l.refused(&cover))
+                })
+            })
+            .collect();
+        assert!(
+            both.len() > n / 2,
+            "only {} states hold both lists",
+            both.len()
+        );
+        let kept = lists.clone();
+        for q in [&qa, &qb, &qa, &qb] {
+            let got = call(q, &mut hints, &mut lists);
+            for &i in &both {
+                let w = if std::ptr::eq(q, &qa) { a[i] } else { bw[i] };
+                assert_eq!(got[i], w, "state {i}: the winner");
+                for j in [a[i], bw[i]] {
+                    assert_eq!(
+                        lists[i].of(j),
+                        kept[i].of(j),
+                        "state {i}: candidate {j}'s list was rebuilt"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
@@ -961,13 +1035,13 @@ mod tests {
         };
         // Lists built by an earlier call on these states (from the near hints of the
         // call before), for half of them.
-        let mut kept = vec![NearList::default(); n];
+        let mut kept = vec![StateLists::default(); n];
         let mut got = vec![(0usize, 0f32); n];
         let mut near = start.clone();
         best_candidates(&cover, b, &c, &mut near, &mut [], &mut got);
         best_candidates(&cover, b, &c, &mut near, &mut kept, &mut got);
         for l in kept.iter_mut().step_by(2) {
-            *l = NearList::default();
+            *l = StateLists::default();
         }
         let mut rows = Vec::new();
         for threads in [1, 2] {

@@ -20,10 +20,14 @@
 //! run by little. (On Hopper a state coordinate's range widened in 11 of episodes 280
 //! to 360 of a paper-length run, while a state comes back every 1.4 episodes.)
 //!
-//! Three habits keep a list useful for long ([`crate::explore::optimistic`] uses them):
-//! - it is kept for the candidate that won its state's last call
-//!   ([`NearList::winner`]); at a later visit the same candidate won again 83 to 89%
+//! A state keeps two lists ([`StateLists`]), each for one of its candidates: the one
+//! that won its last call, and the one that won before. Four habits keep them useful
+//! for long ([`crate::explore::optimistic`] uses them):
+//! - a list is kept for the candidate that won its state's last call
+//!   ([`StateLists::winner`]); at a later visit the same candidate won again 83 to 89%
 //!   of the time on Hopper's 299,224-point run;
+//! - the list of the winner before is kept too: of the visits whose winner changed,
+//!   about half went back to that one;
 //! - a ball denser than [`LIST_ROWS`] rows keeps its nearest ones with a smaller
 //!   radius instead of being refused;
 //! - it takes in the rows added since ([`NearList::absorb`]), restated first in the
@@ -68,7 +72,7 @@ const ABS: f64 = 1e-18;
 
 const NO_GENERATION: u64 = u64::MAX;
 
-/// [`NearList::winner`]'s "none known".
+/// [`StateLists::winner`]'s "none known", and a list's owner when it has none.
 const NO_WINNER: u8 = u8::MAX;
 
 /// The rows near one built query; see the module's documentation.
@@ -92,9 +96,6 @@ pub struct NearList {
     radius: f32,
     q0: [f32; MAX_DIM],
     rows: [u32; LIST_ROWS],
-    /// The candidate that won the state's last call ([`NO_WINNER`]: none known),
-    /// kept through builds.
-    winner: u8,
 }
 
 impl Default for NearList {
@@ -108,28 +109,11 @@ impl Default for NearList {
             radius: 0.0,
             q0: [0.0; MAX_DIM],
             rows: [0; LIST_ROWS],
-            winner: NO_WINNER,
         }
     }
 }
 
 impl NearList {
-    /// The candidate (its index among the state's candidates) that won the last call
-    /// on this state, if one was recorded ([`NearList::set_winner`]), with or without
-    /// a list. The next call's winner is mostly the same one (on Hopper's
-    /// 299,224-point run, 83 to 89% of the visits), so a list is kept for it.
-    pub fn winner(&self) -> Option<usize> {
-        (self.winner != NO_WINNER).then_some(self.winner as usize)
-    }
-
-    /// Records the candidate that won this call (ignored beyond 254).
-    pub fn set_winner(&mut self, j: usize) {
-        self.winner = u8::try_from(j)
-            .ok()
-            .filter(|&w| w != NO_WINNER)
-            .unwrap_or(NO_WINNER);
-    }
-
     /// Whether it holds a list.
     pub fn is_some(&self) -> bool {
         self.generation != NO_GENERATION && self.len > 0
@@ -362,10 +346,9 @@ impl NearList {
         self.radius = radius;
     }
 
-    /// No list, remembered as refused over `cover`'s current rows (the winner kept).
+    /// No list, remembered as refused over `cover`'s current rows.
     fn refuse(&mut self, cover: &CoveringSet) {
         *self = NearList {
-            winner: self.winner,
             generation: cover.rebuilds(),
             epoch: cover.epoch(),
             rows_then: cover.index().len() as u32,
@@ -406,6 +389,135 @@ impl NearList {
         self.radius = radius;
         self.near = near;
         self.generation = cover.rebuilds();
+    }
+}
+
+/// What one state of the TD target keeps between calls: two [`NearList`]s, each for
+/// one of its candidates (its owner, by index among the state's candidates), the
+/// more recently useful first, and the candidate that won its last call.
+///
+/// A candidate's search looks only in its own list. A build for a candidate replaces
+/// its own list, else the less recently useful one. So a state whose winner goes back
+/// and forth between two candidates keeps a list for each: on Hopper's 299,224-point
+/// run, once the lists had settled, a visit's winner was another than the last one's
+/// at 19% of the visits, and at half of those the one that had won before.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateLists {
+    lists: [NearList; 2],
+    /// Each list's candidate ([`NO_WINNER`]: none).
+    owners: [u8; 2],
+    /// The candidate that won the state's last call ([`NO_WINNER`]: none known).
+    winner: u8,
+}
+
+impl Default for StateLists {
+    fn default() -> Self {
+        StateLists {
+            lists: [NearList::default(); 2],
+            owners: [NO_WINNER; 2],
+            winner: NO_WINNER,
+        }
+    }
+}
+
+/// A candidate index as a byte (`None` past 254, which no list or winner records).
+fn candidate_byte(j: usize) -> Option<u8> {
+    u8::try_from(j).ok().filter(|&w| w != NO_WINNER)
+}
+
+impl StateLists {
+    /// The candidate that won the last call on this state, if one was recorded
+    /// ([`StateLists::set_winner`]), with or without a list. The next call's winner is
+    /// mostly the same one (on Hopper's 299,224-point run, 83 to 89% of the visits).
+    pub fn winner(&self) -> Option<usize> {
+        (self.winner != NO_WINNER).then_some(self.winner as usize)
+    }
+
+    /// Records the candidate that won this call (ignored beyond 254).
+    pub fn set_winner(&mut self, j: usize) {
+        self.winner = candidate_byte(j).unwrap_or(NO_WINNER);
+    }
+
+    /// Candidate `j`'s list, if it has one (built, refused, or left unable to serve).
+    pub fn of(&self, j: usize) -> Option<&NearList> {
+        self.slot(j).map(|i| &self.lists[i])
+    }
+
+    /// Whether some list is held ([`NearList::is_some`]).
+    pub fn is_some(&self) -> bool {
+        self.lists.iter().any(NearList::is_some)
+    }
+
+    /// The candidates that have a list (built, refused, or left unable to serve), the
+    /// more recently useful first.
+    pub fn owners(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..2)
+            .filter(|&i| self.owners[i] != NO_WINNER && self.lists[i].generation != NO_GENERATION)
+            .map(|i| usize::from(self.owners[i]))
+    }
+
+    /// The exact nearest row of candidate `j`'s query `q` from its own list, which
+    /// first takes in the rows added since ([`NearList::absorb`]); a list that answers
+    /// becomes the more recently useful. `None` when `j` has no list or it does not
+    /// prove the nearest ([`NearList::lookup`]).
+    pub fn lookup(
+        &mut self,
+        cover: &CoveringSet,
+        j: usize,
+        q: &[f32],
+        buf: &mut Vec<(f32, u32)>,
+    ) -> Option<(f32, usize)> {
+        let i = self.slot(j)?;
+        self.lists[i].absorb(cover, buf);
+        let e = self.lists[i].lookup(cover, q)?;
+        self.touch(i);
+        Some(e)
+    }
+
+    /// Whether candidate `j`'s list answers its query `q` for certain
+    /// ([`NearList::serves`]).
+    pub fn serves(&self, cover: &CoveringSet, j: usize, q: &[f32]) -> bool {
+        self.of(j).is_some_and(|l| l.serves(cover, q))
+    }
+
+    /// Whether a build of candidate `j`'s list was refused lately
+    /// ([`NearList::refused`]).
+    pub fn refused(&self, cover: &CoveringSet, j: usize) -> bool {
+        self.of(j).is_some_and(|l| l.refused(cover))
+    }
+
+    /// Builds candidate `j`'s list for its query `q` ([`NearList::build`]) in place of
+    /// its old one, else of the less recently useful list, and makes it the more
+    /// recently useful one (also when the build is refused: remembered). `None` for a
+    /// `j` past 254 (no list) and as [`NearList::build`] gives it.
+    pub fn build(
+        &mut self,
+        cover: &CoveringSet,
+        j: usize,
+        q: &[f32],
+        upper: f32,
+        buf: &mut Vec<(f32, u32)>,
+    ) -> Option<(f32, usize)> {
+        let owner = candidate_byte(j)?;
+        let i = self.slot(j).unwrap_or(1);
+        self.owners[i] = owner;
+        let e = self.lists[i].build(cover, q, upper, buf);
+        self.touch(i);
+        e
+    }
+
+    /// The slot of candidate `j`'s list.
+    fn slot(&self, j: usize) -> Option<usize> {
+        let j = candidate_byte(j)?;
+        (0..2).find(|&i| self.owners[i] == j && self.lists[i].generation != NO_GENERATION)
+    }
+
+    /// Makes slot `i` the more recently useful one (the first).
+    fn touch(&mut self, i: usize) {
+        if i == 1 {
+            self.lists.swap(0, 1);
+            self.owners.swap(0, 1);
+        }
     }
 }
 
@@ -580,6 +692,80 @@ mod tests {
             .zip(&dir)
             .map(|(&a, &b)| a + b / norm * f * scale)
             .collect()
+    }
+
+    #[test]
+    fn a_state_keeps_lists_for_two_candidates_and_replaces_the_less_recently_useful() {
+        let mut r = crate::rng::stream(23, "state-lists");
+        let dim = 3;
+        let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+        let pts: Vec<f32> = (0..600 * dim).map(|_| r.gen_range(-1.0..1.0)).collect();
+        cover.add_episode(&pts);
+        // Four candidates' queries, each near a different covering row.
+        let qs: Vec<Vec<f32>> = (0..4)
+            .map(|c| {
+                let p = &cover.points()[c * 100 * dim..(c * 100 + 1) * dim];
+                p.iter().map(|&x| x + r.gen_range(-0.02..0.02)).collect()
+            })
+            .collect();
+        let mut buf = Vec::new();
+        let mut s = StateLists::default();
+        let build = |s: &mut StateLists, j: usize, buf: &mut Vec<(f32, u32)>| {
+            let upper = cover.index().nearest(&qs[j]).0 * 1.01;
+            let e = s.build(&cover, j, &qs[j], upper, buf);
+            assert_eq!(
+                e,
+                Some(cover.index().nearest(&qs[j])),
+                "candidate {j}'s build"
+            );
+        };
+        let owners = |s: &StateLists| s.owners().collect::<Vec<usize>>();
+        assert!(!s.is_some() && s.winner().is_none() && owners(&s).is_empty());
+        build(&mut s, 0, &mut buf);
+        build(&mut s, 1, &mut buf);
+        assert_eq!(owners(&s), [1, 0], "both kept, the newer first");
+        // A candidate's lookup uses its own list only, and makes it the more recent.
+        let want = cover.index().nearest(&qs[0]);
+        assert_eq!(s.lookup(&cover, 0, &qs[0], &mut buf), Some(want));
+        assert_eq!(owners(&s), [0, 1]);
+        assert_eq!(
+            s.lookup(&cover, 2, &qs[2], &mut buf),
+            None,
+            "no list of its own"
+        );
+        assert!(!s.serves(&cover, 2, &qs[2]) && s.serves(&cover, 1, &qs[1]));
+        // A third candidate's list takes the place of the less recently useful one.
+        build(&mut s, 2, &mut buf);
+        assert_eq!(owners(&s), [2, 0]);
+        assert!(s.of(1).is_none());
+        // Rebuilding a candidate's list replaces its own.
+        let before = *s.of(2).unwrap();
+        build(&mut s, 0, &mut buf);
+        assert_eq!(owners(&s), [0, 2]);
+        assert_eq!(*s.of(2).unwrap(), before, "the other list is untouched");
+        // Lookups agree with brute force for queries near each owner's.
+        for j in [0, 2] {
+            let got = s.lookup(&cover, j, &qs[j], &mut buf).map(|e| e.0);
+            assert_eq!(
+                got,
+                Some(brute(&cover, &qs[j])),
+                "candidate {j}'s own query"
+            );
+            let q: Vec<f32> = qs[j]
+                .iter()
+                .map(|&x| x + r.gen_range(-1e-3..1e-3))
+                .collect();
+            if let Some((d2, _)) = s.lookup(&cover, j, &q, &mut buf) {
+                assert_eq!(d2, brute(&cover, &q), "candidate {j}");
+            }
+        }
+        // Candidates past 254 have neither lists nor a recorded winner.
+        assert_eq!(s.build(&cover, 300, &qs[3], 1.0, &mut buf), None);
+        assert_eq!(owners(&s), [2, 0], "the last lookup's list first");
+        s.set_winner(3);
+        assert_eq!(s.winner(), Some(3));
+        s.set_winner(300);
+        assert_eq!(s.winner(), None);
     }
 
     #[test]
