@@ -318,7 +318,7 @@ fn hint_of(row: usize) -> u32 {
 }
 
 /// [`best_candidates`] for one state's `k` candidates `qs` (`k * dim`), their `hints`
-/// (`k`, updated) and its list; `zero` is the covering set's [`CoveringSet::zero_sq`].
+/// (`k`, updated) and its lists; `zero` is the covering set's [`CoveringSet::zero_sq`].
 fn best_of_state(
     v: &Values<'_>,
     qs: &[f32],
@@ -390,13 +390,13 @@ fn best_of_state(
     let loses = |bound: f32, j: usize, best: (usize, f32)| {
         bound < best.1 || (bound == best.1 && j > best.0)
     };
-    // The list is kept for the candidate that won the state's last call: on Hopper's
-    // 299,224-point run the same candidate won again at 83 to 89% of the visits. A list
-    // that does not serve it is rebuilt at that candidate's search. Without a
-    // recorded winner, a list that serves one of the candidates is kept (not rebuilt
-    // for another: on Hopper's episode-116 checkpoint, rebuilding it for the first
-    // candidate searched threw away lists that would have served the winner), else
-    // built at the first exact search.
+    // A call builds at most one list: for the candidate that won the state's last call
+    // (on Hopper's 299,224-point run the same candidate won again at 83 to 89% of the
+    // visits), at its search, when its own list does not serve it. Without a recorded
+    // winner, none while a list serves its candidate (not built for another: on
+    // Hopper's episode-116 checkpoint, rebuilding the one list for the first candidate
+    // searched threw away lists that would have served the winner), else at the first
+    // exact search.
     let last = near
         .lists
         .as_deref()
@@ -466,6 +466,7 @@ fn best_of_state(
 mod tests {
     use super::*;
     use crate::explore::knownness::kernel::KERNELS;
+    use crate::explore::knownness::near_list::NearList;
     use crate::explore::knownness::{IndexKind, Scaling};
     use rand::Rng;
 
@@ -806,7 +807,7 @@ mod tests {
         let centres = centres(&mut r, dim);
         cover.add_episode(&around(&mut r, &centres, 3000));
         let (n, k) = (60, 8);
-        let scaled = candidates_near_rows(&mut r, &cover, n, k, 0.15);
+        let mut scaled = candidates_near_rows(&mut r, &cover, n, k, 0.15);
         let qa: Vec<f32> = (0..n * k).map(|_| r.gen_range(5.0..9.0)).collect();
         let q_max = vec![10.0; n];
         let b = Blend {
@@ -815,38 +816,36 @@ mod tests {
             clip: true,
         };
         let (mut hints, mut lists) = (vec![NO_ROW; n * k], vec![StateLists::default(); n]);
-        let call = |q: &[f32], hints: &mut [u32], lists: &mut [StateLists]| {
+        let call = |scaled: &[f32], q: &[f32], hints: &mut [u32], lists: &mut [StateLists]| {
             let mut got = vec![(0usize, 0f32); n];
             let c = CandidateValues {
-                scaled: &scaled,
+                scaled,
                 k,
                 q,
                 q_max: &q_max,
             };
             best_candidates(&cover, b, &c, hints, lists, &mut got);
-            assert_eq!(got, full(&cover, b, &scaled, k, q, &q_max));
+            assert_eq!(got, full(&cover, b, scaled, k, q, &q_max));
             got.iter().map(|g| g.0).collect::<Vec<usize>>()
         };
         // Winners A (the first calls, which build their lists), then in every state
         // another candidate B lifted to near Q_max wins, twice (the second call builds
         // B's lists), then the winners go back and forth.
-        call(&qa, &mut hints, &mut lists);
-        let a = call(&qa, &mut hints, &mut lists);
+        call(&scaled, &qa, &mut hints, &mut lists);
+        let a = call(&scaled, &qa, &mut hints, &mut lists);
         let mut qb = qa.clone();
         for i in 0..n {
             qb[i * k + (a[i] + 1) % k] = 9.9;
         }
-        call(&qb, &mut hints, &mut lists);
-        let bw = call(&qb, &mut hints, &mut lists);
+        call(&scaled, &qb, &mut hints, &mut lists);
+        let bw = call(&scaled, &qb, &mut hints, &mut lists);
         // The states whose winners alternate as meant, with a list for each.
         let both: Vec<usize> = (0..n)
             .filter(|&i| bw[i] == (a[i] + 1) % k)
             .filter(|&i| {
-                [a[i], bw[i]].iter().all(|&j| {
-                    lists[i]
-                        .of(j)
-                        .is_some_and(|l| l.is_some() && !l.refused(&cover))
-                })
+                [a[i], bw[i]]
+                    .iter()
+                    .all(|&j| lists[i].of(j).is_some_and(NearList::is_some))
             })
             .collect();
         assert!(
@@ -854,12 +853,15 @@ mod tests {
             "only {} states hold both lists",
             both.len()
         );
+        // Back and forth: each winner is served by its own list (which then comes
+        // first), and neither list is rebuilt.
         let kept = lists.clone();
-        for q in [&qa, &qb, &qa, &qb] {
-            let got = call(q, &mut hints, &mut lists);
+        for (q, winners) in [(&qa, &a), (&qb, &bw), (&qa, &a), (&qb, &bw)] {
+            let got = call(&scaled, q, &mut hints, &mut lists);
             for &i in &both {
-                let w = if std::ptr::eq(q, &qa) { a[i] } else { bw[i] };
+                let w = winners[i];
                 assert_eq!(got[i], w, "state {i}: the winner");
+                assert_eq!(lists[i].owners().next(), Some(w), "state {i}: served");
                 for j in [a[i], bw[i]] {
                     assert_eq!(
                         lists[i].of(j),
@@ -869,6 +871,32 @@ mod tests {
                 }
             }
         }
+        // A's queries move out of their lists' reach: A still wins (from an exact
+        // search), and the call after rebuilds A's list in its own place, not B's.
+        for &i in &both {
+            let at = (i * k + a[i]) * dim;
+            for x in &mut scaled[at..at + dim] {
+                *x += 0.08;
+            }
+        }
+        let kept = lists.clone();
+        for _ in 0..2 {
+            let got = call(&scaled, &qa, &mut hints, &mut lists);
+            let won = both.iter().filter(|&&i| got[i] == a[i]).count();
+            assert!(won > both.len() / 2, "A won only {won} states");
+        }
+        let mut rebuilt = 0;
+        for &i in &both {
+            let (ai, bi) = (a[i], bw[i]);
+            assert_eq!(lists[i].of(bi), kept[i].of(bi), "state {i}: B's list");
+            if lists[i].winner() == Some(ai) && lists[i].of(ai) != kept[i].of(ai) {
+                rebuilt += 1;
+            }
+        }
+        assert!(
+            rebuilt > both.len() / 2,
+            "only {rebuilt} of A's lists rebuilt"
+        );
     }
 
     #[test]

@@ -20,9 +20,10 @@
 //! run by little. (On Hopper a state coordinate's range widened in 11 of episodes 280
 //! to 360 of a paper-length run, while a state comes back every 1.4 episodes.)
 //!
-//! A state keeps two lists ([`StateLists`]), each for one of its candidates: the one
-//! that won its last call, and the one that won before. Four habits keep them useful
-//! for long ([`crate::explore::optimistic`] uses them):
+//! A state keeps two lists ([`StateLists`]), each for one of its candidates: mostly
+//! the one that won its last call and the one that won before (a list is built only
+//! for a last winner, or with none recorded, at the first exact search). Four habits
+//! keep them useful for long ([`crate::explore::optimistic`] uses them):
 //! - a list is kept for the candidate that won its state's last call
 //!   ([`StateLists::winner`]); at a later visit the same candidate won again 83 to 89%
 //!   of the time on Hopper's 299,224-point run;
@@ -72,8 +73,15 @@ const ABS: f64 = 1e-18;
 
 const NO_GENERATION: u64 = u64::MAX;
 
-/// [`StateLists::winner`]'s "none known", and a list's owner when it has none.
-const NO_WINNER: u8 = u8::MAX;
+/// No candidate: [`StateLists::winner`]'s "none known", and the owner of a slot that
+/// holds no list.
+const NO_CANDIDATE: u8 = u8::MAX;
+
+/// [`StateLists`]' slot of the more recently useful list.
+const RECENT: usize = 0;
+
+/// [`StateLists`]' slot of the less recently useful list.
+const OLDER: usize = 1;
 
 /// The rows near one built query; see the module's documentation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -394,7 +402,8 @@ impl NearList {
 
 /// What one state of the TD target keeps between calls: two [`NearList`]s, each for
 /// one of its candidates (its owner, by index among the state's candidates), the
-/// more recently useful first, and the candidate that won its last call.
+/// more recently useful first (the one that served a lookup or was built last), and
+/// the candidate that won its last call.
 ///
 /// A candidate's search looks only in its own list. A build for a candidate replaces
 /// its own list, else the less recently useful one. So a state whose winner goes back
@@ -404,9 +413,9 @@ impl NearList {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StateLists {
     lists: [NearList; 2],
-    /// Each list's candidate ([`NO_WINNER`]: none).
+    /// Each list's candidate ([`NO_CANDIDATE`]: none).
     owners: [u8; 2],
-    /// The candidate that won the state's last call ([`NO_WINNER`]: none known).
+    /// The candidate that won the state's last call ([`NO_CANDIDATE`]: none known).
     winner: u8,
 }
 
@@ -414,15 +423,15 @@ impl Default for StateLists {
     fn default() -> Self {
         StateLists {
             lists: [NearList::default(); 2],
-            owners: [NO_WINNER; 2],
-            winner: NO_WINNER,
+            owners: [NO_CANDIDATE; 2],
+            winner: NO_CANDIDATE,
         }
     }
 }
 
 /// A candidate index as a byte (`None` past 254, which no list or winner records).
 fn candidate_byte(j: usize) -> Option<u8> {
-    u8::try_from(j).ok().filter(|&w| w != NO_WINNER)
+    u8::try_from(j).ok().filter(|&w| w != NO_CANDIDATE)
 }
 
 impl StateLists {
@@ -430,12 +439,12 @@ impl StateLists {
     /// ([`StateLists::set_winner`]), with or without a list. The next call's winner is
     /// mostly the same one (on Hopper's 299,224-point run, 83 to 89% of the visits).
     pub fn winner(&self) -> Option<usize> {
-        (self.winner != NO_WINNER).then_some(self.winner as usize)
+        (self.winner != NO_CANDIDATE).then_some(self.winner as usize)
     }
 
     /// Records the candidate that won this call (ignored beyond 254).
     pub fn set_winner(&mut self, j: usize) {
-        self.winner = candidate_byte(j).unwrap_or(NO_WINNER);
+        self.winner = candidate_byte(j).unwrap_or(NO_CANDIDATE);
     }
 
     /// Candidate `j`'s list, if it has one (built, refused, or left unable to serve).
@@ -451,8 +460,9 @@ impl StateLists {
     /// The candidates that have a list (built, refused, or left unable to serve), the
     /// more recently useful first.
     pub fn owners(&self) -> impl Iterator<Item = usize> + '_ {
-        (0..2)
-            .filter(|&i| self.owners[i] != NO_WINNER && self.lists[i].generation != NO_GENERATION)
+        [RECENT, OLDER]
+            .into_iter()
+            .filter(|&i| self.holds(i))
             .map(|i| usize::from(self.owners[i]))
     }
 
@@ -487,9 +497,11 @@ impl StateLists {
     }
 
     /// Builds candidate `j`'s list for its query `q` ([`NearList::build`]) in place of
-    /// its old one, else of the less recently useful list, and makes it the more
-    /// recently useful one (also when the build is refused: remembered). `None` for a
-    /// `j` past 254 (no list) and as [`NearList::build`] gives it.
+    /// its old one, else of a slot that holds none, else of the less recently useful
+    /// list, and makes it the more recently useful one (also when the build is
+    /// refused: remembered). `None` for a `j` past 254 (no list) and as
+    /// [`NearList::build`] gives it; a build that leaves no list (not even a refusal)
+    /// frees its slot.
     pub fn build(
         &mut self,
         cover: &CoveringSet,
@@ -499,24 +511,39 @@ impl StateLists {
         buf: &mut Vec<(f32, u32)>,
     ) -> Option<(f32, usize)> {
         let owner = candidate_byte(j)?;
-        let i = self.slot(j).unwrap_or(1);
+        let i = self
+            .slot(j)
+            .or_else(|| [RECENT, OLDER].into_iter().find(|&i| !self.holds(i)))
+            .unwrap_or(OLDER);
         self.owners[i] = owner;
         let e = self.lists[i].build(cover, q, upper, buf);
-        self.touch(i);
+        if self.holds(i) {
+            self.touch(i);
+        } else {
+            self.owners[i] = NO_CANDIDATE;
+        }
         e
+    }
+
+    /// Whether slot `i` holds a list (built, refused, or left unable to serve) of a
+    /// candidate.
+    fn holds(&self, i: usize) -> bool {
+        self.owners[i] != NO_CANDIDATE && self.lists[i].generation != NO_GENERATION
     }
 
     /// The slot of candidate `j`'s list.
     fn slot(&self, j: usize) -> Option<usize> {
         let j = candidate_byte(j)?;
-        (0..2).find(|&i| self.owners[i] == j && self.lists[i].generation != NO_GENERATION)
+        [RECENT, OLDER]
+            .into_iter()
+            .find(|&i| self.owners[i] == j && self.holds(i))
     }
 
-    /// Makes slot `i` the more recently useful one (the first).
+    /// Makes slot `i` the more recently useful one.
     fn touch(&mut self, i: usize) {
-        if i == 1 {
-            self.lists.swap(0, 1);
-            self.owners.swap(0, 1);
+        if i == OLDER {
+            self.lists.swap(RECENT, OLDER);
+            self.owners.swap(RECENT, OLDER);
         }
     }
 }
@@ -728,12 +755,16 @@ mod tests {
         let want = cover.index().nearest(&qs[0]);
         assert_eq!(s.lookup(&cover, 0, &qs[0], &mut buf), Some(want));
         assert_eq!(owners(&s), [0, 1]);
+        // Candidate 2 has no list: candidate 0's does not answer for it, even at 0's
+        // own query.
+        assert_eq!(s.lookup(&cover, 2, &qs[0], &mut buf), None, "not its list");
+        assert!(!s.serves(&cover, 2, &qs[0]) && s.serves(&cover, 0, &qs[0]));
+        assert!(s.serves(&cover, 1, &qs[1]));
         assert_eq!(
-            s.lookup(&cover, 2, &qs[2], &mut buf),
-            None,
-            "no list of its own"
+            owners(&s),
+            [0, 1],
+            "a lookup that answers nothing moves no list"
         );
-        assert!(!s.serves(&cover, 2, &qs[2]) && s.serves(&cover, 1, &qs[1]));
         // A third candidate's list takes the place of the less recently useful one.
         build(&mut s, 2, &mut buf);
         assert_eq!(owners(&s), [2, 0]);
@@ -743,6 +774,10 @@ mod tests {
         build(&mut s, 0, &mut buf);
         assert_eq!(owners(&s), [0, 2]);
         assert_eq!(*s.of(2).unwrap(), before, "the other list is untouched");
+        // Also when it is the more recent one.
+        build(&mut s, 0, &mut buf);
+        assert_eq!(owners(&s), [0, 2]);
+        assert_eq!(*s.of(2).unwrap(), before, "the older list is untouched");
         // Lookups agree with brute force for queries near each owner's.
         for j in [0, 2] {
             let got = s.lookup(&cover, j, &qs[j], &mut buf).map(|e| e.0);
@@ -766,6 +801,12 @@ mod tests {
         assert_eq!(s.winner(), Some(3));
         s.set_winner(300);
         assert_eq!(s.winner(), None);
+        // A build that finds no row (from a bound far below the nearest distance)
+        // leaves its slot free; the next build takes that slot, not the other list's.
+        assert_eq!(s.build(&cover, 3, &qs[3], 1e-12, &mut buf), None);
+        assert_eq!(owners(&s), [2], "the failed build's slot is free");
+        build(&mut s, 1, &mut buf);
+        assert_eq!(owners(&s), [1, 2]);
     }
 
     #[test]
