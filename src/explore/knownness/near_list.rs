@@ -406,7 +406,8 @@ impl NearList {
 /// the candidate that won its last call.
 ///
 /// A candidate's search looks only in its own list. A build for a candidate replaces
-/// its own list, else the less recently useful one. So a state whose winner goes back
+/// its own list, else fills an empty slot, else replaces the less recently useful
+/// list. So a state whose winner goes back
 /// and forth between two candidates keeps a list for each: on Hopper's 299,224-point
 /// run, once the lists had settled, a visit's winner was another than the last one's
 /// at 19% of the visits, and at half of those the one that had won before.
