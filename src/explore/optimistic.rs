@@ -739,35 +739,80 @@ mod tests {
         assert!(served > 3 * n, "lists served only {served} state-calls");
     }
 
+    /// The two winner tests' case: 60 states of 8 candidates near rows of a clustered
+    /// 19-D set, Q-values from 5 to 9 under `Q_max = 10`, where the knownness decides.
+    struct WinnerCase {
+        cover: CoveringSet,
+        scaled: Vec<f32>,
+        q: Vec<f32>,
+        q_max: Vec<f32>,
+        b: Blend,
+        n: usize,
+        k: usize,
+    }
+
+    impl WinnerCase {
+        fn new(r: &mut impl Rng) -> Self {
+            let dim = 19;
+            let mut cover =
+                CoveringSet::new(0.05, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+            let centres = centres(r, dim);
+            cover.add_episode(&around(r, &centres, 3000));
+            let (n, k) = (60, 8);
+            let scaled = candidates_near_rows(r, &cover, n, k, 0.15);
+            let q: Vec<f32> = (0..n * k).map(|_| r.gen_range(5.0..9.0)).collect();
+            let b = Blend {
+                kernel: Kernel::Polynomial,
+                d0: 0.2,
+                clip: true,
+            };
+            WinnerCase {
+                cover,
+                scaled,
+                q,
+                q_max: vec![10.0; n],
+                b,
+                n,
+                k,
+            }
+        }
+
+        /// [`best_candidates`] on candidates `scaled` with Q-values `q`, checked
+        /// against every candidate's exact value.
+        fn call(
+            &self,
+            scaled: &[f32],
+            q: &[f32],
+            hints: &mut [u32],
+            lists: &mut [StateLists],
+        ) -> Vec<(usize, f32)> {
+            let mut got = vec![(0usize, 0f32); self.n];
+            let c = CandidateValues {
+                scaled,
+                k: self.k,
+                q,
+                q_max: &self.q_max,
+            };
+            best_candidates(&self.cover, self.b, &c, hints, lists, &mut got);
+            assert_eq!(
+                got,
+                full(&self.cover, self.b, scaled, self.k, q, &self.q_max)
+            );
+            got
+        }
+    }
+
     #[test]
     fn lists_are_kept_for_the_last_winner() {
         let mut r = crate::rng::stream(17, "optimistic-winner-lists");
-        let dim = 19;
-        let mut cover = CoveringSet::new(0.05, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
-        let centres = centres(&mut r, dim);
-        cover.add_episode(&around(&mut r, &centres, 3000));
-        let (n, k) = (60, 8);
-        let scaled = candidates_near_rows(&mut r, &cover, n, k, 0.15);
-        let mut q: Vec<f32> = (0..n * k).map(|_| r.gen_range(5.0..9.0)).collect();
-        let q_max = vec![10.0; n];
-        let b = Blend {
-            kernel: Kernel::Polynomial,
-            d0: 0.2,
-            clip: true,
-        };
+        let case = WinnerCase::new(&mut r);
+        let (cover, scaled, mut q, n, k) =
+            (&case.cover, &case.scaled, case.q.clone(), case.n, case.k);
+        let dim = cover.dim();
         let query = |i: usize, j: usize| &scaled[(i * k + j) * dim..(i * k + j + 1) * dim];
         let (mut hints, mut lists) = (vec![NO_ROW; n * k], vec![StateLists::default(); n]);
-        let mut got = vec![(0usize, 0f32); n];
-        let mut call = |q: &[f32], hints: &mut [u32], lists: &mut [StateLists]| {
-            let c = CandidateValues {
-                scaled: &scaled,
-                k,
-                q,
-                q_max: &q_max,
-            };
-            best_candidates(&cover, b, &c, hints, lists, &mut got);
-            assert_eq!(got, full(&cover, b, &scaled, k, q, &q_max));
-            got.clone()
+        let call = |q: &[f32], hints: &mut [u32], lists: &mut [StateLists]| {
+            case.call(scaled, q, hints, lists)
         };
         // Twice on the same candidates (the first call, without hints, records the
         // winners), then other candidates become the winners of some states, twice.
@@ -789,9 +834,9 @@ mod tests {
             assert_eq!(l.winner(), Some(w), "state {i}: the winner recorded");
             let serves = l
                 .of(w)
-                .is_some_and(|l| l.lookup(&cover, query(i, w)).is_some());
+                .is_some_and(|l| l.lookup(cover, query(i, w)).is_some());
             assert!(
-                serves || l.refused(&cover, w),
+                serves || l.refused(cover, w),
                 "state {i}: no list for the winner"
             );
             serving += usize::from(serves);
@@ -802,38 +847,21 @@ mod tests {
     #[test]
     fn a_winner_that_goes_back_and_forth_keeps_a_list_for_each() {
         let mut r = crate::rng::stream(19, "optimistic-two-lists");
-        let dim = 19;
-        let mut cover = CoveringSet::new(0.05, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
-        let centres = centres(&mut r, dim);
-        cover.add_episode(&around(&mut r, &centres, 3000));
-        let (n, k) = (60, 8);
-        let mut scaled = candidates_near_rows(&mut r, &cover, n, k, 0.15);
-        let qa: Vec<f32> = (0..n * k).map(|_| r.gen_range(5.0..9.0)).collect();
-        let q_max = vec![10.0; n];
-        let b = Blend {
-            kernel: Kernel::Polynomial,
-            d0: 0.2,
-            clip: true,
-        };
+        let case = WinnerCase::new(&mut r);
+        let (cover, qa, n, k) = (&case.cover, &case.q, case.n, case.k);
+        let dim = cover.dim();
+        let mut scaled = case.scaled.clone();
         let (mut hints, mut lists) = (vec![NO_ROW; n * k], vec![StateLists::default(); n]);
         let call = |scaled: &[f32], q: &[f32], hints: &mut [u32], lists: &mut [StateLists]| {
-            let mut got = vec![(0usize, 0f32); n];
-            let c = CandidateValues {
-                scaled,
-                k,
-                q,
-                q_max: &q_max,
-            };
-            best_candidates(&cover, b, &c, hints, lists, &mut got);
-            assert_eq!(got, full(&cover, b, scaled, k, q, &q_max));
+            let got = case.call(scaled, q, hints, lists);
             got.iter().map(|g| g.0).collect::<Vec<usize>>()
         };
         // Winners A (the first calls, which build their lists), then in every state
         // another candidate B lifted to near Q_max wins, twice (the second call builds
         // B's lists), then the winners go back and forth.
-        call(&scaled, &qa, &mut hints, &mut lists);
-        let a = call(&scaled, &qa, &mut hints, &mut lists);
-        let mut qb = qa.clone();
+        call(&scaled, qa, &mut hints, &mut lists);
+        let a = call(&scaled, qa, &mut hints, &mut lists);
+        let mut qb: Vec<f32> = qa.clone();
         for i in 0..n {
             qb[i * k + (a[i] + 1) % k] = 9.9;
         }
@@ -856,7 +884,7 @@ mod tests {
         // Back and forth: each winner is served by its own list (which then comes
         // first), and neither list is rebuilt.
         let kept = lists.clone();
-        for (q, winners) in [(&qa, &a), (&qb, &bw), (&qa, &a), (&qb, &bw)] {
+        for (q, winners) in [(qa, &a), (&qb, &bw), (qa, &a), (&qb, &bw)] {
             let got = call(&scaled, q, &mut hints, &mut lists);
             for &i in &both {
                 let w = winners[i];
@@ -881,7 +909,7 @@ mod tests {
         }
         let kept = lists.clone();
         for _ in 0..2 {
-            let got = call(&scaled, &qa, &mut hints, &mut lists);
+            let got = call(&scaled, qa, &mut hints, &mut lists);
             let won = both.iter().filter(|&&i| got[i] == a[i]).count();
             assert!(won > both.len() / 2, "A won only {won} states");
         }

@@ -599,6 +599,13 @@ mod tests {
             .fold(f32::INFINITY, f32::min)
     }
 
+    /// Five cluster centres in `[-2, 2]^dim`.
+    fn five_centres(r: &mut impl Rng, dim: usize) -> Vec<Vec<f32>> {
+        (0..5)
+            .map(|_| (0..dim).map(|_| r.gen_range(-2.0..2.0)).collect())
+            .collect()
+    }
+
     fn clustered(r: &mut impl Rng, dim: usize, n: usize, centres: &[Vec<f32>]) -> Vec<f32> {
         let mut p = Vec::with_capacity(n * dim);
         for _ in 0..n {
@@ -612,9 +619,7 @@ mod tests {
     fn lookups_are_the_exact_nearest_as_queries_drift_and_the_set_grows() {
         let mut r = crate::rng::stream(21, "near-list-test");
         let dim = 8;
-        let centres: Vec<Vec<f32>> = (0..5)
-            .map(|_| (0..dim).map(|_| r.gen_range(-2.0..2.0)).collect())
-            .collect();
+        let centres = five_centres(&mut r, dim);
         let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
         cover.add_episode(&clustered(&mut r, dim, 3000, &centres));
         let (mut served, mut refused, mut grown, mut beyond, mut toward) = (0, 0, 0, 0, 0);
@@ -863,9 +868,7 @@ mod tests {
     fn lists_take_in_new_rows_and_outlive_the_scan_limit() {
         let mut r = crate::rng::stream(31, "near-list-absorb");
         let dim = 12;
-        let centres: Vec<Vec<f32>> = (0..5)
-            .map(|_| (0..dim).map(|_| r.gen_range(-2.0..2.0)).collect())
-            .collect();
+        let centres = five_centres(&mut r, dim);
         let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
         cover.add_episode(&clustered(&mut r, dim, 3000, &centres));
         let mut buf = Vec::new();
