@@ -1,8 +1,9 @@
 //! A static k-d tree over rows of column-major points that splits each node on its
-//! *widest* dimension at the median (a "sliding-midpoint-free" classic k-d tree), with
-//! leaves of at most [`LEAF`] points, each leaf one block stored dimension-major so a
-//! leaf's distances are one vector operation per coordinate (AVX-512: the 16 points of
-//! a block in one register; AVX2 or plain code elsewhere, with the same bits).
+//! *widest* dimension within a leaf of the median (so that every leaf is full but the
+//! last), with leaves of one or more blocks of [`LEAF`] points (by the dimension, see
+//! `leaf_cap`), each block stored dimension-major so its distances are one vector
+//! operation per coordinate (AVX-512: the 16 points of a block in one register; AVX2
+//! or plain code elsewhere, with the same bits).
 //!
 //! Why our own: kiddo's trees split dimensions cyclically, which wastes half the
 //! splits on strongly anisotropic data such as PointMaze's state-actions (actions scaled
@@ -16,8 +17,22 @@
 
 use crate::nn::simd::{self, Level};
 
-/// Maximum points per leaf, and the width of a leaf's block.
+/// The width of a leaf's block: a leaf's points are stored in blocks of this many.
 pub const LEAF: usize = 16;
+
+/// Most points of a leaf in `dim` dimensions, a whole number of blocks: one block up to
+/// [`INLINE_MAX_DIM`], sixteen (256 points) above. In 19-D the cell bounds prune little
+/// at the scale of a few blocks, so fewer, larger leaves save nodes without costing
+/// scans: on Hopper's state-actions (`benches/knownness_real.rs`, the README's "Full
+/// leaves") each doubling from 1 to 16 blocks took a few percent off the last, and 32
+/// was slower again.
+fn leaf_cap(dim: usize) -> usize {
+    if dim <= INLINE_MAX_DIM {
+        LEAF
+    } else {
+        16 * LEAF
+    }
+}
 
 /// Largest dimension a tree is built for (the index scans above it).
 pub const MAX_DIM: usize = 32;
@@ -57,13 +72,19 @@ struct Node {
     dim: u32,
     /// Split value: points of the left child are `<=`, of the right child `>=`.
     split: f32,
-    /// Left child (inner node) or first stored point (leaf).
+    /// Left child (inner node) or first block (leaf).
     a: u32,
-    /// Right child (inner node) or one past the last stored point (leaf).
+    /// Right child (inner node) or number of points (leaf).
     b: u32,
 }
 
 impl Node {
+    /// A leaf's blocks.
+    #[inline(always)]
+    fn blocks(self) -> std::ops::Range<usize> {
+        self.a as usize..self.a as usize + (self.b as usize).div_ceil(LEAF)
+    }
+
     /// For an inner node and a query's coordinate `qd` along its split: the near child,
     /// the far child, and the distance from `qd` to the split (the far cell's offset).
     #[inline(always)]
@@ -91,9 +112,10 @@ pub struct WideTree {
     dim: usize,
     /// Number of points.
     len: usize,
-    /// One block of `LEAF * dim` values per leaf, in leaf order: coordinate `d` of the
-    /// leaf's slot `l` at `d * LEAF + l`. Unused slots hold `+inf`, which no distance
-    /// comparison ever picks.
+    /// Blocks of `LEAF * dim` values, each leaf's blocks in a row, in leaf order:
+    /// coordinate `d` of a block's slot `l` at `d * LEAF + l`. Unused slots (the last
+    /// block's of the last leaf only) hold `+inf`, which no distance comparison ever
+    /// picks.
     pts: Vec<f32>,
     /// Row (relative to the range's start) of each slot; `u32::MAX` for unused ones.
     ids: Vec<u32>,
@@ -129,6 +151,7 @@ impl WideTree {
             };
             build_node(
                 dim,
+                leaf_cap(dim),
                 &mut rows,
                 &mut order,
                 &mut scratch,
@@ -143,10 +166,11 @@ impl WideTree {
         let mut pos = 0usize;
         for nd in nodes.iter().filter(|nd| nd.dim == NO_DIM) {
             let (blk, count) = (nd.a as usize, nd.b as usize);
-            for l in 0..count {
-                ids[blk * LEAF + l] = order[pos + l];
+            for i in 0..count {
+                let (b, l) = (blk + i / LEAF, i % LEAF);
+                ids[b * LEAF + l] = order[pos + i];
                 for d in 0..dim {
-                    pts[blk * LEAF * dim + d * LEAF + l] = rows[(pos + l) * dim + d];
+                    pts[b * LEAF * dim + d * LEAF + l] = rows[(pos + i) * dim + d];
                 }
             }
             pos += count;
@@ -380,18 +404,20 @@ impl WideTree {
         let nd = self.nodes[node];
         let d = self.dim;
         if nd.dim == NO_DIM {
-            let (blk, ids) = self.block(nd);
-            if d <= INLINE_MAX_DIM {
-                leaf_group(blk, ids, d, o, qs, best, active);
-            } else if self.simd == Level::Avx2 && avx2::available() {
-                // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
-                unsafe { avx2::leaf_group(blk, ids, d, o, qs, best, active) }
-            } else {
-                simd::at(
-                    self.simd,
-                    #[inline(always)]
-                    || leaf_group(blk, ids, d, o, qs, best, active),
-                );
+            for b in nd.blocks() {
+                let (blk, ids) = self.block(b);
+                if d <= INLINE_MAX_DIM {
+                    leaf_group(blk, ids, d, o, qs, best, active);
+                } else if self.simd == Level::Avx2 && avx2::available() {
+                    // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
+                    unsafe { avx2::leaf_group(blk, ids, d, o, qs, best, active) }
+                } else {
+                    simd::at(
+                        self.simd,
+                        #[inline(always)]
+                        || leaf_group(blk, ids, d, o, qs, best, active),
+                    );
+                }
             }
             return;
         }
@@ -449,10 +475,9 @@ impl WideTree {
         }
     }
 
-    /// A leaf's block of points and the rows of its slots.
+    /// Block `b`'s points and the rows of its slots.
     #[inline]
-    fn block(&self, nd: Node) -> (&[f32], &[u32]) {
-        let b = nd.a as usize;
+    fn block(&self, b: usize) -> (&[f32], &[u32]) {
         let w = LEAF * self.dim;
         (
             &self.pts[b * w..(b + 1) * w],
@@ -463,7 +488,14 @@ impl WideTree {
     /// [`leaf_range`] with the kernel [`WideTree::scan_leaf`] would use.
     #[inline]
     fn range_leaf(&self, nd: Node, q: &[f32], r2: f32, out: &mut Vec<(f32, u32)>) {
-        let (blk, ids) = self.block(nd);
+        for b in nd.blocks() {
+            self.range_block(b, q, r2, out);
+        }
+    }
+
+    #[inline]
+    fn range_block(&self, b: usize, q: &[f32], r2: f32, out: &mut Vec<(f32, u32)>) {
+        let (blk, ids) = self.block(b);
         if self.dim <= INLINE_MAX_DIM {
             leaf_range(blk, ids, q, r2, out);
         } else if self.simd == Level::Avx2 && avx2::available() {
@@ -480,7 +512,14 @@ impl WideTree {
 
     #[inline]
     fn scan_leaf(&self, nd: Node, q: &[f32], best: &mut (f32, usize)) {
-        let (blk, ids) = self.block(nd);
+        for b in nd.blocks() {
+            self.scan_block(b, q, best);
+        }
+    }
+
+    #[inline]
+    fn scan_block(&self, b: usize, q: &[f32], best: &mut (f32, usize)) {
+        let (blk, ids) = self.block(b);
         if self.dim <= INLINE_MAX_DIM {
             leaf_one(blk, ids, q, best);
         } else if self.simd == Level::Avx2 && avx2::available() {
@@ -814,11 +853,24 @@ struct Scratch {
     keys: Vec<(f32, u32)>,
 }
 
+/// How many of a node's `m > cap` points go to its left child (`cap` points per leaf):
+/// the first half of the leaves the node needs (`ceil(m / cap)`), each full. So every
+/// leaf of a tree is full but its last, and a split stays within `cap` points of the
+/// median. (At the median, `m / 2`, leaves held between half and all of `cap` by the
+/// tree's size: 9 of 16 at 299,224 points, and a block's kernel computes all 16.)
+#[inline]
+fn left_size(m: usize, cap: usize) -> usize {
+    debug_assert!(m > cap);
+    m.div_ceil(cap).div_ceil(2) * cap
+}
+
 /// Builds the subtree over `rows` (row-major, `dim` wide) and their ids, reordering
-/// both so the left child's points come first; a leaf takes the next block (`leaves`
-/// counts them). Returns the subtree's node index.
+/// both so the left child's points come first; a leaf of at most `cap` points takes
+/// the next blocks it fills (`leaves` counts the blocks). Returns the subtree's node
+/// index.
 fn build_node(
     dim: usize,
+    cap: usize,
     rows: &mut [f32],
     ids: &mut [u32],
     scratch: &mut Scratch,
@@ -827,14 +879,14 @@ fn build_node(
 ) -> u32 {
     let id = nodes.len();
     let m = ids.len();
-    if m <= LEAF {
+    if m <= cap {
         nodes.push(Node {
             dim: NO_DIM,
             split: 0.0,
             a: *leaves as u32,
             b: m as u32,
         });
-        *leaves += 1;
+        *leaves += m.div_ceil(LEAF);
         return id as u32;
     }
     nodes.push(Node {
@@ -861,11 +913,11 @@ fn build_node(
             best_dim = d;
         }
     }
-    // The median along it: left points `<=` the split, right points `>=`.
+    // The split along it: left points `<=` the split, right points `>=`.
     let keys = &mut scratch.keys;
     keys.clear();
     keys.extend((0..m).map(|i| (rows[i * dim + best_dim], i as u32)));
-    let mid = m / 2;
+    let mid = left_size(m, cap);
     keys.select_nth_unstable_by(mid, |x, y| x.0.total_cmp(&y.0));
     let split = keys[mid].0;
     let (sr, si) = (&mut scratch.rows[..m * dim], &mut scratch.ids[..m]);
@@ -878,8 +930,8 @@ fn build_node(
     ids.copy_from_slice(si);
     let (lr, rr) = rows.split_at_mut(mid * dim);
     let (li, ri) = ids.split_at_mut(mid);
-    let a = build_node(dim, lr, li, scratch, leaves, nodes);
-    let b = build_node(dim, rr, ri, scratch, leaves, nodes);
+    let a = build_node(dim, cap, lr, li, scratch, leaves, nodes);
+    let b = build_node(dim, cap, rr, ri, scratch, leaves, nodes);
     nodes[id] = Node {
         dim: best_dim as u32,
         split,
@@ -948,6 +1000,61 @@ mod tests {
                 assert_eq!(
                     brute(&at.iter().map(|&x| vec![x]).collect::<Vec<_>>(), &q),
                     d2
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn every_leaf_is_full_but_the_last_and_splits_stay_near_the_median() {
+        let mut r = crate::rng::stream(5, "wide-tree-leaves");
+        for dim in [3, 19] {
+            let cap = leaf_cap(dim);
+            assert!(cap.is_multiple_of(LEAF) && cap >= LEAF);
+            for n in [16, 17, 33, 100, 256, 1000, 4097, 9131] {
+                let cols: Vec<Vec<f32>> = (0..dim)
+                    .map(|_| (0..n).map(|_| r.gen::<f32>()).collect())
+                    .collect();
+                let t = WideTree::build(&cols, 0, n);
+                let leaves: Vec<Node> = t
+                    .nodes
+                    .iter()
+                    .copied()
+                    .filter(|nd| nd.dim == NO_DIM)
+                    .collect();
+                assert_eq!(leaves.len(), n.div_ceil(cap), "{n} points in {dim}-D");
+                assert_eq!(t.pts.len(), n.div_ceil(LEAF) * LEAF * dim);
+                // Leaves come in block order; all but the last hold `cap` points, and
+                // each uses only the blocks its points fill.
+                let mut block = 0;
+                for (j, nd) in leaves.iter().enumerate() {
+                    assert_eq!(nd.a as usize, block);
+                    let want = if j + 1 < leaves.len() {
+                        cap
+                    } else {
+                        n - j * cap
+                    };
+                    assert_eq!(nd.b as usize, want, "{n} points in {dim}-D, leaf {j}");
+                    block += want.div_ceil(LEAF);
+                }
+                // Every row in one slot.
+                let mut seen: Vec<u32> = t.ids.iter().copied().filter(|&i| i != u32::MAX).collect();
+                seen.sort_unstable();
+                assert_eq!(seen, (0..n as u32).collect::<Vec<_>>());
+                // And found again: each row is its own nearest, at distance 0.
+                for i in (0..n).step_by(7) {
+                    let q: Vec<f32> = cols.iter().map(|c| c[i]).collect();
+                    assert_eq!(t.nearest(&q).0, 0.0);
+                }
+            }
+        }
+        // An inner node's left child holds at most `cap` points more than the median's.
+        for cap in [LEAF, 16 * LEAF] {
+            for m in cap + 1..3000 {
+                let l = left_size(m, cap);
+                assert!(
+                    l.is_multiple_of(cap) && l < m && l >= m / 2 && l - m / 2 <= cap,
+                    "{m}: {l}"
                 );
             }
         }
