@@ -350,7 +350,9 @@ fn best_of_state(
     // Upper bounds on every candidate's distance: the distance to its hint, else one
     // descent per tree. (On Hopper's episode-60 checkpoint, the nearest rows of an
     // update's candidates were still the nearest for 98% of the same states' candidates
-    // 250 updates later, and a descent on top of the hint cost more than it saved.)
+    // 250 updates later, and a descent on top of the hint cost more than it saved, with
+    // 16-point leaves. Leaves above 8 dimensions are now up to 256 points, which makes
+    // a descent dearer still; the call without hints still got faster with them.)
     let mut hi = [(0f32, 0usize); MAX_CANDIDATES];
     let mut order = [(0f32, 0usize); MAX_CANDIDATES];
     let mut known = [0f32; MAX_CANDIDATES];

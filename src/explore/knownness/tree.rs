@@ -20,14 +20,18 @@ use crate::nn::simd::{self, Level};
 /// The width of a leaf's block: a leaf's points are stored in blocks of this many.
 pub const LEAF: usize = 16;
 
+/// Up to this dimension a leaf is one block; above it, sixteen (see `leaf_cap`).
+const ONE_BLOCK_MAX_DIM: usize = 8;
+
 /// Most points of a leaf in `dim` dimensions, a whole number of blocks: one block up to
-/// [`INLINE_MAX_DIM`], sixteen (256 points) above. In 19-D the cell bounds prune little
-/// at the scale of a few blocks, so fewer, larger leaves save nodes without costing
-/// scans: on Hopper's state-actions (`benches/knownness_real.rs`, the README's "Full
-/// leaves") each doubling from 1 to 16 blocks took a few percent off the last, and 32
-/// was slower again.
+/// [`ONE_BLOCK_MAX_DIM`], sixteen (256 points) above. In 19-D the cell bounds prune
+/// little at the scale of a few blocks, so fewer, larger leaves save nodes and bound
+/// checks for few more scans: on Hopper's state-actions (`benches/knownness_real.rs`,
+/// the README's "Full leaves") two blocks took 14% off one, four 10% off two, eight
+/// and sixteen a few percent each, and 32 was slower again. (Larger leaves were not
+/// measured in low dimensions, where one block was the measured best before.)
 fn leaf_cap(dim: usize) -> usize {
-    if dim <= INLINE_MAX_DIM {
+    if dim <= ONE_BLOCK_MAX_DIM {
         LEAF
     } else {
         16 * LEAF
@@ -141,7 +145,9 @@ impl WideTree {
             }
         }
         let mut order: Vec<u32> = (0..n as u32).collect();
-        let mut nodes = Vec::with_capacity(4 * n / LEAF + 1);
+        let cap = leaf_cap(dim);
+        // A tree of `l` leaves has `2 l - 1` nodes.
+        let mut nodes = Vec::with_capacity(2 * n.div_ceil(cap) + 1);
         let mut leaves = 0usize;
         if n > 0 {
             let mut scratch = Scratch {
@@ -151,7 +157,7 @@ impl WideTree {
             };
             build_node(
                 dim,
-                leaf_cap(dim),
+                cap,
                 &mut rows,
                 &mut order,
                 &mut scratch,
@@ -224,7 +230,8 @@ impl WideTree {
     }
 
     /// Improves `best` with the points of the leaf whose cell holds `q` (one descent,
-    /// no backtracking): an upper bound on the nearest distance, at the cost of one leaf.
+    /// no backtracking): an upper bound on the nearest distance, at the cost of one leaf
+    /// (up to sixteen blocks, 256 points, above 8 dimensions).
     pub fn descend(&self, q: &[f32], best: &mut (f32, usize)) {
         if self.nodes.is_empty() {
             return;
@@ -1042,10 +1049,12 @@ mod tests {
                 seen.sort_unstable();
                 assert_eq!(seen, (0..n as u32).collect::<Vec<_>>());
                 // And found again: each row is its own nearest, at distance 0.
-                for i in (0..n).step_by(7) {
+                for i in 0..n {
                     let q: Vec<f32> = cols.iter().map(|c| c[i]).collect();
                     assert_eq!(t.nearest(&q).0, 0.0);
                 }
+                // Each inner node's split separates its subtrees along its dimension.
+                check_split(&t, 0, &cols);
             }
         }
         // An inner node's left child holds at most `cap` points more than the median's.
@@ -1056,6 +1065,75 @@ mod tests {
                     l.is_multiple_of(cap) && l < m && l >= m / 2 && l - m / 2 <= cap,
                     "{m}: {l}"
                 );
+            }
+        }
+    }
+
+    /// The rows under `node`, checking that each inner node's left rows are at most
+    /// its split and its right rows at least, along its dimension.
+    fn check_split(t: &WideTree, node: usize, cols: &[Vec<f32>]) -> Vec<usize> {
+        let nd = t.nodes[node];
+        if nd.dim == NO_DIM {
+            return nd
+                .blocks()
+                .flat_map(|b| t.ids[b * LEAF..(b + 1) * LEAF].to_vec())
+                .filter(|&i| i != u32::MAX)
+                .map(|i| i as usize)
+                .collect();
+        }
+        let (l, r) = (
+            check_split(t, nd.a as usize, cols),
+            check_split(t, nd.b as usize, cols),
+        );
+        let c = &cols[nd.dim as usize];
+        assert!(l.iter().all(|&i| c[i] <= nd.split) && r.iter().all(|&i| c[i] >= nd.split));
+        [l, r].concat()
+    }
+
+    #[test]
+    fn every_search_equals_brute_force_at_leaf_boundaries() {
+        // Sizes around one and two wide leaves (256 points in 19-D), and one point.
+        let mut r = crate::rng::stream(6, "wide-tree-boundaries");
+        let (dim, k, o) = (19, 20, 15);
+        for n in [1, 255, 256, 257, 271, 513] {
+            let cols: Vec<Vec<f32>> = (0..dim)
+                .map(|_| (0..n).map(|_| r.gen::<f32>()).collect())
+                .collect();
+            let t = WideTree::build(&cols, 0, n);
+            for _ in 0..10 {
+                let qs: Vec<f32> = (0..k * dim)
+                    .map(|i| {
+                        if i % dim < o {
+                            (i % dim) as f32 * 0.05
+                        } else {
+                            r.gen()
+                        }
+                    })
+                    .collect();
+                let mut g = vec![(f32::INFINITY, usize::MAX); k];
+                t.nearest_group(o, &qs, &mut g);
+                for (j, q) in qs.chunks_exact(dim).enumerate() {
+                    let want = brute(&cols, q);
+                    assert_eq!(t.nearest(q).0, want, "{n} points, query {j}");
+                    assert_eq!(g[j].0, want, "{n} points, group query {j}");
+                    let mut up = (f32::INFINITY, usize::MAX);
+                    t.descend(q, &mut up);
+                    assert!(up.0 >= want && up.1 < n);
+                    // Every row within a radius just past the nearest: brute force.
+                    let r2 = want * 1.5;
+                    let mut out = Vec::new();
+                    assert!(t.within(q, r2, n, &mut out));
+                    let mut got: Vec<u32> = out.iter().map(|x| x.1).collect();
+                    got.sort_unstable();
+                    let brute_rows: Vec<u32> = (0..n as u32)
+                        .filter(|&i| {
+                            let one: Vec<Vec<f32>> =
+                                cols.iter().map(|c| vec![c[i as usize]]).collect();
+                            brute(&one, q) <= r2
+                        })
+                        .collect();
+                    assert_eq!(got, brute_rows, "{n} points, range of query {j}");
+                }
             }
         }
     }
