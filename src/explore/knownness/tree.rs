@@ -148,7 +148,7 @@ impl WideTree {
         let cap = leaf_cap(dim);
         // A tree of `l` leaves has `2 l - 1` nodes.
         let mut nodes = Vec::with_capacity(2 * n.div_ceil(cap) + 1);
-        let mut leaves = 0usize;
+        let mut blocks = 0usize;
         if n > 0 {
             let mut scratch = Scratch {
                 rows: vec![0f32; n * dim],
@@ -161,12 +161,12 @@ impl WideTree {
                 &mut rows,
                 &mut order,
                 &mut scratch,
-                &mut leaves,
+                &mut blocks,
                 &mut nodes,
             );
         }
-        let mut pts = vec![f32::INFINITY; leaves * LEAF * dim];
-        let mut ids = vec![u32::MAX; leaves * LEAF];
+        let mut pts = vec![f32::INFINITY; blocks * LEAF * dim];
+        let mut ids = vec![u32::MAX; blocks * LEAF];
         // Leaves come in the rows' final order (depth first, left before right): the
         // points of leaf `j` follow those of leaf `j - 1`.
         let mut pos = 0usize;
@@ -873,7 +873,7 @@ fn left_size(m: usize, cap: usize) -> usize {
 
 /// Builds the subtree over `rows` (row-major, `dim` wide) and their ids, reordering
 /// both so the left child's points come first; a leaf of at most `cap` points takes
-/// the next blocks it fills (`leaves` counts the blocks). Returns the subtree's node
+/// the next blocks it fills (`blocks` counts them). Returns the subtree's node
 /// index.
 fn build_node(
     dim: usize,
@@ -881,7 +881,7 @@ fn build_node(
     rows: &mut [f32],
     ids: &mut [u32],
     scratch: &mut Scratch,
-    leaves: &mut usize,
+    blocks: &mut usize,
     nodes: &mut Vec<Node>,
 ) -> u32 {
     let id = nodes.len();
@@ -890,10 +890,10 @@ fn build_node(
         nodes.push(Node {
             dim: NO_DIM,
             split: 0.0,
-            a: *leaves as u32,
+            a: *blocks as u32,
             b: m as u32,
         });
-        *leaves += m.div_ceil(LEAF);
+        *blocks += m.div_ceil(LEAF);
         return id as u32;
     }
     nodes.push(Node {
@@ -937,8 +937,8 @@ fn build_node(
     ids.copy_from_slice(si);
     let (lr, rr) = rows.split_at_mut(mid * dim);
     let (li, ri) = ids.split_at_mut(mid);
-    let a = build_node(dim, cap, lr, li, scratch, leaves, nodes);
-    let b = build_node(dim, cap, rr, ri, scratch, leaves, nodes);
+    let a = build_node(dim, cap, lr, li, scratch, blocks, nodes);
+    let b = build_node(dim, cap, rr, ri, scratch, blocks, nodes);
     nodes[id] = Node {
         dim: best_dim as u32,
         split,
