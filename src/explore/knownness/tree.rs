@@ -28,8 +28,8 @@ const ONE_BLOCK_MAX_DIM: usize = 8;
 /// little at the scale of a few blocks, so fewer, larger leaves save nodes and bound
 /// checks for few more scans: on Hopper's state-actions (`benches/knownness_real.rs`,
 /// the README's "Full leaves") two blocks took 14% off one, four 10% off two, eight
-/// and sixteen a few percent each, and 32 was slower again. (Larger leaves were not
-/// measured in low dimensions, where one block was the measured best before.)
+/// and sixteen a few percent each, and 32 was slower again. In 4-D two blocks were no
+/// better than one on an update's candidates (uniform data, `benches/knownness.rs`).
 fn leaf_cap(dim: usize) -> usize {
     if dim <= ONE_BLOCK_MAX_DIM {
         LEAF
