@@ -23,8 +23,8 @@
 //! # Which backend
 //!
 //! k-d tree leaves are one or more 16-point blocks stored dimension-major, so a
-//! block's distances are one vector operation per coordinate (AVX-512 or AVX2 when the CPU has them; the
-//! same bits either way). With cell bounds (Arya and Mount's incremental distance) and
+//! block's distances are one vector operation per coordinate (AVX-512 or AVX2 when the
+//! CPU has them; the same bits either way). With cell bounds (Arya and Mount's incremental distance) and
 //! each search started from the previous answer, the tree answers an update's batch
 //! far faster than the scan on the low-dimensional tasks, and one search per state for
 //! all its candidates ([`NearestIndex::nearest_sq_groups`]: the state part of each

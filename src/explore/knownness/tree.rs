@@ -20,8 +20,12 @@ use crate::nn::simd::{self, Level};
 /// The width of a leaf's block: a leaf's points are stored in blocks of this many.
 pub const LEAF: usize = 16;
 
-/// Up to this dimension a leaf is one block; above it, sixteen (see `leaf_cap`).
+/// Up to this dimension a leaf is one block; above it, [`WIDE_LEAF_BLOCKS`] (see
+/// `leaf_cap`).
 const ONE_BLOCK_MAX_DIM: usize = 8;
+
+/// Blocks of a leaf above [`ONE_BLOCK_MAX_DIM`] dimensions.
+const WIDE_LEAF_BLOCKS: usize = 16;
 
 /// Most points of a leaf in `dim` dimensions, a whole number of blocks: one block up to
 /// [`ONE_BLOCK_MAX_DIM`], sixteen (256 points) above. In 19-D the cell bounds prune
@@ -34,7 +38,7 @@ fn leaf_cap(dim: usize) -> usize {
     if dim <= ONE_BLOCK_MAX_DIM {
         LEAF
     } else {
-        16 * LEAF
+        WIDE_LEAF_BLOCKS * LEAF
     }
 }
 
@@ -411,20 +415,29 @@ impl WideTree {
         let nd = self.nodes[node];
         let d = self.dim;
         if nd.dim == NO_DIM {
-            for b in nd.blocks() {
-                let (blk, ids) = self.block(b);
-                if d <= INLINE_MAX_DIM {
+            // The kernel is chosen once per leaf, then runs over its blocks.
+            if d <= INLINE_MAX_DIM {
+                for b in nd.blocks() {
+                    let (blk, ids) = self.block(b);
                     leaf_group(blk, ids, d, o, qs, best, active);
-                } else if self.simd == Level::Avx2 && avx2::available() {
+                }
+            } else if self.simd == Level::Avx2 && avx2::available() {
+                for b in nd.blocks() {
+                    let (blk, ids) = self.block(b);
                     // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
                     unsafe { avx2::leaf_group(blk, ids, d, o, qs, best, active) }
-                } else {
-                    simd::at(
-                        self.simd,
-                        #[inline(always)]
-                        || leaf_group(blk, ids, d, o, qs, best, active),
-                    );
                 }
+            } else {
+                simd::at(
+                    self.simd,
+                    #[inline(always)]
+                    || {
+                        for b in nd.blocks() {
+                            let (blk, ids) = self.block(b);
+                            leaf_group(blk, ids, d, o, qs, best, active);
+                        }
+                    },
+                );
             }
             return;
         }
@@ -495,48 +508,56 @@ impl WideTree {
     /// [`leaf_range`] with the kernel [`WideTree::scan_leaf`] would use.
     #[inline]
     fn range_leaf(&self, nd: Node, q: &[f32], r2: f32, out: &mut Vec<(f32, u32)>) {
-        for b in nd.blocks() {
-            self.range_block(b, q, r2, out);
-        }
-    }
-
-    #[inline]
-    fn range_block(&self, b: usize, q: &[f32], r2: f32, out: &mut Vec<(f32, u32)>) {
-        let (blk, ids) = self.block(b);
+        // The kernel is chosen once per leaf, then runs over its blocks.
         if self.dim <= INLINE_MAX_DIM {
-            leaf_range(blk, ids, q, r2, out);
+            for b in nd.blocks() {
+                let (blk, ids) = self.block(b);
+                leaf_range(blk, ids, q, r2, out);
+            }
         } else if self.simd == Level::Avx2 && avx2::available() {
-            // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
-            unsafe { avx2::leaf_range(blk, ids, q, r2, out) }
+            for b in nd.blocks() {
+                let (blk, ids) = self.block(b);
+                // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
+                unsafe { avx2::leaf_range(blk, ids, q, r2, out) }
+            }
         } else {
             simd::at(
                 self.simd,
                 #[inline(always)]
-                || leaf_range(blk, ids, q, r2, out),
+                || {
+                    for b in nd.blocks() {
+                        let (blk, ids) = self.block(b);
+                        leaf_range(blk, ids, q, r2, out);
+                    }
+                },
             );
         }
     }
 
     #[inline]
     fn scan_leaf(&self, nd: Node, q: &[f32], best: &mut (f32, usize)) {
-        for b in nd.blocks() {
-            self.scan_block(b, q, best);
-        }
-    }
-
-    #[inline]
-    fn scan_block(&self, b: usize, q: &[f32], best: &mut (f32, usize)) {
-        let (blk, ids) = self.block(b);
+        // The kernel is chosen once per leaf, then runs over its blocks.
         if self.dim <= INLINE_MAX_DIM {
-            leaf_one(blk, ids, q, best);
+            for b in nd.blocks() {
+                let (blk, ids) = self.block(b);
+                leaf_one(blk, ids, q, best);
+            }
         } else if self.simd == Level::Avx2 && avx2::available() {
-            // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
-            unsafe { avx2::leaf_one(blk, ids, q, best) }
+            for b in nd.blocks() {
+                let (blk, ids) = self.block(b);
+                // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
+                unsafe { avx2::leaf_one(blk, ids, q, best) }
+            }
         } else {
             simd::at(
                 self.simd,
                 #[inline(always)]
-                || leaf_one(blk, ids, q, best),
+                || {
+                    for b in nd.blocks() {
+                        let (blk, ids) = self.block(b);
+                        leaf_one(blk, ids, q, best);
+                    }
+                },
             );
         }
     }
@@ -1058,7 +1079,7 @@ mod tests {
             }
         }
         // An inner node's left child holds at most `cap` points more than the median's.
-        for cap in [LEAF, 16 * LEAF] {
+        for cap in [LEAF, WIDE_LEAF_BLOCKS * LEAF] {
             for m in cap + 1..3000 {
                 let l = left_size(m, cap);
                 assert!(
