@@ -29,7 +29,10 @@
 //! far faster than the scan on the low-dimensional tasks, and one search per state for
 //! all its candidates ([`NearestIndex::nearest_sq_groups`]: the state part of each
 //! distance summed once, only the candidates that may still improve scanned) helps in
-//! 19-D (`benches/knownness_real.rs`). [`IndexKind::Auto`] uses the tree up to
+//! 19-D (`benches/knownness_real.rs`). From 16 dimensions each tree also keeps a
+//! half-precision sketch of its points' principal coordinates ([`super::sketch`]): an
+//! exact lower bound that lets a one-query search or a range search skip a block
+//! without reading its points. [`IndexKind::Auto`] uses the tree up to
 //! [`AUTO_TREE_MAX_DIM`] dimensions (all the tree supports) and the scan above; the
 //! knownness module times the tree searches against the scan
 //! ([`NearestIndex::nearest_sq_batch_scan`]) and takes the one it measures or predicts

@@ -13,12 +13,14 @@
 //! `doie knownness` inspection command. The DOIE explorer itself is
 //! [`crate::explore::doie`].
 
+pub mod block;
 pub mod cover;
 pub mod index;
 pub mod io;
 pub mod kernel;
 pub mod near_list;
 pub mod scaling;
+pub mod sketch;
 pub mod tree;
 
 pub use cover::CoveringSet;

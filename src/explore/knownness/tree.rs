@@ -14,11 +14,15 @@
 //!
 //! Distances are summed over dimensions in order, without fused multiply-add, exactly
 //! like the brute-force scan, so the tree returns the same `f32` distances as the scan.
+//! From [`SKETCH_MIN_DIM`] dimensions a tree keeps a [`Sketch`] of its blocks, checked
+//! before a block's points are read: it skips only blocks none of whose points can
+//! beat the best (or lie within a range search's radius), so the answers are the same.
 
+use super::sketch::{Probe, Sketch, SKETCH_MIN_DIM};
 use crate::nn::simd::{self, Level};
 
 /// The width of a leaf's block: a leaf's points are stored in blocks of this many.
-pub const LEAF: usize = 16;
+pub use super::block::LEAF;
 
 /// Up to this dimension a leaf is one block; above it, [`WIDE_LEAF_BLOCKS`] (see
 /// `leaf_cap`).
@@ -30,9 +34,9 @@ const WIDE_LEAF_BLOCKS: usize = 16;
 /// Most points of a leaf in `dim` dimensions, a whole number of blocks: one block up to
 /// [`ONE_BLOCK_MAX_DIM`], sixteen (256 points) above. In 19-D the cell bounds prune
 /// little at the scale of a few blocks, so fewer, larger leaves save nodes and bound
-/// checks for few more scans: on Hopper's state-actions (`benches/knownness_real.rs`,
-/// the README's "Full leaves") two blocks took 14% off one, four 10% off two, eight
-/// and sixteen a few percent each, and 32 was slower again. In 4-D two blocks were no
+/// checks for few more scans: on Hopper's state-actions (`benches/knownness_real.rs`;
+/// `docs/speed-history.md`, "Full leaves") two blocks took 14% off one, four 10% off
+/// two, eight and sixteen a few percent each, and 32 was slower again. In 4-D two blocks were no
 /// better than one on an update's candidates (uniform data, `benches/knownness.rs`).
 fn leaf_cap(dim: usize) -> usize {
     if dim <= ONE_BLOCK_MAX_DIM {
@@ -128,6 +132,11 @@ pub struct WideTree {
     /// Row (relative to the range's start) of each slot; `u32::MAX` for unused ones.
     ids: Vec<u32>,
     nodes: Vec<Node>,
+    /// The points' principal coordinates in half precision, from [`SKETCH_MIN_DIM`]
+    /// dimensions: a cheap lower bound that lets a one-query search or a range search
+    /// skip a block without reading its points (`None` below, or for points beyond
+    /// half precision's range).
+    sketch: Option<Sketch>,
     /// The vector instructions of the leaf kernels above [`INLINE_MAX_DIM`]
     /// dimensions (the widest the CPU has; every level gives the same bits).
     simd: Level,
@@ -185,12 +194,18 @@ impl WideTree {
             }
             pos += count;
         }
+        let sketch = if dim >= SKETCH_MIN_DIM {
+            Sketch::new(dim, &pts, &ids)
+        } else {
+            None
+        };
         WideTree {
             dim,
             len: n,
             pts,
             ids,
             nodes,
+            sketch,
             simd: Level::detect(),
         }
     }
@@ -229,7 +244,8 @@ impl WideTree {
             return best;
         }
         let mut off = [0f32; MAX_DIM];
-        self.visit_box(0, q, &mut off, 0.0, &mut best, stop);
+        let mut probe = self.sketch.as_ref().map(|s| s.probe(q));
+        self.visit_box(0, q, &mut off, 0.0, &mut best, stop, &mut probe);
         best
     }
 
@@ -249,7 +265,8 @@ impl WideTree {
             };
             nd = self.nodes[next as usize];
         }
-        self.scan_leaf(nd, q, best);
+        let mut probe = self.sketch.as_ref().map(|s| s.probe(q));
+        self.scan_leaf(nd, q, best, &mut probe);
     }
 
     /// Every point whose squared distance to `q`, computed as every search computes it,
@@ -261,40 +278,49 @@ impl WideTree {
             return true;
         }
         let mut off = [0f32; MAX_DIM];
-        self.visit_range(0, q, &mut off, 0.0, r2, cap, out)
+        // The sketch's threshold for "at most r2": at least the next float up.
+        let probe = self.sketch.as_ref().map(|s| {
+            let p = s.probe(q);
+            let thr = s.threshold(&p, r2.next_up());
+            (p, thr)
+        });
+        let r = Range {
+            q,
+            r2,
+            cap,
+            probe: probe.as_ref(),
+        };
+        self.visit_range(0, &r, &mut off, 0.0, out)
     }
 
     /// [`WideTree::within`]'s traversal: [`WideTree::visit_box`]'s cell bounds against
     /// the fixed radius (a cell is skipped only when no point in it can have a computed
     /// distance at most `r2`).
-    #[allow(clippy::too_many_arguments)]
     fn visit_range(
         &self,
         node: usize,
-        q: &[f32],
+        r: &Range<'_>,
         off: &mut [f32; MAX_DIM],
         rd: f64,
-        r2: f32,
-        cap: usize,
         out: &mut Vec<(f32, u32)>,
     ) -> bool {
         let nd = self.nodes[node];
         if nd.dim == NO_DIM {
-            self.range_leaf(nd, q, r2, out);
-            return out.len() <= cap;
+            self.range_leaf(nd, r, out);
+            return out.len() <= r.cap;
         }
         let k = nd.dim as usize;
-        let qd = q[k];
+        let qd = r.q[k];
         let (near, far, gap) = nd.sides(qd);
-        if !self.visit_range(near as usize, q, off, rd, r2, cap, out) {
+        if !self.visit_range(near as usize, r, off, rd, out) {
             return false;
         }
         let old = off[k];
         let far_rd = far_bound(rd, old, gap);
         // `may_beat` is strict: a point at exactly `r2` is below the next float up.
-        if may_beat(far_rd, r2.next_up()) {
+        if may_beat(far_rd, r.r2.next_up()) {
             off[k] = gap;
-            let ok = self.visit_range(far as usize, q, off, far_rd, r2, cap, out);
+            let ok = self.visit_range(far as usize, r, off, far_rd, out);
             off[k] = old;
             return ok;
         }
@@ -314,6 +340,7 @@ impl WideTree {
     /// around their means, give tighter bounds but cost a full-dimensional distance
     /// per node, and made the search 2 to 3 times slower; a sweep over every leaf
     /// block without bounds was 1.2 times slower than the tree.)
+    #[allow(clippy::too_many_arguments)]
     fn visit_box(
         &self,
         node: usize,
@@ -322,19 +349,20 @@ impl WideTree {
         rd: f64,
         best: &mut (f32, usize),
         stop: f32,
+        probe: &mut Option<Probe>,
     ) {
         if best.0 <= stop {
             return;
         }
         let nd = self.nodes[node];
         if nd.dim == NO_DIM {
-            self.scan_leaf(nd, q, best);
+            self.scan_leaf(nd, q, best, probe);
             return;
         }
         let k = nd.dim as usize;
         let qd = q[k];
         let (near, far, gap) = nd.sides(qd);
-        self.visit_box(near as usize, q, off, rd, best, stop);
+        self.visit_box(near as usize, q, off, rd, best, stop, probe);
         let old = off[k];
         // A split is a coordinate of one of the node's points, so it lies within the
         // cell along `k`, and the far side is no nearer than the cell: `old <= gap`.
@@ -343,7 +371,7 @@ impl WideTree {
         let far_rd = far_bound(rd, old, gap);
         if may_beat(far_rd, best.0) {
             off[k] = gap;
-            self.visit_box(far as usize, q, off, far_rd, best, stop);
+            self.visit_box(far as usize, q, off, far_rd, best, stop, probe);
             off[k] = old;
         }
     }
@@ -507,7 +535,13 @@ impl WideTree {
 
     /// [`leaf_range`] with the kernel [`WideTree::scan_leaf`] would use.
     #[inline]
-    fn range_leaf(&self, nd: Node, q: &[f32], r2: f32, out: &mut Vec<(f32, u32)>) {
+    fn range_leaf(&self, nd: Node, r: &Range<'_>, out: &mut Vec<(f32, u32)>) {
+        let (q, r2) = (r.q, r.r2);
+        // Whether the sketch shows that no point of block `b` is within `r2`.
+        let beyond = |b: usize| match (&self.sketch, r.probe) {
+            (Some(s), Some((p, thr))) => s.skips_beyond(b, p, *thr),
+            _ => false,
+        };
         // The kernel is chosen once per leaf, then runs over its blocks.
         if self.dim <= INLINE_MAX_DIM {
             for b in nd.blocks() {
@@ -515,7 +549,7 @@ impl WideTree {
                 leaf_range(blk, ids, q, r2, out);
             }
         } else if self.simd == Level::Avx2 && avx2::available() {
-            for b in nd.blocks() {
+            for b in nd.blocks().filter(|&b| !beyond(b)) {
                 let (blk, ids) = self.block(b);
                 // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
                 unsafe { avx2::leaf_range(blk, ids, q, r2, out) }
@@ -525,7 +559,7 @@ impl WideTree {
                 self.simd,
                 #[inline(always)]
                 || {
-                    for b in nd.blocks() {
+                    for b in nd.blocks().filter(|&b| !beyond(b)) {
                         let (blk, ids) = self.block(b);
                         leaf_range(blk, ids, q, r2, out);
                     }
@@ -535,7 +569,12 @@ impl WideTree {
     }
 
     #[inline]
-    fn scan_leaf(&self, nd: Node, q: &[f32], best: &mut (f32, usize)) {
+    fn scan_leaf(&self, nd: Node, q: &[f32], best: &mut (f32, usize), probe: &mut Option<Probe>) {
+        // Whether the sketch shows that no point of block `b` beats `best`.
+        let mut skips = |b: usize, best: f32| match (&self.sketch, probe.as_mut()) {
+            (Some(s), Some(p)) => s.skips(b, p, best),
+            _ => false,
+        };
         // The kernel is chosen once per leaf, then runs over its blocks.
         if self.dim <= INLINE_MAX_DIM {
             for b in nd.blocks() {
@@ -544,6 +583,9 @@ impl WideTree {
             }
         } else if self.simd == Level::Avx2 && avx2::available() {
             for b in nd.blocks() {
+                if skips(b, best.0) {
+                    continue;
+                }
                 let (blk, ids) = self.block(b);
                 // SAFETY: the CPU supports AVX2 (checked); `block` gives whole blocks.
                 unsafe { avx2::leaf_one(blk, ids, q, best) }
@@ -554,6 +596,9 @@ impl WideTree {
                 #[inline(always)]
                 || {
                     for b in nd.blocks() {
+                        if skips(b, best.0) {
+                            continue;
+                        }
                         let (blk, ids) = self.block(b);
                         leaf_one(blk, ids, q, best);
                     }
@@ -616,6 +661,15 @@ fn improve(acc: &[f32; LEAF], ids: &[u32], best: &mut (f32, usize)) {
 #[inline(always)]
 fn partial_dims(d: usize) -> usize {
     d / 3
+}
+
+/// A range search's query, radius, cap on the points found, and sketch probe with its
+/// threshold for the radius.
+struct Range<'a> {
+    q: &'a [f32],
+    r2: f32,
+    cap: usize,
+    probe: Option<&'a (Probe, f32)>,
 }
 
 /// One query against one leaf block.
@@ -1157,6 +1211,88 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_sketch_skips_blocks_and_changes_no_answer() {
+        // Clustered 19-D points near an 8-dimensional subspace (as state-actions lie),
+        // queries on and near them: every search with the sketch gives the distance
+        // and row of the same tree without it, and the sketch skips blocks.
+        let mut r = crate::rng::stream(8, "wide-tree-sketch");
+        let (dim, n) = (19, 3000);
+        let basis: Vec<Vec<f32>> = (0..8)
+            .map(|_| (0..dim).map(|_| r.gen::<f32>() - 0.5).collect())
+            .collect();
+        let centres: Vec<Vec<f32>> = (0..12)
+            .map(|_| (0..8).map(|_| r.gen::<f32>() * 4.0).collect())
+            .collect();
+        let point = |r: &mut crate::rng::Rng| -> Vec<f32> {
+            let c = &centres[r.gen_range(0..centres.len())];
+            (0..dim)
+                .map(|d| {
+                    let on: f32 = (0..8)
+                        .map(|k| (c[k] + r.gen::<f32>() - 0.5) * basis[k][d])
+                        .sum();
+                    on + 0.01 * (r.gen::<f32>() - 0.5)
+                })
+                .collect()
+        };
+        let rows: Vec<Vec<f32>> = (0..n).map(|_| point(&mut r)).collect();
+        let cols: Vec<Vec<f32>> = (0..dim)
+            .map(|d| rows.iter().map(|p| p[d]).collect())
+            .collect();
+        let with = WideTree::build(&cols, 0, n);
+        assert!(with.sketch.is_some(), "a 19-D tree has a sketch");
+        let mut without = with.clone();
+        without.sketch = None;
+        let mut skipped = 0;
+        for t in 0..200 {
+            let mut q = if t % 2 == 0 {
+                rows[r.gen_range(0..n)].clone()
+            } else {
+                point(&mut r)
+            };
+            if t % 4 == 1 {
+                q.iter_mut()
+                    .for_each(|x| *x += 0.05 * (r.gen::<f32>() - 0.5));
+            }
+            let want = without.nearest(&q);
+            assert_eq!(with.nearest(&q), want, "query {t}");
+            assert_eq!(want.0, brute(&cols, &q), "query {t}");
+            let start = (want.0 * 1.3 + 1e-3, 0);
+            assert_eq!(
+                with.nearest_within(&q, start),
+                without.nearest_within(&q, start)
+            );
+            let stop = want.0 * 1.1;
+            assert_eq!(
+                with.nearest_until(&q, start, stop),
+                without.nearest_until(&q, start, stop)
+            );
+            let (mut a, mut b) = (start, start);
+            with.descend(&q, &mut a);
+            without.descend(&q, &mut b);
+            assert_eq!(a, b, "descent of query {t}");
+            let (mut ra, mut rb) = (Vec::new(), Vec::new());
+            let r2 = want.0 * 1.44;
+            assert_eq!(
+                with.within(&q, r2, n, &mut ra),
+                without.within(&q, r2, n, &mut rb)
+            );
+            assert_eq!(ra, rb, "range of query {t}");
+            let sk = with.sketch.as_ref().expect("sketch");
+            let mut p = sk.probe(&q);
+            skipped += (0..with.ids.len() / LEAF)
+                .filter(|&b| sk.skips(b, &mut p, want.0))
+                .count();
+        }
+        // Most blocks hold no point as near as the nearest.
+        let blocks = with.ids.len() / LEAF;
+        assert!(
+            skipped > 200 * blocks / 2,
+            "skipped {skipped} of {} blocks",
+            200 * blocks
+        );
     }
 
     #[test]
