@@ -1,12 +1,12 @@
 //! A tree's points projected on their leading principal axes, in half precision: a
-//! lower bound on every distance of a leaf block that reads a fifth of its bytes.
+//! lower bound on every distance of a leaf block that reads a third of its bytes.
 //!
 //! In 19 dimensions at 314,675 points (Hopper's state-actions), a search from a hint
 //! scans hundreds of leaf blocks whose points cannot beat the hint, and it is bound by
 //! memory: the same blocks took twice as long per block as at 93,580 points (the set
 //! no longer fits the cache). The first third of a block's coordinates, summed, let
 //! half the blocks through to the rest; [`SKETCH_DIM`] principal coordinates let about
-//! one in twenty through on that data, from 16 bytes a point instead of 76.
+//! one in fifty through on that data, from 24 bytes a point instead of 76.
 //!
 //! The bound is exact: a block is skipped only when no point of it can have a computed
 //! distance (the scan's `f32` sum) below the best, whatever the rounding of the
@@ -70,7 +70,8 @@ pub struct Probe {
 impl Sketch {
     /// The sketch of a tree's blocks (`pts`, `LEAF * dim` values per block, coordinate
     /// `d` of slot `l` at `d * LEAF + l`; `ids`, `u32::MAX` for unused slots), or `None`
-    /// when the points do not fit half precision (the bound would be useless).
+    /// below [`SKETCH_DIM`] dimensions, without points, or when a projection does not
+    /// fit half precision's range.
     pub fn new(dim: usize, pts: &[f32], ids: &[u32]) -> Option<Sketch> {
         let blocks = ids.len() / LEAF;
         debug_assert_eq!(pts.len(), blocks * LEAF * dim);
@@ -169,13 +170,8 @@ impl Sketch {
             let axis = &self.axes[i * self.dim..(i + 1) * self.dim];
             let (p, a) = project_one(axis, &self.mean, |d| f64::from(q[d]));
             *o = p as f32;
-            // Rounding to `f32` moves it by at most half an ulp (2^-24 of it; a
-            // subnormal by less than `f32::MIN_POSITIVE`).
-            let eq = (f64::from(*o) - p)
-                .abs()
-                .max(f64::from(o.abs()) * 2f64.powi(-24))
-                + DOT_ERROR * a
-                + f64::from(f32::MIN_POSITIVE);
+            // The rounding to `f32`, measured, and the `f64` projection's error.
+            let eq = (f64::from(*o) - p).abs() + DOT_ERROR * a;
             let e = self.err[i] + eq;
             e2 += e * e;
         }
@@ -183,16 +179,17 @@ impl Sketch {
             proj,
             err: e2.sqrt() * (1.0 + 1e-12),
             at: f32::NAN,
-            thr: f32::INFINITY,
+            thr: f32::NAN,
         }
     }
 
     /// A value `T` such that a point whose sketch distance (as [`Sketch::block_min`]
     /// computes it) is at least `T` has a computed distance (the scan's) of at least
-    /// `b`.
+    /// `b`; NaN (which no distance reaches) where no finite `T` exists: for `b` NaN,
+    /// `+inf` or near `f32::MAX` a sketch sum that overflowed to `+inf` proves nothing.
     pub fn threshold(&self, p: &Probe, b: f32) -> f32 {
         if b.is_nan() || b == f32::INFINITY {
-            return f32::INFINITY;
+            return f32::NAN;
         }
         if b <= 0.0 {
             return 0.0;
@@ -202,7 +199,10 @@ impl Sketch {
         // query values differ from the exact ones by at most `p.err` (as a vector).
         let rb = ((f64::from(b) + SLACK) * (1.0 + MARGIN)).sqrt();
         let t = (1.0 + MARGIN) * (self.norm * rb + p.err).powi(2) + SLACK;
-        round_up(t)
+        match round_up(t) {
+            t if t.is_finite() => t,
+            _ => f32::NAN,
+        }
     }
 
     /// Whether no point of block `b` can have a computed distance to `p`'s query below
@@ -216,9 +216,15 @@ impl Sketch {
         self.block_min(b, &p.proj) >= p.thr
     }
 
+    /// The threshold of a range search of squared radius `r2`: a block whose sketch
+    /// distance reaches it has no point at most `r2` away (computed), for
+    /// [`Sketch::skips_beyond`].
+    pub fn range_threshold(&self, p: &Probe, r2: f32) -> f32 {
+        self.threshold(p, r2.next_up())
+    }
+
     /// Whether no point of block `b` can have a computed distance to `p`'s query at most
-    /// `r2`, for the threshold `thr = threshold(p, r2.next_up())` (computed once per
-    /// range search).
+    /// the radius `thr` is the [`Sketch::range_threshold`] of.
     #[inline]
     pub fn skips_beyond(&self, b: usize, p: &Probe, thr: f32) -> bool {
         self.block_min(b, &p.proj) >= thr
@@ -305,8 +311,10 @@ mod fast {
     }
 }
 
-/// A bound on the relative error of an `f64` dot product of at most 32 terms
-/// (`32 * 2^-53`, rounded up), times the sum of the terms' magnitudes.
+/// A bound on the error of an `f64` projection `sum_d w_d (x_d - m_d)` of at most 32
+/// terms, relative to the sum of the terms' magnitudes: each term's subtraction and
+/// product and the sum's roundings make at most 34 of `2^-53` each (`3.8e-15`); this
+/// is about three times that.
 const DOT_ERROR: f64 = 1e-14;
 
 /// `axis . (x - mean)` in `f64`, and the sum of its terms' magnitudes (for its error).
@@ -335,13 +343,17 @@ fn operator_norm_bound(w: &[f64], dim: usize) -> f64 {
         }
         worst = worst.max(s);
     }
-    (worst * (1.0 + 1e-12)).sqrt() * (1.0 + 1e-12)
+    let norm = (worst * (1.0 + 1e-12)).sqrt() * (1.0 + 1e-12);
+    // (NaN axes come only from non-finite points, whose projections then fail the
+    // range check of `Sketch::new`.)
+    debug_assert!(norm.is_finite() || worst.is_nan());
+    norm
 }
 
 /// The eigenvalues (descending) and eigenvectors (column `i` of the row-major `n x n`
 /// result belongs to eigenvalue `i`) of the symmetric `n x n` matrix `a`, by cyclic
 /// Jacobi rotations.
-pub fn symmetric_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
+pub(crate) fn symmetric_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
     assert_eq!(a.len(), n * n, "a square matrix");
     let mut m = a.to_vec();
     let mut v = vec![0f64; n * n];
@@ -405,7 +417,7 @@ pub fn symmetric_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
 const F16_INFINITY: u16 = 0x7c00;
 
 /// The `f32` value of half-precision bits `h` (exact: every half value is an `f32`).
-pub fn f16_to_f32(h: u16) -> f32 {
+pub(crate) fn f16_to_f32(h: u16) -> f32 {
     let sign = u32::from(h & 0x8000) << 16;
     let exp = u32::from((h >> 10) & 0x1f);
     let frac = u32::from(h & 0x3ff);
@@ -420,7 +432,7 @@ pub fn f16_to_f32(h: u16) -> f32 {
 
 /// `x` rounded to the nearest half-precision value (ties to even), `+-inf` beyond
 /// half precision's range (and for NaN, which no tree holds).
-pub fn f32_to_f16(x: f32) -> u16 {
+pub(crate) fn f32_to_f16(x: f32) -> u16 {
     let sign = ((x.to_bits() >> 16) & 0x8000) as u16;
     let a = x.abs();
     if a.is_nan() || a >= 65520.0 {
@@ -534,8 +546,86 @@ mod tests {
     }
 
     #[test]
+    fn a_sketch_sum_that_overflows_proves_nothing() {
+        // Without a finite threshold (a best of +inf, or near f32::MAX) nothing is
+        // skipped, even where the sketch's sums overflow to +inf.
+        let dim = 19;
+        let points: Vec<Vec<f32>> = (0..40)
+            .map(|i| (0..dim).map(|d| ((i * 7 + d) % 11) as f32).collect())
+            .collect();
+        let (pts, ids) = blocks(&points, dim);
+        let sk = Sketch::new(dim, &pts, &ids).expect("a sketch");
+        let far = vec![1e30f32; dim];
+        let mut p = sk.probe(&far);
+        assert_eq!(sk.block_min(0, &p.proj), f32::INFINITY, "the sums overflow");
+        for best in [f32::INFINITY, f32::MAX] {
+            assert!(sk.threshold(&p, best).is_nan(), "{best}");
+            assert!(!sk.skips(0, &mut p, best), "{best}");
+        }
+        assert!(!sk.skips_beyond(0, &p, sk.range_threshold(&p, f32::MAX)));
+        // A finite one still skips what it proves.
+        let near = vec![0f32; dim];
+        let mut p = sk.probe(&near);
+        assert!(
+            sk.skips(0, &mut p, 1e-3),
+            "no point within 1e-3 of the origin"
+        );
+    }
+
+    #[test]
+    fn the_vector_kernel_gives_the_plain_kernels_bits() {
+        if !fast_available() {
+            return;
+        }
+        let mut r = crate::rng::stream(5, "sketch-kernels");
+        for t in 0..20_000 {
+            // Random half values (finite, subnormals included), unused slots `+inf`.
+            let v: Vec<u16> = (0..SKETCH_DIM * LEAF)
+                .map(|i| match (t + i) % 7 {
+                    0 if i % LEAF == LEAF - 1 => F16_INFINITY,
+                    1 => r.gen_range(0..0x400u16) | (r.gen::<u16>() & 0x8000),
+                    _ => r.gen_range(0..0x7c00u16) | (r.gen::<u16>() & 0x8000),
+                })
+                .collect();
+            let q: [f32; SKETCH_DIM] = std::array::from_fn(|_| {
+                f16_to_f32(r.gen_range(0..0x7c00u16)) * if r.gen() { 1.0 } else { -1.0 }
+            });
+            // SAFETY: AVX2 and F16C are available (checked above).
+            let fast = unsafe { fast::block_min(&v, &q) };
+            assert_eq!(
+                fast.to_bits(),
+                block_min_plain(&v, &q).to_bits(),
+                "case {t}"
+            );
+        }
+    }
+
+    #[test]
     fn jacobi_gives_orthonormal_eigenvectors_with_descending_eigenvalues() {
         let mut r = crate::rng::stream(3, "eigen");
+        // Special matrices: zero, the identity, diagonal, rank one.
+        for (n, a) in [
+            (3, vec![0.0; 9]),
+            (3, vec![1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
+            (3, vec![2.0, 0.0, 0.0, 0.0, 5.0, 0.0, 0.0, 0.0, -1.0]),
+            (3, vec![1.0, 2.0, 3.0, 2.0, 4.0, 6.0, 3.0, 6.0, 9.0]),
+        ] {
+            let (vals, vecs) = symmetric_eigen(&a, n);
+            let mut want: Vec<f64> = match a[0] {
+                0.0 => vec![0.0; 3],
+                1.0 if a[1] == 0.0 => vec![1.0; 3],
+                2.0 => vec![5.0, 2.0, -1.0],
+                _ => vec![14.0, 0.0, 0.0],
+            };
+            want.sort_by(|x, y| y.total_cmp(x));
+            for (g, w) in vals.iter().zip(&want) {
+                assert!((g - w).abs() < 1e-12, "{vals:?} against {want:?}");
+            }
+            for c in 0..n {
+                let norm: f64 = (0..n).map(|k| vecs[k * n + c] * vecs[k * n + c]).sum();
+                assert!((norm - 1.0).abs() < 1e-12);
+            }
+        }
         for n in [1usize, 2, 5, 19, 32] {
             let b: Vec<f64> = (0..n * n).map(|_| r.gen_range(-1.0..1.0)).collect();
             // A symmetric matrix with a spread of eigenvalues: b^T diag b.
@@ -646,7 +736,8 @@ mod tests {
                         .map(|l| computed(&points[ids[b * LEAF + l] as usize], &q))
                         .collect();
                     let least = ds.iter().copied().fold(f32::INFINITY, f32::min);
-                    for best in [least, least.next_up(), least * 1.001, least * 0.999] {
+                    // (A skip at `best <= least` is allowed: only these can fail.)
+                    for best in [least.next_up(), least * 1.001] {
                         if sk.skips(b, &mut probe, best) {
                             assert!(
                                 least >= best,

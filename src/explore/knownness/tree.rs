@@ -36,8 +36,9 @@ const WIDE_LEAF_BLOCKS: usize = 16;
 /// little at the scale of a few blocks, so fewer, larger leaves save nodes and bound
 /// checks for few more scans: on Hopper's state-actions (`benches/knownness_real.rs`;
 /// `docs/speed-history.md`, "Full leaves") two blocks took 14% off one, four 10% off
-/// two, eight and sixteen a few percent each, and 32 was slower again. In 4-D two blocks were no
-/// better than one on an update's candidates (uniform data, `benches/knownness.rs`).
+/// two, eight and sixteen a few percent each, and 32 was slower again. In 4-D two
+/// blocks were no better than one on an update's candidates (uniform data,
+/// `benches/knownness.rs`).
 fn leaf_cap(dim: usize) -> usize {
     if dim <= ONE_BLOCK_MAX_DIM {
         LEAF
@@ -54,6 +55,12 @@ pub const MAX_DIM: usize = 32;
 /// query there, and the call into a wider-instruction kernel cost more than it saved
 /// (`benches/knownness_real.rs`: 12% on PointMaze and Pendulum).
 const INLINE_MAX_DIM: usize = 8;
+
+// The inlined leaf loops have no sketch check.
+const _: () = assert!(
+    SKETCH_MIN_DIM > INLINE_MAX_DIM,
+    "sketched trees use the wide kernels"
+);
 
 /// Most queries one group search serves.
 pub const MAX_GROUP: usize = 64;
@@ -278,13 +285,12 @@ impl WideTree {
             return true;
         }
         let mut off = [0f32; MAX_DIM];
-        // The sketch's threshold for "at most r2": at least the next float up.
         let probe = self.sketch.as_ref().map(|s| {
             let p = s.probe(q);
-            let thr = s.threshold(&p, r2.next_up());
+            let thr = s.range_threshold(&p, r2);
             (p, thr)
         });
-        let r = Range {
+        let r = RangeQuery {
             q,
             r2,
             cap,
@@ -299,7 +305,7 @@ impl WideTree {
     fn visit_range(
         &self,
         node: usize,
-        r: &Range<'_>,
+        r: &RangeQuery<'_>,
         off: &mut [f32; MAX_DIM],
         rd: f64,
         out: &mut Vec<(f32, u32)>,
@@ -535,7 +541,7 @@ impl WideTree {
 
     /// [`leaf_range`] with the kernel [`WideTree::scan_leaf`] would use.
     #[inline]
-    fn range_leaf(&self, nd: Node, r: &Range<'_>, out: &mut Vec<(f32, u32)>) {
+    fn range_leaf(&self, nd: Node, r: &RangeQuery<'_>, out: &mut Vec<(f32, u32)>) {
         let (q, r2) = (r.q, r.r2);
         // Whether the sketch shows that no point of block `b` is within `r2`.
         let beyond = |b: usize| match (&self.sketch, r.probe) {
@@ -571,8 +577,8 @@ impl WideTree {
     #[inline]
     fn scan_leaf(&self, nd: Node, q: &[f32], best: &mut (f32, usize), probe: &mut Option<Probe>) {
         // Whether the sketch shows that no point of block `b` beats `best`.
-        let mut skips = |b: usize, best: f32| match (&self.sketch, probe.as_mut()) {
-            (Some(s), Some(p)) => s.skips(b, p, best),
+        let mut skips = |b: usize, now: f32| match (&self.sketch, probe.as_mut()) {
+            (Some(s), Some(p)) => s.skips(b, p, now),
             _ => false,
         };
         // The kernel is chosen once per leaf, then runs over its blocks.
@@ -665,7 +671,7 @@ fn partial_dims(d: usize) -> usize {
 
 /// A range search's query, radius, cap on the points found, and sketch probe with its
 /// threshold for the radius.
-struct Range<'a> {
+struct RangeQuery<'a> {
     q: &'a [f32],
     r2: f32,
     cap: usize,
@@ -1245,7 +1251,7 @@ mod tests {
         assert!(with.sketch.is_some(), "a 19-D tree has a sketch");
         let mut without = with.clone();
         without.sketch = None;
-        let mut skipped = 0;
+        let (mut skipped, mut reached) = (0, 0);
         for t in 0..200 {
             let mut q = if t % 2 == 0 {
                 rows[r.gen_range(0..n)].clone()
@@ -1280,19 +1286,41 @@ mod tests {
                 without.within(&q, r2, n, &mut rb)
             );
             assert_eq!(ra, rb, "range of query {t}");
-            let sk = with.sketch.as_ref().expect("sketch");
-            let mut p = sk.probe(&q);
-            skipped += (0..with.ids.len() / LEAF)
-                .filter(|&b| sk.skips(b, &mut p, want.0))
-                .count();
+            // A radius at exactly a point's computed distance keeps that point.
+            let row_t: Vec<Vec<f32>> = cols.iter().map(|c| vec![c[t]]).collect();
+            let r2 = brute(&row_t, &q);
+            let (mut ra, mut rb) = (Vec::new(), Vec::new());
+            assert_eq!(
+                with.within(&q, r2, n, &mut ra),
+                without.within(&q, r2, n, &mut rb)
+            );
+            assert_eq!(ra, rb, "tight range of query {t}");
+            assert!(
+                ra.iter().any(|x| x.1 as usize == t),
+                "query {t} keeps row {t}"
+            );
+            if want.0 > 0.0 {
+                let sk = with.sketch.as_ref().expect("sketch");
+                let mut p = sk.probe(&q);
+                skipped += (0..with.ids.len() / LEAF)
+                    .filter(|&b| sk.skips(b, &mut p, want.0))
+                    .count();
+                reached += with.ids.len() / LEAF;
+            }
         }
         // Most blocks hold no point as near as the nearest.
-        let blocks = with.ids.len() / LEAF;
         assert!(
-            skipped > 200 * blocks / 2,
-            "skipped {skipped} of {} blocks",
-            200 * blocks
+            reached > 0 && skipped > reached / 2,
+            "skipped {skipped} of {reached} blocks"
         );
+        // A query far beyond the data (distances near the top of `f32`'s range): the
+        // same answers.
+        let far: Vec<f32> = (0..dim).map(|d| 1.3e19 * basis[0][d]).collect();
+        assert_eq!(with.nearest(&far), without.nearest(&far));
+        let (mut ra, mut rb) = (Vec::new(), Vec::new());
+        with.within(&far, f32::MAX, n, &mut ra);
+        without.within(&far, f32::MAX, n, &mut rb);
+        assert_eq!(ra, rb, "range of the far query");
     }
 
     #[test]
