@@ -24,6 +24,17 @@ pub const SKETCH_DIM: usize = 12;
 /// of a block already bound it well at a few bytes more).
 pub const SKETCH_MIN_DIM: usize = 16;
 
+/// Trees of fewer points get no sketch: their searches reach few blocks, and the
+/// query's projection (once per tree) and the axes' estimate cost more than the sketch
+/// saves (`benches/knownness.rs`, uniform 19-D, 1,000 points in several trees: 22.8
+/// against 14.1 ms with a sketch on every tree).
+pub const SKETCH_MIN_POINTS: usize = 4096;
+
+/// Least share of the sample's variance the axes must hold for a sketch. Without a
+/// low-dimensional structure the bound skips little and costs a pass (uniform 19-D
+/// data: 12 of 19 axes hold about 63%); on Hopper's state-actions they hold 97%.
+pub const SKETCH_MIN_SHARE: f64 = 0.9;
+
 /// At most this many points estimate the principal axes (spread over the tree): any
 /// orthonormal axes give a true bound, so a sample serves as well as every point.
 const SAMPLE: usize = 4096;
@@ -70,8 +81,9 @@ pub struct Probe {
 impl Sketch {
     /// The sketch of a tree's blocks (`pts`, `LEAF * dim` values per block, coordinate
     /// `d` of slot `l` at `d * LEAF + l`; `ids`, `u32::MAX` for unused slots), or `None`
-    /// below [`SKETCH_DIM`] dimensions, without points, or when a projection does not
-    /// fit half precision's range.
+    /// below [`SKETCH_DIM`] dimensions, without points, when the axes hold less than
+    /// [`SKETCH_MIN_SHARE`] of the sample's variance, or when a projection does not fit
+    /// half precision's range.
     pub fn new(dim: usize, pts: &[f32], ids: &[u32]) -> Option<Sketch> {
         let blocks = ids.len() / LEAF;
         debug_assert_eq!(pts.len(), blocks * LEAF * dim);
@@ -111,7 +123,13 @@ impl Sketch {
                 cov[j * dim + i] = cov[i * dim + j];
             }
         }
-        let (_, vecs) = symmetric_eigen(&cov, dim);
+        let (vals, vecs) = symmetric_eigen(&cov, dim);
+        let total: f64 = vals.iter().map(|v| v.max(0.0)).sum();
+        let held: f64 = vals[..SKETCH_DIM].iter().map(|v| v.max(0.0)).sum();
+        if !(held >= SKETCH_MIN_SHARE * total && total > 0.0) {
+            // Little structure to bound with (or identical points).
+            return None;
+        }
         let mut axes = vec![0f64; SKETCH_DIM * dim];
         for i in 0..SKETCH_DIM {
             for d in 0..dim {

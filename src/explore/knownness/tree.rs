@@ -18,7 +18,7 @@
 //! before a block's points are read: it skips only blocks none of whose points can
 //! beat the best (or lie within a range search's radius), so the answers are the same.
 
-use super::sketch::{Probe, Sketch, SKETCH_MIN_DIM};
+use super::sketch::{Probe, Sketch, SKETCH_MIN_DIM, SKETCH_MIN_POINTS};
 use crate::nn::simd::{self, Level};
 
 /// The width of a leaf's block: a leaf's points are stored in blocks of this many.
@@ -140,9 +140,9 @@ pub struct WideTree {
     ids: Vec<u32>,
     nodes: Vec<Node>,
     /// The points' principal coordinates in half precision, from [`SKETCH_MIN_DIM`]
-    /// dimensions: a cheap lower bound that lets a one-query search or a range search
-    /// skip a block without reading its points (`None` below, or for points beyond
-    /// half precision's range).
+    /// dimensions and [`SKETCH_MIN_POINTS`] points: a cheap lower bound that lets a
+    /// one-query search or a range search skip a block without reading its points
+    /// (`None` below, and where [`Sketch::new`] gives none).
     sketch: Option<Sketch>,
     /// The vector instructions of the leaf kernels above [`INLINE_MAX_DIM`]
     /// dimensions (the widest the CPU has; every level gives the same bits).
@@ -201,7 +201,7 @@ impl WideTree {
             }
             pos += count;
         }
-        let sketch = if dim >= SKETCH_MIN_DIM {
+        let sketch = if dim >= SKETCH_MIN_DIM && n >= SKETCH_MIN_POINTS {
             Sketch::new(dim, &pts, &ids)
         } else {
             None
@@ -1225,7 +1225,7 @@ mod tests {
         // queries on and near them: every search with the sketch gives the distance
         // and row of the same tree without it, and the sketch skips blocks.
         let mut r = crate::rng::stream(8, "wide-tree-sketch");
-        let (dim, n) = (19, 3000);
+        let (dim, n) = (19, 5000);
         let basis: Vec<Vec<f32>> = (0..8)
             .map(|_| (0..dim).map(|_| r.gen::<f32>() - 0.5).collect())
             .collect();
@@ -1248,7 +1248,18 @@ mod tests {
             .map(|d| rows.iter().map(|p| p[d]).collect())
             .collect();
         let with = WideTree::build(&cols, 0, n);
-        assert!(with.sketch.is_some(), "a 19-D tree has a sketch");
+        assert!(
+            with.sketch.is_some(),
+            "a 19-D tree of {n} points has a sketch"
+        );
+        // None for fewer points, or for points without a low-dimensional structure.
+        assert!(WideTree::build(&cols, 0, SKETCH_MIN_POINTS - 1)
+            .sketch
+            .is_none());
+        let uniform: Vec<Vec<f32>> = (0..dim)
+            .map(|_| (0..n).map(|_| r.gen()).collect())
+            .collect();
+        assert!(WideTree::build(&uniform, 0, n).sketch.is_none());
         let mut without = with.clone();
         without.sketch = None;
         let (mut skipped, mut reached) = (0, 0);
