@@ -3,8 +3,8 @@
 //!
 //! In 19 dimensions at 314,675 points (Hopper's state-actions), a search from a hint
 //! scans hundreds of leaf blocks whose points cannot beat the hint, and it is bound by
-//! memory: the same blocks took twice as long per block as at 93,580 points (the set
-//! no longer fits the cache). The first third of a block's coordinates, summed, let
+//! memory: a block took 1.6 to 2.1 times as long as at 93,580 points (the set no
+//! longer fits the cache). The first third of a block's coordinates, summed, let
 //! half the blocks through to the rest; [`SKETCH_DIM`] principal coordinates let about
 //! one in fifty through on that data, from 24 bytes a point instead of 76.
 //!
@@ -123,9 +123,9 @@ impl Sketch {
                 cov[j * dim + i] = cov[i * dim + j];
             }
         }
-        let (vals, vecs) = symmetric_eigen(&cov, dim);
-        let total: f64 = vals.iter().map(|v| v.max(0.0)).sum();
-        let held: f64 = vals[..SKETCH_DIM].iter().map(|v| v.max(0.0)).sum();
+        let (variances, vecs) = symmetric_eigen(&cov, dim);
+        let total: f64 = variances.iter().map(|v| v.max(0.0)).sum();
+        let held: f64 = variances[..SKETCH_DIM].iter().map(|v| v.max(0.0)).sum();
         if !(held >= SKETCH_MIN_SHARE * total && total > 0.0) {
             // Little structure to bound with (or identical points).
             return None;
