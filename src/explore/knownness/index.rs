@@ -24,15 +24,16 @@
 //!
 //! k-d tree leaves are one or more 16-point blocks stored dimension-major, so a
 //! block's distances are one vector operation per coordinate (AVX-512 or AVX2 when the
-//! CPU has them; the same bits either way). With cell bounds (Arya and Mount's incremental distance) and
-//! each search started from the previous answer, the tree answers an update's batch
-//! far faster than the scan on the low-dimensional tasks, and one search per state for
-//! all its candidates ([`NearestIndex::nearest_sq_groups`]: the state part of each
-//! distance summed once, only the candidates that may still improve scanned) helps in
-//! 19-D (`benches/knownness_real.rs`). From 16 dimensions each tree also keeps a
-//! half-precision sketch of its points' principal coordinates ([`super::sketch`]): an
-//! exact lower bound that lets a one-query search or a range search skip a block
-//! without reading its points. [`IndexKind::Auto`] uses the tree up to
+//! CPU has them; the same bits either way). With cell bounds (Arya and Mount's
+//! incremental distance) and each search started from the previous answer, the tree
+//! answers an update's batch far faster than the scan on the low-dimensional tasks, and
+//! one search per state for all its candidates ([`NearestIndex::nearest_sq_groups`]:
+//! the state part of each distance summed once, only the candidates that may still
+//! improve scanned) helps in 19-D (`benches/knownness_real.rs`). A tree of 16 or more
+//! dimensions and 4,096 or more points whose points lie near a subspace also keeps a
+//! half-precision sketch of their principal coordinates ([`super::sketch`]): an exact
+//! lower bound that lets a one-query search or a range search skip a block without
+//! reading its points. [`IndexKind::Auto`] uses the tree up to
 //! [`AUTO_TREE_MAX_DIM`] dimensions (all the tree supports) and the scan above; the
 //! knownness module times the tree searches against the scan
 //! ([`NearestIndex::nearest_sq_batch_scan`]) and takes the one it measures or predicts

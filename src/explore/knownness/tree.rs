@@ -14,9 +14,11 @@
 //!
 //! Distances are summed over dimensions in order, without fused multiply-add, exactly
 //! like the brute-force scan, so the tree returns the same `f32` distances as the scan.
-//! From [`SKETCH_MIN_DIM`] dimensions a tree keeps a [`Sketch`] of its blocks, checked
-//! before a block's points are read: it skips only blocks none of whose points can
-//! beat the best (or lie within a range search's radius), so the answers are the same.
+//! From [`SKETCH_MIN_DIM`] dimensions and [`SKETCH_MIN_POINTS`] points a tree keeps a
+//! [`Sketch`] of its blocks (when its points lie near a subspace, see [`Sketch::new`]),
+//! checked before a block's points are read: it skips only blocks none of whose points
+//! can beat the best (or lie within a range search's radius), so the answers are the
+//! same.
 
 use super::sketch::{Probe, Sketch, SKETCH_MIN_DIM, SKETCH_MIN_POINTS};
 use crate::nn::simd::{self, Level};
