@@ -31,7 +31,7 @@
 //! the state part of each distance summed once, only the candidates that may still
 //! improve scanned) helps in 19-D (`benches/knownness_real.rs`). A tree of 16 or more
 //! dimensions and 4,096 or more points whose points lie near a subspace also keeps a
-//! half-precision sketch of their principal coordinates ([`super::sketch`]): an exact
+//! sketch of their principal coordinates on an integer grid ([`super::sketch`]): an exact
 //! lower bound that lets a one-query search or a range search skip a block without
 //! reading its points. [`IndexKind::Auto`] uses the tree up to
 //! [`AUTO_TREE_MAX_DIM`] dimensions (all the tree supports) and the scan above; the

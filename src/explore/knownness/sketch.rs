@@ -1,4 +1,4 @@
-//! A tree's points projected on their leading principal axes, in half precision: a
+//! A tree's points projected on their leading principal axes, as small integers: a
 //! lower bound on every distance of a leaf block that reads a third of its bytes.
 //!
 //! In 19 dimensions at 314,675 points (Hopper's state-actions), a search from a hint
@@ -8,17 +8,26 @@
 //! half the blocks through to the rest; [`SKETCH_DIM`] principal coordinates let about
 //! one in fifty through on that data, from 24 bytes a point instead of 76.
 //!
+//! Each coordinate is stored as a 13-bit integer on one grid for all axes (its
+//! spacing is the sketch's `step`), so a block's sums are exact integers, two
+//! coordinates per multiply-add instruction (`vpmaddwd`). The first version stored
+//! half-precision floats: a block cost about 22 ns, bound by the conversions and the
+//! adds, not by memory (computing each block's sums twice added their whole share).
+//!
 //! The bound is exact: a block is skipped only when no point of it can have a computed
 //! distance (the scan's `f32` sum) below the best, whatever the rounding of the
-//! projection, its half-precision storage, the query's projection and the bound's own
-//! sum. Each of those errors is bounded (the storage's by measuring it at the build),
-//! and [`Sketch::threshold`] widens the test by all of them. So searches return the
-//! same rows and bits with and without a sketch; only their speed changes.
+//! projection, the points' and the query's grid values and the threshold's own
+//! arithmetic. Each of those errors is bounded (the points' by measuring them at the
+//! build), and [`Sketch::threshold`] widens the test by all of them. So searches
+//! return the same rows and bits with and without a sketch; only their speed changes.
 
 use super::block::LEAF;
 
-/// Principal coordinates kept per point.
+/// Principal coordinates kept per point (even: they are summed in pairs).
 pub const SKETCH_DIM: usize = 12;
+
+/// Coordinate pairs per point.
+const PAIRS: usize = SKETCH_DIM / 2;
 
 /// Trees of at least this many dimensions get a sketch (below, the first coordinates
 /// of a block already bound it well at a few bytes more).
@@ -39,15 +48,26 @@ pub const SKETCH_MIN_SHARE: f64 = 0.9;
 /// orthonormal axes give a true bound, so a sample serves as well as every point.
 const SAMPLE: usize = 4096;
 
+/// Largest magnitude of a grid value. Differences then stay within `i16`, and a sum
+/// of [`SKETCH_DIM`] squared differences within `i32`: `12 * 8190^2 < 2^31`.
+pub const CODE_MAX: i32 = 4095;
+
+/// The grid spans this many times the sample's largest projection (points beyond
+/// it make the build measure the whole set's range and code again).
+const SPAN: f64 = 1.25;
+
+/// A threshold no sum reaches: nothing is skipped.
+pub const NEVER: i32 = i32::MAX;
+
 /// Relative slack of the bound, far above `(1 + 2^-24)^34 - 1`: the rounding of a
-/// computed distance's `d + 2` operations (`d <= 32`) and of the sketch's sum.
+/// computed distance's `d + 2` operations (`d <= 32`).
 const MARGIN: f64 = 1e-5;
 
 /// Absolute slack for squares below `f32`'s normal range (32 terms).
 const SLACK: f64 = 32.0 * f32::MIN_POSITIVE as f64;
 
-/// A point's principal coordinates in half precision, [`SKETCH_DIM`] per point, by
-/// blocks of [`LEAF`] points laid out as the tree's blocks.
+/// A point's principal coordinates on a grid, [`SKETCH_DIM`] per point, by blocks of
+/// [`LEAF`] points laid out as the tree's blocks.
 #[derive(Debug, Clone)]
 pub struct Sketch {
     dim: usize,
@@ -57,33 +77,40 @@ pub struct Sketch {
     axes: Vec<f64>,
     /// An upper bound on the axes' operator norm (1 up to rounding).
     norm: f64,
+    /// The grid's spacing: a value `c` stands for `c * step`.
+    step: f64,
     /// Per principal coordinate, the largest difference between a stored value and the
     /// exact projection, measured at the build (with the `f64` projection's error).
     err: [f64; SKETCH_DIM],
-    /// Half-precision values: block `b`'s coordinate `i` of slot `l` at
-    /// `(b * SKETCH_DIM + i) * LEAF + l`; unused slots hold `+inf`.
-    vals: Vec<u16>,
-    /// Whether the CPU converts half precision in vector registers (F16C and AVX2).
+    /// Grid values: block `b`'s coordinate `2 p + e` of slot `l` at
+    /// `((b * PAIRS + p) * LEAF + l) * 2 + e`, so that a slot's pair is one 32-bit
+    /// lane; an unused slot repeats the block's first slot.
+    vals: Vec<i16>,
+    /// Whether the CPU has AVX2.
     fast: bool,
 }
 
-/// A query's principal coordinates and the bound's threshold for the current best.
+/// A query's grid values and the bound's threshold for the current best.
 #[derive(Debug, Clone)]
 pub struct Probe {
-    proj: [f32; SKETCH_DIM],
+    /// The query's grid values, pair `p` as the 32-bit lane a slot's pair is.
+    pairs: [i32; PAIRS],
     /// The norm of the largest error of the stored and query coordinates' difference.
     err: f64,
+    /// At most the sum of the squares of the query's distances beyond the grid's edge
+    /// (0 inside it).
+    beyond: f64,
     /// The best the threshold was computed for, and the threshold.
     at: f32,
-    thr: f32,
+    thr: i32,
 }
 
 impl Sketch {
     /// The sketch of a tree's blocks (`pts`, `LEAF * dim` values per block, coordinate
     /// `d` of slot `l` at `d * LEAF + l`; `ids`, `u32::MAX` for unused slots), or `None`
     /// below [`SKETCH_DIM`] dimensions, without points, when the axes hold less than
-    /// [`SKETCH_MIN_SHARE`] of the sample's variance, or when a projection does not fit
-    /// half precision's range.
+    /// [`SKETCH_MIN_SHARE`] of the sample's variance, or when the projections are not
+    /// finite.
     pub fn new(dim: usize, pts: &[f32], ids: &[u32]) -> Option<Sketch> {
         let blocks = ids.len() / LEAF;
         debug_assert_eq!(pts.len(), blocks * LEAF * dim);
@@ -137,42 +164,34 @@ impl Sketch {
             }
         }
         let norm = operator_norm_bound(&axes, dim);
-        let mut vals = vec![F16_INFINITY; blocks * SKETCH_DIM * LEAF];
-        let mut err = [0f64; SKETCH_DIM];
-        // Block by block, each axis over the block's lanes (`f64`, lane-parallel).
-        let mut proj = [[0f64; LEAF]; SKETCH_DIM];
-        let mut mag = [[0f64; LEAF]; SKETCH_DIM];
-        for (b, blk) in pts.chunks_exact(dim * LEAF).enumerate() {
-            for (i, (p, a)) in proj.iter_mut().zip(mag.iter_mut()).enumerate() {
-                *p = [0f64; LEAF];
-                *a = [0f64; LEAF];
-                let axis = &axes[i * dim..(i + 1) * dim];
-                for (d, col) in blk.chunks_exact(LEAF).enumerate() {
-                    let (w, m) = (axis[d], mean[d]);
-                    for l in 0..LEAF {
-                        let t = w * (f64::from(col[l]) - m);
-                        p[l] += t;
-                        a[l] += t.abs();
-                    }
-                }
-            }
-            for l in (0..LEAF).filter(|&l| ids[b * LEAF + l] != u32::MAX) {
-                for (i, e) in err.iter_mut().enumerate() {
-                    let p = proj[i][l];
-                    let h = f32_to_f16(p as f32);
-                    if h & 0x7fff >= F16_INFINITY {
-                        return None;
-                    }
-                    vals[(b * SKETCH_DIM + i) * LEAF + l] = h;
-                    *e = e.max((f64::from(f16_to_f32(h)) - p).abs() + DOT_ERROR * mag[i][l]);
-                }
+        // The grid from the sample's largest projection, with room.
+        let mut largest = 0f64;
+        for &s in &sample {
+            for i in 0..SKETCH_DIM {
+                let (p, _) = project_one(&axes[i * dim..(i + 1) * dim], &mean, |d| at(s, d));
+                largest = largest.max(p.abs());
             }
         }
+        let mut step = largest * SPAN / f64::from(CODE_MAX);
+        let (vals, err) = loop {
+            if !(step.is_finite() && step > 0.0) {
+                return None;
+            }
+            match code(dim, pts, ids, &axes, &mean, step) {
+                Coded::Done(vals, err) => break (vals, err),
+                // A point beyond the grid: the whole set's largest projection.
+                Coded::Beyond(l) if l * SPAN / f64::from(CODE_MAX) > step => {
+                    step = l * SPAN / f64::from(CODE_MAX);
+                }
+                Coded::Beyond(_) => return None,
+            }
+        };
         Some(Sketch {
             dim,
             mean,
             axes,
             norm,
+            step,
             err,
             vals,
             fast: fast_available(),
@@ -182,44 +201,65 @@ impl Sketch {
     /// The probe of query `q` (the tree's dimension), for [`Sketch::skips`].
     pub fn probe(&self, q: &[f32]) -> Probe {
         debug_assert_eq!(q.len(), self.dim);
-        let mut proj = [0f32; SKETCH_DIM];
-        let mut e2 = 0f64;
-        for (i, o) in proj.iter_mut().enumerate() {
+        let mut c = [0i32; SKETCH_DIM];
+        let (mut e2, mut beyond) = (0f64, 0f64);
+        let edge = f64::from(CODE_MAX) * self.step;
+        for (i, o) in c.iter_mut().enumerate() {
             let axis = &self.axes[i * self.dim..(i + 1) * self.dim];
             let (p, a) = project_one(axis, &self.mean, |d| f64::from(q[d]));
-            *o = p as f32;
-            // The rounding to `f32`, measured, and the `f64` projection's error.
-            let eq = (f64::from(*o) - p).abs() + DOT_ERROR * a;
+            let g = (p / self.step).round();
+            // A query beyond the grid takes its edge. Every stored value lies on the
+            // edge's side, so a point's difference along the axis is at least the
+            // grid values' difference times `step` (no error term: the query's
+            // value only moved toward the points) plus the query's distance `x`
+            // beyond the edge. As `(u + x)^2 >= u^2 + x^2`, the squares of those
+            // distances add to the grid distance's bound.
+            let eq = if g.abs() > f64::from(CODE_MAX) {
+                *o = CODE_MAX * if g > 0.0 { 1 } else { -1 };
+                let x = (p.abs() - DOT_ERROR * a) * (1.0 - 1e-15) - edge * (1.0 + 1e-15);
+                beyond += x.max(0.0).powi(2);
+                0.0
+            } else {
+                *o = g as i32;
+                grid_error(g, self.step, p, a)
+            };
             let e = self.err[i] + eq;
             e2 += e * e;
         }
         Probe {
-            proj,
+            pairs: std::array::from_fn(|p| pair(c[2 * p], c[2 * p + 1])),
             err: e2.sqrt() * (1.0 + 1e-12),
+            beyond: beyond * (1.0 - 1e-12),
             at: f32::NAN,
-            thr: f32::NAN,
+            thr: NEVER,
         }
     }
 
-    /// A value `T` such that a point whose sketch distance (as [`Sketch::block_min`]
-    /// computes it) is at least `T` has a computed distance (the scan's) of at least
-    /// `b`; NaN (which no distance reaches) where no finite `T` exists: for `b` NaN,
-    /// `+inf` or near `f32::MAX` a sketch sum that overflowed to `+inf` proves nothing.
-    pub fn threshold(&self, p: &Probe, b: f32) -> f32 {
+    /// A value `T` such that a point whose grid distance (as [`Sketch::block_min`]
+    /// sums it) is at least `T` has a computed distance (the scan's) of at least `b`;
+    /// [`NEVER`] where no grid distance proves it (`b` NaN, `+inf` or too large).
+    pub fn threshold(&self, p: &Probe, b: f32) -> i32 {
         if b.is_nan() || b == f32::INFINITY {
-            return f32::NAN;
+            return NEVER;
         }
         if b <= 0.0 {
-            return 0.0;
+            return 0;
         }
         // The exact distance must reach `rb` for the computed one to reach `b`; the
         // projection's exact distance then reaches `norm * rb`, and the stored and
-        // query values differ from the exact ones by at most `p.err` (as a vector).
+        // query values differ from the exact ones by at most `p.err` (as a vector);
+        // a query beyond the grid is `p.beyond` farther in squares (see `probe`).
         let rb = ((f64::from(b) + SLACK) * (1.0 + MARGIN)).sqrt();
-        let t = (1.0 + MARGIN) * (self.norm * rb + p.err).powi(2) + SLACK;
-        match round_up(t) {
-            t if t.is_finite() => t,
-            _ => f32::NAN,
+        let need = (self.norm * rb + p.err).powi(2) * (1.0 + 2e-12) - p.beyond;
+        if need <= 0.0 {
+            // Every point is farther.
+            return 0;
+        }
+        let t = need / self.step.powi(2) * (1.0 + 1e-12);
+        if t.is_finite() && t < f64::from(NEVER) {
+            t.ceil() as i32
+        } else {
+            NEVER
         }
     }
 
@@ -231,54 +271,140 @@ impl Sketch {
             p.thr = self.threshold(p, best);
             p.at = best;
         }
-        self.block_min(b, &p.proj) >= p.thr
+        self.block_reaches(b, &p.pairs, p.thr)
     }
 
-    /// The threshold of a range search of squared radius `r2`: a block whose sketch
+    /// The threshold of a range search of squared radius `r2`: a block whose grid
     /// distance reaches it has no point at most `r2` away (computed), for
     /// [`Sketch::skips_beyond`].
-    pub fn range_threshold(&self, p: &Probe, r2: f32) -> f32 {
+    pub fn range_threshold(&self, p: &Probe, r2: f32) -> i32 {
         self.threshold(p, r2.next_up())
     }
 
     /// Whether no point of block `b` can have a computed distance to `p`'s query at most
     /// the radius `thr` is the [`Sketch::range_threshold`] of.
     #[inline]
-    pub fn skips_beyond(&self, b: usize, p: &Probe, thr: f32) -> bool {
-        self.block_min(b, &p.proj) >= thr
+    pub fn skips_beyond(&self, b: usize, p: &Probe, thr: i32) -> bool {
+        self.block_reaches(b, &p.pairs, thr)
     }
 
-    /// The smallest sketch distance of block `b`'s slots to `proj`: per slot, the
-    /// squared differences summed in `f32` (each difference, square and sum rounded).
+    /// Whether every slot of block `b` has a grid distance to `pairs` of at least `thr`.
     #[inline]
-    pub fn block_min(&self, b: usize, proj: &[f32; SKETCH_DIM]) -> f32 {
-        let v = &self.vals[b * SKETCH_DIM * LEAF..(b + 1) * SKETCH_DIM * LEAF];
-        if self.fast {
-            // SAFETY: the CPU has AVX2 and F16C (checked at the build); `v` is a whole
-            // block.
-            return unsafe { fast::block_min(v, proj) };
+    fn block_reaches(&self, b: usize, pairs: &[i32; PAIRS], thr: i32) -> bool {
+        if thr == NEVER {
+            return false;
         }
-        block_min_plain(v, proj)
+        let v = self.block_vals(b);
+        if self.fast {
+            // SAFETY: the CPU has AVX2 (checked at the build); `v` is a whole block.
+            return unsafe { fast::block_reaches(v, pairs, thr) };
+        }
+        block_min_plain(v, pairs) >= thr
     }
+
+    /// The smallest grid distance of block `b`'s slots to `p`'s query: per slot, the
+    /// sum of the squared differences of its grid values (exact).
+    pub fn block_min(&self, b: usize, p: &Probe) -> i32 {
+        block_min_plain(self.block_vals(b), &p.pairs)
+    }
+
+    fn block_vals(&self, b: usize) -> &[i16] {
+        &self.vals[b * SKETCH_DIM * LEAF..(b + 1) * SKETCH_DIM * LEAF]
+    }
+}
+
+/// [`code`]'s result: the grid values and their measured errors, or the largest
+/// projection when one lies beyond the grid.
+enum Coded {
+    Done(Vec<i16>, [f64; SKETCH_DIM]),
+    Beyond(f64),
+}
+
+/// Every point's grid values at spacing `step`, block by block, each axis over the
+/// block's lanes (`f64`, lane-parallel), with the largest error per axis.
+fn code(dim: usize, pts: &[f32], ids: &[u32], axes: &[f64], mean: &[f64], step: f64) -> Coded {
+    let blocks = ids.len() / LEAF;
+    let mut vals = vec![0i16; blocks * SKETCH_DIM * LEAF];
+    let mut err = [0f64; SKETCH_DIM];
+    let mut beyond = 0f64;
+    let mut proj = [[0f64; LEAF]; SKETCH_DIM];
+    let mut mag = [[0f64; LEAF]; SKETCH_DIM];
+    for (b, blk) in pts.chunks_exact(dim * LEAF).enumerate() {
+        for (i, (p, a)) in proj.iter_mut().zip(mag.iter_mut()).enumerate() {
+            *p = [0f64; LEAF];
+            *a = [0f64; LEAF];
+            let axis = &axes[i * dim..(i + 1) * dim];
+            for (d, col) in blk.chunks_exact(LEAF).enumerate() {
+                let (w, m) = (axis[d], mean[d]);
+                for l in 0..LEAF {
+                    let t = w * (f64::from(col[l]) - m);
+                    p[l] += t;
+                    a[l] += t.abs();
+                }
+            }
+        }
+        let used = |l: usize| ids[b * LEAF + l] != u32::MAX;
+        let Some(first) = (0..LEAF).find(|&l| used(l)) else {
+            continue;
+        };
+        for l in 0..LEAF {
+            let src = if used(l) { l } else { first };
+            for (i, e) in err.iter_mut().enumerate() {
+                let p = proj[i][src];
+                let g = (p / step).round();
+                if g.is_nan() || g.abs() > f64::from(CODE_MAX) {
+                    if !p.is_finite() {
+                        return Coded::Beyond(f64::INFINITY);
+                    }
+                    beyond = beyond.max(p.abs());
+                    continue;
+                }
+                vals[((b * PAIRS + i / 2) * LEAF + l) * 2 + i % 2] = g as i16;
+                *e = e.max(grid_error(g, step, p, mag[i][src]));
+            }
+        }
+    }
+    if beyond > 0.0 {
+        return Coded::Beyond(beyond);
+    }
+    Coded::Done(vals, err)
+}
+
+/// A bound on `|g * step - x|` where `x` is the exact projection that the `f64`
+/// projection `p` (terms of magnitudes summing to `a`) approximates.
+fn grid_error(g: f64, step: f64, p: f64, a: f64) -> f64 {
+    let v = g * step;
+    // `v` and the difference are rounded once each (relative `2^-53`).
+    ((v - p).abs() + DOT_ERROR * a) * (1.0 + 1e-15) + 1e-15 * v.abs()
+}
+
+/// Two grid values as the 32-bit lane `vpmaddwd` multiplies pairwise (the first in the
+/// low half).
+fn pair(a: i32, b: i32) -> i32 {
+    (i32::from(b as i16) << 16) | i32::from(a as i16 as u16)
 }
 
 /// [`Sketch::block_min`] without vector instructions.
-fn block_min_plain(v: &[u16], proj: &[f32; SKETCH_DIM]) -> f32 {
-    let mut acc = [0f32; LEAF];
-    for (i, &qi) in proj.iter().enumerate() {
-        for (a, &h) in acc.iter_mut().zip(&v[i * LEAF..(i + 1) * LEAF]) {
-            let t = f16_to_f32(h) - qi;
-            *a += t * t;
+fn block_min_plain(v: &[i16], pairs: &[i32; PAIRS]) -> i32 {
+    let mut least = i32::MAX;
+    for l in 0..LEAF {
+        let mut s = 0i32;
+        for (p, &qp) in pairs.iter().enumerate() {
+            let (q0, q1) = (i32::from(qp as i16), qp >> 16);
+            let at = (p * LEAF + l) * 2;
+            let (d0, d1) = (i32::from(v[at]) - q0, i32::from(v[at + 1]) - q1);
+            s += d0 * d0 + d1 * d1;
         }
+        least = least.min(s);
     }
-    acc.iter().copied().fold(f32::INFINITY, f32::min)
+    least
 }
 
-/// Whether [`fast::block_min`] can run.
+/// Whether [`fast::block_reaches`] can run.
 fn fast_available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("f16c")
+        std::arch::is_x86_feature_detected!("avx2")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -288,44 +414,64 @@ fn fast_available() -> bool {
 
 #[cfg(target_arch = "x86_64")]
 mod fast {
-    use super::{LEAF, SKETCH_DIM};
+    use super::{LEAF, PAIRS, SKETCH_DIM};
     use std::arch::x86_64::*;
 
-    /// [`super::block_min_plain`] in AVX2 and F16C (the same operations; the bound
-    /// holds for any rounding of them, fused or not).
+    /// The sums of a block's slots (0 to 7, 8 to 15) in AVX2: exact integers, so
+    /// those of [`super::block_min_plain`].
     ///
     /// # Safety
-    /// AVX2 and F16C; `v` holds `SKETCH_DIM * LEAF` values.
-    #[target_feature(enable = "avx2,f16c")]
-    pub unsafe fn block_min(v: &[u16], proj: &[f32; SKETCH_DIM]) -> f32 {
+    /// AVX2; `v` holds `SKETCH_DIM * LEAF` values.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    unsafe fn sums(v: &[i16], pairs: &[i32; PAIRS]) -> [__m256i; 2] {
         assert!(v.len() >= SKETCH_DIM * LEAF);
-        let p = v.as_ptr();
-        let mut a0 = _mm256_setzero_ps();
-        let mut a1 = _mm256_setzero_ps();
-        let mut i = 0;
-        while i < SKETCH_DIM {
-            let q = _mm256_set1_ps(*proj.get_unchecked(i));
-            let h0 = _mm_loadu_si128(p.add(i * LEAF) as *const __m128i);
-            let h1 = _mm_loadu_si128(p.add(i * LEAF + 8) as *const __m128i);
-            let t0 = _mm256_sub_ps(_mm256_cvtph_ps(h0), q);
-            let t1 = _mm256_sub_ps(_mm256_cvtph_ps(h1), q);
-            a0 = _mm256_add_ps(a0, _mm256_mul_ps(t0, t0));
-            a1 = _mm256_add_ps(a1, _mm256_mul_ps(t1, t1));
-            i += 1;
+        let p = v.as_ptr() as *const __m256i;
+        let mut a = [_mm256_setzero_si256(); 2];
+        for (i, &qp) in pairs.iter().enumerate() {
+            let q = _mm256_set1_epi32(qp);
+            // Pair `i`'s slots 0 to 7 and 8 to 15: 16 values each.
+            let d0 = _mm256_sub_epi16(_mm256_loadu_si256(p.add(2 * i)), q);
+            let d1 = _mm256_sub_epi16(_mm256_loadu_si256(p.add(2 * i + 1)), q);
+            a[0] = _mm256_add_epi32(a[0], _mm256_madd_epi16(d0, d0));
+            a[1] = _mm256_add_epi32(a[1], _mm256_madd_epi16(d1, d1));
         }
-        let m = _mm256_min_ps(a0, a1);
-        let m4 = _mm_min_ps(_mm256_castps256_ps128(m), _mm256_extractf128_ps::<1>(m));
-        let m2 = _mm_min_ps(m4, _mm_movehl_ps(m4, m4));
-        let m1 = _mm_min_ss(m2, _mm_shuffle_ps::<1>(m2, m2));
-        _mm_cvtss_f32(m1)
+        a
+    }
+
+    /// Whether every slot's sum reaches `thr`.
+    ///
+    /// # Safety
+    /// AVX2; `v` holds `SKETCH_DIM * LEAF` values.
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn block_reaches(v: &[i16], pairs: &[i32; PAIRS], thr: i32) -> bool {
+        let a = sums(v, pairs);
+        let t = _mm256_set1_epi32(thr);
+        // A slot below `thr`: `thr > sum`.
+        let below = _mm256_or_si256(_mm256_cmpgt_epi32(t, a[0]), _mm256_cmpgt_epi32(t, a[1]));
+        _mm256_testz_si256(below, below) == 1
+    }
+
+    /// The smallest of a block's sums (for tests).
+    ///
+    /// # Safety
+    /// AVX2; `v` holds `SKETCH_DIM * LEAF` values.
+    #[cfg(test)]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn block_min(v: &[i16], pairs: &[i32; PAIRS]) -> i32 {
+        let a = sums(v, pairs);
+        let mut out = [0i32; 2 * 8];
+        _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, a[0]);
+        _mm256_storeu_si256(out.as_mut_ptr().add(8) as *mut __m256i, a[1]);
+        out.into_iter().min().unwrap_or(i32::MAX)
     }
 }
 
 #[cfg(not(target_arch = "x86_64"))]
 mod fast {
-    use super::SKETCH_DIM;
-    pub unsafe fn block_min(v: &[u16], proj: &[f32; SKETCH_DIM]) -> f32 {
-        super::block_min_plain(v, proj)
+    use super::PAIRS;
+    pub unsafe fn block_reaches(v: &[i16], pairs: &[i32; PAIRS], thr: i32) -> bool {
+        super::block_min_plain(v, pairs) >= thr
     }
 }
 
@@ -431,190 +577,150 @@ pub(crate) fn symmetric_eigen(a: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
     (vals, vecs)
 }
 
-/// Half precision's `+inf`.
-const F16_INFINITY: u16 = 0x7c00;
-
-/// The `f32` value of half-precision bits `h` (exact: every half value is an `f32`).
-pub(crate) fn f16_to_f32(h: u16) -> f32 {
-    let sign = u32::from(h & 0x8000) << 16;
-    let exp = u32::from((h >> 10) & 0x1f);
-    let frac = u32::from(h & 0x3ff);
-    let mag = match exp {
-        // Zero and subnormals: frac * 2^-24, exact in `f32`.
-        0 => (frac as f32 * 2f32.powi(-24)).to_bits(),
-        31 => 0x7f80_0000 | (frac << 13),
-        _ => ((exp + 112) << 23) | (frac << 13),
-    };
-    f32::from_bits(sign | mag)
-}
-
-/// `x` rounded to the nearest half-precision value (ties to even), `+-inf` beyond
-/// half precision's range (and for NaN, which no tree holds).
-pub(crate) fn f32_to_f16(x: f32) -> u16 {
-    let sign = ((x.to_bits() >> 16) & 0x8000) as u16;
-    let a = x.abs();
-    if a.is_nan() || a >= 65520.0 {
-        return sign | F16_INFINITY;
-    }
-    if a < 2f32.powi(-14) {
-        // Subnormal: a multiple of 2^-24 (the product is exact; `round_ties_even`
-        // rounds it; 1024 is the smallest normal's bits).
-        return sign | (a * 2f32.powi(24)).round_ties_even() as u16;
-    }
-    let b = a.to_bits();
-    let exp = (b >> 23) - 112;
-    let mant = b & 0x7f_ffff;
-    let mut h = (exp << 10) | (mant >> 13);
-    let rest = mant & 0x1fff;
-    if rest > 0x1000 || (rest == 0x1000 && h & 1 == 1) {
-        // A carry out of the fraction steps the exponent, as it should.
-        h += 1;
-    }
-    sign | h as u16
-}
-
-/// The smallest `f32` at least `t` (`+inf` beyond `f32`).
-fn round_up(t: f64) -> f32 {
-    let r = t as f32;
-    if f64::from(r) < t {
-        r.next_up()
-    } else {
-        r
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::Rng;
 
     #[test]
-    fn half_precision_decodes_by_its_definition_and_encodes_to_the_nearest() {
-        for h in 0..=u16::MAX {
-            let (e, f) = (i32::from((h >> 10) & 0x1f), f64::from(h & 0x3ff));
-            let want = match e {
-                0 => f * 2f64.powi(-24),
-                31 if f == 0.0 => f64::INFINITY,
-                31 => f64::NAN,
-                _ => (1.0 + f / 1024.0) * 2f64.powi(e - 15),
-            };
-            let want = if h & 0x8000 != 0 { -want } else { want };
-            let got = f64::from(f16_to_f32(h));
-            if want.is_nan() {
-                assert!(got.is_nan(), "{h:#x}");
-                continue;
-            }
-            assert_eq!(got, want, "{h:#x}");
-            assert_eq!(f32_to_f16(got as f32), h, "{h:#x} round trip");
-        }
-        // Random values: no finite half value is strictly nearer, ties go to even.
-        let mut r = crate::rng::stream(1, "f16");
-        for _ in 0..200_000 {
-            let x: f32 = r.gen_range(-70000.0f32..70000.0) * 10f32.powi(-r.gen_range(0..12));
-            let h = f32_to_f16(x);
-            let v = f64::from(f16_to_f32(h));
-            if x.abs() >= 65520.0 {
-                assert!(v.is_infinite() && v.signum() == f64::from(x).signum());
-                continue;
-            }
-            let dist = (v - f64::from(x)).abs();
-            for n in [h.wrapping_sub(1), h.wrapping_add(1), h ^ 0x8000] {
-                let w = f64::from(f16_to_f32(n));
-                if w.is_finite() {
-                    let dn = (w - f64::from(x)).abs();
-                    assert!(
-                        dn > dist || (dn == dist && h & 1 == 0),
-                        "{x}: {h:#x} vs {n:#x}"
-                    );
-                }
-            }
-        }
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[test]
-    fn the_cpus_half_precision_matches_ours() {
-        if !fast_available() {
-            return;
-        }
-        use std::arch::x86_64::*;
-        let mut r = crate::rng::stream(2, "f16c");
-        for base in (0..=u16::MAX as u32).step_by(8) {
-            let h: [u16; 8] = std::array::from_fn(|i| (base + i as u32) as u16);
-            let mut out = [0f32; 8];
-            let x: [f32; 8] = std::array::from_fn(|_| {
-                r.gen_range(-70000.0f32..70000.0) * 2f32.powi(-r.gen_range(0..30))
-            });
-            let mut back = [0u16; 8];
-            // SAFETY: F16C and AVX2 are available (checked above).
-            unsafe {
-                let v = _mm256_cvtph_ps(_mm_loadu_si128(h.as_ptr() as *const __m128i));
-                _mm256_storeu_ps(out.as_mut_ptr(), v);
-                let e = _mm256_cvtps_ph::<_MM_FROUND_TO_NEAREST_INT>(_mm256_loadu_ps(x.as_ptr()));
-                _mm_storeu_si128(back.as_mut_ptr() as *mut __m128i, e);
-            }
-            for i in 0..8 {
-                let ours = f16_to_f32(h[i]);
-                assert!(ours.to_bits() == out[i].to_bits() || (ours.is_nan() && out[i].is_nan()));
-                // The CPU saturates to the largest finite value only with another
-                // rounding mode; to nearest it gives infinity as we do.
-                assert_eq!(f32_to_f16(x[i]), back[i], "{}", x[i]);
-            }
-        }
-    }
-
-    #[test]
-    fn a_sketch_sum_that_overflows_proves_nothing() {
-        // Without a finite threshold (a best of +inf, or near f32::MAX) nothing is
-        // skipped, even where the sketch's sums overflow to +inf.
+    fn an_unbounded_best_proves_nothing_and_a_far_query_takes_the_grids_edge() {
         let dim = 19;
         let points: Vec<Vec<f32>> = (0..40)
             .map(|i| (0..dim).map(|d| ((i * 7 + d) % 11) as f32).collect())
             .collect();
         let (pts, ids) = blocks(&points, dim);
         let sk = Sketch::new(dim, &pts, &ids).expect("a sketch");
-        let far = vec![1e30f32; dim];
-        let mut p = sk.probe(&far);
-        assert_eq!(sk.block_min(0, &p.proj), f32::INFINITY, "the sums overflow");
-        for best in [f32::INFINITY, f32::MAX] {
-            assert!(sk.threshold(&p, best).is_nan(), "{best}");
+        // Without a finite best nothing is skipped.
+        let mut p = sk.probe(&points[3]);
+        for best in [f32::INFINITY, f32::MAX, f32::NAN] {
+            assert_eq!(sk.threshold(&p, best), NEVER, "{best}");
             assert!(!sk.skips(0, &mut p, best), "{best}");
         }
         assert!(!sk.skips_beyond(0, &p, sk.range_threshold(&p, f32::MAX)));
-        // A finite one still skips what it proves.
-        let near = vec![0f32; dim];
-        let mut p = sk.probe(&near);
-        assert!(
-            sk.skips(0, &mut p, 1e-3),
-            "no point within 1e-3 of the origin"
-        );
+        // A best of 0 or less: no distance is below it.
+        assert!(sk.skips(1, &mut p, 0.0));
+        // Queries far beyond the grid take its edge: what they skip holds no point
+        // below the best, and (with their distance beyond the edge) the queries
+        // along the first axis skip every block at half its least distance.
+        let (mut along_skipped, mut along_blocks) = (0, 0);
+        let edge = f64::from(CODE_MAX) * sk.step;
+        for far in [1e30f64, -1e6, 3.0 * edge, -1.3 * edge] {
+            // Along the first axis, and along every coordinate (nearly orthogonal to
+            // the axes here: the sketch proves little for those).
+            let along: Vec<f32> = (0..dim)
+                .map(|d| (sk.mean[d] + far * sk.axes[d]) as f32)
+                .collect();
+            for (k, q) in [along, vec![far as f32; dim]].into_iter().enumerate() {
+                let mut p = sk.probe(&q);
+                let beyond = (0..SKETCH_DIM).any(|i| {
+                    let axis = &sk.axes[i * dim..(i + 1) * dim];
+                    let (g, _) = project_one(axis, &sk.mean, |d| f64::from(q[d]));
+                    (g / sk.step).abs() > f64::from(CODE_MAX)
+                });
+                assert!(beyond, "{far} is beyond the grid");
+                for b in 0..ids.len() / LEAF {
+                    let least = (0..LEAF)
+                        .filter(|&l| ids[b * LEAF + l] != u32::MAX)
+                        .map(|l| computed(&points[ids[b * LEAF + l] as usize], &q))
+                        .fold(f32::INFINITY, f32::min);
+                    for best in [least.next_up(), least * 1.001, least * 0.5] {
+                        if best.is_finite() && sk.skips(b, &mut p, best) {
+                            assert!(least >= best, "{far}: skipped {least} < {best}");
+                        }
+                    }
+                    let skips = usize::from(sk.skips(b, &mut p, least * 0.5));
+                    if k == 0 && least.is_finite() {
+                        along_skipped += skips;
+                        along_blocks += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(along_skipped, along_blocks, "along the first axis");
     }
 
     #[test]
-    fn the_vector_kernel_gives_the_plain_kernels_bits() {
+    fn a_point_beyond_the_samples_range_widens_the_grid() {
+        // 10,000 points near a plane of 19-D; the sample takes every third, and
+        // row 1, far out, is not in it: the grid must still hold it.
+        let dim = 19;
+        let mut r = crate::rng::stream(6, "sketch-grid");
+        let mut points: Vec<Vec<f32>> = (0..10_000)
+            .map(|_| {
+                let (a, b) = (r.gen_range(-1.0f32..1.0), r.gen_range(-1.0f32..1.0));
+                (0..dim)
+                    .map(|d| a * (d as f32 / 19.0) + b * (1.0 - d as f32 / 19.0))
+                    .collect()
+            })
+            .collect();
+        points[1] = vec![40.0; dim];
+        let (pts, ids) = blocks(&points, dim);
+        let sk = Sketch::new(dim, &pts, &ids).expect("a sketch");
+        let top = points
+            .iter()
+            .map(|p| {
+                project_one(&sk.axes[..dim], &sk.mean, |d| f64::from(p[d]))
+                    .0
+                    .abs()
+            })
+            .fold(0f64, f64::max);
+        assert!(top > 100.0 && sk.step * f64::from(CODE_MAX) >= top, "{top}");
+        // Near row 1, its block is skipped only for a best at most its distance.
+        let q: Vec<f32> = points[1].iter().map(|x| x + 0.01).collect();
+        let mut p = sk.probe(&q);
+        let least = (0..LEAF)
+            .map(|l| computed(&points[l], &q))
+            .fold(f32::INFINITY, f32::min);
+        assert!(!sk.skips(0, &mut p, least.next_up()));
+        // The other blocks' points lie near the origin, about 174 away.
+        for b in 1..ids.len() / LEAF {
+            assert!(sk.skips(b, &mut p, 100.0), "block {b}");
+        }
+    }
+
+    #[test]
+    fn the_vector_kernel_gives_the_exact_sums() {
         if !fast_available() {
             return;
         }
         let mut r = crate::rng::stream(5, "sketch-kernels");
         for t in 0..20_000 {
-            // Random half values (finite, subnormals included), unused slots `+inf`.
-            let v: Vec<u16> = (0..SKETCH_DIM * LEAF)
-                .map(|i| match (t + i) % 7 {
-                    0 if i % LEAF == LEAF - 1 => F16_INFINITY,
-                    1 => r.gen_range(0..0x400u16) | (r.gen::<u16>() & 0x8000),
-                    _ => r.gen_range(0..0x7c00u16) | (r.gen::<u16>() & 0x8000),
-                })
+            // Random grid values, the grid's edges often (the largest sums).
+            let code = |r: &mut crate::rng::Rng| match r.gen_range(0..6) {
+                0 => CODE_MAX,
+                1 => -CODE_MAX,
+                _ => r.gen_range(-CODE_MAX..=CODE_MAX),
+            };
+            let v: Vec<i16> = (0..SKETCH_DIM * LEAF)
+                .map(|_| code(&mut r) as i16)
                 .collect();
-            let q: [f32; SKETCH_DIM] = std::array::from_fn(|_| {
-                f16_to_f32(r.gen_range(0..0x7c00u16)) * if r.gen() { 1.0 } else { -1.0 }
-            });
-            // SAFETY: AVX2 and F16C are available (checked above).
-            let fast = unsafe { fast::block_min(&v, &q) };
+            let c: [i32; SKETCH_DIM] = std::array::from_fn(|_| code(&mut r));
+            let pairs: [i32; PAIRS] = std::array::from_fn(|p| pair(c[2 * p], c[2 * p + 1]));
+            // The definition, in `i64`: slot `l`'s coordinate `i` at its layout's place.
+            let want = (0..LEAF)
+                .map(|l| {
+                    (0..SKETCH_DIM)
+                        .map(|i| {
+                            let x = i64::from(v[((i / 2) * LEAF + l) * 2 + i % 2]);
+                            (x - i64::from(c[i])).pow(2)
+                        })
+                        .sum::<i64>()
+                })
+                .min()
+                .expect("slots");
+            assert_eq!(i64::from(block_min_plain(&v, &pairs)), want, "case {t}");
+            // SAFETY: AVX2 is available (checked above).
             assert_eq!(
-                fast.to_bits(),
-                block_min_plain(&v, &q).to_bits(),
+                i64::from(unsafe { fast::block_min(&v, &pairs) }),
+                want,
                 "case {t}"
             );
+            let w = want as i32;
+            for thr in [w - 1, w, w + 1, 0, NEVER - 1] {
+                // SAFETY: as above.
+                let fast = unsafe { fast::block_reaches(&v, &pairs, thr) };
+                assert_eq!(fast, w >= thr, "case {t}, threshold {thr}");
+            }
         }
     }
 

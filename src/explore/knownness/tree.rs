@@ -141,7 +141,7 @@ pub struct WideTree {
     /// Row (relative to the range's start) of each slot; `u32::MAX` for unused ones.
     ids: Vec<u32>,
     nodes: Vec<Node>,
-    /// The points' principal coordinates in half precision, from [`SKETCH_MIN_DIM`]
+    /// The points' principal coordinates on an integer grid, from [`SKETCH_MIN_DIM`]
     /// dimensions and [`SKETCH_MIN_POINTS`] points: a cheap lower bound that lets a
     /// one-query search or a range search skip a block without reading its points
     /// (`None` below, and where [`Sketch::new`] gives none).
@@ -677,7 +677,7 @@ struct RangeQuery<'a> {
     q: &'a [f32],
     r2: f32,
     cap: usize,
-    probe: Option<&'a (Probe, f32)>,
+    probe: Option<&'a (Probe, i32)>,
 }
 
 /// One query against one leaf block.
