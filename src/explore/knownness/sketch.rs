@@ -6,13 +6,16 @@
 //! memory: a block took 1.6 to 2.1 times as long as at 93,580 points (the set no
 //! longer fits the cache). The first third of a block's coordinates, summed, let
 //! half the blocks through to the rest; [`SKETCH_DIM`] principal coordinates let about
-//! one in fifty through on that data, from 24 bytes a point instead of 76.
+//! one in fifty through on that data (measured with the first, half-precision version
+//! below), from 24 bytes a point instead of 76.
 //!
 //! Each coordinate is stored as a 13-bit integer on one grid for all axes (its
 //! spacing is the sketch's `step`), so a block's sums are exact integers, two
 //! coordinates per multiply-add instruction (`vpmaddwd`). The first version stored
 //! half-precision floats: a block cost about 22 ns, bound by the conversions and the
-//! adds, not by memory (computing each block's sums twice added their whole share).
+//! adds, not by memory (computing each block's sums twice added their whole share),
+//! and stopping after the first 4 or 6 coordinates did not help (a block's check is
+//! decided by its first 4 for only a third of the blocks, by 6 for about 60%).
 //!
 //! The bound is exact: a block is skipped only when no point of it can have a computed
 //! distance (the scan's `f32` sum) below the best, whatever the rounding of the
@@ -28,6 +31,19 @@ pub const SKETCH_DIM: usize = 12;
 
 /// Coordinate pairs per point.
 const PAIRS: usize = SKETCH_DIM / 2;
+
+/// Grid values per block.
+const BLOCK: usize = SKETCH_DIM * LEAF;
+
+/// A block's grid values (see [`Sketch`]'s `vals`).
+type Block = [i16; BLOCK];
+
+/// Where coordinate `i` of slot `l` lies in a block's values: pair by pair, each slot's
+/// pair in one 32-bit lane.
+#[inline(always)]
+const fn within_block(i: usize, l: usize) -> usize {
+    ((i / 2) * LEAF + l) * 2 + i % 2
+}
 
 /// Trees of at least this many dimensions get a sketch (below, the first coordinates
 /// of a block already bound it well at a few bytes more).
@@ -59,6 +75,13 @@ const SPAN: f64 = 1.25;
 /// A threshold no sum reaches: nothing is skipped.
 pub const NEVER: i32 = i32::MAX;
 
+// Pairs; differences within `i16`; sums below `NEVER`.
+const _: () = assert!(
+    SKETCH_DIM.is_multiple_of(2)
+        && 2 * CODE_MAX <= i16::MAX as i32
+        && SKETCH_DIM as i64 * (2 * CODE_MAX as i64).pow(2) < NEVER as i64
+);
+
 /// Relative slack of the bound, far above `(1 + 2^-24)^34 - 1`: the rounding of a
 /// computed distance's `d + 2` operations (`d <= 32`).
 const MARGIN: f64 = 1e-5;
@@ -79,12 +102,12 @@ pub struct Sketch {
     norm: f64,
     /// The grid's spacing: a value `c` stands for `c * step`.
     step: f64,
-    /// Per principal coordinate, the largest difference between a stored value and the
-    /// exact projection, measured at the build (with the `f64` projection's error).
+    /// Per principal coordinate, a bound on the largest difference between a stored
+    /// value (times `step`) and the exact projection, measured at the build (with the
+    /// `f64` projection's and the product's rounding).
     err: [f64; SKETCH_DIM],
-    /// Grid values: block `b`'s coordinate `2 p + e` of slot `l` at
-    /// `((b * PAIRS + p) * LEAF + l) * 2 + e`, so that a slot's pair is one 32-bit
-    /// lane; an unused slot repeats the block's first slot.
+    /// Grid values: block `b`'s coordinate `i` of slot `l` at `b * BLOCK +
+    /// within_block(i, l)`; an unused slot repeats the block's first used slot.
     vals: Vec<i16>,
     /// Whether the CPU has AVX2.
     fast: bool,
@@ -183,6 +206,7 @@ impl Sketch {
                 Coded::Beyond(l) if l * SPAN / f64::from(CODE_MAX) > step => {
                     step = l * SPAN / f64::from(CODE_MAX);
                 }
+                // (Unreachable for a finite `l`: `l > CODE_MAX * step` there.)
                 Coded::Beyond(_) => return None,
             }
         };
@@ -209,16 +233,20 @@ impl Sketch {
             let (p, a) = project_one(axis, &self.mean, |d| f64::from(q[d]));
             let g = (p / self.step).round();
             // A query beyond the grid takes its edge. Every stored value lies on the
-            // edge's side, so a point's difference along the axis is at least the
-            // grid values' difference times `step` (no error term: the query's
-            // value only moved toward the points) plus the query's distance `x`
-            // beyond the edge. As `(u + x)^2 >= u^2 + x^2`, the squares of those
-            // distances add to the grid distance's bound.
+            // edge's side, so where the exact projection lies beyond the edge by `x`,
+            // a point's difference along the axis is at least the grid values'
+            // difference times `step` (no error term: the query's value only moved
+            // toward the points) plus `x`; and as `(u + x)^2 >= u^2 + x^2`, the
+            // squares of those distances add to the grid distance's bound. `x` is a
+            // lower bound; where it is negative (the projection's error exceeds half
+            // a step, which takes a query about 1e13 times the grid's extent away)
+            // the exact projection may lie inside, within `-x` of the edge: an error
+            // term.
             let eq = if g.abs() > f64::from(CODE_MAX) {
                 *o = CODE_MAX * if g > 0.0 { 1 } else { -1 };
                 let x = (p.abs() - DOT_ERROR * a) * (1.0 - 1e-15) - edge * (1.0 + 1e-15);
                 beyond += x.max(0.0).powi(2);
-                0.0
+                (-x).max(0.0) * (1.0 + 1e-15)
             } else {
                 *o = g as i32;
                 grid_error(g, self.step, p, a)
@@ -235,8 +263,8 @@ impl Sketch {
         }
     }
 
-    /// A value `T` such that a point whose grid distance (as [`Sketch::block_min`]
-    /// sums it) is at least `T` has a computed distance (the scan's) of at least `b`;
+    /// A value `T` such that a point whose grid distance (as `block_min_plain` sums
+    /// it) is at least `T` has a computed distance (the scan's) of at least `b`;
     /// [`NEVER`] where no grid distance proves it (`b` NaN, `+inf` or too large).
     pub fn threshold(&self, p: &Probe, b: f32) -> i32 {
         if b.is_nan() || b == f32::INFINITY {
@@ -302,14 +330,11 @@ impl Sketch {
         block_min_plain(v, pairs) >= thr
     }
 
-    /// The smallest grid distance of block `b`'s slots to `p`'s query: per slot, the
-    /// sum of the squared differences of its grid values (exact).
-    pub fn block_min(&self, b: usize, p: &Probe) -> i32 {
-        block_min_plain(self.block_vals(b), &p.pairs)
-    }
-
-    fn block_vals(&self, b: usize) -> &[i16] {
-        &self.vals[b * SKETCH_DIM * LEAF..(b + 1) * SKETCH_DIM * LEAF]
+    /// Block `b`'s grid values.
+    fn block_vals(&self, b: usize) -> &Block {
+        self.vals[b * BLOCK..(b + 1) * BLOCK]
+            .try_into()
+            .expect("a whole block")
     }
 }
 
@@ -324,12 +349,13 @@ enum Coded {
 /// block's lanes (`f64`, lane-parallel), with the largest error per axis.
 fn code(dim: usize, pts: &[f32], ids: &[u32], axes: &[f64], mean: &[f64], step: f64) -> Coded {
     let blocks = ids.len() / LEAF;
-    let mut vals = vec![0i16; blocks * SKETCH_DIM * LEAF];
+    let mut vals = vec![0i16; blocks * BLOCK];
     let mut err = [0f64; SKETCH_DIM];
     let mut beyond = 0f64;
     let mut proj = [[0f64; LEAF]; SKETCH_DIM];
     let mut mag = [[0f64; LEAF]; SKETCH_DIM];
     for (b, blk) in pts.chunks_exact(dim * LEAF).enumerate() {
+        // (Unused lanes hold `+inf` points: their projections are never read.)
         for (i, (p, a)) in proj.iter_mut().zip(mag.iter_mut()).enumerate() {
             *p = [0f64; LEAF];
             *a = [0f64; LEAF];
@@ -359,7 +385,7 @@ fn code(dim: usize, pts: &[f32], ids: &[u32], axes: &[f64], mean: &[f64], step: 
                     beyond = beyond.max(p.abs());
                     continue;
                 }
-                vals[((b * PAIRS + i / 2) * LEAF + l) * 2 + i % 2] = g as i16;
+                vals[b * BLOCK + within_block(i, l)] = g as i16;
                 *e = e.max(grid_error(g, step, p, mag[i][src]));
             }
         }
@@ -384,15 +410,16 @@ fn pair(a: i32, b: i32) -> i32 {
     (i32::from(b as i16) << 16) | i32::from(a as i16 as u16)
 }
 
-/// [`Sketch::block_min`] without vector instructions.
-fn block_min_plain(v: &[i16], pairs: &[i32; PAIRS]) -> i32 {
+/// The smallest grid distance of a block's slots to a query's grid values `pairs`:
+/// per slot, the sum of the squared differences of its grid values (exact).
+fn block_min_plain(v: &Block, pairs: &[i32; PAIRS]) -> i32 {
     let mut least = i32::MAX;
     for l in 0..LEAF {
         let mut s = 0i32;
         for (p, &qp) in pairs.iter().enumerate() {
             let (q0, q1) = (i32::from(qp as i16), qp >> 16);
-            let at = (p * LEAF + l) * 2;
-            let (d0, d1) = (i32::from(v[at]) - q0, i32::from(v[at + 1]) - q1);
+            let (a, b) = (v[within_block(2 * p, l)], v[within_block(2 * p + 1, l)]);
+            let (d0, d1) = (i32::from(a) - q0, i32::from(b) - q1);
             s += d0 * d0 + d1 * d1;
         }
         least = least.min(s);
@@ -414,18 +441,18 @@ fn fast_available() -> bool {
 
 #[cfg(target_arch = "x86_64")]
 mod fast {
-    use super::{LEAF, PAIRS, SKETCH_DIM};
+    use super::{Block, PAIRS};
     use std::arch::x86_64::*;
 
     /// The sums of a block's slots (0 to 7, 8 to 15) in AVX2: exact integers, so
     /// those of [`super::block_min_plain`].
     ///
     /// # Safety
-    /// AVX2; `v` holds `SKETCH_DIM * LEAF` values.
+    /// AVX2.
     #[inline]
     #[target_feature(enable = "avx2")]
-    unsafe fn sums(v: &[i16], pairs: &[i32; PAIRS]) -> [__m256i; 2] {
-        assert!(v.len() >= SKETCH_DIM * LEAF);
+    unsafe fn sums(v: &Block, pairs: &[i32; PAIRS]) -> [__m256i; 2] {
+        // `Block` holds `2 * PAIRS` vectors of 16 values.
         let p = v.as_ptr() as *const __m256i;
         let mut a = [_mm256_setzero_si256(); 2];
         for (i, &qp) in pairs.iter().enumerate() {
@@ -442,9 +469,9 @@ mod fast {
     /// Whether every slot's sum reaches `thr`.
     ///
     /// # Safety
-    /// AVX2; `v` holds `SKETCH_DIM * LEAF` values.
+    /// AVX2.
     #[target_feature(enable = "avx2")]
-    pub unsafe fn block_reaches(v: &[i16], pairs: &[i32; PAIRS], thr: i32) -> bool {
+    pub unsafe fn block_reaches(v: &Block, pairs: &[i32; PAIRS], thr: i32) -> bool {
         let a = sums(v, pairs);
         let t = _mm256_set1_epi32(thr);
         // A slot below `thr`: `thr > sum`.
@@ -455,10 +482,10 @@ mod fast {
     /// The smallest of a block's sums (for tests).
     ///
     /// # Safety
-    /// AVX2; `v` holds `SKETCH_DIM * LEAF` values.
+    /// AVX2.
     #[cfg(test)]
     #[target_feature(enable = "avx2")]
-    pub unsafe fn block_min(v: &[i16], pairs: &[i32; PAIRS]) -> i32 {
+    pub unsafe fn block_min(v: &Block, pairs: &[i32; PAIRS]) -> i32 {
         let a = sums(v, pairs);
         let mut out = [0i32; 2 * 8];
         _mm256_storeu_si256(out.as_mut_ptr() as *mut __m256i, a[0]);
@@ -469,8 +496,8 @@ mod fast {
 
 #[cfg(not(target_arch = "x86_64"))]
 mod fast {
-    use super::PAIRS;
-    pub unsafe fn block_reaches(v: &[i16], pairs: &[i32; PAIRS], thr: i32) -> bool {
+    use super::{Block, PAIRS};
+    pub unsafe fn block_reaches(v: &Block, pairs: &[i32; PAIRS], thr: i32) -> bool {
         super::block_min_plain(v, pairs) >= thr
     }
 }
@@ -604,7 +631,7 @@ mod tests {
         // along the first axis skip every block at half its least distance.
         let (mut along_skipped, mut along_blocks) = (0, 0);
         let edge = f64::from(CODE_MAX) * sk.step;
-        for far in [1e30f64, -1e6, 3.0 * edge, -1.3 * edge] {
+        for far in [1e15f64, -1e6, 3.0 * edge, -2.0 * edge] {
             // Along the first axis, and along every coordinate (nearly orthogonal to
             // the axes here: the sketch proves little for those).
             let along: Vec<f32> = (0..dim)
@@ -623,7 +650,7 @@ mod tests {
                         .filter(|&l| ids[b * LEAF + l] != u32::MAX)
                         .map(|l| computed(&points[ids[b * LEAF + l] as usize], &q))
                         .fold(f32::INFINITY, f32::min);
-                    for best in [least.next_up(), least * 1.001, least * 0.5] {
+                    for best in [least.next_up(), least * 1.001] {
                         if best.is_finite() && sk.skips(b, &mut p, best) {
                             assert!(least >= best, "{far}: skipped {least} < {best}");
                         }
@@ -672,7 +699,8 @@ mod tests {
             .map(|l| computed(&points[l], &q))
             .fold(f32::INFINITY, f32::min);
         assert!(!sk.skips(0, &mut p, least.next_up()));
-        // The other blocks' points lie near the origin, about 174 away.
+        // The other blocks' points lie near the origin, about 174 away (a squared
+        // distance of about 30,000).
         for b in 1..ids.len() / LEAF {
             assert!(sk.skips(b, &mut p, 100.0), "block {b}");
         }
@@ -680,23 +708,27 @@ mod tests {
 
     #[test]
     fn the_vector_kernel_gives_the_exact_sums() {
-        if !fast_available() {
-            return;
-        }
         let mut r = crate::rng::stream(5, "sketch-kernels");
-        for t in 0..20_000 {
-            // Random grid values, the grid's edges often (the largest sums).
+        for t in 0..20_001 {
+            // Random grid values, the grid's edges often (the largest sums); last,
+            // every slot at one edge and the query at the other (the largest sum).
             let code = |r: &mut crate::rng::Rng| match r.gen_range(0..6) {
                 0 => CODE_MAX,
                 1 => -CODE_MAX,
                 _ => r.gen_range(-CODE_MAX..=CODE_MAX),
             };
-            let v: Vec<i16> = (0..SKETCH_DIM * LEAF)
-                .map(|_| code(&mut r) as i16)
-                .collect();
-            let c: [i32; SKETCH_DIM] = std::array::from_fn(|_| code(&mut r));
+            let worst = t == 20_000;
+            let v: Block = std::array::from_fn(|_| {
+                if worst {
+                    CODE_MAX as i16
+                } else {
+                    code(&mut r) as i16
+                }
+            });
+            let c: [i32; SKETCH_DIM] =
+                std::array::from_fn(|_| if worst { -CODE_MAX } else { code(&mut r) });
             let pairs: [i32; PAIRS] = std::array::from_fn(|p| pair(c[2 * p], c[2 * p + 1]));
-            // The definition, in `i64`: slot `l`'s coordinate `i` at its layout's place.
+            // The definition, in `i64`: the layout written out (`Sketch`'s `vals`).
             let want = (0..LEAF)
                 .map(|l| {
                     (0..SKETCH_DIM)
@@ -708,7 +740,13 @@ mod tests {
                 })
                 .min()
                 .expect("slots");
+            if worst {
+                assert_eq!(want, SKETCH_DIM as i64 * i64::from(2 * CODE_MAX).pow(2));
+            }
             assert_eq!(i64::from(block_min_plain(&v, &pairs)), want, "case {t}");
+            if !fast_available() {
+                continue;
+            }
             // SAFETY: AVX2 is available (checked above).
             assert_eq!(
                 i64::from(unsafe { fast::block_min(&v, &pairs) }),
@@ -838,10 +876,7 @@ mod tests {
             };
             let points: Vec<Vec<f32>> = (0..300).map(|_| on_subspace(&mut r)).collect();
             let (pts, ids) = blocks(&points, dim);
-            let Some(sk) = Sketch::new(dim, &pts, &ids) else {
-                assert!(scale > 1000.0, "a sketch at scale {scale}");
-                continue;
-            };
+            let sk = Sketch::new(dim, &pts, &ids).expect("a sketch");
             for t in 0..60 {
                 let q: Vec<f32> = match t % 3 {
                     0 => points[r.gen_range(0..points.len())].clone(),
@@ -869,9 +904,12 @@ mod tests {
                             );
                         }
                     }
-                    // Well below the block's least, the bound skips it.
-                    checked += 1;
-                    skipped += usize::from(sk.skips(b, &mut probe, least * 0.8));
+                    // Well below the block's least, the bound skips it (a query on
+                    // one of its points proves nothing).
+                    if least > 0.0 {
+                        checked += 1;
+                        skipped += usize::from(sk.skips(b, &mut probe, least * 0.8));
+                    }
                 }
             }
         }

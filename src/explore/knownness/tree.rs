@@ -1326,6 +1326,41 @@ mod tests {
             reached > 0 && skipped > reached / 2,
             "skipped {skipped} of {reached} blocks"
         );
+        // Queries beyond the sketch's grid, 3 and 100 times the data's extent out
+        // along the first axis of its subspace and across it: the same answers, and
+        // blocks still skipped (with the distance beyond the grid's edge; far out,
+        // many blocks lie at about the nearest distance: 492 of 1,252 here).
+        let sk = with.sketch.as_ref().expect("sketch");
+        let (mut far_skipped, mut far_reached) = (0, 0);
+        for (t, out) in [3.0f32, 100.0, -3.0, -100.0].into_iter().enumerate() {
+            let q: Vec<f32> = (0..dim)
+                .map(|d| {
+                    let along = out * 4.0 * basis[0][d];
+                    let across = if t % 2 == 0 { 0.0 } else { out * 0.3 };
+                    along + across
+                })
+                .collect();
+            let want = without.nearest(&q);
+            assert_eq!(with.nearest(&q), want, "far query {t}");
+            let start = (want.0 * 1.3, 0);
+            assert_eq!(
+                with.nearest_within(&q, start),
+                without.nearest_within(&q, start)
+            );
+            let (mut ra, mut rb) = (Vec::new(), Vec::new());
+            with.within(&q, want.0 * 1.44, n, &mut ra);
+            without.within(&q, want.0 * 1.44, n, &mut rb);
+            assert_eq!(ra, rb, "range of far query {t}");
+            let mut p = sk.probe(&q);
+            far_skipped += (0..with.ids.len() / LEAF)
+                .filter(|&b| sk.skips(b, &mut p, want.0))
+                .count();
+            far_reached += with.ids.len() / LEAF;
+        }
+        assert!(
+            far_skipped > far_reached / 4,
+            "far queries skipped {far_skipped} of {far_reached} blocks"
+        );
         // A query far beyond the data (distances near the top of `f32`'s range): the
         // same answers.
         let far: Vec<f32> = (0..dim).map(|d| 1.3e19 * basis[0][d]).collect();
