@@ -1264,6 +1264,13 @@ mod tests {
         assert!(WideTree::build(&uniform, 0, n).sketch.is_none());
         let mut without = with.clone();
         without.sketch = None;
+        // How many of the tree's blocks the sketch skips for query `q` at best `b`.
+        let sk = with.sketch.as_ref().expect("sketch");
+        let blocks = with.ids.len() / LEAF;
+        let skipped_at = |q: &[f32], b: f32| {
+            let mut p = sk.probe(q);
+            (0..blocks).filter(|&i| sk.skips(i, &mut p, b)).count()
+        };
         let (mut skipped, mut reached) = (0, 0);
         for t in 0..200 {
             let mut q = if t % 2 == 0 {
@@ -1313,12 +1320,8 @@ mod tests {
                 "query {t} keeps row {t}"
             );
             if want.0 > 0.0 {
-                let sk = with.sketch.as_ref().expect("sketch");
-                let mut p = sk.probe(&q);
-                skipped += (0..with.ids.len() / LEAF)
-                    .filter(|&b| sk.skips(b, &mut p, want.0))
-                    .count();
-                reached += with.ids.len() / LEAF;
+                skipped += skipped_at(&q, want.0);
+                reached += blocks;
             }
         }
         // Most blocks hold no point as near as the nearest.
@@ -1330,7 +1333,6 @@ mod tests {
         // along the first axis of its subspace and across it: the same answers, and
         // blocks still skipped (with the distance beyond the grid's edge; far out,
         // many blocks lie at about the nearest distance: 492 of 1,252 here).
-        let sk = with.sketch.as_ref().expect("sketch");
         let (mut far_skipped, mut far_reached) = (0, 0);
         for (t, out) in [3.0f32, 100.0, -3.0, -100.0].into_iter().enumerate() {
             let q: Vec<f32> = (0..dim)
@@ -1351,11 +1353,8 @@ mod tests {
             with.within(&q, want.0 * 1.44, n, &mut ra);
             without.within(&q, want.0 * 1.44, n, &mut rb);
             assert_eq!(ra, rb, "range of far query {t}");
-            let mut p = sk.probe(&q);
-            far_skipped += (0..with.ids.len() / LEAF)
-                .filter(|&b| sk.skips(b, &mut p, want.0))
-                .count();
-            far_reached += with.ids.len() / LEAF;
+            far_skipped += skipped_at(&q, want.0);
+            far_reached += blocks;
         }
         assert!(
             far_skipped > far_reached / 4,
