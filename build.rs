@@ -12,6 +12,7 @@ fn main() {
     println!("cargo:rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
     println!("cargo:rerun-if-env-changed=DOIE_REQUIRE_DM_CONTROL");
     println!("cargo::rustc-check-cfg=cfg(doie_dm_control)");
+    commit();
     if std::env::var_os("CARGO_FEATURE_MUJOCO").is_none() {
         return;
     }
@@ -48,4 +49,43 @@ fn main() {
         );
     }
     println!("cargo:rustc-link-arg=-Wl,-rpath,{}", dir.display());
+}
+
+/// The commit the binary is built from (`DOIE_COMMIT`, "unknown" outside a git
+/// checkout; "-dirty" when tracked files differ from it), recorded in each run's
+/// summary so that evidence names the code that made it.
+fn commit() {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+    };
+    let Some(hash) = git(&["rev-parse", "--short=12", "HEAD"]) else {
+        println!("cargo:rustc-env=DOIE_COMMIT=unknown");
+        return;
+    };
+    // A commit or a checkout moves HEAD or its ref; an edit changes the sources.
+    for f in ["src", "Cargo.toml", "Cargo.lock"] {
+        println!("cargo:rerun-if-changed={f}");
+    }
+    if let Some(dir) = git(&["rev-parse", "--absolute-git-dir"]) {
+        let dir = PathBuf::from(dir);
+        for f in ["HEAD", "packed-refs"] {
+            if dir.join(f).exists() {
+                println!("cargo:rerun-if-changed={}", dir.join(f).display());
+            }
+        }
+        if let Some(r) = git(&["symbolic-ref", "-q", "HEAD"]) {
+            if dir.join(&r).exists() {
+                println!("cargo:rerun-if-changed={}", dir.join(r).display());
+            }
+        }
+    }
+    // Plumbing that does not rewrite the index (which would rerun this script).
+    let dirty = git(&["diff-index", "--name-only", "HEAD", "--"]).is_some_and(|s| !s.is_empty());
+    let suffix = if dirty { "-dirty" } else { "" };
+    println!("cargo:rustc-env=DOIE_COMMIT={hash}{suffix}");
 }

@@ -44,6 +44,49 @@ pub(crate) enum Command {
     Knownness(KnownnessArgs),
     /// Draw figures (SVG, and PNG with the `png` feature) from run folders: curves, visitation and knownness maps, or one of the paper's.
     Plot(PlotArgs),
+    /// The evidence kept in the repository: copy finished runs into `results/`, render its page.
+    #[command(subcommand)]
+    Results(ResultsCommand),
+}
+
+#[derive(clap::Subcommand)]
+pub(crate) enum ResultsCommand {
+    /// Copy the light files of finished runs (config, spec, metrics, summary, every k-th visited state) into the results folder, where `doie reproduce` would put them.
+    Add(ResultsAddArgs),
+    /// Write the results page (kept runs, the paper's budgets, the report and claims tables) from the results folder.
+    Page(ResultsPageArgs),
+}
+
+#[derive(clap::Args)]
+pub(crate) struct ResultsAddArgs {
+    /// Finished run folders, each laid out as ROOT/TASK/METHOD/seedN (figure 5's ROOT/fig5/eps-E/... too).
+    #[arg(required = true)]
+    pub(crate) runs: Vec<PathBuf>,
+    /// The results folder.
+    #[arg(long, default_value = doie::results::DEFAULT_ROOT)]
+    pub(crate) to: PathBuf,
+    /// Keep about this many visited states per run (every k-th).
+    #[arg(long, default_value_t = doie::results::DEFAULT_VISITED_ROWS)]
+    pub(crate) visited_rows: usize,
+    /// The commit that made the runs, for runs that do not record their own.
+    #[arg(long)]
+    pub(crate) commit: Option<String>,
+    /// Replace a kept run whose files differ.
+    #[arg(long)]
+    pub(crate) replace: bool,
+}
+
+#[derive(clap::Args)]
+pub(crate) struct ResultsPageArgs {
+    /// The results folder.
+    #[arg(long, default_value = doie::results::DEFAULT_ROOT)]
+    pub(crate) results: PathBuf,
+    /// The page to write.
+    #[arg(long, default_value = "docs/results.md")]
+    pub(crate) out: PathBuf,
+    /// Only check that the page is up to date (exit 2 if not).
+    #[arg(long)]
+    pub(crate) check: bool,
 }
 
 #[derive(clap::Args)]

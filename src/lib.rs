@@ -42,8 +42,10 @@ pub mod metrics;
 pub mod nn;
 pub mod persist;
 pub mod plot;
+pub mod provenance;
 pub mod replay;
 pub mod report;
+pub mod results;
 pub mod rng;
 pub mod runs;
 

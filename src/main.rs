@@ -11,10 +11,11 @@ use doie::experiment::{interrupt, listing, train_command, SettingsRequest, Train
 use doie::explore::knownness::io::{inspect_to_csv, InspectSource};
 use doie::plot::{draw_folder, PlotOptions};
 use doie::report::{claims::claims_text, report_text};
+use doie::results;
 use std::io::Write;
 
 mod cli;
-use cli::{Cli, Command};
+use cli::{Cli, Command, ResultsCommand};
 
 fn main() {
     let command = Cli::parse().command;
@@ -113,6 +114,28 @@ fn dispatch(command: Command) -> Result<()> {
             let (p, e) = (a.points, a.epsilon);
             let source = InspectSource::from_flags(a.run, p, a.d0, e, a.scale, a.kernel)?;
             write!(out, "{}", inspect_to_csv(&source, &a.queries)?)?;
+        }
+        Command::Results(ResultsCommand::Add(a)) => {
+            let opts = results::AddOptions {
+                root: a.to,
+                visited_rows: a.visited_rows,
+                commit: a.commit,
+                replace: a.replace,
+            };
+            for dir in &a.runs {
+                let what = match results::add(dir, &opts)? {
+                    results::Added::New(p) => format!("added {}", p.display()),
+                    results::Added::Replaced(p) => format!("replaced {}", p.display()),
+                    results::Added::Same(p) => format!("already kept: {}", p.display()),
+                };
+                writeln!(out, "{what}")?;
+            }
+        }
+        Command::Results(ResultsCommand::Page(a)) => {
+            let shown = a.results.display().to_string();
+            let wrote = results::page::write_page(&a.results, &shown, &a.out, a.check)?;
+            let state = if wrote { "written" } else { "up to date" };
+            writeln!(out, "{}: {state}", a.out.display())?;
         }
         Command::Plot(a) if a.figure.is_some() => {
             let f = Figure::parse_choice(&a.figure.unwrap_or_default())?;

@@ -150,6 +150,76 @@ fn presets_carry_the_releases_details() {
     }
 }
 
+/// The release's run commands (REFERENCE section 5, `commands.txt`) under
+/// `--profile release`; the paper's tables stay the default.
+#[test]
+fn the_release_profile_reaches_the_releases_run_commands() {
+    let get = |task: &str, method: &str, agent: Option<&str>, profile| {
+        doie::experiment::SettingsRequest {
+            task: Some(task.into()),
+            method: Some(method.into()),
+            agent: agent.map(String::from),
+            profile,
+            ..Default::default()
+        }
+        .resolve()
+        .unwrap()
+    };
+    let both = |task: &str, method: &str, agent: Option<&str>| {
+        (
+            get(task, method, agent, Profile::Paper),
+            get(task, method, agent, Profile::Release),
+        )
+    };
+    // OPIQ PointMaze: cell side and C.
+    let (p, r) = both("pointmaze", "opiq", None);
+    assert_eq!((p.explore().count_cell, p.explore().count_c), (0.1, 0.001));
+    assert_eq!((r.explore().count_cell, r.explore().count_c), (0.01, 0.01));
+    // OPIQ Hopper, RBFDQN and TD3: C 0.0001; TD3's cells 0.3 (paper 0.5).
+    let (p, r) = both("hopper", "opiq", None);
+    assert_eq!((p.explore().count_c, r.explore().count_c), (0.001, 1e-4));
+    let (p, r) = both("hopper", "opiq", Some("td3"));
+    assert_eq!((p.explore().count_c, r.explore().count_c), (0.001, 1e-4));
+    assert_eq!((p.explore().count_cell, r.explore().count_cell), (0.5, 0.3));
+    // OPIQ's longer runs at 1000 updates per episode.
+    for (task, episodes) in [("pendulum", 600), ("acrobot", 600), ("ball_in_cup", 350)] {
+        let (p, r) = both(task, "opiq", None);
+        assert_eq!(p.run().episodes, 300, "{task}");
+        assert_eq!(
+            (r.run().episodes, r.run().updates_per_episode),
+            (episodes, 1000),
+            "{task}"
+        );
+    }
+    // MPE: normalised on every control-suite task; Acrobot 0.01 and Hopper 0.0001.
+    for (task, paper, release) in [
+        ("pendulum", 3000.0, 3000.0),
+        ("acrobot", 3.0, 0.01),
+        ("ball_in_cup", 10.0, 10.0),
+        ("hopper", 0.003, 1e-4),
+    ] {
+        let (p, r) = both(task, "mpe", None);
+        assert_eq!(
+            (p.explore().mpe_scaling, r.explore().mpe_scaling),
+            (paper, release),
+            "{task}"
+        );
+        assert_eq!(p.explore().mpe_normalize, task == "hopper", "{task}");
+        assert!(r.explore().mpe_normalize, "{task}");
+    }
+    let (p, r) = both("pointmaze", "mpe", None);
+    assert!(!p.explore().mpe_normalize && !r.explore().mpe_normalize);
+    // TD3 Hopper: RND 0.01 (paper 0.003), DOIE alpha 1.0 (paper: Hopper's 2.0).
+    let (p, r) = both("hopper", "rnd", Some("td3"));
+    assert_eq!(
+        (p.explore().rnd_scaling, r.explore().rnd_scaling),
+        (0.003, 0.01)
+    );
+    let (p, r) = both("hopper", "doie", Some("td3"));
+    assert_eq!((p.explore().alpha, r.explore().alpha), (2.0, 1.0));
+    assert_eq!((r.explore().d0, r.explore().epsilon), (1.0, 0.5));
+}
+
 #[test]
 fn unknown_keys_are_named_with_suggestions() {
     let e = err("pointmaze", "doie", &["explore.d00=1"]);

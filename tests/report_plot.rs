@@ -78,6 +78,7 @@ fn write_run(
             updates: 0,
             explorer: vec![],
             diverged_at: None,
+            provenance: None,
         };
         let s = serde_json::to_string(&Summary::from_rows(facts, &rows)).unwrap();
         std::fs::write(dir.join("summary.json"), s).unwrap();
@@ -358,7 +359,10 @@ fn claims_match_hand_worked_numbers() {
     };
     // doie: seed 0 succeeds from episode 6, seed 1 never; rbfdqn: its finished seed at 3.
     let solved = line("PointMaze: only DOIE");
-    assert_eq!(solved.ours, "solved: doie 1/2, rbfdqn 1/1");
+    assert_eq!(
+        solved.ours,
+        "solved: doie 1/2, rbfdqn 1/1 (needs OMEGA, not implemented: compared without it)"
+    );
     assert_eq!(solved.budget, "4 episodes, 2 seeds");
     let first = line("PointMaze: DOIE first reaches");
     assert!(
@@ -541,4 +545,59 @@ fn png_copies_are_rendered_at_twice_the_size_with_their_text() {
             "the title was not rendered ({dark} dark pixels)"
         );
     }
+}
+
+#[test]
+fn the_near_goal_competitive_and_td3_claims_match_hand_worked_numbers() {
+    let dir = tempfile::tempdir().unwrap();
+    fixture(dir.path());
+    // rbfdqn's runs come near the goal (9, 9) only at episode 1001: by episode 1000
+    // its closest state is (6, 9), 3 away; the fixture's DOIE runs visit (9.5, 9.5) at
+    // episode 2, 0.71 away.
+    for seed in 0..2 {
+        let v = "episode,step,obs_0,obs_1\n1,0,0,0\n1000,3,6,9\n1001,0,9,9\n";
+        std::fs::write(
+            dir.path()
+                .join(format!("pointmaze/rbfdqn/seed{seed}/visited.csv")),
+            v,
+        )
+        .unwrap();
+    }
+    // Pendulum: rnd's return 2 throughout beats doie's last 0.5 by more than their sds.
+    let flat: Vec<Ep> = (1..=10).map(|_| (2.0, 0.0, 1)).collect();
+    write_run(dir.path(), "pendulum", "rnd", 0, &flat, Some(1.0));
+    // Hopper: TD3's doie learns early (1 in the first third), its rnd does not (0).
+    let early: Vec<Ep> = (1..=9)
+        .map(|e| (if e <= 3 { 1.0 } else { 0.0 }, 0.0, 1))
+        .collect();
+    let late: Vec<Ep> = (1..=9)
+        .map(|e| (if e <= 3 { 0.0 } else { 1.0 }, 0.0, 1))
+        .collect();
+    write_run(dir.path(), "hopper", "td3-doie", 0, &early, Some(1.0));
+    write_run(dir.path(), "hopper", "td3-rnd", 0, &late, Some(1.0));
+    write_run(dir.path(), "hopper", "doie", 0, &late, Some(1.0));
+    let runs = load_runs(dir.path()).unwrap();
+    let c = claims(&runs, &[]);
+    let line = |start: &str| {
+        c.iter()
+            .find(|c| c.paper.starts_with(start))
+            .unwrap_or_else(|| panic!("no claim starting {start}"))
+            .clone()
+    };
+    assert_eq!(
+        line("PointMaze: by episode 1000 DOIE has explored").ours,
+        "closest approach to the goal by episode 1000 (visited states kept): doie 0.71 (2/2 seeds within 1), rbfdqn 3.00 (0/2 seeds within 1); no baseline within 1 (needs OMEGA, not implemented: compared without it)"
+    );
+    assert_eq!(
+        line("Control suite").ours,
+        "last-10% eval return (mean ± sd over seeds; competitive: DOIE + sd reaches best - sd): acrobot: no DOIE runs; ball_in_cup: no DOIE runs; hopper: doie 1.0 ± 0.0, best doie 1.0 ± 0.0; pendulum: doie 0.5 ± 0.0, best rnd 2.0 ± 0.0 (not within); competitive on 1 of the 2 domains with runs (2 without)"
+    );
+    assert_eq!(
+        line("Hopper with TD3").ours,
+        "early mean return, TD3: doie 1.0, rnd 0.0 (DOIE 1 of 2); RBFDQN: doie 0.0 (DOIE 1 of 1)"
+    );
+    // Claims that name OMEGA say it is missing.
+    assert!(line("PointMaze: only DOIE and OMEGA")
+        .ours
+        .ends_with("(needs OMEGA, not implemented: compared without it)"));
 }

@@ -18,6 +18,20 @@
 //! | hopper | DOIE epsilon | 0.25 | 0.6 |
 //! | hopper | DOIE alpha | 2.0 | 1.0 |
 //! | pendulum, acrobot, ball_in_cup | adaptive scaling | yes | no |
+//!
+//! [`Profile::Release`] also takes the baselines' numbers from the release's run
+//! commands (`commands.txt`) where they differ from the paper's tables:
+//!
+//! | task | method | setting | paper | release |
+//! |---|---|---|---|---|
+//! | pointmaze | OPIQ | cell side, C | 0.1, 0.001 | 0.01, 0.01 |
+//! | hopper (RBFDQN and TD3) | OPIQ | C | 0.001 | 0.0001 |
+//! | hopper, TD3 | OPIQ | cell side | 0.5 | 0.3 |
+//! | pendulum, acrobot / ball_in_cup | OPIQ | episodes (1000 updates each) | 300 | 600 / 350 |
+//! | pendulum, acrobot, ball_in_cup | MPE | normalised | no | yes |
+//! | acrobot / hopper | MPE | scaling | 3.0 / 0.003 | 0.01 / 0.0001 |
+//! | hopper, TD3 | RND | scaling | 0.003 | 0.01 |
+//! | hopper, TD3 | DOIE | alpha | 2.0 | 1.0 |
 
 use super::settings::schema::PerDim;
 use super::settings::{AgentKind, ExploreKind, Method, NoiseKind, UncheckedSettings};
@@ -176,15 +190,19 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
         }
         Method::Mpe => {
             e.kind = ExploreKind::Mpe;
-            // The paper's table 4; normalised on Hopper only.
+            // The paper's table 4; normalised on Hopper only. The release's commands
+            // normalise on every control-suite task, with two other scalings.
+            let release = profile == Profile::Release;
             e.mpe_scaling = match s.run.task {
                 Task::Pendulum => 3000.0,
+                Task::Acrobot if release => 0.01,
                 Task::Acrobot => 3.0,
                 Task::BallInCup => 10.0,
+                Task::Hopper if release => 1e-4,
                 Task::Hopper => 0.003,
                 _ => 0.01,
             };
-            e.mpe_normalize = s.run.task == Task::Hopper;
+            e.mpe_normalize = s.run.task == Task::Hopper || (release && s.run.task.is_mujoco());
         }
         Method::Opiq => {
             e.kind = ExploreKind::Opiq;
@@ -204,6 +222,20 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
                 // The release's exponent, and its bonus inside the bootstrap term.
                 e.count_exponent = 5.0;
                 e.count_bonus_in_bootstrap = true;
+                // Its run commands: other cells and C, and longer runs at 1000 updates.
+                match s.run.task {
+                    Task::PointMaze => (e.count_cell, e.count_c) = (0.01, 0.01),
+                    Task::Hopper => e.count_c = 1e-4,
+                    Task::Pendulum | Task::Acrobot | Task::BallInCup => {
+                        s.run.episodes = if s.run.task == Task::BallInCup {
+                            350
+                        } else {
+                            600
+                        };
+                        s.run.updates_per_episode = 1000;
+                    }
+                    Task::MountainCar => {}
+                }
             }
         }
     }
@@ -212,7 +244,7 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
 /// Applies the base agent's preset: `agent.kind` and, for TD3, the paper's TD3 Hopper
 /// column (tables 1 to 4) where it differs from RBFDQN's, and the release's
 /// `40_TD3.hyper` (critic learning rate 2.5e-4, actor 1e-4).
-pub fn agent_preset(s: &mut UncheckedSettings, agent: AgentKind, _profile: Profile) {
+pub fn agent_preset(s: &mut UncheckedSettings, agent: AgentKind, profile: Profile) {
     s.agent.kind = agent;
     if agent != AgentKind::Td3 {
         return;
@@ -221,11 +253,18 @@ pub fn agent_preset(s: &mut UncheckedSettings, agent: AgentKind, _profile: Profi
     s.agent.lr_actor = 1e-4;
     if s.run.task == Task::Hopper {
         let e = &mut s.explore;
+        let release = profile == Profile::Release;
         match s.run.method {
-            // DOIE, TD3 Hopper: d0 1.0, epsilon 0.5 (alpha not marked: Hopper's 2.0).
-            Method::Doie => (e.d0, e.epsilon) = (1.0, 0.5),
-            Method::Rnd => e.rnd_scaling = 0.003,
+            // DOIE, TD3 Hopper: d0 1.0, epsilon 0.5 (alpha not marked: Hopper's 2.0;
+            // the release's hyper file 40: 1.0).
+            Method::Doie => {
+                (e.d0, e.epsilon) = (1.0, 0.5);
+                e.alpha = if release { 1.0 } else { 2.0 };
+            }
+            Method::Rnd => e.rnd_scaling = if release { 0.01 } else { 0.003 },
             Method::Mpe => e.mpe_scaling = 0.1,
+            // The release's TD3 Hopper OPIQ command: cells of 0.3 (C as on RBFDQN).
+            Method::Opiq if release => e.count_cell = 0.3,
             _ => {}
         }
     }

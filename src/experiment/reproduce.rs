@@ -156,6 +156,66 @@ impl Plan {
         }
     }
 
+    /// A group's episodes for (task, method) under `profile`: the group's, stretched by
+    /// the profile's run length over the paper's where the presets differ (the
+    /// release's OPIQ runs 600 episodes on Pendulum, the paper 300).
+    fn episodes_under(
+        &self,
+        g: &Group,
+        task: &str,
+        method: &str,
+        profile: Profile,
+    ) -> Result<usize, String> {
+        if profile == Profile::Paper {
+            return Ok(g.episodes);
+        }
+        let preset = |profile| {
+            SettingsRequest {
+                task: Some(task.to_string()),
+                method: Some(method.to_string()),
+                agent: g.agent.clone(),
+                profile,
+                ..SettingsRequest::default()
+            }
+            .resolve()
+            .map(|s| s.run().episodes)
+            .map_err(|e| format!("{task} / {method}: {e}"))
+        };
+        let (paper, this) = (preset(Profile::Paper)?, preset(profile)?);
+        Ok(if paper == this || paper == 0 {
+            g.episodes
+        } else {
+            ((g.episodes * this) as f64 / paper as f64).round().max(1.0) as usize
+        })
+    }
+
+    /// The folder of every run of the plan under `root` (the plan's root) with its
+    /// group's episodes.
+    pub fn run_dirs(&self, root: &Path) -> Vec<(PathBuf, usize)> {
+        let mut out = Vec::new();
+        for g in &self.groups {
+            let agent = g.agent.as_deref().unwrap_or("rbfdqn");
+            for t in &g.tasks {
+                for m in &g.methods {
+                    let label = crate::runs::layout::label(agent, m);
+                    for seed in 0..g.seeds {
+                        let dir =
+                            crate::runs::layout::run_path(&root.join(&g.subdir), t, &label, seed);
+                        out.push((dir, g.episodes));
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// (runs planned, runs finished under `root` with at least their group's episodes).
+    pub fn kept(&self, root: &Path) -> (usize, usize) {
+        let dirs = self.run_dirs(root);
+        let kept = dirs.iter().filter(|(d, e)| finished_with(d, *e)).count();
+        (dirs.len(), kept)
+    }
+
     /// What a scaled figure says in its title (None at scale 1).
     pub fn caption(&self) -> Option<String> {
         (self.scale != 1.0).then(|| {
@@ -173,6 +233,7 @@ impl Plan {
         for (i, g) in self.groups.iter().enumerate() {
             for t in &g.tasks {
                 for m in &g.methods {
+                    let episodes = self.episodes_under(g, t, m, profile)?;
                     for seed in 0..g.seeds {
                         let s = SettingsRequest {
                             task: Some(t.clone()),
@@ -180,7 +241,7 @@ impl Plan {
                             agent: g.agent.clone(),
                             profile,
                             seed: Some(seed as i64),
-                            episodes: Some(g.episodes as i64),
+                            episodes: Some(episodes as i64),
                             overrides: g.overrides.clone(),
                             ..SettingsRequest::default()
                         }
@@ -193,6 +254,14 @@ impl Plan {
         }
         Ok(out)
     }
+}
+
+/// Whether the run in `dir` finished with at least `episodes` episodes.
+pub fn finished_with(dir: &Path, episodes: usize) -> bool {
+    std::fs::read_to_string(dir.join(crate::runs::layout::SUMMARY_FILE))
+        .ok()
+        .and_then(|t| serde_json::from_str::<crate::metrics::Summary>(&t).ok())
+        .is_some_and(|s| s.episodes >= episodes)
 }
 
 /// The measured cost of one kind of run.
@@ -443,6 +512,30 @@ pub fn execute(
         hours(wall_seconds(&per_run, req.jobs)),
         req.jobs
     )?;
+    // Runs already finished under the root (a results folder, or an earlier reproduction).
+    let done: Vec<bool> = plan
+        .run_dirs(&root)
+        .iter()
+        .map(|(d, e)| finished_with(d, *e))
+        .collect();
+    let kept = done.iter().filter(|d| **d).count();
+    if kept > 0 {
+        let rest: Vec<f64> = per_run
+            .iter()
+            .zip(&done)
+            .filter(|(_, d)| !**d)
+            .map(|(t, _)| *t)
+            .collect();
+        writeln!(
+            log,
+            "  already finished under {}: {kept} of {} runs; the rest: {:.1} core-hours, about {} on {} jobs",
+            root.display(),
+            done.len(),
+            rest.iter().sum::<f64>() / 3600.0,
+            hours(wall_seconds(&rest, req.jobs)),
+            req.jobs
+        )?;
+    }
     if req.plan_only {
         return Ok(());
     }
@@ -532,6 +625,55 @@ mod tests {
         for bad in [0.0, -1.0, 1.5, f64::NAN] {
             assert!(Plan::new(Figure::F2, bad).unwrap_err().contains("(0, 1]"));
         }
+    }
+
+    #[test]
+    fn the_release_profile_stretches_the_runs_its_commands_lengthen() {
+        let at = |scale: f64, profile| {
+            let p = Plan::new(Figure::F6, scale).unwrap();
+            let s = p.settings(profile).unwrap();
+            let eps = |task: &str, label: &str| {
+                s.iter()
+                    .find(|(_, s)| s.task().to_string() == task && s.label() == label)
+                    .map(|(_, s)| s.run().episodes)
+                    .unwrap()
+            };
+            (
+                eps("pendulum", "opiq"),
+                eps("ball_in_cup", "opiq"),
+                eps("pendulum", "doie"),
+            )
+        };
+        assert_eq!(at(1.0, Profile::Paper), (300, 300, 300));
+        assert_eq!(at(1.0, Profile::Release), (600, 350, 300));
+        // A quick look keeps the ratio: 30 episodes at scale 0.1, OPIQ's 60 and 35.
+        assert_eq!(at(0.1, Profile::Release), (60, 35, 30));
+    }
+
+    #[test]
+    fn a_plan_counts_the_runs_finished_under_its_root() {
+        let tmp = tempfile::tempdir().unwrap();
+        let p = Plan::new(Figure::F7, 1.0).unwrap();
+        let dirs = p.run_dirs(tmp.path());
+        assert_eq!(dirs.len(), 60);
+        assert_eq!(p.kept(tmp.path()), (60, 0));
+        let (first, episodes) = &dirs[0];
+        assert!(
+            first.ends_with("mountaincar/doie/seed0"),
+            "{}",
+            first.display()
+        );
+        std::fs::create_dir_all(first).unwrap();
+        let summary = |n: usize| {
+            format!(
+                r#"{{"task":"mountaincar","method":"doie","seed":0,"episodes":{n},"env_steps":0,"first_train_success":null,"first_eval_success":null,"final_eval_return":null,"last10pct_eval_return":null,"final_eval_success":null,"final_exploration":0,"final_coverage":null,"wall_seconds":1.0,"steps_per_second":0.0,"update_seconds":0.0,"updates":0,"explorer":[]}}"#
+            )
+        };
+        // A shorter run is not the plan's.
+        std::fs::write(first.join("summary.json"), summary(episodes - 1)).unwrap();
+        assert_eq!(p.kept(tmp.path()), (60, 0));
+        std::fs::write(first.join("summary.json"), summary(*episodes)).unwrap();
+        assert_eq!(p.kept(tmp.path()), (60, 1));
     }
 
     #[test]

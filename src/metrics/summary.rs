@@ -5,6 +5,7 @@
 use serde::{Deserialize, Deserializer, Serialize};
 
 use super::row::MetricsRow;
+use crate::provenance::Provenance;
 
 /// What a finished run reports.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,6 +53,9 @@ pub struct Summary {
     /// Explorer statistics at the end (NaN written as null).
     #[serde(deserialize_with = "stats_with_nulls")]
     pub explorer: Vec<(String, f64)>,
+    /// The commit and the machine that made the run (None in older folders).
+    #[serde(default)]
+    pub provenance: Option<Provenance>,
 }
 
 fn stats_with_nulls<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(String, f64)>, D::Error> {
@@ -80,6 +84,8 @@ pub struct RunFacts {
     pub explorer: Vec<(String, f64)>,
     /// First episode whose loss or mean Q was not finite.
     pub diverged_at: Option<usize>,
+    /// The commit and the machine that made the run.
+    pub provenance: Option<Provenance>,
 }
 
 impl Summary {
@@ -116,6 +122,7 @@ impl Summary {
             updates: facts.updates,
             diverged_at: facts.diverged_at,
             explorer: facts.explorer,
+            provenance: facts.provenance,
         }
     }
 }
@@ -154,6 +161,7 @@ mod tests {
             updates: 9,
             explorer: vec![("x".into(), f64::NAN)],
             diverged_at: None,
+            provenance: None,
         }
     }
 

@@ -124,14 +124,14 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
         .collect();
 
     // PointMaze: who solves it, and how soon.
-    let paper = "PointMaze: only DOIE (and OMEGA, not implemented here) reach the goal within 2000 episodes";
+    let paper = "PointMaze: only DOIE and OMEGA reach the goal within 2000 episodes";
     if maze.is_empty() {
         out.push(missing(paper));
     } else {
         out.push(Claim {
             paper: paper.into(),
             ours: format!(
-                "solved: {}",
+                "solved: {}{NEEDS_OMEGA}",
                 maze.iter()
                     .map(|g| format!("{} {}", g.method, solved(g)))
                     .collect::<Vec<_>>()
@@ -139,7 +139,8 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
             ),
             budget: budget(&maze),
         });
-        let doie = find(&gs, "pointmaze", "doie").and_then(first);
+        let doie_runs = find(&gs, "pointmaze", "doie");
+        let doie = doie_runs.and_then(first);
         let others = maze
             .iter()
             .filter(|g| g.method != "doie")
@@ -147,13 +148,14 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
             .min_by(|a, b| a.1.mean.total_cmp(&b.1.mean));
         out.push(Claim {
             paper: "PointMaze: DOIE first reaches the goal about 300 episodes before the next method (OMEGA)".into(),
-            ours: match (doie, others) {
-                (Some(d), Some((m, o))) => format!(
-                    "DOIE's first success at episode {d}, {m}'s at {o}: {:.0} episodes earlier",
+            ours: match (doie_runs, doie, others) {
+                (None, _, _) => "no DOIE runs".into(),
+                (_, Some(d), Some((m, o))) => format!(
+                    "DOIE's first success at episode {d}, {m}'s at {o}: {:.0} episodes earlier{NEEDS_OMEGA}",
                     o.mean - d.mean
                 ),
-                (Some(d), None) => format!("DOIE's first success at episode {d}; no other method reaches the goal"),
-                (None, _) => "DOIE does not reach the goal in these runs".into(),
+                (_, Some(d), None) => format!("DOIE's first success at episode {d}; no other method reaches the goal{NEEDS_OMEGA}"),
+                (_, None, _) => "DOIE does not reach the goal in these runs".into(),
             },
             budget: budget(&maze),
         });
@@ -193,6 +195,7 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
             }
             _ => out.push(missing(paper)),
         }
+        out.push(near_goal(runs, &maze));
         let plain: Vec<&GroupSummary> = maze
             .iter()
             .copied()
@@ -294,6 +297,9 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
         });
     }
 
+    out.push(competitive(&gs));
+    out.push(td3_similar(runs, &gs));
+
     // MountainCar.
     let car: Vec<&GroupSummary> = gs.iter().filter(|g| g.task == "mountaincar").collect();
     let paper = "MountainCar (80 steps): value shaping learns faster than uniform optimism; anti-shaping slower but solves every run; reward shaping solves 3 of 10; OptBias and RBFDQN do not solve it";
@@ -314,6 +320,188 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
         });
     }
     out
+}
+
+/// What a claim that names OMEGA says of it: OMEGA is not implemented yet.
+pub const NEEDS_OMEGA: &str = " (needs OMEGA, not implemented: compared without it)";
+
+/// Figure 4's episode: by then the paper's baselines have not explored near the goal.
+pub const NEAR_GOAL_EPISODE: usize = 1000;
+/// "Near the goal": within this distance of PointMaze's goal point (the goal's cell is
+/// 1 x 1 around it).
+pub const NEAR_GOAL: f64 = 1.0;
+
+/// The closest a PointMaze run's visited states (those kept) came to the goal by
+/// [`NEAR_GOAL_EPISODE`], or None without visited states.
+pub fn closest_to_goal(run: &RunData) -> Option<f64> {
+    let v = run.visited().ok()?;
+    let g = crate::env::point_maze::GOAL;
+    v.iter_rows()
+        .filter(|r| r.len() >= 4 && r[0] <= NEAR_GOAL_EPISODE as f64)
+        .map(|r| (r[2] - g[0]).hypot(r[3] - g[1]))
+        .min_by(f64::total_cmp)
+}
+
+/// Figure 4's text: by episode 1000 DOIE has explored near the goal and no baseline has.
+fn near_goal(runs: &[RunData], maze: &[&GroupSummary]) -> Claim {
+    let paper = format!(
+        "PointMaze: by episode {NEAR_GOAL_EPISODE} DOIE has explored the region of the goal and no baseline has (figure 4's text)"
+    );
+    let g = group(runs);
+    let mut parts = Vec::new();
+    let mut near_baselines = Vec::new();
+    for m in maze {
+        let Some(rs) = g.get(&(m.task.clone(), m.method.clone())) else {
+            continue;
+        };
+        let d: Vec<f64> = rs.iter().filter_map(|r| closest_to_goal(r)).collect();
+        if d.is_empty() {
+            continue;
+        }
+        let near = d.iter().filter(|&&x| x <= NEAR_GOAL).count();
+        let best = d.iter().copied().fold(f64::INFINITY, f64::min);
+        parts.push(format!(
+            "{} {best:.2} ({near}/{} seeds within {NEAR_GOAL})",
+            m.method,
+            d.len()
+        ));
+        if m.method != "doie" && near > 0 {
+            near_baselines.push(m.method.clone());
+        }
+    }
+    if parts.is_empty() {
+        return missing(&paper);
+    }
+    let verdict = if near_baselines.is_empty() {
+        "no baseline within".to_string()
+    } else {
+        format!("baselines within: {}", near_baselines.join(", "))
+    };
+    Claim {
+        paper,
+        ours: format!(
+            "closest approach to the goal by episode {NEAR_GOAL_EPISODE} (visited states kept): {}; {verdict} {NEAR_GOAL}{NEEDS_OMEGA}",
+            parts.join(", ")
+        ),
+        budget: budget(maze),
+    }
+}
+
+/// The control-suite tasks of figure 6.
+const DMC: &[&str] = &["acrobot", "ball_in_cup", "hopper", "pendulum"];
+
+/// "Competitive" on a task: DOIE's last-10% evaluation return, one standard deviation
+/// up, reaches the best method's one standard deviation down.
+fn competitive(gs: &[GroupSummary]) -> Claim {
+    let paper = "Control suite: DOIE performs competitively on every domain";
+    let mut parts = Vec::new();
+    let (mut with_runs, mut ok_tasks) = (0, 0);
+    for &task in DMC {
+        let ts: Vec<&GroupSummary> = gs
+            .iter()
+            .filter(|g| g.task == task && !g.method.starts_with("td3-"))
+            .collect();
+        let best = ts
+            .iter()
+            .filter_map(|g| g.last10pct_return.map(|r| (g.method.as_str(), r)))
+            .max_by(|a, b| a.1.mean.total_cmp(&b.1.mean));
+        let doie = find(gs, task, "doie").and_then(|g| g.last10pct_return);
+        match (doie, best) {
+            (Some(d), Some((m, b))) => {
+                let ok = d.mean + d.sd >= b.mean - b.sd;
+                with_runs += 1;
+                ok_tasks += usize::from(ok);
+                parts.push(format!(
+                    "{task}: doie {:.1} ± {:.1}, best {m} {:.1} ± {:.1}{}",
+                    d.mean,
+                    d.sd,
+                    b.mean,
+                    b.sd,
+                    if ok { "" } else { " (not within)" }
+                ));
+            }
+            _ => parts.push(format!("{task}: no DOIE runs")),
+        }
+    }
+    if with_runs == 0 {
+        return missing(paper);
+    }
+    let verdict = if ok_tasks == DMC.len() {
+        "competitive on every domain".to_string()
+    } else {
+        format!(
+            "competitive on {ok_tasks} of the {with_runs} domains with runs ({} without)",
+            DMC.len() - with_runs
+        )
+    };
+    let ts: Vec<&GroupSummary> = gs
+        .iter()
+        .filter(|g| DMC.contains(&g.task.as_str()) && !g.method.starts_with("td3-"))
+        .collect();
+    Claim {
+        paper: paper.into(),
+        ours: format!(
+            "last-10% eval return (mean ± sd over seeds; competitive: DOIE + sd reaches best - sd): {}; {verdict}",
+            parts.join("; "),
+        ),
+        budget: budget(&ts),
+    }
+}
+
+/// The appendix's TD3 claim: the methods on TD3 Hopper rank as on RBFDQN Hopper, by
+/// the early mean return (the first third of the episodes).
+fn td3_similar(runs: &[RunData], gs: &[GroupSummary]) -> Claim {
+    let paper = "Hopper with TD3 (figure 8): qualitatively similar results to RBFDQN";
+    let early = |prefix: bool| -> Vec<(String, f64)> {
+        let mut v: Vec<(String, f64)> = gs
+            .iter()
+            .filter(|g| g.task == "hopper" && g.method.starts_with("td3-") == prefix)
+            .filter_map(|g| {
+                let c = mean_curve(runs, "hopper", &g.method, "eval_return")?;
+                let k = (c.len() / 3).max(1);
+                let x: Vec<f64> = c[..k].iter().copied().filter(|x| x.is_finite()).collect();
+                let name = g
+                    .method
+                    .strip_prefix("td3-")
+                    .unwrap_or(&g.method)
+                    .to_string();
+                mean_sd(&x).map(|m| (name, m.mean))
+            })
+            .collect();
+        v.sort_by(|a, b| b.1.total_cmp(&a.1));
+        v
+    };
+    let (td3, rbf) = (early(true), early(false));
+    if td3.is_empty() {
+        return Claim {
+            ours: "no runs: `doie reproduce fig8` makes them".into(),
+            ..missing(paper)
+        };
+    }
+    let show = |v: &[(String, f64)]| {
+        v.iter()
+            .map(|(m, x)| format!("{m} {x:.1}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let rank = |v: &[(String, f64)]| v.iter().position(|(m, _)| m == "doie").map(|r| r + 1);
+    let ours = format!(
+        "early mean return, TD3: {}{}; RBFDQN: {}{}",
+        show(&td3),
+        rank(&td3).map_or(String::new(), |r| format!(" (DOIE {r} of {})", td3.len())),
+        if rbf.is_empty() {
+            "no runs".into()
+        } else {
+            show(&rbf)
+        },
+        rank(&rbf).map_or(String::new(), |r| format!(" (DOIE {r} of {})", rbf.len()))
+    );
+    let ts: Vec<&GroupSummary> = gs.iter().filter(|g| g.task == "hopper").collect();
+    Claim {
+        paper: paper.into(),
+        ours,
+        budget: budget(&ts),
+    }
 }
 
 /// Figure 5's runs under `root/fig5/eps-<e>/`, by radius in increasing order, and the

@@ -21,12 +21,42 @@ pub fn report_text(
     every: usize,
 ) -> Result<(String, Vec<RunDirError>), ReportError> {
     let loaded = crate::runs::load_nonempty(root)?;
-    let runs = &loaded.runs;
-    let mut out = markdown_table(&summarise(runs));
-    if let Some(col) = column {
-        out.push_str(&column_table(runs, col, every)?);
+    // Nested reproductions (figure 5's radii, scaled budgets) get tables of their own:
+    // their runs share task and method with the root's but not the budget.
+    let mut parts: BTreeMap<Option<String>, Vec<RunData>> = BTreeMap::new();
+    for r in loaded.runs {
+        parts
+            .entry(nested_folder(root, &r.path))
+            .or_default()
+            .push(r);
+    }
+    let mut out = String::new();
+    for (folder, runs) in &parts {
+        if let Some(f) = folder {
+            let _ = write!(out, "{}`{f}`:\n\n", if out.is_empty() { "" } else { "\n" });
+        }
+        out.push_str(&markdown_table(&summarise(runs)));
+        if let Some(col) = column {
+            let anywhere = parts.values().flatten().any(|r| r.has_column(col));
+            if runs.iter().any(|r| r.has_column(col)) || !anywhere {
+                out.push_str(&column_table(runs, col, every)?);
+            }
+        }
     }
     Ok((out, loaded.skipped))
+}
+
+/// The nested reproduction a run under `root` belongs to: the folder above its
+/// `task/method/seed<N>` when that lies under a `fig5/` or `scale-*/` folder of
+/// `root` (as `doie reproduce` lays them out); None for the root's own runs.
+pub fn nested_folder(root: &std::path::Path, run: &std::path::Path) -> Option<String> {
+    let rel = run.strip_prefix(root).ok()?;
+    let above = rel.parent()?.parent()?.parent()?;
+    let nested = above.components().any(|c| {
+        let c = c.as_os_str().to_string_lossy();
+        c == "fig5" || c.starts_with("scale-")
+    });
+    nested.then(|| above.display().to_string())
 }
 
 /// Errors of the report.

@@ -399,6 +399,7 @@ impl Trainer {
             updates: self.done.updates,
             explorer: self.explorer.episode_stats(),
             diverged_at: self.done.diverged_at,
+            provenance: Some(crate::provenance::Provenance::current()),
         };
         Ok(Summary::from_rows(facts, &self.done.rows))
     }
