@@ -44,9 +44,26 @@ pub(crate) enum Command {
     Knownness(KnownnessArgs),
     /// Draw figures (SVG, and PNG with the `png` feature) from run folders: curves, visitation and knownness maps, or one of the paper's.
     Plot(PlotArgs),
+    /// Value maps of a run with a 2-D state from its checkpoint: max Q and max Q+ on a grid, greedy actions as arrows (CSV and SVG).
+    Values(ValuesArgs),
     /// The evidence kept in the repository: copy finished runs into `results/`, render its page.
     #[command(subcommand)]
     Results(ResultsCommand),
+}
+
+#[derive(clap::Args)]
+pub(crate) struct ValuesArgs {
+    /// The run folder (with a checkpoint).
+    pub(crate) run: PathBuf,
+    /// Folder for the files (created).
+    #[arg(long, default_value = "figures")]
+    pub(crate) out: PathBuf,
+    /// Cells per side of the grid.
+    #[arg(long, default_value_t = 40)]
+    pub(crate) cells: usize,
+    /// An arrow every this many cells.
+    #[arg(long, default_value_t = 4)]
+    pub(crate) arrows_every: usize,
 }
 
 #[derive(clap::Subcommand)]

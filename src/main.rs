@@ -115,6 +115,17 @@ fn dispatch(command: Command) -> Result<()> {
             let source = InspectSource::from_flags(a.run, p, a.d0, e, a.scale, a.kernel)?;
             write!(out, "{}", inspect_to_csv(&source, &a.queries)?)?;
         }
+        Command::Values(a) => {
+            let req = doie::experiment::value_map::ValuesRequest {
+                run: a.run,
+                out: a.out,
+                cells: a.cells,
+                arrows_every: a.arrows_every,
+            };
+            for p in doie::experiment::value_map::execute(&req)? {
+                writeln!(out, "{}", p.display())?;
+            }
+        }
         Command::Results(ResultsCommand::Add(a)) => {
             let opts = results::AddOptions {
                 root: a.to,

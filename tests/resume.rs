@@ -145,6 +145,16 @@ fn every_agent_and_method_resumes_to_the_uninterrupted_run() {
         None,
         vec!["run.checkpoint=true", "run.checkpoint_every=2"],
     ));
+    // The research modes: reward-free with the evaluation agent, state-only knownness.
+    let modes = vec!["run.reward_free=true", "run.evaluation_agent=true"];
+    cases.push(("pointmaze", "doie", None, modes.clone()));
+    cases.push(("pointmaze", "rnd", Some("td3"), modes));
+    cases.push((
+        "pointmaze",
+        "doie",
+        None,
+        vec!["explore.state_only_knownness=true"],
+    ));
     #[cfg(feature = "mujoco")]
     cases.push(("pendulum", "doie", None, vec!["env.settle_steps=0"]));
     for (i, (task, method, agent, extra)) in cases.iter().enumerate() {

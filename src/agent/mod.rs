@@ -34,6 +34,19 @@ pub trait Agent: Send {
     /// [`Phase::Evaluate`] in greedy evaluation.
     fn act(&mut self, obs: &[f32], explorer: &mut dyn Explorer, phase: Phase, action: &mut [f32]);
 
+    /// [`Agent::act`], and the value of the action it writes under the explorer's
+    /// values of the phase (for value maps). The default acts and reports no value.
+    fn greedy(
+        &mut self,
+        obs: &[f32],
+        explorer: &mut dyn Explorer,
+        phase: Phase,
+        action: &mut [f32],
+    ) -> Option<f32> {
+        self.act(obs, explorer, phase, action);
+        None
+    }
+
     /// One gradient update on `batch`. The agent calls the explorer's hooks
     /// (value bias, reward shaping, bootstrap bonus, optimistic bootstrap values,
     /// explorer training).

@@ -71,6 +71,15 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
     }
 }
 
+/// The evaluation agent of `run.evaluation_agent`: the run's base agent with its own
+/// initialisation (another seed stream), trained without the explorer.
+pub fn build_evaluation_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, BuildError> {
+    let mut u = s.to_unchecked();
+    u.run.seed = rng::splitmix(s.run().seed ^ 0xe7a1_a9e7);
+    let other = u.check().map_err(|e| BuildError::Invalid(e.to_string()))?;
+    build_agent(&other, spec)
+}
+
 /// The RBFDQN configuration of a run on a task (the agent `build_agent` builds).
 pub fn rbfdqn_config(s: &Settings, spec: &EnvSpec) -> Result<RbfdqnConfig, BuildError> {
     let bound = symmetric_bounds(spec, "RBFDQN")?;
@@ -141,12 +150,16 @@ pub fn build_explorer(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Explorer>,
     match e.kind {
         ExploreKind::None => Ok(Box::new(NoExplorer)),
         ExploreKind::Doie => {
-            let x = DoieExplorer::new(
-                &doie_config(s),
-                spec.obs_dim,
-                spec.act_dim,
-                q_max_provider(s),
-            )
+            let x = if e.state_only_knownness {
+                DoieExplorer::state_only(&doie_config(s), spec.obs_dim, q_max_provider(s))
+            } else {
+                DoieExplorer::new(
+                    &doie_config(s),
+                    spec.obs_dim,
+                    spec.act_dim,
+                    q_max_provider(s),
+                )
+            }
             .map_err(|err| BuildError::Invalid(err.to_string()))?;
             Ok(Box::new(x))
         }

@@ -15,6 +15,7 @@ pub mod rollout;
 pub mod settings;
 pub mod sweep;
 pub mod train;
+pub mod value_map;
 
 pub use settings::{ConfigError, Method, Settings, UncheckedSettings};
 pub use train::{TrainError, Trainer};

@@ -8,6 +8,7 @@
 //! |---|---|
 //! | `loop` | episodes done, environment steps, updates, the divergence mark, the policy-noise and replay-sampling streams, the unused reset seeds, the exploration cover and the coverage grid |
 //! | `agent` | the agent's own checkpoint ([`Agent::save`]: networks, targets, optimiser state, its random stream) |
+//! | `eval-agent` | the evaluation agent's, with `run.evaluation_agent` |
 //! | `explorer` | [`Explorer::save_state`]: models, statistics, covering sets, counts |
 //! | `replay` | the replay buffer and its write position |
 //! | `env`, `eval-env` | [`Env::save_state`]: the environments' random streams |
@@ -64,6 +65,11 @@ impl Trainer {
             .save(&mut agent)
             .expect("writing to memory does not fail");
         c.add("agent", agent);
+        if let Some(e) = &self.eval_agent {
+            let mut bytes = Vec::new();
+            e.save(&mut bytes).expect("writing to memory does not fail");
+            c.add("eval-agent", bytes);
+        }
         c.add("explorer", section(|e| self.explorer.save_state(e)));
         c.add("replay", section(|e| self.replay.save_state(e)));
         c.add("env", section(|e| self.env.save_state(e)));
@@ -167,6 +173,9 @@ impl Trainer {
         d.finish()?;
 
         self.agent.load(&mut get("agent")?)?;
+        if let Some(e) = self.eval_agent.as_mut() {
+            e.load(&mut get("eval-agent")?)?;
+        }
         let mut d = Decoder::new(get("explorer")?, "the explorer section");
         self.explorer.load_state(&mut d)?;
         d.finish()?;

@@ -32,6 +32,11 @@ use crate::replay::Episode;
 #[derive(Debug)]
 pub struct DoieExplorer {
     knownness: Knownness,
+    /// Knownness over the state alone (`explore.state_only_knownness`): the covering
+    /// set holds states, and every candidate action of a state is as known as it.
+    state_only: bool,
+    /// One knownness per state of a call, when `state_only`.
+    ks_buf: Vec<f32>,
     q_max: Box<dyn QMax>,
     clip_targets: bool,
     k_buf: Vec<f32>,
@@ -67,9 +72,29 @@ impl DoieExplorer {
         ))
     }
 
-    /// Wraps an existing knownness module (e.g. one loaded from a run).
+    /// The state-only ablation: knownness over the states alone (the action's settings
+    /// of `cfg`, `alpha` and `action_bound_scale`, do not apply).
+    pub fn state_only(
+        cfg: &DoieConfig,
+        obs_dim: usize,
+        q_max: Box<dyn QMax>,
+    ) -> Result<Self, ConfigError> {
+        let cfg = DoieConfig {
+            action_bound_scale: None,
+            ..cfg.clone()
+        };
+        let mut x =
+            Self::from_knownness(Knownness::new(&cfg, obs_dim, 0)?, q_max, cfg.clip_targets);
+        x.state_only = true;
+        Ok(x)
+    }
+
+    /// Wraps an existing knownness module (e.g. one loaded from a run); a module over
+    /// states alone (no action dimension) makes a state-only explorer.
     pub fn from_knownness(knownness: Knownness, q_max: Box<dyn QMax>, clip_targets: bool) -> Self {
         DoieExplorer {
+            state_only: knownness.act_dim() == 0,
+            ks_buf: Vec::new(),
             knownness,
             q_max,
             clip_targets,
@@ -152,7 +177,12 @@ impl Explorer for DoieExplorer {
     }
 
     fn observe_episode(&mut self, episode: &Episode) {
-        self.knownness.observe(&episode.states, &episode.actions);
+        let actions: &[f32] = if self.state_only {
+            &[]
+        } else {
+            &episode.actions
+        };
+        self.knownness.observe(&episode.states, actions);
         if self.window_calls > 0 {
             self.last_mean = self.window_secs / self.window_calls as f64;
         }
@@ -183,8 +213,18 @@ impl Explorer for DoieExplorer {
             return;
         }
         self.k_buf.resize(nk, 0.0);
-        self.knownness
-            .knownness_candidates(c.n, c.k, c.states, c.actions, &mut self.k_buf);
+        if self.state_only {
+            // One query per state, shared by its candidates.
+            self.ks_buf.resize(c.n, 0.0);
+            self.knownness
+                .knownness_candidates(c.n, 1, c.states, &[], &mut self.ks_buf);
+            for (row, &k) in self.k_buf.chunks_exact_mut(c.k).zip(&self.ks_buf) {
+                row.fill(k);
+            }
+        } else {
+            self.knownness
+                .knownness_candidates(c.n, c.k, c.states, c.actions, &mut self.k_buf);
+        }
         for i in 0..c.n {
             let qm = self
                 .q_max
@@ -211,7 +251,9 @@ impl Explorer for DoieExplorer {
         q: &mut [f32],
         best: &mut [(usize, f32)],
     ) {
+        // State-only knownness is one query per state: every value is as cheap.
         let bounded = matches!(phase, Phase::Bootstrap | Phase::Act)
+            && !self.state_only
             && c.k <= optimistic::MAX_CANDIDATES
             && !self.knownness.warming_up()
             && self.knownness.cover().index().uses_tree();
@@ -354,6 +396,72 @@ mod tests {
         let ex = explorer(false);
         assert!(!ex.is_optimistic(Phase::Evaluate));
         assert!(ex.is_optimistic(Phase::Act) && ex.is_optimistic(Phase::Bootstrap));
+    }
+
+    #[test]
+    fn state_only_knownness_is_the_states_knownness_by_brute_force() {
+        // 2-D states, 2-D actions, per-state factors 0.5 and 2; exact knownness
+        // (epsilon 0), polynomial kernel 1 / (1 + (d / d0)^2) with d0 = 0.7.
+        let cfg = DoieConfig {
+            d0: 0.7,
+            epsilon: 0.0,
+            min_points: 0,
+            bound_scale: vec![0.5, 2.0],
+            ..DoieConfig::default()
+        };
+        let mut ex = DoieExplorer::state_only(&cfg, 2, Box::new(ConstantQMax(1.0))).unwrap();
+        let mut rng = crate::rng::stream(7, "state-only-test");
+        let mut ep = Episode::new(2, 2);
+        let mut seen = Vec::new();
+        for _ in 0..60 {
+            let s = [rng.gen_range(-1.0f32..1.0), rng.gen_range(-1.0f32..1.0)];
+            let a = [rng.gen_range(-1.0f32..1.0), rng.gen_range(-1.0f32..1.0)];
+            ep.push(&s, &a, 0.0, &s, false);
+            seen.push(s);
+        }
+        ex.observe_episode(&ep);
+        let (n, k) = (5, 4);
+        let states: Vec<f32> = (0..n * 2).map(|_| rng.gen_range(-1.5f32..1.5)).collect();
+        let actions: Vec<f32> = (0..n * k * 2)
+            .map(|_| rng.gen_range(-1.0f32..1.0))
+            .collect();
+        let c = Candidates {
+            n,
+            k,
+            obs_dim: 2,
+            act_dim: 2,
+            states: &states,
+            actions: &actions,
+            keys: None,
+        };
+        // Q = 0 and Q_max = 1: Q+ = 1 - k.
+        let mut q = vec![0.0f32; n * k];
+        ex.optimistic_values(Phase::Act, &c, &mut q);
+        for i in 0..n {
+            let d = seen
+                .iter()
+                .map(|p| {
+                    let dx = 0.5 * f64::from(states[2 * i] - p[0]);
+                    let dy = 2.0 * f64::from(states[2 * i + 1] - p[1]);
+                    (dx * dx + dy * dy).sqrt()
+                })
+                .fold(f64::INFINITY, f64::min);
+            let want = 1.0 / (1.0 + (d / 0.7).powi(2));
+            for j in 0..k {
+                let got = 1.0 - f64::from(q[i * k + j]);
+                assert!(
+                    (got - want).abs() < 1e-5,
+                    "state {i} action {j}: {got} against {want}"
+                );
+            }
+        }
+        // The best candidate is the best Q's, whatever the actions.
+        let mut best = vec![(0, 0.0); n];
+        let mut qq: Vec<f32> = (0..n * k).map(|x| (x % k) as f32 * 0.1).collect();
+        ex.optimistic_argmax(Phase::Bootstrap, &c, &mut qq, &mut best);
+        assert!(best.iter().all(|b| b.0 == k - 1));
+        // The covering set holds states only.
+        assert_eq!(ex.knownness().cover().dim(), 2);
     }
 
     #[test]

@@ -27,6 +27,7 @@ pub mod opt_bias;
 pub mod optimistic;
 pub mod prediction;
 pub mod q_max;
+pub mod reward_free;
 pub mod reward_shaping;
 
 use crate::persist::{Decoder, Encoder};

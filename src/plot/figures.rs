@@ -77,7 +77,8 @@ pub fn spec_of(run: &RunData) -> Option<EnvSpec> {
     })
 }
 
-fn walls(plan: &FloorPlan) -> Vec<Segment> {
+/// A floor plan's walls as segments.
+pub fn walls(plan: &FloorPlan) -> Vec<Segment> {
     plan.walls
         .iter()
         .map(|w| ((w[0], w[1]), (w[2], w[3])))
@@ -279,6 +280,7 @@ pub fn knownness_map(run: &RunData, plan: &FloorPlan) -> Result<Option<Heatmap>,
         extent: extent(plan),
         segments: walls(plan),
         colour_label: "knownness".into(),
+        ..Heatmap::default()
     }))
 }
 

@@ -455,21 +455,30 @@ pub struct Heatmap {
     pub extent: (f64, f64, f64, f64),
     /// Wall segments.
     pub segments: Vec<Segment>,
-    /// Label of the value; the colour scale runs from 0 to 1.
+    /// Label of the value.
     pub colour_label: String,
+    /// The values at the two ends of the colour scale (None: 0 and 1); values beyond
+    /// them take the end colours.
+    pub range: Option<(f64, f64)>,
+    /// Arrows drawn over the map, from their first point to their second (e.g. the
+    /// greedy action at grid points).
+    pub arrows: Vec<Segment>,
 }
 
 impl Heatmap {
-    /// Renders the map as an SVG document; values are clamped to [0, 1].
+    /// Renders the map as an SVG document; values are clamped to the colour range.
     pub fn to_svg(&self) -> String {
         let f = MapFrame {
             extent: self.extent,
         };
+        let (lo, hi) = self.range.unwrap_or((0.0, 1.0));
+        let span = if hi > lo { hi - lo } else { 1.0 };
         let cell = MapFrame::SIZE / self.n.max(1) as f64;
         let mut svg = f.open(&self.title);
         for j in 0..self.n {
             for i in 0..self.n {
-                let v = self.values.get(j * self.n + i).copied().unwrap_or(0.0);
+                let v = self.values.get(j * self.n + i).copied().unwrap_or(lo);
+                let v = ((v - lo) / span).clamp(0.0, 1.0);
                 let _ = write!(
                     svg,
                     r#"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="{}"/>"#,
@@ -482,7 +491,31 @@ impl Heatmap {
             }
         }
         f.walls(&mut svg, &self.segments, "white");
-        f.close(&mut svg, "0", "1", &self.colour_label);
+        for ((a, b), (c, d)) in &self.arrows {
+            let (x0, y0, x1, y1) = (f.px(*a), f.py(*b), f.px(*c), f.py(*d));
+            let (dx, dy) = (x1 - x0, y1 - y0);
+            let len = dx.hypot(dy);
+            let _ = write!(
+                svg,
+                r#"<line x1="{x0:.1}" y1="{y0:.1}" x2="{x1:.1}" y2="{y1:.1}" stroke="black" stroke-width="1.2"/>"#
+            );
+            if len > 1e-9 {
+                // The head: two strokes of a third of the length, 25 degrees off.
+                let (ux, uy) = (dx / len, dy / len);
+                let h = len / 3.0;
+                for side in [-1.0f64, 1.0] {
+                    let (c, s) = (25f64.to_radians().cos(), side * 25f64.to_radians().sin());
+                    let (hx, hy) = (ux * c - uy * s, ux * s + uy * c);
+                    let _ = write!(
+                        svg,
+                        r#"<line x1="{x1:.1}" y1="{y1:.1}" x2="{:.1}" y2="{:.1}" stroke="black" stroke-width="1.2"/>"#,
+                        x1 - h * hx,
+                        y1 - h * hy
+                    );
+                }
+            }
+        }
+        f.close(&mut svg, &fmt_tick(lo), &fmt_tick(hi), &self.colour_label);
         svg
     }
 }

@@ -151,6 +151,16 @@ impl Agent for Rbfdqn {
     }
 
     fn act(&mut self, obs: &[f32], explorer: &mut dyn Explorer, phase: Phase, action: &mut [f32]) {
+        self.greedy(obs, explorer, phase, action);
+    }
+
+    fn greedy(
+        &mut self,
+        obs: &[f32],
+        explorer: &mut dyn Explorer,
+        phase: Phase,
+        action: &mut [f32],
+    ) -> Option<f32> {
         let (s, k, d) = (self.cfg.obs_dim, self.cfg.centroids, self.cfg.act_dim);
         assert_eq!(obs.len(), s, "observation length");
         assert_eq!(action.len(), d, "action length");
@@ -180,8 +190,9 @@ impl Agent for Rbfdqn {
         } else {
             crate::explore::argmax_rows(&self.one.q[..k], k, &mut self.one.best[..1]);
         }
-        let i = self.one.best[0].0;
+        let (i, value) = self.one.best[0];
         action.copy_from_slice(&self.one.centroids[i * d..(i + 1) * d]);
+        Some(value)
     }
 
     fn update(&mut self, batch: &Batch, explorer: &mut dyn Explorer) -> UpdateStats {

@@ -494,6 +494,47 @@ impl Agent for Td3 {
         self.one = Some(one);
     }
 
+    /// The actor's action and the first critic's value of it (with the value bias in
+    /// acting), made optimistic by the explorer in that phase.
+    fn greedy(
+        &mut self,
+        obs: &[f32],
+        explorer: &mut dyn Explorer,
+        phase: Phase,
+        action: &mut [f32],
+    ) -> Option<f32> {
+        self.act(obs, explorer, phase, action);
+        let (s, d) = (self.cfg.obs_dim, self.cfg.act_dim);
+        let mut one = self
+            .one
+            .take()
+            .expect("the action buffers are back after each act");
+        let mut sa = std::mem::take(&mut one.sa);
+        self.concat(obs, action, 1, &mut sa);
+        one.sa = sa;
+        let bias = if phase == Phase::Act {
+            explorer.value_bias()
+        } else {
+            0.0
+        };
+        self.critics(Which::Online, 1, bias, &mut one);
+        let mut q = [one.q1[0]];
+        self.one = Some(one);
+        if explorer.is_optimistic(phase) {
+            let cands = Candidates {
+                n: 1,
+                k: 1,
+                obs_dim: s,
+                act_dim: d,
+                states: obs,
+                actions: action,
+                keys: None,
+            };
+            explorer.optimistic_values(phase, &cands, &mut q);
+        }
+        Some(q[0])
+    }
+
     fn update(&mut self, batch: &Batch, explorer: &mut dyn Explorer) -> UpdateStats {
         self.update_step(batch, explorer)
     }

@@ -310,6 +310,17 @@ impl UncheckedSettings {
             ));
             s.run.checkpoint_every = 0;
         }
+        if e.state_only_knownness && e.kind != ExploreKind::Doie {
+            return Err(ConfigError::Inconsistent(format!(
+                "explore.state_only_knownness applies to DOIE's knownness only (explore.kind is \"{}\")",
+                crate::choice::Choice::name(e.kind)
+            )));
+        }
+        if s.run.evaluation_agent && a.kind == AgentKind::Random {
+            return Err(ConfigError::Inconsistent(
+                "run.evaluation_agent trains a second agent from the replay buffer; agent.kind = \"random\" has none to train".into(),
+            ));
+        }
         if s.env.settle_steps > 0 && !task.is_mujoco() {
             return Err(ConfigError::Inconsistent(format!(
                 "env.settle_steps applies to MuJoCo tasks only; task '{task}' needs 0"
@@ -594,13 +605,30 @@ pub fn same_run_but_episodes(a: &str, b: &str) -> bool {
     same_apart_from(a, b, &["threads", "episodes"])
 }
 
-/// Equal TOML apart from the given keys of the `run` section.
+/// Keys added after runs (and their checkpoints) existed, with the value that does
+/// what the run did without them: a config or checkpoint that lacks one is the same
+/// run as one that holds it at that value.
+const LATER_KEYS: &[(&str, &str, bool)] = &[
+    ("run", "reward_free", false),
+    ("run", "evaluation_agent", false),
+    ("explore", "state_only_knownness", false),
+];
+
+/// Equal TOML apart from the given keys of the `run` section (and the
+/// [`LATER_KEYS`] at their neutral values).
 fn same_apart_from(a: &str, b: &str, run_keys: &[&str]) -> bool {
     let strip = |t: &str| {
         let mut table = t.parse::<Table>().ok()?;
         if let Some(run) = table.get_mut("run").and_then(|r| r.as_table_mut()) {
             for k in run_keys {
                 run.remove(*k);
+            }
+        }
+        for (section, key, neutral) in LATER_KEYS {
+            if let Some(sec) = table.get_mut(*section).and_then(|r| r.as_table_mut()) {
+                if sec.get(*key).and_then(|v| v.as_bool()) == Some(*neutral) {
+                    sec.remove(*key);
+                }
             }
         }
         Some(table)
@@ -641,6 +669,31 @@ mod tests {
         assert!(same_run(&a, &b));
         assert!(!same_run(&a, &c));
         assert!(!same_run(&a, "not [toml"));
+    }
+
+    #[test]
+    fn a_config_from_before_a_later_key_is_the_same_run_at_its_neutral_value() {
+        let s = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        let now = toml::to_string(&s.to_table()).unwrap();
+        // A file written before the research modes existed lacks their keys.
+        let mut old = s.to_table();
+        for (section, key, _) in LATER_KEYS {
+            let sec = old
+                .get_mut(*section)
+                .and_then(|t| t.as_table_mut())
+                .unwrap();
+            assert!(sec.remove(*key).is_some(), "{section}.{key} is declared");
+        }
+        let old = toml::to_string(&old).unwrap();
+        assert_ne!(old, now);
+        assert!(same_run(&old, &now) && same_run(&now, &old));
+        // Turned on, each is another run.
+        for (section, key, _) in LATER_KEYS {
+            let mut on = s.to_table();
+            let sec = on.get_mut(*section).and_then(|t| t.as_table_mut()).unwrap();
+            sec.insert(key.to_string(), toml::Value::Boolean(true));
+            assert!(!same_run(&old, &toml::to_string(&on).unwrap()), "{key}");
+        }
     }
 
     #[test]

@@ -186,6 +186,10 @@ crate::settings_section! {
         threads: usize = 0, int(0);
         /// a non-finite loss or Q: stop with an error naming the episode, or warn (go on and mark the run's summary)
         on_divergence: OnDivergence = OnDivergence::Stop, choice::<OnDivergence>();
+        /// reward-free exploration (the release's --ignore_reward): updates see no extrinsic reward, only the explorer's optimism and bonuses; coverage is the result
+        reward_free: bool = false, bool_kind();
+        /// a second agent, trained on the extrinsic reward alone from the same replay batches (no optimism, no bonus), is the one evaluated (the release's --evaluation_agent)
+        evaluation_agent: bool = false, bool_kind();
     }
 }
 
@@ -282,6 +286,8 @@ crate::settings_section! {
         bound_scale: PerDim = PerDim::All(1.0), super::schema::Kind::PerDim;
         /// clip Q to Q_max before the optimistic blend (the release always does)
         clip_targets: bool = true, bool_kind();
+        /// DOIE: knownness over the state alone (the release's --only_state_knownness, an ablation): every action of a state is as known as the state
+        state_only_knownness: bool = false, bool_kind();
         /// warm-up: knownness (and OPIQ's counts) are 0 until this many covering-set points (epsilon > 0) or observed points (epsilon = 0) exist (release: 10)
         min_points: usize = 10, int(0);
         /// reward shaping: weight of the potential-based term

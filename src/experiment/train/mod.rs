@@ -25,9 +25,11 @@ use crate::replay::{Batch, Episode, ReplayBuffer};
 use crate::rng::{self, Rng};
 use crate::runs::{RunDir, RunDirError};
 
-use super::build::{build_agent, build_env, build_explorer, BuildError};
+use super::build::{build_agent, build_env, build_evaluation_agent, build_explorer, BuildError};
 use super::interrupt;
 use super::settings::{OnDivergence, Policy, Settings};
+use crate::explore::none::NoExplorer;
+use crate::explore::reward_free::RewardFree;
 
 pub mod state;
 use state::LoopState;
@@ -74,6 +76,10 @@ pub enum TrainError {
     },
 }
 
+/// The metrics columns of the evaluation agent (`run.evaluation_agent`), after the
+/// explorer's: its mean Q and loss over the episode's updates.
+pub const EVALUATION_AGENT_COLUMNS: [&str; 2] = ["eval_agent_q[value]", "eval_agent_loss[mse]"];
+
 /// Everything a run owns: settings, the training and evaluation environments, the
 /// agent, the explorer, the replay buffer and the random streams of the loop.
 pub struct Trainer {
@@ -81,6 +87,9 @@ pub struct Trainer {
     pub(crate) env: Box<dyn Env>,
     pub(crate) eval_env: Box<dyn Env>,
     pub(crate) agent: Box<dyn Agent>,
+    /// `run.evaluation_agent`: a second agent trained on the extrinsic reward of the
+    /// same batches without the explorer, the one evaluated.
+    pub(crate) eval_agent: Option<Box<dyn Agent>>,
     pub(crate) explorer: Box<dyn Explorer>,
     pub(crate) replay: ReplayBuffer,
     pub(crate) policy_rng: Rng,
@@ -104,7 +113,9 @@ impl Trainer {
     /// Assembles a trainer from pieces built elsewhere (your own environment, agent or
     /// explorer); the schedule, the policy noise and the exploration metric come from
     /// `settings`, whose task must have the environment's state dimension (the metric's
-    /// scale, `explore.bound_scale`, has one factor per state dimension).
+    /// scale, `explore.bound_scale`, has one factor per state dimension). With
+    /// `run.reward_free` the explorer is wrapped in [`RewardFree`]; with
+    /// `run.evaluation_agent` the evaluation agent is built from `settings`.
     pub fn with_parts(
         settings: Settings,
         env: Box<dyn Env>,
@@ -126,11 +137,22 @@ impl Trainer {
         let replay = ReplayBuffer::new(settings.replay().buffer_size, spec.obs_dim, spec.act_dim);
         let seed = settings.run().seed;
         let done = LoopState::new(&settings, &spec);
+        let explorer: Box<dyn Explorer> = if settings.run().reward_free {
+            Box::new(RewardFree(explorer))
+        } else {
+            explorer
+        };
+        let eval_agent = if settings.run().evaluation_agent {
+            Some(build_evaluation_agent(&settings, &spec)?)
+        } else {
+            None
+        };
         Ok(Trainer {
             done,
             env,
             eval_env,
             agent,
+            eval_agent,
             explorer,
             replay,
             policy_rng: rng::stream(seed, "policy"),
@@ -164,6 +186,20 @@ impl Trainer {
     /// The explorer.
     pub fn explorer(&self) -> &dyn Explorer {
         self.explorer.as_ref()
+    }
+
+    /// The evaluation agent (`run.evaluation_agent`), if the run has one.
+    pub fn evaluation_agent_mut(&mut self) -> Option<&mut (dyn Agent + 'static)> {
+        self.eval_agent.as_deref_mut()
+    }
+
+    /// The explorer's metrics columns, then the evaluation agent's.
+    pub fn stat_names(&self) -> Vec<String> {
+        let mut names = self.explorer.stat_names();
+        if self.eval_agent.is_some() {
+            names.extend(EVALUATION_AGENT_COLUMNS.iter().map(|c| c.to_string()));
+        }
+        names
     }
 
     /// The replay buffer.
@@ -240,7 +276,7 @@ impl Trainer {
             n => n,
         });
         if self.done.episode == 0 {
-            let header = header(&self.explorer.stat_names());
+            let header = header(&self.stat_names());
             if let Some(d) = dir.as_deref_mut() {
                 d.start(&header)?;
             }
@@ -309,9 +345,11 @@ impl Trainer {
             // Updates.
             let t1 = Instant::now();
             let (mut loss, mut q, mut opt_time, mut n_up) = (0.0, 0.0, 0.0, 0usize);
+            let (mut eval_loss, mut eval_q) = (0.0, 0.0);
             if self.agent.learns() && self.replay.len() >= batch_size {
                 // The episode's updates on a worker of the pool (see `on_pool`).
                 let (agent, explorer) = (&mut self.agent, &mut self.explorer);
+                let eval_agent = &mut self.eval_agent;
                 let (replay, rng, batch) = (&self.replay, &mut self.replay_rng, &mut batch);
                 crate::nn::parallel::on_pool(|| {
                     for _ in 0..run.updates_per_episode {
@@ -321,6 +359,12 @@ impl Trainer {
                         q += st.mean_q;
                         opt_time += st.explore_seconds;
                         n_up += 1;
+                        // The same batch, its extrinsic reward, no explorer.
+                        if let Some(e) = eval_agent.as_mut() {
+                            let st = e.update(batch, &mut NoExplorer);
+                            eval_loss += st.loss;
+                            eval_q += st.mean_q;
+                        }
                     }
                 });
             }
@@ -333,6 +377,10 @@ impl Trainer {
             let time_eval = t2.elapsed().as_secs_f64();
 
             let mean = |x: f64| if n_up > 0 { x / n_up as f64 } else { f64::NAN };
+            let mut stats: Vec<f64> = self.explorer.episode_stats().iter().map(|x| x.1).collect();
+            if self.eval_agent.is_some() {
+                stats.extend([mean(eval_q), mean(eval_loss)]);
+            }
             let row = MetricsRow {
                 episode,
                 env_steps: self.done.env_steps,
@@ -344,7 +392,7 @@ impl Trainer {
                 coverage: self.done.grid.as_ref().map(CoverageGrid::count),
                 mean_q: mean(q),
                 loss: mean(loss),
-                explorer: self.explorer.episode_stats().iter().map(|x| x.1).collect(),
+                explorer: stats,
                 time_interaction,
                 time_updates,
                 time_optimism: opt_time,
@@ -404,8 +452,9 @@ impl Trainer {
         Ok(Summary::from_rows(facts, &self.done.rows))
     }
 
-    /// Runs `n` greedy episodes ([`Phase::Evaluate`]: no optimism, DOIE clips at `Q_max`); returns (mean return, success rate),
-    /// NaN for both when `n = 0`.
+    /// Runs `n` greedy episodes ([`Phase::Evaluate`]: no optimism, DOIE clips at `Q_max`);
+    /// returns (mean return, success rate), NaN for both when `n = 0`. With an
+    /// evaluation agent, that agent acts, without the explorer.
     pub fn evaluate(&mut self, n: usize) -> (f64, f64) {
         if n == 0 {
             return (f64::NAN, f64::NAN);
@@ -419,8 +468,13 @@ impl Trainer {
             let obs = self.eval_env.reset(self.eval_seed.take());
             to_f32(&obs, &mut obs32);
             loop {
-                self.agent
-                    .act(&obs32, self.explorer.as_mut(), Phase::Evaluate, &mut action);
+                match self.eval_agent.as_mut() {
+                    Some(e) => e.act(&obs32, &mut NoExplorer, Phase::Evaluate, &mut action),
+                    None => {
+                        self.agent
+                            .act(&obs32, self.explorer.as_mut(), Phase::Evaluate, &mut action)
+                    }
+                }
                 for i in 0..spec.act_dim {
                     action64[i] = f64::from(action[i]);
                 }

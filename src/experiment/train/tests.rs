@@ -8,11 +8,13 @@ use crate::experiment::settings_for;
 use crate::metrics::NullSink;
 use std::sync::{Arc, Mutex};
 
-/// A 2-D task whose episodes last `len` steps; the state counts steps.
+/// A 2-D task whose episodes last `len` steps; the state counts steps. Its reward is
+/// the action, or `pay` on every step when set.
 struct Clock {
     spec: EnvSpec,
     t: usize,
     len: usize,
+    pay: Option<f64>,
 }
 
 impl Clock {
@@ -33,6 +35,15 @@ impl Clock {
             },
             t: 0,
             len,
+            pay: None,
+        }
+    }
+
+    /// The same task paying `r` on every step whatever the action.
+    fn paying(len: usize, r: f64) -> Self {
+        Clock {
+            pay: Some(r),
+            ..Clock::new(len)
         }
     }
 }
@@ -49,7 +60,7 @@ impl Env for Clock {
         self.t += 1;
         StepResult {
             obs: vec![self.t as f64, 0.0],
-            reward: a[0],
+            reward: self.pay.unwrap_or(a[0]),
             terminated: false,
             truncated: self.t >= self.len,
             success: false,
@@ -640,4 +651,152 @@ fn results_are_bit_identical_for_every_thread_count() {
             "{agent}: the run's state after 3 episodes differs between 1 and 2 threads"
         );
     }
+}
+
+// -----------------------------------------------------------------------------
+// The release's research modes: reward-free runs, the evaluation agent.
+
+/// Counts the explorer hooks an agent calls and keeps the largest reward magnitude
+/// that reached [`Explorer::shape_rewards`].
+#[derive(Default)]
+struct HookLog {
+    shape: usize,
+    bootstrap: usize,
+    optimistic: usize,
+    evaluate: usize,
+    train: usize,
+    largest_reward: f32,
+}
+
+struct Probe(Arc<Mutex<HookLog>>);
+
+impl Explorer for Probe {
+    fn name(&self) -> &str {
+        "probe"
+    }
+    fn shape_rewards(&mut self, _b: &Batch, r: &mut [f32]) {
+        let mut l = self.0.lock().unwrap();
+        l.shape += 1;
+        l.largest_reward = r.iter().fold(l.largest_reward, |m, x| m.max(x.abs()));
+    }
+    fn bootstrap_bonus(&mut self, _b: &Batch, _bonus: &mut [f32]) -> bool {
+        self.0.lock().unwrap().bootstrap += 1;
+        false
+    }
+    fn is_optimistic(&self, _p: Phase) -> bool {
+        true
+    }
+    fn optimistic_values(&mut self, p: Phase, _c: &crate::explore::Candidates<'_>, _q: &mut [f32]) {
+        let mut l = self.0.lock().unwrap();
+        match p {
+            Phase::Evaluate => l.evaluate += 1,
+            _ => l.optimistic += 1,
+        }
+    }
+    fn train(&mut self, _b: &Batch) {
+        self.0.lock().unwrap().train += 1;
+    }
+}
+
+/// A short RBFDQN run (mountaincar's shapes) on `env` with `extra` settings and the
+/// probe as its explorer: the per-episode rows and the probe's log.
+fn probed_run(env: Clock, extra: &[&str]) -> (Vec<MetricsRow>, HookLog) {
+    let mut set: Vec<String> = [
+        "run.episodes=4",
+        "run.updates_per_episode=6",
+        "run.eval_episodes=1",
+        "replay.batch_size=16",
+        "agent.hidden=16",
+    ]
+    .iter()
+    .map(|x| x.to_string())
+    .collect();
+    set.extend(extra.iter().map(|x| x.to_string()));
+    let s = settings_for("mountaincar", "rbfdqn", Profile::Paper, None, &set).unwrap();
+    let spec = env.spec.clone();
+    let agent = crate::experiment::build::build_agent(&s, &spec).unwrap();
+    let log = Arc::new(Mutex::new(HookLog::default()));
+    let len = env.len;
+    let mut t = Trainer::with_parts(
+        s,
+        Box::new(env),
+        Box::new(Clock::new(len)),
+        agent,
+        Box::new(Probe(log.clone())),
+    )
+    .unwrap();
+    t.run(&mut NullSink).unwrap();
+    let rows = t.done.rows.clone();
+    drop(t);
+    let log = Arc::try_unwrap(log).ok().unwrap().into_inner().unwrap();
+    (rows, log)
+}
+
+#[test]
+fn reward_free_updates_see_no_extrinsic_reward() {
+    // A task whose only reward is a trap: -1 on every step.
+    let (_, paid) = probed_run(Clock::paying(20, -1.0), &[]);
+    assert_eq!(
+        paid.largest_reward, 1.0,
+        "the ordinary run learns from the trap"
+    );
+    let (trap, free) = probed_run(Clock::paying(20, -1.0), &["run.reward_free=true"]);
+    assert!(free.shape > 0);
+    assert_eq!(free.largest_reward, 0.0);
+    // The agent learns exactly as on a task without any reward: the same losses and Q.
+    let (plain, _) = probed_run(Clock::paying(20, 0.0), &["run.reward_free=true"]);
+    let learned = |rows: &[MetricsRow]| -> Vec<(u64, u64)> {
+        rows.iter()
+            .map(|r| (r.loss.to_bits(), r.mean_q.to_bits()))
+            .collect()
+    };
+    assert_eq!(learned(&trap), learned(&plain));
+    // ... while its training return still counts the trap.
+    assert!(trap.iter().all(|r| r.train_return == -20.0));
+}
+
+#[test]
+fn the_evaluation_agent_learns_the_extrinsic_reward_without_the_explorer() {
+    let trap = || Clock::paying(20, -1.0);
+    let (alone, hooks_alone) = probed_run(trap(), &["run.reward_free=true"]);
+    let (with, hooks_with) = probed_run(
+        trap(),
+        &["run.reward_free=true", "run.evaluation_agent=true"],
+    );
+    // The explorer's hooks are called by the main agent only: the same calls in its
+    // updates and acts, and none in evaluation, which the evaluation agent does.
+    assert_eq!((hooks_alone.evaluate, hooks_with.evaluate), (4 * 20, 0));
+    assert_eq!(
+        (
+            hooks_alone.shape,
+            hooks_alone.bootstrap,
+            hooks_alone.optimistic,
+            hooks_alone.train
+        ),
+        (
+            hooks_with.shape,
+            hooks_with.bootstrap,
+            hooks_with.optimistic,
+            hooks_with.train
+        )
+    );
+    // The main agent learns the same with or without it beside it.
+    let main = |rows: &[MetricsRow]| -> Vec<(u64, u64)> {
+        rows.iter()
+            .map(|r| (r.loss.to_bits(), r.mean_q.to_bits()))
+            .collect()
+    };
+    assert_eq!(main(&alone), main(&with));
+    // Its own columns follow the explorer's; on the trap its Q goes below the
+    // reward-free agent's (which sees no reward) and below its own on a task that
+    // pays nothing.
+    assert!(alone.iter().all(|r| r.explorer.is_empty()));
+    let eval_q = |rows: &[MetricsRow]| rows.last().unwrap().explorer[0];
+    let (zero, _) = probed_run(
+        Clock::paying(20, 0.0),
+        &["run.reward_free=true", "run.evaluation_agent=true"],
+    );
+    let (q_trap, q_zero) = (eval_q(&with), eval_q(&zero));
+    assert!(q_trap < q_zero - 0.05, "trap {q_trap}, no reward {q_zero}");
+    assert!(q_trap < with.last().unwrap().mean_q - 0.05);
 }
