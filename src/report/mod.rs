@@ -47,15 +47,14 @@ pub fn report_text(
 }
 
 /// The nested reproduction a run under `root` belongs to: the folder above its
-/// `task/method/seed<N>` when that lies under a `fig5/` or `scale-*/` folder of
-/// `root` (as `doie reproduce` lays them out); None for the root's own runs.
+/// `task/method/seed<N>` when that lies under a `fig5/`, `scale-*/` or `variant-*/`
+/// folder of `root` ([`crate::runs::own_runs`]); None for the root's own runs.
 pub fn nested_folder(root: &std::path::Path, run: &std::path::Path) -> Option<String> {
     let rel = run.strip_prefix(root).ok()?;
     let above = rel.parent()?.parent()?.parent()?;
-    let nested = above.components().any(|c| {
-        let c = c.as_os_str().to_string_lossy();
-        c == "fig5" || c.starts_with("scale-")
-    });
+    let nested = above
+        .components()
+        .any(|c| crate::runs::is_nested(&c.as_os_str().to_string_lossy()));
     nested.then(|| above.display().to_string())
 }
 

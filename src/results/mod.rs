@@ -143,7 +143,7 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> ResultsError + '_ {
 
 /// The folder under a results root for a run in `dir` of (task, method, seed): the
 /// last three components must be `task/method/seed<N>`, and the nested reproduction
-/// folders above them (`fig5/eps-<e>`, `scale-<s>`) are kept.
+/// folders above them (`fig5/eps-<e>`, `scale-<s>`, `variant-<name>`) are kept.
 pub fn place(dir: &Path, task: &str, method: &str, seed: u64) -> Option<PathBuf> {
     let names: Vec<String> = dir
         .components()
@@ -167,7 +167,7 @@ pub fn place(dir: &Path, task: &str, method: &str, seed: u64) -> Option<PathBuf>
         if c.starts_with("eps-") && i >= 2 && names[i - 2] == "fig5" {
             prefix.splice(0..0, ["fig5", c]);
             i -= 2;
-        } else if c.starts_with("scale-") {
+        } else if c.starts_with("scale-") || c.starts_with("variant-") {
             prefix.insert(0, c);
             i -= 1;
         } else {
@@ -224,9 +224,9 @@ fn today() -> String {
 /// The files of a kept run, by name, as they would be written.
 fn light_files(
     dir: &Path,
+    data: &crate::runs::RunData,
     opts: &AddOptions,
 ) -> Result<(Vec<(String, String)>, Origin), ResultsError> {
-    let data = load_run(dir)?;
     let shown = dir.display().to_string();
     let summary = data
         .summary
@@ -296,7 +296,7 @@ pub fn add(dir: &Path, opts: &AddOptions) -> Result<Added, ResultsError> {
         seed,
     })?;
     let dest = opts.root.join(&rel);
-    let (files, origin) = light_files(dir, opts)?;
+    let (files, origin) = light_files(dir, &data, opts)?;
     let existed = dest.exists();
     if existed {
         let same = files
@@ -359,6 +359,10 @@ mod tests {
         assert_eq!(
             p("rep/scale-0.1/fig5/eps-0/pointmaze/doie/seed3"),
             Some("scale-0.1/fig5/eps-0/pointmaze/doie/seed3".into())
+        );
+        assert_eq!(
+            p("/e/ev/variant-adaptive/pointmaze/doie/seed3"),
+            Some("variant-adaptive/pointmaze/doie/seed3".into())
         );
         // An `eps-` folder outside `fig5` is not a reproduction's.
         assert_eq!(

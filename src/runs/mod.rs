@@ -26,5 +26,7 @@ pub use layout::{
     is_finished, label, run_path, RunDirError, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE,
     SPEC_FILE, SUMMARY_FILE, VISITED_FILE,
 };
-pub use reader::{load_all, load_nonempty, load_run, load_runs, own_runs, Loaded, RunData};
+pub use reader::{
+    is_nested, load_all, load_nonempty, load_run, load_runs, own_runs, Loaded, RunData,
+};
 pub use writer::RunDir;

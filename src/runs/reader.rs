@@ -86,18 +86,24 @@ pub struct Loaded {
 }
 
 /// The runs of `runs` that belong to `root` itself, not to a reproduction nested in it:
-/// none under a `fig5/` or `scale-*/` folder of `root` (`doie reproduce` keeps figure
-/// 5's radii and scaled budgets there).
+/// none under a `fig5/`, `scale-*/` or `variant-*/` folder of `root` (`doie reproduce`
+/// keeps figure 5's radii and scaled budgets there; `variant-<name>/` holds runs with
+/// settings apart from the presets', e.g. a scaling the paper and release disagree on).
 pub fn own_runs(root: &Path, runs: Vec<RunData>) -> Vec<RunData> {
     runs.into_iter()
         .filter(|r| {
             let rel = r.path.strip_prefix(root).unwrap_or(&r.path);
             !rel.components().any(|c| {
                 let c = c.as_os_str().to_string_lossy();
-                c == "fig5" || c.starts_with("scale-")
+                is_nested(&c)
             })
         })
         .collect()
+}
+
+/// Whether a folder name marks a nested reproduction (see [`own_runs`]).
+pub fn is_nested(name: &str) -> bool {
+    name == "fig5" || name.starts_with("scale-") || name.starts_with("variant-")
 }
 
 /// Finds every run folder (one holding `metrics.csv` and `config.toml`) under `root`,
