@@ -32,7 +32,8 @@ fn trained(
     let mut trainer = Trainer::new(settings.clone()).unwrap();
     let spec = trainer.env().spec().clone();
     let path = run_path(root, "pointmaze", &settings.label(), 0);
-    let mut dir = RunDir::create(&path, &settings.to_toml(), &spec, false, false).unwrap();
+    let lock = doie::runs::RunLock::acquire(&path).unwrap();
+    let mut dir = RunDir::create(lock, &path, &settings.to_toml(), &spec, false, false).unwrap();
     trainer.run_into(&mut dir, &mut NullSink).unwrap();
     (settings, trainer, spec, path)
 }

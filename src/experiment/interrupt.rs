@@ -1,4 +1,5 @@
-//! Clean interruption: after [`install`], SIGINT and SIGTERM only raise a flag, and the
+//! Clean interruption: after [`install`], SIGINT, SIGTERM and SIGHUP (a closed
+//! terminal, handled as SIGTERM) only raise a flag, and the
 //! training loop stops at the next safe point (the end of the current episode's
 //! updates and evaluation), writes a checkpoint and returns
 //! [`TrainError::Interrupted`](super::TrainError::Interrupted). A second signal exits
@@ -21,6 +22,8 @@ static DEFER: AtomicBool = AtomicBool::new(false);
 pub const SIGINT: i32 = 2;
 /// SIGTERM's number.
 pub const SIGTERM: i32 = 15;
+/// SIGHUP's number.
+pub const SIGHUP: i32 = 1;
 
 /// The signal received, if any.
 pub fn requested() -> Option<i32> {
@@ -46,6 +49,7 @@ pub fn name(signal: i32) -> &'static str {
     match signal {
         SIGINT => "SIGINT",
         SIGTERM => "SIGTERM",
+        SIGHUP => "SIGHUP",
         _ => "a signal",
     }
 }
@@ -81,10 +85,10 @@ extern "C" fn on_signal(sig: libc::c_int) {
     };
 }
 
-/// Installs the handler for SIGINT and SIGTERM (a no-op off Unix).
+/// Installs the handler for SIGINT, SIGTERM and SIGHUP (a no-op off Unix).
 pub fn install() {
     #[cfg(unix)]
-    for sig in [libc::SIGINT, libc::SIGTERM] {
+    for sig in [libc::SIGINT, libc::SIGTERM, libc::SIGHUP] {
         let handler = on_signal as extern "C" fn(libc::c_int);
         // SAFETY: `handler` is an `extern "C" fn(c_int)` doing only async-signal-safe
         // work; `signal` installs it for a valid signal number.

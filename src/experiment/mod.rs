@@ -179,7 +179,10 @@ pub fn train_run(
     let run = settings.run();
     let path = run_path(out, run.task.name(), &settings.label(), run.seed);
     let mut trainer = Trainer::new(settings.clone())?;
+    // Before anything is written: a live writer of the folder refuses this one.
+    let lock = crate::runs::RunLock::acquire(&path)?;
     let mut dir = RunDir::create(
+        lock,
         &path,
         &settings.to_toml(),
         trainer.env().spec(),
@@ -251,6 +254,8 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
     if !dir.join(CONFIG_FILE).is_file() {
         return Err(bad(format!("it is not a run folder (no {CONFIG_FILE})")));
     }
+    // Before anything is read to continue: a live writer of the folder refuses this one.
+    let lock = crate::runs::RunLock::acquire(dir)?;
     let finished = is_finished(dir);
     if finished && extend.is_none() {
         return Err(bad(
@@ -328,7 +333,7 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
         trainer.settings = longer;
         trainer.checkpoint().write(&ck_path)?;
     }
-    let run_dir = RunDir::reopen(dir, done, save_visited)?;
+    let run_dir = RunDir::reopen(lock, dir, done, save_visited)?;
     Ok((trainer, run_dir))
 }
 

@@ -153,6 +153,14 @@ pub enum SweepError {
         /// The cause.
         source: std::io::Error,
     },
+    /// Runs of the sweep are being written by live processes.
+    #[error("{count} runs of this sweep are being written by other processes ({list}); a sweep writes each run once: wait for them to end (the runs of a sweep that was killed stop at the end of their episode) and run the sweep again")]
+    Busy {
+        /// How many.
+        count: usize,
+        /// Each folder with its writer.
+        list: String,
+    },
     /// A signal stopped the sweep.
     #[error("{} stopped the sweep: {stopped} runs wrote a checkpoint and stopped, {not_started} did not start; run the same command again to continue", super::interrupt::name(*signal))]
     Interrupted {
@@ -176,13 +184,19 @@ pub enum SweepError {
 /// A run's `config.toml` text and folder label.
 type RunConfig = (String, String);
 
+/// The runs of a sweep, their settings, and notes about runs named twice.
+type ResolvedRuns = (Vec<PlannedRun>, Vec<RunConfig>, Vec<String>);
+
 /// Every run of the sweep with its settings (`config.toml` text and folder label),
-/// checked before anything starts.
-fn resolve_runs(req: &SweepRequest) -> Result<(Vec<PlannedRun>, Vec<RunConfig>), SweepError> {
+/// checked before anything starts, each run folder once: methods that name the same
+/// runs (`doie,doie`, or a method and its alias) are merged, with a note each.
+fn resolve_runs(req: &SweepRequest) -> Result<ResolvedRuns, SweepError> {
     let seeds = parse_seeds(&req.seeds).map_err(SweepError::Invalid)?;
     let runs = plan(&req.tasks, &req.methods, &seeds);
-    let mut configs = Vec::with_capacity(runs.len());
-    for r in &runs {
+    let mut configs: Vec<RunConfig> = Vec::with_capacity(runs.len());
+    let mut kept: Vec<PlannedRun> = Vec::with_capacity(runs.len());
+    let mut notes: Vec<String> = Vec::new();
+    for r in runs {
         let s = super::SettingsRequest {
             task: Some(r.task.clone()),
             method: Some(r.method.clone()),
@@ -201,9 +215,25 @@ fn resolve_runs(req: &SweepRequest) -> Result<(Vec<PlannedRun>, Vec<RunConfig>),
         }
         .resolve()
         .map_err(|e| SweepError::Invalid(format!("{} / {}: {e}", r.task, r.method)))?;
-        configs.push((s.to_toml(), s.label()));
+        let label = s.label();
+        let twin = kept
+            .iter()
+            .zip(&configs)
+            .find(|(k, (_, l))| k.task == r.task && k.seed == r.seed && *l == label);
+        if let Some((first, _)) = twin {
+            let note = format!(
+                "--method {} and {} name the same runs of {} (folder {}/{label}); each runs once",
+                first.method, r.method, r.task, r.task
+            );
+            if !notes.contains(&note) {
+                notes.push(note);
+            }
+            continue;
+        }
+        configs.push((s.to_toml(), label));
+        kept.push(r);
     }
-    Ok((runs, configs))
+    Ok((kept, configs, notes))
 }
 
 /// One array task of a Slurm script: its run folder and the `doie` arguments of a
@@ -224,7 +254,7 @@ pub fn slurm_tasks(req: &SweepRequest) -> Result<Vec<SlurmTask>, SweepError> {
 
 /// [`slurm_tasks`] with the runs in folder `sub` of `$OUT`.
 pub fn slurm_tasks_under(req: &SweepRequest, sub: &str) -> Result<Vec<SlurmTask>, SweepError> {
-    let (runs, configs) = resolve_runs(req)?;
+    let (runs, configs, _) = resolve_runs(req)?;
     let out = if sub.is_empty() {
         "$OUT".to_string()
     } else {
@@ -286,11 +316,34 @@ pub fn execute(
 ) -> Result<(), SweepError> {
     if let Some(path) = &req.slurm {
         let tasks = slurm_tasks(req)?;
+        for note in resolve_runs(req)?.2 {
+            let _ = writeln!(log, "doie: note: {note}");
+        }
         return write_slurm(path, &tasks, &req.slurm_time, &req.slurm_mem, &req.out, log);
     }
     let args = |r: &PlannedRun| train_args(req, r);
-    let (runs, configs) = resolve_runs(req)?;
+    let (runs, configs, notes) = resolve_runs(req)?;
+    for note in notes {
+        let _ = writeln!(log, "doie: note: {note}");
+    }
     let planned = runs.len();
+    // A run folder another process writes (a run of this sweep started earlier, still
+    // going): the sweep would write it a second time, so it refuses to start.
+    let mut busy = Vec::new();
+    for (r, (_, label)) in runs.iter().zip(&configs) {
+        let dir = crate::runs::run_path(&req.out, &r.task, label, r.seed);
+        match crate::runs::RunLock::holder(&dir) {
+            Ok(Some(holder)) => busy.push(format!("{} by {holder}", dir.display())),
+            Ok(None) => {}
+            Err(e) => return Err(SweepError::Invalid(e.to_string())),
+        }
+    }
+    if !busy.is_empty() {
+        return Err(SweepError::Busy {
+            count: busy.len(),
+            list: busy.join("; "),
+        });
+    }
     // A run whose folder exists continues when it ran these settings: skipped when it
     // finished, resumed from its checkpoint, or started again (folder kept aside) when
     // it has none. One that ran other settings is an error (it would be reported as
@@ -455,6 +508,8 @@ pub fn run_local(
             cmd.args(&args).stdout(Stdio::null()).stderr(Stdio::piped());
             #[cfg(unix)]
             std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+            #[cfg(target_os = "linux")]
+            die_with_parent(&mut cmd);
             match cmd.spawn() {
                 Ok(c) => active.push((r, c)),
                 Err(e) => {
@@ -508,6 +563,30 @@ pub fn run_local(
         }
     }
     done
+}
+
+/// Makes the child get SIGTERM when this process dies (it checkpoints and stops at the
+/// end of its episode), so the runs of a killed sweep do not go on unseen and meet a
+/// re-run of the sweep.
+#[cfg(target_os = "linux")]
+fn die_with_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: getpid(2) has no preconditions.
+    let parent = unsafe { libc::getpid() };
+    // SAFETY: the closure runs in the forked child before exec and calls only
+    // async-signal-safe functions (prctl, getppid, kill, getpid).
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The parent died before the prctl: the signal would never come.
+            if libc::getppid() != parent {
+                libc::kill(libc::getpid(), libc::SIGTERM);
+            }
+            Ok(())
+        });
+    }
 }
 
 fn shell_quote(s: &str) -> String {

@@ -47,6 +47,14 @@ pub enum RunDirError {
         /// "finished" or "unfinished".
         state: String,
     },
+    /// Another live process writes the folder (it holds the folder's lock).
+    #[error("run folder {path} is being written by {holder}; one process writes a run folder at a time: wait for it to end, or stop it (SIGTERM checkpoints it) and resume")]
+    Busy {
+        /// The folder.
+        path: String,
+        /// The process that holds the lock.
+        holder: String,
+    },
     /// Filesystem error.
     #[error("run folder {path}: {source}")]
     Io {

@@ -12,12 +12,16 @@
 //! | explorer files | e.g. DOIE's `covering_set.csv` and `knownness.json` |
 //! | `summary.json` | written last: its presence marks a finished run |
 //!
+//! One process writes a folder at a time: every writer (a new run, `--resume`,
+//! `--force`) first takes the folder's [`RunLock`] (`.<name>.lock` beside it).
+//!
 //! A folder that exists is never overwritten: without `force` the run is refused
 //! (finished or not); with `force` the old folder is kept, renamed to
 //! `<name>.replaced-<unix seconds>`, so no data is lost.
 
 pub mod checkpoint;
 pub(crate) mod layout;
+mod lock;
 mod reader;
 mod writer;
 
@@ -26,5 +30,6 @@ pub use layout::{
     is_finished, label, run_path, RunDirError, CHECKPOINT_FILE, CONFIG_FILE, METRICS_FILE,
     SPEC_FILE, SUMMARY_FILE, VISITED_FILE,
 };
+pub use lock::RunLock;
 pub use reader::{load_all, load_nonempty, load_run, load_runs, own_runs, Loaded, RunData};
 pub use writer::RunDir;

@@ -1,5 +1,5 @@
 //! Writing a run folder as the run goes: [`RunDir`] creates it (never over an existing
-//! one), takes each episode's row and visited states as a [`Sink`], and writes the
+//! one, and only under the folder's [`RunLock`], which it keeps), takes each episode's row and visited states as a [`Sink`], and writes the
 //! checkpoint, and the summary last.
 
 use std::fs::{self, File};
@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use super::checkpoint::{write_atomic, Checkpoint};
 use super::layout::{io_err, is_finished, RunDirError, CHECKPOINT_FILE, CONFIG_FILE};
 use super::layout::{METRICS_FILE, SPEC_FILE, SUMMARY_FILE, VISITED_FILE};
+use super::lock::RunLock;
 use crate::env::EnvSpec;
 use crate::metrics::{MetricsRow, Sink, Summary};
 use crate::replay::Episode;
@@ -18,12 +19,16 @@ pub struct RunDir {
     path: PathBuf,
     metrics: BufWriter<File>,
     visited: Option<BufWriter<File>>,
+    /// Held as long as the folder is open for writing.
+    _lock: RunLock,
 }
 
 impl RunDir {
     /// Creates the folder (refusing an existing one unless `force`, which renames it
-    /// aside) and writes `config.toml` and `spec.json`.
+    /// aside) and writes `config.toml` and `spec.json`; `lock` is the folder's lock
+    /// (taken first, so a live writer is never moved aside or written over).
     pub fn create(
+        lock: RunLock,
         path: &Path,
         config_toml: &str,
         spec: &EnvSpec,
@@ -70,6 +75,7 @@ impl RunDir {
             path: path.to_path_buf(),
             metrics,
             visited,
+            _lock: lock,
         })
     }
 
@@ -81,8 +87,14 @@ impl RunDir {
     /// Reopens the folder of an interrupted run to continue after `episodes` episodes:
     /// `metrics.csv` keeps its header and first `episodes` rows and `visited.csv` the
     /// states of those episodes (what a kill after the checkpoint added is cut, so
-    /// the files end as an uninterrupted run's would); both then take new rows.
-    pub fn reopen(path: &Path, episodes: usize, save_visited: bool) -> Result<RunDir, RunDirError> {
+    /// the files end as an uninterrupted run's would); both then take new rows. `lock`
+    /// is the folder's lock, taken before anything was read to continue.
+    pub fn reopen(
+        lock: RunLock,
+        path: &Path,
+        episodes: usize,
+        save_visited: bool,
+    ) -> Result<RunDir, RunDirError> {
         let m = path.join(METRICS_FILE);
         let keep = kept_prefix(&m, |i, _| i <= episodes, episodes + 1)?;
         let metrics = BufWriter::new(truncate_for_append(&m, keep)?);
@@ -102,6 +114,7 @@ impl RunDir {
             path: path.to_path_buf(),
             metrics,
             visited,
+            _lock: lock,
         })
     }
 
