@@ -34,6 +34,7 @@
 pub mod agent;
 pub mod bench_util;
 pub mod choice;
+pub mod console;
 pub mod csv;
 pub mod env;
 pub mod experiment;

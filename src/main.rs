@@ -17,6 +17,7 @@ mod cli;
 use cli::{Cli, Command};
 
 fn main() {
+    doie::console::guard_standard_fds();
     let command = Cli::parse().command;
     if matches!(
         command,
@@ -25,14 +26,19 @@ fn main() {
         interrupt::install();
     }
     if let Err(e) = dispatch(command) {
-        eprintln!("error: {e:#}");
+        // A reader that went away (`doie report | head`) is no failure of ours.
+        if doie::console::is_broken_pipe(e.as_ref()) {
+            std::process::exit(interrupt::requested().map_or(0, |s| 128 + s));
+        }
+        let _ = writeln!(std::io::stderr(), "error: {e:#}");
         // Stopped by a signal: the shell's convention, 128 + the signal.
         std::process::exit(interrupt::requested().map_or(2, |s| 128 + s));
     }
 }
 
 fn dispatch(command: Command) -> Result<()> {
-    let mut log = std::io::stderr();
+    // Logs never fail a command: a closed or full stderr loses them, nothing else.
+    let mut log = doie::console::Lenient(std::io::stderr());
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     match command {
         Command::Train(a) => {
@@ -104,9 +110,9 @@ fn dispatch(command: Command) -> Result<()> {
             } else {
                 report_text(&a.runs, a.column.as_deref(), a.every as usize)?
             };
-            skipped
-                .iter()
-                .for_each(|e| eprintln!("doie: warning: skipped {e}"));
+            skipped.iter().for_each(|e| {
+                let _ = writeln!(log, "doie: warning: skipped {e}");
+            });
             write!(out, "{text}")?;
         }
         Command::Knownness(a) => {
@@ -122,9 +128,9 @@ fn dispatch(command: Command) -> Result<()> {
         }
         Command::Plot(a) => {
             let (written, skipped) = draw_folder(&a.runs, &PlotOptions::new(a.out, a.smooth))?;
-            skipped
-                .iter()
-                .for_each(|e| eprintln!("doie: warning: skipped {e}"));
+            skipped.iter().for_each(|e| {
+                let _ = writeln!(log, "doie: warning: skipped {e}");
+            });
             for p in written {
                 writeln!(out, "{}", p.display())?;
             }
