@@ -545,3 +545,134 @@ fn a_run_extended_to_more_episodes_equals_the_longer_run() {
     );
     same_files(&half, "stopped extension, then extended");
 }
+
+#[test]
+fn a_damaged_or_short_visited_csv_is_refused_by_name_and_left_as_it_is() {
+    let root = tempfile::tempdir().unwrap();
+    let s = settings("pointmaze", "doie", None, &[]);
+    let (whole, _) = train_run(s.clone(), &root.path().join("a"), false, &mut NullSink).unwrap();
+    // Crash after row 5: the checkpoint counts 4 episodes.
+    let err = train_run(s, &root.path().join("b"), false, &mut CrashAt(5)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"), "{err}");
+    let dir = root.path().join("b/pointmaze/doie/seed0");
+    let visited = dir.join("visited.csv");
+    let good = std::fs::read_to_string(&visited).unwrap();
+    let lines: Vec<&str> = good.lines().collect();
+    // A line of episode 2, well before the checkpoint's last row.
+    let at = lines.iter().position(|l| l.starts_with("2,")).unwrap() + 3;
+    let refuse = |text: &str, want: &[&str]| {
+        std::fs::write(&visited, text).unwrap();
+        let e = resume_run(&dir, &mut NullSink).unwrap_err().to_string();
+        for w in want {
+            assert!(e.contains(w), "wanted '{w}' in: {e}");
+        }
+        assert_eq!(
+            std::fs::read_to_string(&visited).unwrap(),
+            text,
+            "a refused visited.csv is not cut"
+        );
+    };
+    let with_line = |line: &str| {
+        let mut v = lines.clone();
+        v[at] = line;
+        v.iter().map(|l| format!("{l}\n")).collect::<String>()
+    };
+    let number = format!("line {}", at + 1);
+    refuse(
+        &with_line("2,3,abc,0.5"),
+        &["visited.csv", &number, "not a row"],
+    );
+    refuse(
+        &with_line("2,3,0.1\0\0\0\0,0.5"),
+        &["visited.csv", &number, "damaged"],
+    );
+    refuse(&with_line("2,3,0.1"), &["visited.csv", &number]);
+    // Short: only episodes 1 and 2 of the checkpoint's 4.
+    let short: String = lines
+        .iter()
+        .take_while(|l| !l.starts_with("3,"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    refuse(
+        &short,
+        &["visited.csv", "episodes 1 to 2", "the checkpoint counts 4"],
+    );
+    // Whole again: it resumes to the uninterrupted run.
+    std::fs::write(&visited, &good).unwrap();
+    resume_run(&dir, &mut NullSink).unwrap();
+    assert_same_run(&whole, &dir, "resumed after the refusals");
+}
+
+#[test]
+fn an_extension_stopped_while_setting_up_is_finished_or_names_its_command() {
+    let root = tempfile::tempdir().unwrap();
+    let seven = settings("pointmaze", "doie", None, &[]);
+    let ten = settings("pointmaze", "doie", None, &["run.episodes=10"]);
+    let (long, _) = train_run(ten, &root.path().join("long"), false, &mut NullSink).unwrap();
+    let files = [
+        "config.toml",
+        "checkpoint.bin",
+        "visited.csv",
+        "covering_set.csv",
+        "knownness.json",
+    ];
+    // Stopped after the summary was set aside, before anything recorded the new
+    // count (as a version without extension.toml leaves it), with a temporary file
+    // of an atomic write: a plain resume must not finish the 7-episode run.
+    let (dir, _) = train_run(
+        seven.clone(),
+        &root.path().join("old"),
+        false,
+        &mut NullSink,
+    )
+    .unwrap();
+    std::fs::rename(
+        dir.join("summary.json"),
+        dir.join("summary.episodes-7.json"),
+    )
+    .unwrap();
+    std::fs::write(dir.join("config.toml.tmp"), "half a config").unwrap();
+    let e = resume_run(&dir, &mut NullSink).unwrap_err().to_string();
+    assert!(
+        e.contains(&format!(
+            "doie train --resume {} --episodes N",
+            dir.display()
+        )) && e.contains("summary.episodes-7.json"),
+        "{e}"
+    );
+    assert!(
+        !dir.join("summary.json").exists(),
+        "the short run not finished"
+    );
+    assert!(
+        !dir.join("config.toml.tmp").exists(),
+        "stale temporaries removed"
+    );
+    extend_run(&dir, 10, &mut NullSink).unwrap();
+    assert_eq!(untimed_metrics(&dir), untimed_metrics(&long));
+    assert_same_bytes(&dir, &long, &files, "named, then extended");
+
+    // Stopped at the same step by this version, which records the count first: a
+    // plain resume finishes the extension.
+    let (dir, _) = train_run(seven, &root.path().join("new"), false, &mut NullSink).unwrap();
+    std::fs::write(
+        dir.join(doie::runs::EXTENSION_FILE),
+        "[run]\nepisodes = 10\n",
+    )
+    .unwrap();
+    std::fs::rename(
+        dir.join("summary.json"),
+        dir.join("summary.episodes-7.json"),
+    )
+    .unwrap();
+    std::fs::write(dir.join("checkpoint.bin.tmp"), "half a checkpoint").unwrap();
+    resume_run(&dir, &mut NullSink).unwrap();
+    assert_eq!(untimed_metrics(&dir), untimed_metrics(&long));
+    assert_same_bytes(&dir, &long, &files, "finished by a plain resume");
+    let left: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp") || n == doie::runs::EXTENSION_FILE)
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
+}

@@ -198,7 +198,7 @@ pub fn train_run(
 /// uninterrupted run's would. Fails, saying why, when the run finished, has no
 /// checkpoint yet, or its files disagree with the checkpoint.
 pub fn resume_run(dir: &Path, observer: &mut dyn Sink) -> Result<Summary, TrainError> {
-    let (mut trainer, mut run_dir) = reopen(dir, None)?;
+    let (mut trainer, mut run_dir, _) = reopen(dir, None)?;
     trainer.run_into(&mut run_dir, observer)
 }
 
@@ -212,7 +212,7 @@ pub fn extend_run(
     episodes: usize,
     observer: &mut dyn Sink,
 ) -> Result<Summary, TrainError> {
-    let (mut trainer, mut run_dir) = reopen(dir, Some(episodes))?;
+    let (mut trainer, mut run_dir, _) = reopen(dir, Some(episodes))?;
     trainer.run_into(&mut run_dir, observer)
 }
 
@@ -243,10 +243,34 @@ fn aside_name(path: &Path, episodes: usize) -> PathBuf {
     }
 }
 
+/// Removes the `*.tmp` files of atomic writes a stopped writer left in `dir` (the
+/// caller holds the folder's lock, so no live writer owns them).
+fn remove_stale_temporaries(dir: &Path) -> Result<(), TrainError> {
+    let io = |e: std::io::Error| {
+        TrainError::from(crate::runs::RunDirError::Io {
+            path: dir.display().to_string(),
+            source: e,
+        })
+    };
+    for entry in std::fs::read_dir(dir).map_err(io)? {
+        let p = entry.map_err(io)?.path();
+        if p.extension().is_some_and(|x| x == "tmp") && p.is_file() {
+            std::fs::remove_file(&p).map_err(io)?;
+        }
+    }
+    Ok(())
+}
+
 /// The trainer and folder of an interrupted run, ready to continue; with `extend`,
-/// of a finished or interrupted one, set to run to that many episodes.
-fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainError> {
+/// of a finished or interrupted one, set to run to that many episodes. An extension
+/// that was stopped while setting up (its `extension.toml` left) is finished without
+/// `extend`; returns the episode count it finishes, if any.
+fn reopen(
+    dir: &Path,
+    extend: Option<usize>,
+) -> Result<(Trainer, RunDir, Option<usize>), TrainError> {
     use crate::runs::{is_finished, load_run, Checkpoint, CHECKPOINT_FILE, CONFIG_FILE};
+    use crate::runs::{EXTENSION_FILE, SUMMARY_FILE};
     let bad = |reason: String| TrainError::Resume {
         path: dir.display().to_string(),
         reason,
@@ -256,6 +280,19 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
     }
     // Before anything is read to continue: a live writer of the folder refuses this one.
     let lock = crate::runs::RunLock::acquire(dir)?;
+    remove_stale_temporaries(dir)?;
+    // An extension stopped while it was setting up recorded its episode count first.
+    let marker = dir.join(EXTENSION_FILE);
+    let pending = match std::fs::read_to_string(&marker) {
+        Ok(t) => Some(settings::run_episodes(&t).ok_or_else(|| {
+            bad(format!(
+                "{EXTENSION_FILE} (an extension's episode count) does not hold `[run] episodes = N`; give --episodes N to finish the extension"
+            ))
+        })?),
+        Err(_) => None,
+    };
+    let finishing = extend.is_none().then_some(pending).flatten();
+    let extend = extend.or(pending);
     let finished = is_finished(dir);
     if finished && extend.is_none() {
         return Err(bad(
@@ -283,6 +320,17 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
     let settings = request(check_episodes)
         .resolve()
         .map_err(|e| bad(e.to_string()))?;
+    // An extension of a finished run stopped after setting its summary aside, before
+    // anything recorded the new count (a version without extension.toml): resuming
+    // would finish the shorter run, so the command that extends it is named.
+    let aside_summary = dir.join(format!("summary.episodes-{done}.json"));
+    if extend.is_none() && settings.run().episodes == done && aside_summary.is_file() {
+        return Err(bad(format!(
+            "an extension of this finished {done}-episode run was stopped before it recorded its new count (summary.json is set aside as {}); finish it with `doie train --resume {} --episodes N` (N the count it was extended to), or keep the {done} episodes by renaming that file back to {SUMMARY_FILE}",
+            aside_summary.display(),
+            dir.display()
+        )));
+    }
     if let Some(n) = extend {
         if n <= done {
             return Err(bad(format!(
@@ -301,6 +349,9 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
     let what = ck_path.display().to_string();
     let mut trainer = Trainer::resume(settings.clone(), &checkpoint, data.rows, &what)?;
     let save_visited = settings.run().save_visited;
+    // Every file the run continues is checked (and cut to the checkpoint) before the
+    // extension writes anything.
+    let run_dir = RunDir::reopen(lock, dir, done, save_visited)?;
     if let Some(n) = extend {
         let longer = request(Some(n)).resolve().map_err(|e| bad(e.to_string()))?;
         let config = dir.join(CONFIG_FILE);
@@ -313,12 +364,14 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
         let old = settings::run_episodes(&String::from_utf8_lossy(&old_text));
         use crate::runs::checkpoint::write_atomic;
         // In an order that leaves the folder resumable after a stop at any step: the
-        // old summary aside first (a finished run's `done` is its episode count), so
-        // no stale summary marks the folder finished; a copy of the old config aside
+        // new count recorded first (a plain resume then finishes the extension); the
+        // old summary aside (a finished run's `done` is its episode count), so no
+        // stale summary marks the folder finished; a copy of the old config aside
         // (unless a stopped extension already replaced it), the new config in its
-        // place atomically; the checkpoint under the new count last.
+        // place atomically; the checkpoint under the new count; the record last.
+        write_atomic(&marker, format!("[run]\nepisodes = {n}\n").as_bytes())?;
         if finished {
-            let summary = dir.join(crate::runs::SUMMARY_FILE);
+            let summary = dir.join(SUMMARY_FILE);
             std::fs::rename(&summary, aside_name(&summary, done)).map_err(|e| {
                 TrainError::from(crate::runs::RunDirError::Io {
                     path: summary.display().to_string(),
@@ -332,9 +385,14 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
         write_atomic(&config, longer.to_toml().as_bytes())?;
         trainer.settings = longer;
         trainer.checkpoint().write(&ck_path)?;
+        std::fs::remove_file(&marker).map_err(|e| {
+            TrainError::from(crate::runs::RunDirError::Io {
+                path: marker.display().to_string(),
+                source: e,
+            })
+        })?;
     }
-    let run_dir = RunDir::reopen(lock, dir, done, save_visited)?;
-    Ok((trainer, run_dir))
+    Ok((trainer, run_dir, finishing))
 }
 
 /// What `doie train` is asked for.
@@ -365,12 +423,18 @@ pub fn train_command(
             .settings
             .episodes
             .map(|n| usize::try_from(n).unwrap_or(0));
-        let (mut trainer, mut run_dir) = reopen(dir, extend)?;
+        let (mut trainer, mut run_dir, finishing) = reopen(dir, extend)?;
         let run = trainer.settings().run().clone();
+        if let Some(n) = finishing {
+            writeln!(
+                log,
+                "doie: note: finishing the extension to {n} episodes that was stopped while it set up"
+            )?;
+        }
         writeln!(
             log,
             "doie: {} {} / {} / seed {} in {} after episode {} of {}",
-            if extend.is_some() {
+            if extend.is_some() || finishing.is_some() {
                 "extending"
             } else {
                 "resuming"

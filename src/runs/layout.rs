@@ -13,6 +13,8 @@ pub const METRICS_FILE: &str = "metrics.csv";
 pub const VISITED_FILE: &str = "visited.csv";
 /// The agent's parameters.
 pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
+/// An extension's episode count, recorded while it sets the folder up.
+pub const EXTENSION_FILE: &str = "extension.toml";
 /// The summary, written last.
 pub const SUMMARY_FILE: &str = "summary.json";
 

@@ -100,12 +100,7 @@ impl RunDir {
         let metrics = BufWriter::new(truncate_for_append(&m, keep)?);
         let visited = if save_visited {
             let v = path.join(VISITED_FILE);
-            let first = |line: &str| line.split(',').next().and_then(|c| c.parse::<usize>().ok());
-            let keep = kept_prefix(
-                &v,
-                |i, line| i == 0 || first(line).is_some_and(|e| e <= episodes),
-                0,
-            )?;
+            let keep = visited_prefix(&v, episodes)?;
             Some(BufWriter::new(truncate_for_append(&v, keep)?))
         } else {
             None
@@ -180,6 +175,71 @@ fn kept_prefix(
                 lines
             ),
         });
+    }
+    Ok(end as u64)
+}
+
+/// The byte length of `visited.csv`'s header and the states of episodes 1 to
+/// `episodes` (what a checkpoint after episode `episodes` counts). Every complete
+/// line up to there must be a row of the header's numbers, episode by episode, and
+/// reach episode `episodes`: a damaged or short file is refused, naming the line,
+/// never cut there. What follows (later episodes, a last line cut by a kill) is cut.
+fn visited_prefix(path: &Path, episodes: usize) -> Result<u64, RunDirError> {
+    let text = fs::read(path).map_err(io_err(path))?;
+    let refuse = |reason: String| {
+        RunDirError::Format {
+        path: path.display().to_string(),
+        reason: format!("{reason}; restore the file, or start the run again with --force (the old folder is kept aside)"),
+    }
+    };
+    let mut lines = text.split_inclusive(|&b| b == b'\n');
+    let header = match lines.next() {
+        Some(h) if h.ends_with(b"\n") && h.starts_with(b"episode,step,") => h,
+        _ => {
+            return Err(refuse(
+                "its first line is not the header `episode,step,obs_0,..`".into(),
+            ))
+        }
+    };
+    let columns = header.split(|&b| b == b',').count();
+    let (mut end, mut last) = (header.len(), 0usize);
+    for (i, line) in lines.enumerate() {
+        let Some(body) = line.strip_suffix(b"\n") else {
+            break; // a last line cut by a kill: after the checkpoint's rows
+        };
+        let number = i + 2;
+        let row = std::str::from_utf8(body).ok().and_then(|t| {
+            let cells: Vec<&str> = t.split(',').collect();
+            let ok = cells.len() == columns
+                && cells[1].parse::<usize>().is_ok()
+                && cells[2..].iter().all(|c| c.parse::<f64>().is_ok());
+            cells[0].parse::<usize>().ok().filter(|_| ok)
+        });
+        let Some(episode) = row else {
+            let shown: String = String::from_utf8_lossy(body)
+                .chars()
+                .take(60)
+                .map(|c| if c.is_control() { '?' } else { c })
+                .collect();
+            return Err(refuse(format!(
+                "line {number} is not a row of {columns} numbers (episode,step, then the state): `{shown}`; the file was damaged (e.g. written by two processes)"
+            )));
+        };
+        if episode > episodes {
+            break;
+        }
+        if episode < last || episode > last + 1 {
+            return Err(refuse(format!(
+                "line {number} holds episode {episode} after episode {last}: the file's rows are out of order"
+            )));
+        }
+        last = episode;
+        end += line.len();
+    }
+    if last < episodes {
+        return Err(refuse(format!(
+            "it holds the states of episodes 1 to {last} (none when 0), the checkpoint counts {episodes}: the file lost rows after the checkpoint was written"
+        )));
     }
     Ok(end as u64)
 }
