@@ -444,6 +444,137 @@ mod signals {
             "{err}"
         );
     }
+
+    /// The pids of live processes whose command line mentions `fragment`.
+    fn processes_mentioning(fragment: &str) -> Vec<u32> {
+        let mut out = Vec::new();
+        for e in std::fs::read_dir("/proc").unwrap().flatten() {
+            let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+                continue;
+            };
+            let cmd = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
+            if String::from_utf8_lossy(&cmd).contains(fragment) {
+                out.push(pid);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_second_writer_of_a_live_run_is_refused_and_the_run_ends_whole() {
+        let root = tempfile::tempdir().unwrap();
+        let out = |x: &str| root.path().join(x).to_str().unwrap().to_string();
+        let (a, b) = (out("a"), out("b"));
+        assert!(doie(&train_args(&["--out", &a]))
+            .status()
+            .unwrap()
+            .success());
+        let dir = root.path().join("b/pointmaze/doie/seed0");
+        let d = dir.to_str().unwrap();
+        let mut child = doie(&train_args(&["--out", &b])).spawn().unwrap();
+        // Past its first checkpoint (episode 3), then held still while the others try.
+        wait_rows(&mut child, &dir, 4);
+        signal(&child, libc::SIGSTOP);
+        let holder = format!("is being written by process {}", child.id());
+        let refused = |args: &[String], what: &str| {
+            let o = doie(args).output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+            assert!(err.contains(&holder), "{what}: {err}");
+        };
+        let strings = |x: &[&str]| x.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        refused(&strings(&["train", "--quiet", "--resume", d]), "--resume");
+        refused(
+            &strings(&["train", "--resume", d, "--episodes", "20"]),
+            "extend",
+        );
+        refused(&train_args(&["--out", &b, "--force"]), "--force");
+        refused(&train_args(&["--out", &b]), "the same train");
+        // A sweep that would resume it refuses to start.
+        let mut sweep = sweep_args(&["--out", &b]);
+        sweep[6] = "0".into();
+        let o = doie(&sweep).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            o.status.code() == Some(2) && err.contains("being written by other processes"),
+            "{err}"
+        );
+        let parent = root.path().join("b/pointmaze/doie");
+        let names: Vec<String> = std::fs::read_dir(&parent)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| !n.starts_with('.'))
+            .collect();
+        assert_eq!(names, vec!["seed0".to_string()], "nothing set aside");
+        signal(&child, libc::SIGCONT);
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(untimed_metrics(&dir).len(), 15, "header and 14 rows");
+        assert_same_run_14(&root.path().join("a/pointmaze/doie/seed0"), &dir);
+        // The writer is gone: its lock went with it.
+        let o = doie(&["train", "--resume", d]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("the run finished"), "{err}");
+    }
+
+    #[test]
+    fn sighup_is_handled_as_sigterm() {
+        let root = tempfile::tempdir().unwrap();
+        let b = root.path().join("b").to_str().unwrap().to_string();
+        let dir = root.path().join("b/pointmaze/doie/seed0");
+        let mut child = doie(&train_args(&["--out", &b])).spawn().unwrap();
+        wait_rows(&mut child, &dir, 4);
+        signal(&child, libc::SIGHUP);
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(129), "{err}");
+        assert!(
+            err.contains("SIGHUP stopped the run after episode"),
+            "{err}"
+        );
+        let ck = doie::runs::Checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
+        assert_eq!(ck.episode as usize, rows(&dir));
+    }
+
+    #[test]
+    fn the_runs_of_a_sweep_killed_with_sigkill_stop_and_the_sweep_continues_when_run_again() {
+        let root = tempfile::tempdir().unwrap();
+        let out = |x: &str| root.path().join(x).to_str().unwrap().to_string();
+        let (a, b) = (out("a"), out("b"));
+        let o = doie(&sweep_args(&["--out", &a, "--jobs", "2"]))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut sweep = doie(&sweep_args(&["--out", &b, "--jobs", "1"]))
+            .spawn()
+            .unwrap();
+        let seed0 = root.path().join("b/pointmaze/doie/seed0");
+        wait_rows(&mut sweep, &seed0, 4);
+        signal(&sweep, libc::SIGKILL);
+        sweep.wait().unwrap();
+        // Its run must not go on unseen: it stops (with a checkpoint) by itself.
+        let t = Instant::now();
+        while !processes_mentioning(&b).is_empty() {
+            assert!(t.elapsed() < Duration::from_secs(300), "the run went on");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(
+            !seed0.join("summary.json").exists(),
+            "the run went on after its sweep died"
+        );
+        assert!(seed0.join("checkpoint.bin").is_file());
+        let o = doie(&sweep_args(&["--out", &b, "--jobs", "2"]))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(err.contains("1 resume from their checkpoint"), "{err}");
+        for seed in ["seed0", "seed1"] {
+            let x = root.path().join("a/pointmaze/doie").join(seed);
+            let y = root.path().join("b/pointmaze/doie").join(seed);
+            assert_same_run_14(&x, &y);
+        }
+    }
 }
 
 #[test]
