@@ -205,6 +205,29 @@ const CASES: &[(&str, &str)] = &[
         "train --task pointmaze --method doie --set run.checkpoint_every=-2",
         "'run.checkpoint_every' = -2 is invalid",
     ),
+    // Integers that drive time or threads have upper bounds. Each case adds a setting
+    // refused by a later rule, so a version without the bound fails fast instead of
+    // starting a run that does not end.
+    (
+        "train --task pointmaze --method doie --set env.max_episode_steps=1000000000000 --set replay.buffer_size=10",
+        "'env.max_episode_steps' = 1000000000000 is invalid: expected an integer in [1, 1000000]",
+    ),
+    (
+        "train --task pointmaze --method doie --set env.frame_skip=100000 --set replay.buffer_size=10",
+        "'env.frame_skip' = 100000 is invalid: expected an integer in [1, 1000]",
+    ),
+    (
+        "train --task pointmaze --method doie --set env.frame_skip=1000 --set env.max_episode_steps=10000 --set env.settle_steps=5",
+        "more than 1000000: lower one of them",
+    ),
+    (
+        "train --task pointmaze --method doie --set run.threads=100000 --set replay.buffer_size=10",
+        "'run.threads' = 100000 is invalid: expected an integer in [0, 1024]",
+    ),
+    (
+        "train --task pointmaze --method doie --set run.threads=1000 --set env.settle_steps=5",
+        "at most 4 times this machine's",
+    ),
 ];
 
 #[test]
@@ -255,4 +278,108 @@ fn every_bad_input_gets_a_clear_error() {
         !d.join("pointmaze").exists(),
         "no bad input left a run folder"
     );
+}
+
+/// A write end whose reader is gone (`doie ... 2>&1 | head` after head quit).
+#[cfg(unix)]
+fn broken_pipe() -> std::fs::File {
+    use std::os::unix::io::FromRawFd;
+    let mut fds = [0; 2];
+    // SAFETY: pipe(2) fills two descriptors; the read end is closed at once and the
+    // write end is owned by the returned File.
+    unsafe {
+        assert_eq!(libc::pipe(fds.as_mut_ptr()), 0);
+        libc::close(fds[0]);
+        std::fs::File::from_raw_fd(fds[1])
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn a_closed_or_full_stderr_or_stdout_is_no_panic() {
+    use std::process::Stdio;
+    let full = || {
+        Stdio::from(
+            std::fs::File::options()
+                .write(true)
+                .open("/dev/full")
+                .unwrap(),
+        )
+    };
+    let doie = |args: &[&str], out: Stdio, err: Stdio| {
+        Command::new(env!("CARGO_BIN_EXE_doie"))
+            .args(args)
+            .stdout(out)
+            .stderr(err)
+            .status()
+            .unwrap()
+            .code()
+    };
+    let bad = ["train", "--task", "nowhere", "--method", "doie"];
+    assert_eq!(doie(&bad, Stdio::null(), full()), Some(2), "full stderr");
+    assert_eq!(
+        doie(&bad, Stdio::null(), Stdio::from(broken_pipe())),
+        Some(2),
+        "closed stderr"
+    );
+    // Output to a reader that left is no failure.
+    assert_eq!(
+        doie(&["presets"], Stdio::from(broken_pipe()), Stdio::piped()),
+        Some(0),
+        "closed stdout"
+    );
+    // A run with nowhere to log still runs, and finishes.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let run = [
+        "train",
+        "--task",
+        "pointmaze",
+        "--method",
+        "doie",
+        "--episodes",
+        "2",
+        "--set",
+        "run.updates_per_episode=2",
+        "--out",
+        out,
+    ];
+    for (i, err) in [full(), Stdio::from(broken_pipe())].into_iter().enumerate() {
+        let _ = std::fs::remove_dir_all(dir.path().join("pointmaze"));
+        assert_eq!(
+            doie(&run, Stdio::from(broken_pipe()), err),
+            Some(0),
+            "run {i}"
+        );
+        let seed0 = dir.path().join("pointmaze/doie/seed0");
+        assert!(seed0.join("summary.json").is_file(), "run {i} finished");
+    }
+}
+
+#[test]
+fn a_sweep_that_names_a_run_twice_runs_it_once_with_a_note() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = dir.path().join("s.sh");
+    let o = Command::new(env!("CARGO_BIN_EXE_doie"))
+        .args([
+            "sweep",
+            "--task",
+            "pointmaze",
+            "--method",
+            "doie,doie,e-greedy,rbfdqn",
+        ])
+        .args(["--seeds", "0-1", "--slurm"])
+        .arg(&script)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("--method doie and doie name the same runs")
+            && err.contains("--method e-greedy and rbfdqn name the same runs")
+            && err.contains("(4 array tasks)"),
+        "{err}"
+    );
+    let text = std::fs::read_to_string(&script).unwrap();
+    assert!(text.contains("#SBATCH --array=0-3"), "{text}");
 }

@@ -39,6 +39,10 @@ pub const RENAMED: &[(&str, &str)] = &[
     ("agent.gaussian_clip", "noise.gaussian_clip"),
 ];
 
+/// The most base steps (`env.max_episode_steps` times `env.frame_skip`) an episode may
+/// take.
+pub const MAX_BASE_STEPS: usize = 1_000_000;
+
 /// The section names, in file order.
 pub const SECTIONS: &[&str] = &["run", "env", "agent", "replay", "noise", "explore"];
 
@@ -275,6 +279,25 @@ impl UncheckedSettings {
                 "replay.batch_size = {} is larger than replay.buffer_size = {}: the agent would never update",
                 s.replay.batch_size, s.replay.buffer_size
             )));
+        }
+        // An episode's base steps bound its time, and how late a signal is heeded.
+        let base_steps = s.env.max_episode_steps.saturating_mul(s.env.frame_skip);
+        if base_steps > MAX_BASE_STEPS {
+            return Err(ConfigError::Inconsistent(format!(
+                "env.max_episode_steps = {} times env.frame_skip = {} is {base_steps} base steps per episode, more than {MAX_BASE_STEPS}: lower one of them",
+                s.env.max_episode_steps, s.env.frame_skip
+            )));
+        }
+        let cores = crate::nn::parallel::available_cores();
+        if s.run.threads > 4 * cores {
+            return Err(ConfigError::BadValue {
+                key: "run.threads".into(),
+                value: s.run.threads.to_string(),
+                expected: format!(
+                    "an integer in [0, {}], at most 4 times this machine's {cores} cores (0: every core; results are the same at any count, so a config.toml from a larger machine can take 0)",
+                    4 * cores
+                ),
+            });
         }
         if let Some(msg) = memory_check(&s, obs_dim, act_dim) {
             return Err(ConfigError::Inconsistent(msg));

@@ -148,6 +148,14 @@ pub const fn real() -> Kind {
 pub const fn int(min: i64) -> Kind {
     Kind::Int { min, max: i64::MAX }
 }
+/// An integer in `[min, max]`: settings that drive time or threads, whose end a
+/// mistyped value would put out of reach.
+pub const fn int_to(min: i64, max: i64) -> Kind {
+    Kind::Int { min, max }
+}
+/// The most threads `run.threads` takes on any machine (a machine's own limit is 4
+/// times its cores).
+pub const MAX_THREADS: usize = 1024;
 /// One of a choice's names.
 pub const fn choice<C: Choice>() -> Kind {
     Kind::Choice {

@@ -10,7 +10,8 @@
 //! too, as enums.
 
 use super::schema::{
-    choice, float, int, nonneg, nonneg_f32, pos, pos_f32, pos_or_inf, real, PerDim,
+    choice, float, int, int_to, nonneg, nonneg_f32, pos, pos_f32, pos_or_inf, real, PerDim,
+    MAX_THREADS,
 };
 use crate::choices;
 use crate::env::Task;
@@ -182,8 +183,8 @@ crate::settings_section! {
         checkpoint: bool = true, bool_kind();
         /// also write checkpoint.bin every this many episodes, so `doie train --resume` can continue an interrupted run (0: only at the end; none when run.checkpoint = false)
         checkpoint_every: usize = 50, int(0);
-        /// threads of one run's updates (0: every core; `sweep --jobs N` with N > 1 gives each run 1); results are the same for every count
-        threads: usize = 0, int(0);
+        /// threads of one run's updates (0: every core; `sweep --jobs N` with N > 1 gives each run 1; at most 4 times the machine's cores); results are the same for every count
+        threads: usize = 0, int_to(0, MAX_THREADS as i64);
         /// a non-finite loss or Q: stop with an error naming the episode, or warn (go on and mark the run's summary)
         on_divergence: OnDivergence = OnDivergence::Stop, choice::<OnDivergence>();
     }
@@ -193,11 +194,11 @@ crate::settings_section! {
     /// `[env]`: the task's wrappers.
     EnvSettings, "env" {
         /// episode limit in agent steps (after frame skip)
-        max_episode_steps: usize = 1000, int(1);
-        /// repeat each action this many times, rewards summed
-        frame_skip: usize = 1, int(1);
+        max_episode_steps: usize = 1000, int_to(1, 1_000_000);
+        /// repeat each action this many times, rewards summed (times env.max_episode_steps at most 1000000 base steps)
+        frame_skip: usize = 1, int_to(1, 1000);
         /// no-op settling steps at reset (MuJoCo tasks; 0 disables)
-        settle_steps: usize = 0, int(0);
+        settle_steps: usize = 0, int_to(0, 1_000_000);
     }
 }
 
