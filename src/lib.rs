@@ -39,6 +39,7 @@ pub mod csv;
 pub mod env;
 pub mod experiment;
 pub mod explore;
+pub mod memory;
 pub mod metrics;
 pub mod nn;
 pub mod persist;

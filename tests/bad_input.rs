@@ -383,3 +383,32 @@ fn a_sweep_that_names_a_run_twice_runs_it_once_with_a_note() {
     let text = std::fs::read_to_string(&script).unwrap();
     assert!(text.contains("#SBATCH --array=0-3"), "{text}");
 }
+
+/// Settings whose memory fits the machine but not a 2 GB address-space limit (`ulimit
+/// -v`, as a cluster's memory limit) are refused by name before anything is
+/// allocated or written, not aborted on.
+#[cfg(target_os = "linux")]
+#[test]
+fn sizes_beyond_the_processs_memory_limit_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let cases = [
+        ("rnd", "explore.bonus_hidden=20000", "explore.bonus_hidden"),
+        ("mpe", "explore.bonus_hidden=20000", "explore.bonus_hidden"),
+        ("doie", "replay.buffer_size=100000000", "replay.buffer_size"),
+    ];
+    for (method, set, want) in cases {
+        let line = format!(
+            "ulimit -v 2000000; exec {} train --task pointmaze --method {method} --set {set} --out {out} --quiet",
+            env!("CARGO_BIN_EXE_doie")
+        );
+        let o = Command::new("sh").args(["-c", &line]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            o.status.code() == Some(2) && err.contains(want) && err.contains("ulimit -v"),
+            "{method} {set}: exit {:?}: {err}",
+            o.status.code()
+        );
+    }
+    assert!(!dir.path().join("pointmaze").exists(), "no folder left");
+}

@@ -476,8 +476,12 @@ impl Settings {
 /// estimate, to refuse sizes that cannot fit before anything is allocated): the replay
 /// buffer (`replay.buffer_size` transitions of `2 S + A + 2` floats), the networks'
 /// hidden layers (parameters, targets, gradients and optimiser state: four copies), the
-/// centroid heads and the `N x N` kernel scratch (`agent.centroids`), and one batch's
-/// activations (`replay.batch_size`).
+/// centroid heads and the `N x N` kernel scratch (`agent.centroids`), one batch's
+/// activations (`replay.batch_size`), RND's and MPE's networks (`explore.bonus_hidden`:
+/// RND's frozen target and its predictor with gradients and Adam's moments, MPE's
+/// model likewise, and a batch of their activations), and DOIE's index at
+/// `explore.epsilon = 0`, which keeps every visited state-action (`run.episodes` times
+/// the episode's steps).
 pub fn memory_estimate(
     s: &UncheckedSettings,
     obs_dim: usize,
@@ -492,6 +496,24 @@ pub fn memory_estimate(
     );
     let batch = s.replay.batch_size as f64;
     let copies = 4.0 * f;
+    let bonus = {
+        let b = s.explore.bonus_hidden as f64;
+        // Two hidden layers of width b between the input and the output.
+        let params =
+            |input: f64, output: f64| (input + 1.0) * b + (b + 1.0) * b + (b + 1.0) * output;
+        let acts = batch * b * 6.0 * f;
+        match s.explore.kind {
+            ExploreKind::Rnd => 5.0 * f * params(o, 2.0) + acts,
+            ExploreKind::Mpe => 4.0 * f * params(o + a, o) + acts,
+            _ => 0.0,
+        }
+    };
+    let index = if s.explore.kind == ExploreKind::Doie && s.explore.epsilon == 0.0 {
+        let points = s.run.episodes as f64 * (s.env.max_episode_steps as f64 + 1.0);
+        points * ((o + a) * f * 3.0 + 16.0)
+    } else {
+        0.0
+    };
     vec![
         (
             "replay.buffer_size",
@@ -506,24 +528,19 @@ pub fn memory_estimate(
             copies * h * k * (1.0 + a) + k * k * f + batch * k * (4.0 * a + 8.0) * f,
         ),
         ("replay.batch_size", batch * (3.0 * l * h + 3.0 * h) * f),
+        ("explore.bonus_hidden", bonus),
+        ("run.episodes", index),
     ]
 }
 
-/// Physical memory of this machine in bytes (Linux; None elsewhere).
-fn physical_memory() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024.0)
-}
-
-/// An error when the run's estimated memory exceeds this machine's, naming the setting
-/// that needs the most.
+/// An error when the run's estimated memory exceeds what this process may take (the
+/// tightest of the machine's memory and the process's and its cgroup's limits),
+/// naming the setting that needs the most.
 fn memory_check(s: &UncheckedSettings, obs_dim: usize, act_dim: usize) -> Option<String> {
     let parts = memory_estimate(s, obs_dim, act_dim);
     let total: f64 = parts.iter().map(|p| p.1).sum();
-    let limit = physical_memory()?;
-    if total <= limit {
+    let limit = crate::memory::limit()?;
+    if total <= limit.bytes {
         return None;
     }
     let (key, bytes) = parts
@@ -531,11 +548,18 @@ fn memory_check(s: &UncheckedSettings, obs_dim: usize, act_dim: usize) -> Option
         .copied()
         .fold(("", 0.0), |b, p| if p.1 > b.1 { p } else { b });
     let value = s.get(key).map(|v| v.to_string()).unwrap_or_default();
+    let why = if key == "run.episodes" {
+        " (explore.epsilon = 0 keeps every visited state-action in DOIE's index; a covering radius above 0 keeps far fewer)"
+    } else {
+        ""
+    };
+    use crate::memory::gib;
     Some(format!(
-        "the run needs about {:.1} GiB, more than this machine's {:.1} GiB; most of it for {key} = {value} ({:.1} GiB): lower it",
-        total / 1073741824.0,
-        limit / 1073741824.0,
-        bytes / 1073741824.0
+        "the run needs about {:.1} GiB, more than the {:.1} GiB of {}; most of it for {key} = {value} ({:.1} GiB){why}: lower it",
+        gib(total),
+        gib(limit.bytes),
+        limit.what,
+        gib(bytes)
     ))
 }
 
@@ -711,6 +735,32 @@ mod tests {
         assert!(s.notes()[0].contains("replay.batch_size"));
         s.apply_override("agent.policy=greedy").unwrap();
         assert_eq!(s.noise.kind, NoiseKind::Greedy);
+    }
+
+    #[test]
+    fn the_memory_estimate_counts_the_explorers_networks_and_the_exact_index() {
+        let part = |s: &UncheckedSettings, key: &str| {
+            memory_estimate(s, 2, 2)
+                .into_iter()
+                .find(|p| p.0 == key)
+                .unwrap()
+                .1
+        };
+        let mut s = UncheckedSettings::defaults(Task::PointMaze, Method::Rnd);
+        s.explore.kind = ExploreKind::Rnd;
+        s.explore.bonus_hidden = 200_000;
+        // Two 200,000-wide layers: 4e10 weights per copy, six copies of 4 bytes.
+        assert!(part(&s, "explore.bonus_hidden") > 5.0 * 4.0 * 4e10);
+        s.explore.kind = ExploreKind::None;
+        assert_eq!(part(&s, "explore.bonus_hidden"), 0.0);
+        let mut d = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        d.explore.kind = ExploreKind::Doie;
+        d.explore.epsilon = 0.0;
+        let exact = part(&d, "run.episodes");
+        d.run.episodes *= 10;
+        assert!(exact > 0.0 && part(&d, "run.episodes") > 9.0 * exact);
+        d.explore.epsilon = 0.1;
+        assert_eq!(part(&d, "run.episodes"), 0.0);
     }
 
     #[test]

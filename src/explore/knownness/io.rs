@@ -333,6 +333,11 @@ impl InspectSource {
 /// The inspection command: the knownness of every query as CSV text,
 /// `query,distance,knownness`.
 pub fn inspect_to_csv(source: &InspectSource, queries: &Path) -> Result<String, KnownnessIoError> {
+    let points = match source {
+        InspectSource::Run(dir) => dir.join(COVER_FILE),
+        InspectSource::Points(p, _) => p.clone(),
+    };
+    fits_in_memory(&[&points, queries])?;
     let queries = read_points(queries)?;
     let results = match source {
         InspectSource::Run(dir) => inspect_run(dir, &queries)?,
@@ -343,6 +348,40 @@ pub fn inspect_to_csv(source: &InspectSource, queries: &Path) -> Result<String, 
         let _ = writeln!(out, "{i},{},{}", r.distance, r.knownness);
     }
     Ok(out)
+}
+
+/// Refuses files whose reading (the text, its numbers, the covering set's index over
+/// them) would take more memory than this process may (see [`crate::memory::limit`]),
+/// before any is read.
+fn fits_in_memory(files: &[&Path]) -> Result<(), KnownnessIoError> {
+    // Per byte of text: the text itself, at most one f32 per two bytes ("0,") read,
+    // and the index's copies of those points.
+    const PER_BYTE: f64 = 1.0 + 2.0 + 6.0;
+    let sizes: Vec<(&Path, f64)> = files
+        .iter()
+        .map(|p| (*p, std::fs::metadata(p).map_or(0.0, |m| m.len() as f64)))
+        .collect();
+    let need: f64 = sizes.iter().map(|s| s.1 * PER_BYTE).sum();
+    let Some(limit) = crate::memory::limit() else {
+        return Ok(());
+    };
+    if need <= limit.bytes {
+        return Ok(());
+    }
+    let (big, bytes) =
+        sizes
+            .iter()
+            .copied()
+            .fold((Path::new(""), 0.0), |b, s| if s.1 > b.1 { s } else { b });
+    use crate::memory::show;
+    Err(KnownnessIoError::Invalid(format!(
+        "reading {} ({}) and building its index needs about {}, more than the {} of {}: give fewer points (e.g. every k-th row)",
+        big.display(),
+        show(bytes),
+        show(need),
+        show(limit.bytes),
+        limit.what
+    )))
 }
 
 /// One query's result.
