@@ -88,8 +88,10 @@ pub enum CsvError {
         what: &'static str,
     },
     /// A value is not finite where finite values are required.
-    #[error("{path}: row {row}, column {col}: {value} is not finite")]
+    #[error("{path}: row {row}, column {col}: {value} is not finite{}", if *beyond { " in the 32-bit floats it is read into (their range is ±3.4e38)" } else { "" })]
     NonFinite {
+        /// Whether the text is a finite number that the type read into cannot hold.
+        beyond: bool,
         /// The file.
         path: PathBuf,
         /// 1-based row.
@@ -207,6 +209,7 @@ pub fn parse<T: FromStr + Copy + Finite>(
             match parse_one(f) {
                 Some(v) if opts.finite && !v.is_finite_value() => {
                     return Err(CsvError::NonFinite {
+                        beyond: f.trim().parse::<f64>().is_ok_and(f64::is_finite),
                         path: path.to_path_buf(),
                         row,
                         col: c + 1,

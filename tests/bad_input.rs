@@ -6,7 +6,8 @@ use std::process::Command;
 
 /// (arguments, a piece of the message that names the problem). `{dir}` is a fresh
 /// temporary folder; `{bad}` a file of non-numbers there, `{empty}` an empty file,
-/// `{toml}` a config file with an unknown key.
+/// `{toml}` a config file with an unknown key, `{pts}` two good points, `{huge}` a
+/// point beyond f32's range.
 const CASES: &[(&str, &str)] = &[
     (
         "train --task nowhere --method doie",
@@ -228,6 +229,48 @@ const CASES: &[(&str, &str)] = &[
         "train --task pointmaze --method doie --set run.threads=1000 --set env.settle_steps=5",
         "at most 4 times this machine's",
     ),
+    // Floating settings are checked in f32, the type they are used in (again with a
+    // later rule's refusal, so an old version fails fast).
+    (
+        "train --task pointmaze --method doie --set explore.d0=1e-50 --set env.settle_steps=5",
+        "'explore.d0' = 1e-50 is invalid: expected a number in (0, 3.4e38], and 0 or at least 1.2e-38 in magnitude: it is used as a 32-bit float",
+    ),
+    (
+        "train --task pointmaze --method doie --set explore.q_max=1e300 --set env.settle_steps=5",
+        "'explore.q_max' = 1e300 is invalid: expected a number in [-3.4e38, 3.4e38]",
+    ),
+    (
+        "train --task pointmaze --method doie --set explore.q_max=-inf",
+        "'explore.q_max' = -inf is invalid: expected a number in [-3.4e38, 3.4e38]",
+    ),
+    (
+        "train --task pointmaze --method doie --set explore.alpha=1e300 --set env.settle_steps=5",
+        "'explore.alpha' = 1e300 is invalid: expected a number in (0, 3.4e38]",
+    ),
+    (
+        "train --task pointmaze --method opiq --set explore.count_cell=1e-45 --set env.settle_steps=5",
+        "32-bit float",
+    ),
+    (
+        "train --task pointmaze --method doie --set explore.bound_scale=1e-40 --set env.settle_steps=5",
+        "each in [1.2e-38, 3.4e38]",
+    ),
+    (
+        "knownness --points {pts} --queries {pts} --d0 1e-50 --epsilon 0",
+        "--d0 = 1e-50 must be a number in [1.2e-38, 3.4e38]",
+    ),
+    (
+        "knownness --points {pts} --queries {pts} --d0 1 --epsilon 1e-45",
+        "--epsilon = 1e-45 must be 0 or a number in [1.2e-38, 3.4e38]",
+    ),
+    (
+        "knownness --points {pts} --queries {pts} --d0 1 --epsilon 0 --scale 1e30,1",
+        "distances in 32-bit floats would overflow",
+    ),
+    (
+        "knownness --points {pts} --queries {huge} --d0 1 --epsilon 0",
+        "1e39 is not finite in the 32-bit floats it is read into",
+    ),
 ];
 
 #[test]
@@ -237,13 +280,17 @@ fn every_bad_input_gets_a_clear_error() {
     std::fs::write(d.join("bad.csv"), "0.1,abc\n").unwrap();
     std::fs::write(d.join("empty.csv"), "").unwrap();
     std::fs::write(d.join("c.toml"), "[explore]\nd00 = 1\n").unwrap();
+    std::fs::write(d.join("pts.csv"), "1,2\n3,4\n").unwrap();
+    std::fs::write(d.join("huge.csv"), "1e39,2\n").unwrap();
     let mut failures = Vec::new();
     for (args, want) in CASES {
         let line = args
             .replace("{dir}", d.to_str().unwrap())
             .replace("{bad}", d.join("bad.csv").to_str().unwrap())
             .replace("{empty}", d.join("empty.csv").to_str().unwrap())
-            .replace("{toml}", d.join("c.toml").to_str().unwrap());
+            .replace("{toml}", d.join("c.toml").to_str().unwrap())
+            .replace("{pts}", d.join("pts.csv").to_str().unwrap())
+            .replace("{huge}", d.join("huge.csv").to_str().unwrap());
         let o = Command::new(env!("CARGO_BIN_EXE_doie"))
             .args(line.split_whitespace())
             .arg("--quiet")

@@ -189,7 +189,7 @@ fn wrong_types_and_ranges_are_rejected_with_what_is_allowed() {
     .is_ok());
     let e = err("pointmaze", "doie", &["agent.temperature=0"]);
     assert!(
-        e.contains("agent.temperature") && e.contains("(0, inf)"),
+        e.contains("agent.temperature") && e.contains("(0, 3.4e38]"),
         "{e}"
     );
     let e = err("pointmaze", "doie", &["agent.centroids=2.5"]);

@@ -56,13 +56,15 @@ impl fmt::Display for Kind {
                 min_open,
                 inf_ok,
             } => {
+                // Within f32's range: every value is used in f32 somewhere.
                 let lo = if min_open { "(" } else { "[" };
-                let hi = if max.is_infinite() && !inf_ok {
-                    ")"
+                let min = min.max(-F32_MAX);
+                let max = if inf_ok && max.is_infinite() {
+                    max
                 } else {
-                    "]"
+                    max.min(F32_MAX)
                 };
-                write!(f, "a number in {lo}{}, {}{hi}", fmt_num(min), fmt_num(max))
+                write!(f, "a number in {lo}{}, {}]", fmt_num(min), fmt_num(max))
             }
             Kind::Int { min, max } => {
                 if max == i64::MAX {
@@ -75,7 +77,7 @@ impl fmt::Display for Kind {
             Kind::Choice { names, .. } => write!(f, "one of {}", names().join(", ")),
             Kind::PerDim => write!(
                 f,
-                "a positive number or a list of positive numbers, e.g. [0.1, 0.1, 0.53, 0.53]"
+                "a positive number or a list of positive numbers (each in [1.2e-38, 3.4e38]), e.g. [0.1, 0.1, 0.53, 0.53]"
             ),
         }
     }
@@ -86,7 +88,7 @@ fn fmt_num(x: f64) -> String {
         "inf".into()
     } else if x == f64::NEG_INFINITY {
         "-inf".into()
-    } else if x.abs() >= 1e15 {
+    } else if x.abs() >= 1e15 || (x != 0.0 && x.abs() < 1e-4) {
         // Bounds such as f32's largest, 3.4e38, rather than 39 digits.
         format!("{x:.1e}")
     } else {
@@ -189,7 +191,14 @@ impl KeySpec {
                 Some(x) => {
                     let lo_ok = if min_open { x > min } else { x >= min };
                     let finite_ok = x.is_finite() || (inf_ok && x == f64::INFINITY);
-                    finite_ok && lo_ok && x <= max
+                    // The range shown is f32's: beyond it is out of range; a value that
+                    // f32 rounds to 0 or a subnormal gets its own message.
+                    let in_range = finite_ok && lo_ok && x <= max;
+                    let too_large = x.is_finite() && x.abs() > F32_MAX;
+                    if in_range && !too_large && x.is_finite() && !fits_f32(x) {
+                        return Err(self.not_f32(v));
+                    }
+                    in_range && !too_large
                 }
                 None => false,
             },
@@ -197,7 +206,7 @@ impl KeySpec {
             Kind::Bool => matches!(v, Value::Boolean(_)),
             Kind::Choice { accepts, .. } => matches!(v, Value::String(s) if accepts(s)),
             Kind::PerDim => {
-                let one = |x: &Value| number(x).is_some_and(|f| f.is_finite() && f > 0.0);
+                let one = |x: &Value| number(x).is_some_and(|f| f > 0.0 && fits_f32(f));
                 match v {
                     Value::Array(a) => !a.is_empty() && a.iter().all(one),
                     x => one(x),
@@ -208,6 +217,19 @@ impl KeySpec {
             Ok(())
         } else {
             Err(self.bad(v))
+        }
+    }
+
+    /// The error for a value in the declared range that f32, the type it is used in,
+    /// makes 0, infinite or imprecise (subnormal).
+    fn not_f32(&self, v: &Value) -> ConfigError {
+        ConfigError::BadValue {
+            key: self.key.into(),
+            value: show(v),
+            expected: format!(
+                "{}, and 0 or at least 1.2e-38 in magnitude: it is used as a 32-bit float, where it would be 0 or lose its precision",
+                self.kind
+            ),
         }
     }
 
@@ -226,10 +248,20 @@ impl KeySpec {
     }
 }
 
+/// Whether `x` keeps its meaning in f32: finite there, and 0 or normal (not rounded to
+/// 0 or to a subnormal with few significant bits).
+pub fn fits_f32(x: f64) -> bool {
+    let y = x as f32;
+    y.is_finite() && (x == 0.0 || y.is_normal())
+}
+
 /// A TOML value as a user wrote it (strings quoted), cut to a readable length.
 pub fn show(v: &Value) -> String {
     let text = match v {
         Value::String(s) => format!("\"{s}\""),
+        Value::Float(x) if x.is_finite() && *x != 0.0 && (x.abs() >= 1e15 || x.abs() < 1e-4) => {
+            format!("{x:e}")
+        }
         other => other.to_string(),
     };
     const MAX: usize = 60;
@@ -452,12 +484,20 @@ mod tests {
     fn kinds_check_their_edges_and_say_what_is_allowed() {
         let f = |x: f64| Value::Float(x);
         let p = spec(pos());
-        assert!(p.check(&f(1e-300)).is_ok() && p.check(&f(0.0)).is_err());
+        assert!(p.check(&f(1e-30)).is_ok() && p.check(&f(0.0)).is_err());
         assert!(p.check(&f(f64::INFINITY)).is_err() && p.check(&f(f64::NAN)).is_err());
-        assert_eq!(pos().to_string(), "a number in (0, inf)");
+        assert_eq!(pos().to_string(), "a number in (0, 3.4e38]");
+        // Values that f32 makes 0, infinite or subnormal are refused, saying why.
+        let e = p.check(&f(1e-50)).unwrap_err().to_string();
+        assert!(e.contains("1.2e-38") && e.contains("32-bit float"), "{e}");
+        assert!(p.check(&f(1e-39)).is_err() && p.check(&f(1e39)).is_err());
+        assert!(spec(real()).check(&f(-1e300)).is_err());
+        assert_eq!(real().to_string(), "a number in [-3.4e38, 3.4e38]");
+        assert!(spec(Kind::PerDim).check(&f(1e-40)).is_err());
         let pi = spec(pos_or_inf());
         assert!(pi.check(&f(f64::INFINITY)).is_ok() && pi.check(&f(f64::NEG_INFINITY)).is_err());
         assert_eq!(pos_or_inf().to_string(), "a number in (0, inf]");
+        assert!(pi.check(&f(1e300)).is_err(), "finite values fit in f32");
         let p32 = spec(pos_f32());
         assert!(p32.check(&f(F32_MAX)).is_ok() && p32.check(&f(1e39)).is_err());
         assert!(p32.check(&f(0.0)).is_err());

@@ -421,16 +421,26 @@ pub fn inspect(
             queries.cols
         )));
     }
-    if !(opts.d0.is_finite() && opts.d0 > 0.0) {
+    // Used as 32-bit floats: a value they make 0, infinite or subnormal is refused.
+    let usable = |x: f64| (x as f32).is_normal();
+    let num = |x: f64| {
+        if x != 0.0 && (x.abs() >= 1e15 || x.abs() < 1e-4) {
+            format!("{x:e}")
+        } else {
+            format!("{x}")
+        }
+    };
+    const RANGE: &str = "in [1.2e-38, 3.4e38] (it is used as a 32-bit float)";
+    if !(opts.d0 > 0.0 && usable(opts.d0)) {
         return Err(KnownnessIoError::Invalid(format!(
-            "--d0 = {} must be a finite number > 0",
-            opts.d0
+            "--d0 = {} must be a number {RANGE}",
+            num(opts.d0)
         )));
     }
-    if !(opts.epsilon.is_finite() && opts.epsilon >= 0.0) {
+    if !(opts.epsilon == 0.0 || (opts.epsilon > 0.0 && usable(opts.epsilon))) {
         return Err(KnownnessIoError::Invalid(format!(
-            "--epsilon = {} must be a finite number >= 0",
-            opts.epsilon
+            "--epsilon = {} must be 0 or a number {RANGE}",
+            num(opts.epsilon)
         )));
     }
     let scale = match &opts.scale {
@@ -442,14 +452,32 @@ pub fn inspect(
             )))
         }
         Some(s) => {
-            if let Some(x) = s.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
+            if let Some(x) = s.iter().find(|x| !(**x > 0.0 && usable(**x))) {
                 return Err(KnownnessIoError::Invalid(format!(
-                    "--scale factor {x} must be a finite number > 0"
+                    "--scale factor {} must be a number {RANGE}",
+                    num(*x)
                 )));
             }
             s.clone()
         }
     };
+    // Distances are summed squares in f32: scaled coordinates beyond this would make
+    // them infinite (and the knownness NaN).
+    const MAX_SCALED: f64 = 1e18;
+    for (c, &a) in scale.iter().enumerate() {
+        let largest = [points, queries]
+            .iter()
+            .flat_map(|t| t.values.iter().skip(c).step_by(dim))
+            .fold(0.0f64, |m, &x| m.max(f64::from(x).abs()));
+        if largest * a > MAX_SCALED {
+            return Err(KnownnessIoError::Invalid(format!(
+                "--scale factor {} of column {} times its largest value, {}, is beyond {MAX_SCALED:e}: distances in 32-bit floats would overflow; give a smaller factor",
+                num(a),
+                c + 1,
+                num(largest)
+            )));
+        }
+    }
     let mut cover = CoveringSet::new(opts.epsilon as f32, Scaling::fixed(scale), opts.index);
     cover.add_episode(&points.values);
     let mut kn = Knownness::from_parts(dim, 0, opts.kernel, opts.d0 as f32, 0, cover);

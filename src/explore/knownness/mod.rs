@@ -105,15 +105,16 @@ impl DoieConfig {
     pub fn validate(&self, obs_dim: usize, act_dim: usize) -> Result<(), ConfigError> {
         // Both are used in f32: a value above f32's largest would become infinite
         // (the settings' own check, `schema::pos_f32`, says the same for files).
-        let f32_max = f64::from(f32::MAX);
-        if !(self.d0.is_finite() && self.d0 > 0.0 && self.d0 <= f32_max) {
-            return Err(bad("d0", self.d0, "a finite number > 0 (at most 3.4e38)"));
+        // Subnormal or rounded to 0 in f32 is refused too.
+        let normal = |x: f64| (x as f32).is_normal();
+        if !(self.d0 > 0.0 && normal(self.d0)) {
+            return Err(bad("d0", self.d0, "a number in [1.2e-38, 3.4e38]"));
         }
-        if !(self.epsilon.is_finite() && self.epsilon >= 0.0 && self.epsilon <= f32_max) {
+        if !(self.epsilon == 0.0 || (self.epsilon > 0.0 && normal(self.epsilon))) {
             return Err(bad(
                 "epsilon",
                 self.epsilon,
-                "a finite number >= 0 (at most 3.4e38)",
+                "0 or a number in [1.2e-38, 3.4e38]",
             ));
         }
         if !(self.alpha.is_finite() && self.alpha > 0.0) {
