@@ -459,3 +459,49 @@ fn sizes_beyond_the_processs_memory_limit_are_refused_by_name() {
     }
     assert!(!dir.path().join("pointmaze").exists(), "no folder left");
 }
+
+#[test]
+fn a_run_that_diverges_under_on_divergence_warn_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_doie"))
+        .args([
+            "train",
+            "--task",
+            "pointmaze",
+            "--method",
+            "doie",
+            "--quiet",
+        ])
+        .args(["--episodes", "4", "--out"])
+        .arg(dir.path())
+        .args([
+            "--set",
+            "run.updates_per_episode=5",
+            "--set",
+            "replay.batch_size=16",
+        ])
+        .args(["--set", "agent.hidden=16", "--set", "agent.lr_value=1e30"])
+        .args(["--set", "run.on_divergence=warn"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("warning: training diverged at episode") && err.contains("went on"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_reproduction_scale_whose_folder_name_cannot_exist_is_refused() {
+    let o = Command::new(env!("CARGO_BIN_EXE_doie"))
+        .args(["reproduce", "fig2", "--scale", "1e-300", "--plan-only"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("longer than a file name can be (255)"),
+        "{err}"
+    );
+}

@@ -316,11 +316,17 @@ fn a_broken_run_folder_is_skipped_with_its_reason_and_partial_lines_are_dropped(
     )
     .unwrap();
     let (text, skipped) = doie::report::report_text(tmp.path(), None, 5).unwrap();
-    assert_eq!(skipped.len(), 1);
+    // The unreadable folder, and the row left out of the other, each said.
+    let said: Vec<String> = skipped.iter().map(|e| e.to_string()).collect();
+    assert_eq!(said.len(), 2, "{said:?}");
     assert!(
-        skipped[0].to_string().contains("seed1/summary.json"),
-        "{}",
-        skipped[0]
+        said.iter().any(|e| e.contains("seed1/summary.json")),
+        "{said:?}"
+    );
+    assert!(
+        said.iter()
+            .any(|e| e.contains("rbfdqn/seed1/metrics.csv: line 6 is left out")),
+        "{said:?}"
     );
     assert!(text.contains("| pointmaze | doie | 1 | 10 |"), "{text}");
     let runs = doie::runs::load_all(tmp.path()).unwrap().runs;
@@ -541,4 +547,55 @@ fn png_copies_are_rendered_at_twice_the_size_with_their_text() {
             "the title was not rendered ({dark} dark pixels)"
         );
     }
+}
+
+#[cfg(unix)]
+#[test]
+fn a_folder_reached_twice_is_read_once_and_non_finite_values_are_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    fixture(tmp.path());
+    let (alone, skipped) = doie::report::report_text(tmp.path(), None, 5).unwrap();
+    assert!(skipped.is_empty(), "{skipped:?}");
+    // A symlink to the task's folder, and one to a run folder: each run counted once.
+    std::os::unix::fs::symlink(
+        tmp.path().join("pointmaze"),
+        tmp.path().join("also-pointmaze"),
+    )
+    .unwrap();
+    std::fs::create_dir(tmp.path().join("z")).unwrap();
+    std::os::unix::fs::symlink(
+        tmp.path().join("pointmaze/doie/seed0"),
+        tmp.path().join("z/seed0"),
+    )
+    .unwrap();
+    let (text, skipped) = doie::report::report_text(tmp.path(), None, 5).unwrap();
+    assert_eq!(text, alone, "the same table");
+    let said: Vec<String> = skipped.iter().map(|e| e.to_string()).collect();
+    assert_eq!(said.len(), 2, "{said:?}");
+    assert!(said.iter().all(|e| e.contains("read once")), "{said:?}");
+    assert_eq!(load_runs(tmp.path()).unwrap().len(), 5);
+    // An infinite return would be drawn and averaged: the run is refused, by row.
+    let m = tmp.path().join("pointmaze/doie/seed1/metrics.csv");
+    let text = std::fs::read_to_string(&m).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    let mut cells: Vec<String> = lines[3].split(',').map(String::from).collect();
+    cells[4] = "inf".into();
+    lines[3] = cells.join(",");
+    std::fs::write(&m, lines.join("\n") + "\n").unwrap();
+    let e = load_runs(tmp.path()).unwrap_err().to_string();
+    assert!(
+        e.contains("row 4, column eval_return[reward]: inf is not a finite number"),
+        "{e}"
+    );
+    let (_, skipped) = doie::plot::draw_folder(
+        tmp.path(),
+        &doie::plot::PlotOptions::new(tmp.path().join("f"), 1),
+    )
+    .unwrap();
+    assert!(
+        skipped
+            .iter()
+            .any(|e| e.to_string().contains("inf is not a finite number")),
+        "{skipped:?}"
+    );
 }

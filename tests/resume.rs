@@ -200,6 +200,10 @@ fn bad_checkpoints_and_finished_runs_are_refused_by_name() {
 
     std::fs::remove_file(&ck).unwrap();
     refuse("no checkpoint.bin yet");
+    // A folder where the checkpoint belongs is named as such, not as a missing file.
+    std::fs::create_dir(&ck).unwrap();
+    refuse("its checkpoint.bin is not a file");
+    std::fs::remove_dir(&ck).unwrap();
     std::fs::write(&ck, &good).unwrap();
 
     resume_run(&dir, &mut NullSink).unwrap();

@@ -301,6 +301,11 @@ fn reopen(
         ));
     }
     let ck_path = dir.join(CHECKPOINT_FILE);
+    if ck_path.exists() && !ck_path.is_file() {
+        return Err(bad(format!(
+            "its {CHECKPOINT_FILE} is not a file (a folder or another kind of entry): move it away; the run's checkpoint was never written there"
+        )));
+    }
     if !ck_path.is_file() {
         return Err(bad(format!(
             "it has no {CHECKPOINT_FILE} yet (the run stopped before its first checkpoint, run.checkpoint_every episodes in, or ran with run.checkpoint = false); start it again with --force"
@@ -450,6 +455,7 @@ pub fn train_command(
             .resuming(trainer.episodes_done(), trainer.steps_done());
         let summary = trainer.run_into(&mut run_dir, &mut bar)?;
         bar.done();
+        warn_divergence(&summary, log)?;
         writeln!(log, "doie: {}", crate::report::finished_line(&summary))?;
         return Ok(dir.clone());
     }
@@ -470,6 +476,18 @@ pub fn train_command(
     let mut bar = progress::Progress::new(run.episodes as u64, req.quiet);
     let (path, summary) = train_run(settings, &req.out, req.force, &mut bar)?;
     bar.done();
+    warn_divergence(&summary, log)?;
     writeln!(log, "doie: {}", crate::report::finished_line(&summary))?;
     Ok(path)
+}
+
+/// The warning of a run that diverged and went on (`run.on_divergence = "warn"`).
+fn warn_divergence(summary: &Summary, log: &mut dyn std::io::Write) -> std::io::Result<()> {
+    match summary.diverged_at {
+        Some(e) => writeln!(
+            log,
+            "doie: warning: training diverged at episode {e} (a non-finite loss or Q) and went on (run.on_divergence = \"warn\"); the numbers after it are not to be trusted: lower agent.lr_value or agent.lr_location, or clip rewards harder (agent.reward_clip)"
+        ),
+        None => Ok(()),
+    }
 }

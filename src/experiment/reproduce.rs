@@ -61,6 +61,14 @@ fn strings(xs: &[&str]) -> Vec<String> {
     xs.iter().map(|s| s.to_string()).collect()
 }
 
+/// The longest file name most file systems hold (bytes).
+const MAX_NAME: usize = 255;
+
+/// The folder of a scaled plan's runs.
+fn scale_folder(scale: f64) -> String {
+    format!("scale-{scale}")
+}
+
 /// `n * scale` rounded, at least `min`.
 fn scaled(n: usize, scale: f64, min: usize) -> usize {
     ((n as f64 * scale).round() as usize)
@@ -75,6 +83,15 @@ impl Plan {
         if !(scale > 0.0 && scale <= 1.0) {
             return Err(format!(
                 "--scale {scale} is out of range: give a number in (0, 1] (1 = the paper's budgets)"
+            ));
+        }
+        // The runs go to `scale-<s>/`: the name must be one a file system can hold.
+        let name = scale_folder(scale);
+        if name.len() > MAX_NAME {
+            return Err(format!(
+                "--scale {scale:e} names the folder {}… ({} characters), longer than a file name can be ({MAX_NAME}): give a scale with fewer digits, e.g. 0.001",
+                &name[..24],
+                name.len()
             ));
         }
         let g = |tasks: &[&str],
@@ -152,7 +169,7 @@ impl Plan {
         if self.scale == 1.0 {
             out.to_path_buf()
         } else {
-            out.join(format!("scale-{}", self.scale))
+            out.join(scale_folder(self.scale))
         }
     }
 

@@ -275,6 +275,9 @@ pub fn slurm_tasks_under(req: &SweepRequest, sub: &str) -> Result<Vec<SlurmTask>
         .collect())
 }
 
+/// Slurm's default `MaxArraySize` (1001): array indices run from 0 to 1000.
+pub const SLURM_MAX_ARRAY: usize = 1001;
+
 /// Checks the limits and writes the Slurm script of `tasks` to `path` (never over an
 /// existing file).
 pub fn write_slurm(
@@ -304,7 +307,48 @@ pub fn write_slurm(
         tasks.len(),
         default_out.display()
     );
+    if tasks.len() > SLURM_MAX_ARRAY {
+        let _ = writeln!(
+            log,
+            "doie: warning: {} array tasks is more than Slurm's default MaxArraySize allows (array indices 0 to {}), so the script's array covers tasks 0 to {}; submit it in parts, each a new FIRST task: {}",
+            tasks.len(),
+            SLURM_MAX_ARRAY - 1,
+            SLURM_MAX_ARRAY - 1,
+            slurm_parts(tasks.len(), &p.to_string())
+        );
+    }
     Ok(())
+}
+
+/// The `sbatch` commands that submit `n` array tasks in parts of [`SLURM_MAX_ARRAY`]
+/// (the script runs task `FIRST + SLURM_ARRAY_TASK_ID`), the middle ones elided.
+fn slurm_parts(n: usize, script: &str) -> String {
+    let parts: Vec<String> = (0..n.div_ceil(SLURM_MAX_ARRAY))
+        .map(|i| {
+            let first = i * SLURM_MAX_ARRAY;
+            let len = (n - first).min(SLURM_MAX_ARRAY);
+            let array = if len < SLURM_MAX_ARRAY {
+                format!("--array=0-{} ", len - 1)
+            } else {
+                String::new()
+            };
+            if first == 0 {
+                format!("sbatch {array}{script}")
+            } else {
+                format!("FIRST={first} sbatch {array}{script}")
+            }
+        })
+        .collect();
+    if parts.len() <= 4 {
+        parts.join("; ")
+    } else {
+        format!(
+            "{}; {}; ...; {}",
+            parts[0],
+            parts[1],
+            parts[parts.len() - 1]
+        )
+    }
 }
 
 /// Runs a sweep (or writes its Slurm script): checks every (task, method)'s settings
@@ -624,9 +668,13 @@ pub fn slurm_script(tasks: &[SlurmTask], time: &str, mem: &str, default_out: &Pa
     s.push_str("# Written by `doie sweep --slurm`: one array task per (task, method, seed).\n");
     s.push_str("# Environment: DOIE = the doie binary (default: doie on PATH),\n");
     s.push_str("#              OUT = the output root (default below).\n");
+    s.push_str("# FIRST = the first task of this submission (default 0): a sweep of more than\n");
+    s.push_str(&format!(
+        "#         {SLURM_MAX_ARRAY} tasks is submitted in parts (see what `doie` printed).\n"
+    ));
     s.push_str(&format!(
         "#SBATCH --array=0-{}\n",
-        tasks.len().saturating_sub(1)
+        tasks.len().clamp(1, SLURM_MAX_ARRAY) - 1
     ));
     s.push_str("#SBATCH --cpus-per-task=1\n");
     s.push_str(&format!("#SBATCH --time={time}\n#SBATCH --mem={mem}\n"));
@@ -647,7 +695,7 @@ pub fn slurm_script(tasks: &[SlurmTask], time: &str, mem: &str, default_out: &Pa
         "  if [ -f \"$dir/checkpoint.bin\" ]; then exec \"$DOIE\" train --quiet --resume \"$dir\"; fi\n",
         "  exec \"$DOIE\" \"$@\" --force\n",
         "}\n",
-        "case \"$SLURM_ARRAY_TASK_ID\" in\n",
+        "case \"$(( SLURM_ARRAY_TASK_ID + ${FIRST:-0} ))\" in\n",
     ));
     for (i, t) in tasks.iter().enumerate() {
         let args: Vec<String> = t.args.iter().map(|a| quote_arg(a)).collect();
@@ -657,7 +705,7 @@ pub fn slurm_script(tasks: &[SlurmTask], time: &str, mem: &str, default_out: &Pa
             args.join(" ")
         ));
     }
-    s.push_str("  *) echo \"no run for array index $SLURM_ARRAY_TASK_ID\" >&2; exit 1 ;;\nesac\n");
+    s.push_str("  *) echo \"no run for array index $SLURM_ARRAY_TASK_ID (FIRST=${FIRST:-0})\" >&2; exit 1 ;;\nesac\n");
     s
 }
 
@@ -723,6 +771,17 @@ mod tests {
         );
         assert!(s.contains("then OUT='my runs'; fi"), "{s}");
         assert!(!s.contains("/bin/doie"));
+        // More tasks than Slurm's default array size: the array is capped, and the
+        // parts are named.
+        assert!(
+            slurm_script(&vec![tasks[0].clone(); 2500], "1", "1G", Path::new("o"))
+                .contains("#SBATCH --array=0-1000\n")
+        );
+        assert_eq!(
+            slurm_parts(2500, "f.sh"),
+            "sbatch f.sh; FIRST=1001 sbatch f.sh; FIRST=2002 sbatch --array=0-497 f.sh"
+        );
+        assert_eq!(slurm_parts(1001, "f.sh"), "sbatch f.sh");
     }
     #[cfg(unix)]
     #[test]

@@ -68,6 +68,14 @@ pub enum RunDirError {
     /// No run folder under a root.
     #[error("no run folders (with metrics.csv and config.toml) under {0}")]
     NoRuns(String),
+    /// Rows left out of a run that was read (report and plot say which, and why).
+    #[error("{path}: {what}")]
+    Dropped {
+        /// The file.
+        path: String,
+        /// Which rows, and why.
+        what: String,
+    },
     /// A file of the folder is malformed.
     #[error("{path}: {reason}")]
     Format {

@@ -81,7 +81,9 @@ impl RunData {
 pub struct Loaded {
     /// The runs, sorted by task, method, seed.
     pub runs: Vec<RunData>,
-    /// Folders skipped, each with the reason (naming the file).
+    /// Folders skipped, each with the reason (naming the file), and the rows left out
+    /// of the runs read ([`RunDirError::Dropped`]: a last line cut by a kill, a
+    /// second path to one folder).
     pub skipped: Vec<RunDirError>,
 }
 
@@ -105,7 +107,11 @@ pub fn own_runs(root: &Path, runs: Vec<RunData>) -> Vec<RunData> {
 /// seed. Any folder that cannot be read is an error.
 pub fn load_runs(root: &Path) -> Result<Vec<RunData>, RunDirError> {
     let loaded = load_all(root)?;
-    match loaded.skipped.into_iter().next() {
+    let unread = loaded
+        .skipped
+        .into_iter()
+        .find(|e| !matches!(e, RunDirError::Dropped { .. }));
+    match unread {
         Some(e) => Err(e),
         None => Ok(loaded.runs),
     }
@@ -116,19 +122,40 @@ pub fn load_runs(root: &Path) -> Result<Vec<RunData>, RunDirError> {
 pub fn load_all(root: &Path) -> Result<Loaded, RunDirError> {
     let mut out = Vec::new();
     let mut skipped = Vec::new();
+    // Each folder once, however many paths (symlinks, `..`) lead to it.
+    let mut seen: std::collections::HashMap<PathBuf, PathBuf> = Default::default();
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
+        let real = std::fs::canonicalize(&dir).map_err(io_err(&dir))?;
+        if let Some(first) = seen.get(&real) {
+            skipped.push(RunDirError::Dropped {
+                path: dir.display().to_string(),
+                what: format!(
+                    "the same folder as {} (another path to it, e.g. a symlink); read once",
+                    first.display()
+                ),
+            });
+            continue;
+        }
+        seen.insert(real, dir.clone());
         let rd = std::fs::read_dir(&dir).map_err(io_err(&dir))?;
         let mut entries: Vec<_> = rd.filter_map(|e| e.ok()).map(|e| e.path()).collect();
         entries.sort();
         if dir.join(METRICS_FILE).is_file() && dir.join(CONFIG_FILE).is_file() {
             match load_run(&dir) {
-                Ok(r) => out.push(r),
+                Ok(r) => {
+                    if let Some(note) = cut_last_line(&dir) {
+                        skipped.push(note);
+                    }
+                    out.push(r)
+                }
                 Err(e) => skipped.push(e),
             }
             continue;
         }
-        for p in entries {
+        // Popped last first: pushed in reverse, so folders are read in name order
+        // (the first path to a folder is the one kept).
+        for p in entries.into_iter().rev() {
             let name = p
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
@@ -140,6 +167,49 @@ pub fn load_all(root: &Path) -> Result<Loaded, RunDirError> {
     }
     out.sort_by(|a, b| (&a.task, &a.method, a.seed).cmp(&(&b.task, &b.method, b.seed)));
     Ok(Loaded { runs: out, skipped })
+}
+
+/// The note of a `metrics.csv` whose last line lacks its newline (a run being
+/// written, or killed mid-row), which is left out.
+fn cut_last_line(dir: &Path) -> Option<RunDirError> {
+    let p = dir.join(METRICS_FILE);
+    let text = std::fs::read(&p).ok()?;
+    if text.is_empty() || text.ends_with(b"\n") {
+        return None;
+    }
+    let line = text.iter().filter(|&&b| b == b'\n').count() + 1;
+    Some(RunDirError::Dropped {
+        path: p.display().to_string(),
+        what: format!(
+            "line {line} is left out: it is incomplete (the run is being written, or was stopped mid-row)"
+        ),
+    })
+}
+
+/// Refuses a value a figure would draw (returns, success, exploration, coverage) that
+/// is written but not a finite number (`inf`, `NaN`): an empty cell is no value, and
+/// is not drawn.
+fn check_drawn(text: &str, path: &Path) -> Result<(), RunDirError> {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let drawn: Vec<usize> = (2..8.min(header.len())).collect();
+    for (i, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        for &c in &drawn {
+            let cell = cells.get(c).map_or("", |x| x.trim());
+            if !cell.is_empty() && !cell.parse::<f64>().is_ok_and(f64::is_finite) {
+                return Err(format_err(
+                    path,
+                    format!(
+                        "row {}, column {}: {cell} is not a finite number, and figures and the report would draw or average it; fix or remove the row",
+                        i + 2,
+                        header[c]
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
 }
 
 /// [`load_all`], with an error when no run could be read.
@@ -200,6 +270,7 @@ pub fn load_run(dir: &Path) -> Result<RunData, RunDirError> {
     let mpath = dir.join(METRICS_FILE);
     let full = read(METRICS_FILE)?;
     let text = csv::complete_lines(&full);
+    check_drawn(text, &mpath)?;
     let opts = ReadOptions {
         empty: Some(f64::NAN),
         require_rows: false,
