@@ -672,7 +672,8 @@ fn a_run_extended_to_more_episodes_equals_the_longer_run() {
     )
     .unwrap();
     let e = resume_run(&half, &mut NullSink).unwrap_err().to_string();
-    assert!(e.contains("continue with --episodes 10"), "{e}");
+    let command = format!("doie train --resume {} --episodes 10", half.display());
+    assert!(e.contains(&command), "{e}");
     extend_run(&half, 10, &mut NullSink).unwrap();
     assert!(
         !half.join("config.episodes-10.toml").exists(),
@@ -810,4 +811,20 @@ fn an_extension_stopped_while_setting_up_is_finished_or_names_its_command() {
         .filter(|n| n.ends_with(".tmp") || n == doie::runs::EXTENSION_FILE)
         .collect();
     assert!(left.is_empty(), "left behind: {left:?}");
+
+    // An extension under way (checkpoint under 10 episodes) whose config.toml was put
+    // back to the 7-episode one: the command named must work when followed.
+    let seven = settings("pointmaze", "doie", None, &[]);
+    let err = train_run(seven, &root.path().join("back"), false, &mut CrashAt(5)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"), "{err}");
+    let dir = root.path().join("back/pointmaze/doie/seed0");
+    let err = extend_run(&dir, 10, &mut CrashAt(6)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"), "{err}");
+    std::fs::copy(dir.join("config.episodes-7.toml"), dir.join("config.toml")).unwrap();
+    let e = resume_run(&dir, &mut NullSink).unwrap_err().to_string();
+    let command = format!("doie train --resume {} --episodes 10", dir.display());
+    assert!(e.contains(&command), "{e}");
+    extend_run(&dir, 10, &mut NullSink).unwrap();
+    assert_eq!(untimed_metrics(&dir), untimed_metrics(&long));
+    assert_same_bytes(&dir, &long, &files, "the named command followed");
 }

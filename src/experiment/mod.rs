@@ -243,6 +243,15 @@ fn aside_name(path: &Path, episodes: usize) -> PathBuf {
     }
 }
 
+/// The output root of run folder `dir` (`<root>/<task>/<method>/seed<N>`).
+fn run_root(dir: &Path) -> PathBuf {
+    dir.ancestors()
+        .nth(3)
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+        .to_path_buf()
+}
+
 /// Removes the `*.tmp` files of atomic writes a stopped writer left in `dir` (the
 /// caller holds the folder's lock, so no live writer owns them).
 fn remove_stale_temporaries(dir: &Path) -> Result<(), TrainError> {
@@ -308,7 +317,9 @@ fn reopen(
     }
     if !ck_path.is_file() {
         return Err(bad(format!(
-            "it has no {CHECKPOINT_FILE} yet (the run stopped before its first checkpoint, run.checkpoint_every episodes in, or ran with run.checkpoint = false); start it again with --force"
+            "it has no {CHECKPOINT_FILE} yet (the run stopped before its first checkpoint, run.checkpoint_every episodes in, or ran with run.checkpoint = false); start it again (the old folder kept aside) with `doie train --config {} --out {} --force`",
+            dir.join(CONFIG_FILE).display(),
+            run_root(dir).display()
         )));
     }
     let checkpoint = Checkpoint::read(&ck_path)?;

@@ -92,9 +92,15 @@ impl Trainer {
                 &checkpoint.settings,
                 &toml,
             ) {
+                // The larger count: an extension never shortens a run, so a smaller
+                // one would be refused when followed.
+                let ck = crate::experiment::settings::run_episodes(&checkpoint.settings);
+                let n = ck.unwrap_or(0).max(settings.run().episodes);
+                let dir = std::path::Path::new(what)
+                    .parent()
+                    .map_or_else(|| ".".into(), |d| d.display().to_string());
                 format!(
-                    "; only run.episodes differs (an extension stopped early): continue with --episodes {}",
-                    settings.run().episodes
+                    "; only run.episodes differs (an extension stopped early): continue with `doie train --resume {dir} --episodes {n}`"
                 )
             } else {
                 String::new()
