@@ -7,9 +7,11 @@
 //!
 //! Running a sweep again continues it: finished runs are skipped, interrupted ones
 //! resume from their checkpoint (`train --resume`), and one that stopped before its
-//! first checkpoint starts again (its folder kept aside). On SIGINT or SIGTERM the
-//! sweep starts no new run, passes the signal on to the running ones (each writes a
-//! checkpoint and stops) and waits for them.
+//! first checkpoint starts again (its folder kept aside); a sweep refuses to start
+//! while another process writes one of its runs (see [`crate::runs::RunLock`]), and
+//! runs named twice run once. On SIGINT, SIGTERM or SIGHUP the sweep starts no new
+//! run, passes the signal on to the running ones (each writes a checkpoint and stops)
+//! and waits for them; killed outright, its runs get SIGTERM (Linux).
 
 use std::path::Path;
 use std::process::{Command, Stdio};

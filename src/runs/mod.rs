@@ -11,6 +11,8 @@
 //! | `checkpoint.bin` | the whole run's state after the last checkpointed episode ([`checkpoint`]) |
 //! | explorer files | e.g. DOIE's `covering_set.csv` and `knownness.json` |
 //! | `summary.json` | written last: its presence marks a finished run |
+//! | `extension.toml` | only while `--resume --episodes N` sets the folder up: N |
+//! | `../.seed<N>.lock` | beside the folder: the writer's lock ([`RunLock`]) |
 //!
 //! One process writes a folder at a time: every writer (a new run, `--resume`,
 //! `--force`) first takes the folder's [`RunLock`] (`.<name>.lock` beside it).

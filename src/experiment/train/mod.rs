@@ -6,7 +6,7 @@
 //!
 //! The loop owns saving, as Stable-Baselines3's base algorithm does:
 //! [`Trainer::run_into`] writes the run folder (rows as episodes finish, a checkpoint
-//! every `run.checkpoint_every` episodes and on SIGINT/SIGTERM (see
+//! every `run.checkpoint_every` episodes and on SIGINT/SIGTERM/SIGHUP (see
 //! [`super::interrupt`]), then the last checkpoint, the explorer's state and the
 //! summary), so whoever drives a run only builds the settings and picks the folder.
 //! [`Trainer::resume`] continues from a checkpoint (see [`super::resume`]).
@@ -44,7 +44,7 @@ pub enum TrainError {
     /// The run folder could not be written.
     #[error(transparent)]
     RunDir(#[from] RunDirError),
-    /// SIGINT or SIGTERM stopped the run at the end of an episode.
+    /// SIGINT, SIGTERM or SIGHUP stopped the run at the end of an episode.
     #[error("{} stopped the run after episode {episode}; {}", interrupt::name(*signal), match resume { Some(dir) => format!("its checkpoint is written: continue with `doie train --resume {dir}`"), None => "no checkpoint was written (run.checkpoint = false), so it cannot be resumed".into() })]
     Interrupted {
         /// The last finished episode.
@@ -180,7 +180,7 @@ impl Trainer {
     /// run folder: each episode's row (and visited states) as it finishes, also
     /// reported to `observer` (e.g. a progress bar); a checkpoint every
     /// `run.checkpoint_every` episodes, and at the end of the current episode when
-    /// SIGINT or SIGTERM arrives ([`TrainError::Interrupted`]); then the last
+    /// SIGINT, SIGTERM or SIGHUP arrives ([`TrainError::Interrupted`]); then the last
     /// checkpoint (when `run.checkpoint`), the explorer's state, and the summary last.
     pub fn run_into(
         &mut self,
