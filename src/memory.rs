@@ -59,18 +59,22 @@ fn cgroup_limit() -> Option<f64> {
     best
 }
 
-/// A resource limit's soft value in bytes, None when unlimited (Unix).
-#[cfg(unix)]
-fn rlimit(resource: libc::__rlimit_resource_t) -> Option<f64> {
-    let mut r = libc::rlimit {
+/// The soft address-space and data limits in bytes, None where unlimited (Linux).
+#[cfg(target_os = "linux")]
+fn rlimits() -> (Option<f64>, Option<f64>) {
+    let soft = |r: &libc::rlimit, ok: bool| {
+        (ok && r.rlim_cur != libc::RLIM_INFINITY).then_some(r.rlim_cur as f64)
+    };
+    let mut space = libc::rlimit {
         rlim_cur: 0,
         rlim_max: 0,
     };
+    let mut data = space;
     // SAFETY: getrlimit(2) writes one rlimit struct we own.
-    if unsafe { libc::getrlimit(resource, &mut r) } != 0 || r.rlim_cur == libc::RLIM_INFINITY {
-        return None;
-    }
-    Some(r.rlim_cur as f64)
+    let ok_space = unsafe { libc::getrlimit(libc::RLIMIT_AS, &mut space) } == 0;
+    // SAFETY: as above.
+    let ok_data = unsafe { libc::getrlimit(libc::RLIMIT_DATA, &mut data) } == 0;
+    (soft(&space, ok_space), soft(&data, ok_data))
 }
 
 /// The tightest memory limit of this process, or None when none is known (off Linux).
@@ -93,12 +97,13 @@ pub fn limit() -> Option<Limit> {
         let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
         let mapped = kib_field(&status, "VmSize:").unwrap_or(0.0);
         let data = kib_field(&status, "VmData:").unwrap_or(0.0);
+        let (space, data_limit) = rlimits();
         consider(
-            rlimit(libc::RLIMIT_AS).map(|l| l - mapped),
+            space.map(|l| l - mapped),
             "the process's address-space limit (ulimit -v) less what it maps",
         );
         consider(
-            rlimit(libc::RLIMIT_DATA).map(|l| l - data),
+            data_limit.map(|l| l - data),
             "the process's data limit (ulimit -d) less what it uses",
         );
         consider(cgroup_limit(), "its cgroup's memory limit");

@@ -252,8 +252,9 @@ fn run_root(dir: &Path) -> PathBuf {
         .to_path_buf()
 }
 
-/// Removes the `*.tmp` files of atomic writes a stopped writer left in `dir` (the
-/// caller holds the folder's lock, so no live writer owns them).
+/// Removes the `*.tmp` files of atomic writes (of `.toml`, `.json` and `.bin` files) a
+/// stopped writer left in `dir` (the caller holds the folder's lock, so no live
+/// writer owns them).
 fn remove_stale_temporaries(dir: &Path) -> Result<(), TrainError> {
     let io = |e: std::io::Error| {
         TrainError::from(crate::runs::RunDirError::Io {
@@ -263,7 +264,13 @@ fn remove_stale_temporaries(dir: &Path) -> Result<(), TrainError> {
     };
     for entry in std::fs::read_dir(dir).map_err(io)? {
         let p = entry.map_err(io)?.path();
-        if p.extension().is_some_and(|x| x == "tmp") && p.is_file() {
+        let name = p.file_name().map(|n| n.to_string_lossy().into_owned());
+        let ours = name.is_some_and(|n| {
+            [".toml.tmp", ".json.tmp", ".bin.tmp"]
+                .iter()
+                .any(|x| n.ends_with(x))
+        });
+        if ours && p.is_file() {
             std::fs::remove_file(&p).map_err(io)?;
         }
     }
