@@ -505,3 +505,34 @@ fn a_reproduction_scale_whose_folder_name_cannot_exist_is_refused() {
         "{err}"
     );
 }
+
+/// `doie knownness` over a million points under a 120 MB address-space limit: refused
+/// by name before it runs out (the old code aborted allocating).
+#[cfg(target_os = "linux")]
+#[test]
+fn knownness_beyond_the_processs_memory_limit_is_refused() {
+    use std::fmt::Write as _;
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = String::with_capacity(28_000_000);
+    for i in 0..1_000_000u64 {
+        let x = |k: u64| ((i * 2654435761 + k * 40503) % 1_000_000) as f64 / 1e6;
+        let _ = writeln!(text, "{:.6},{:.6},{:.6}", x(1), x(2), x(3));
+    }
+    let points = dir.path().join("p.csv");
+    std::fs::write(&points, text).unwrap();
+    let queries = dir.path().join("q.csv");
+    std::fs::write(&queries, "0.5,0.5,0.5\n").unwrap();
+    let line = format!(
+        "ulimit -v 120000; exec {} knownness --points {} --queries {} --d0 1 --epsilon 0",
+        env!("CARGO_BIN_EXE_doie"),
+        points.display(),
+        queries.display()
+    );
+    let o = Command::new("sh").args(["-c", &line]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2) && err.contains("needs about") && err.contains("ulimit -v"),
+        "exit {:?}: {err}",
+        o.status.code()
+    );
+}

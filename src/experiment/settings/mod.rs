@@ -510,7 +510,7 @@ pub fn memory_estimate(
     };
     let index = if s.explore.kind == ExploreKind::Doie && s.explore.epsilon == 0.0 {
         let points = s.run.episodes as f64 * (s.env.max_episode_steps as f64 + 1.0);
-        points * ((o + a) * f * 3.0 + 16.0)
+        points * ((o + a) * f * 6.0 + 16.0)
     } else {
         0.0
     };

@@ -341,7 +341,11 @@ pub fn inspect_to_csv(source: &InspectSource, queries: &Path) -> Result<String, 
     let queries = read_points(queries)?;
     let results = match source {
         InspectSource::Run(dir) => inspect_run(dir, &queries)?,
-        InspectSource::Points(points, opts) => inspect(&read_points(points)?, &queries, opts)?,
+        InspectSource::Points(path, opts) => {
+            let points = read_points(path)?;
+            index_fits(&points, path)?;
+            inspect(&points, &queries, opts)?
+        }
     };
     let mut out = String::from("query,distance,knownness\n");
     for (i, r) in results.iter().enumerate() {
@@ -350,38 +354,52 @@ pub fn inspect_to_csv(source: &InspectSource, queries: &Path) -> Result<String, 
     Ok(out)
 }
 
-/// Refuses files whose reading (the text, its numbers, the covering set's index over
-/// them) would take more memory than this process may (see [`crate::memory::limit`]),
-/// before any is read.
-fn fits_in_memory(files: &[&Path]) -> Result<(), KnownnessIoError> {
-    // Per byte of text: the text itself, at most one f32 per two bytes ("0,") read,
-    // and the index's copies of those points.
-    const PER_BYTE: f64 = 1.0 + 2.0 + 6.0;
-    let sizes: Vec<(&Path, f64)> = files
-        .iter()
-        .map(|p| (*p, std::fs::metadata(p).map_or(0.0, |m| m.len() as f64)))
-        .collect();
-    let need: f64 = sizes.iter().map(|s| s.1 * PER_BYTE).sum();
-    let Some(limit) = crate::memory::limit() else {
-        return Ok(());
-    };
-    if need <= limit.bytes {
-        return Ok(());
+/// Refuses what would take more memory than this process may (see
+/// [`crate::memory::limit`]): `need` bytes for `what`.
+fn fits(need: f64, what: String) -> Result<(), KnownnessIoError> {
+    match crate::memory::limit() {
+        Some(limit) if need > limit.bytes => {
+            use crate::memory::show;
+            Err(KnownnessIoError::Invalid(format!(
+                "{what} needs about {}, more than the {} of {}: give fewer points (e.g. every k-th row)",
+                show(need),
+                show(limit.bytes),
+                limit.what
+            )))
+        }
+        _ => Ok(()),
     }
-    let (big, bytes) =
-        sizes
-            .iter()
-            .copied()
-            .fold((Path::new(""), 0.0), |b, s| if s.1 > b.1 { s } else { b });
-    use crate::memory::show;
-    Err(KnownnessIoError::Invalid(format!(
-        "reading {} ({}) and building its index needs about {}, more than the {} of {}: give fewer points (e.g. every k-th row)",
-        big.display(),
-        show(bytes),
-        show(need),
-        show(limit.bytes),
-        limit.what
-    )))
+}
+
+/// Refuses files whose reading would not fit, before any is read: the text, and at
+/// most one f32 per two bytes of it ("0,").
+fn fits_in_memory(files: &[&Path]) -> Result<(), KnownnessIoError> {
+    const PER_BYTE: f64 = 1.0 + 2.0;
+    for p in files {
+        let bytes = std::fs::metadata(p).map_or(0.0, |m| m.len() as f64);
+        fits(
+            bytes * PER_BYTE,
+            format!("reading {} ({})", p.display(), crate::memory::show(bytes)),
+        )?;
+    }
+    Ok(())
+}
+
+/// Refuses a covering set over `points` whose index would not fit (what is read is
+/// already counted in the limit, which leaves out what the process maps).
+fn index_fits(points: &PointFile, path: &Path) -> Result<(), KnownnessIoError> {
+    // The set's points, the index's copies and sketches of them and the buffers that
+    // grow while it is built (ten f32 per coordinate at the peak), with per-point
+    // bookkeeping.
+    let need = points.rows() as f64 * (points.cols as f64 * 4.0 * 10.0 + 16.0);
+    fits(
+        need,
+        format!(
+            "the index over the {} points of {}",
+            points.rows(),
+            path.display()
+        ),
+    )
 }
 
 /// One query's result.
