@@ -155,10 +155,11 @@ impl RunLock {
     }
 }
 
-#[cfg(all(test, unix))]
+#[cfg(test)]
 mod tests {
     use super::*;
 
+    #[cfg(unix)]
     #[test]
     fn a_second_lock_of_one_folder_is_refused_until_the_first_is_dropped() {
         let tmp = tempfile::tempdir().unwrap();
