@@ -312,7 +312,7 @@ pub fn write_slurm(
     if tasks.len() > SLURM_MAX_ARRAY {
         let _ = writeln!(
             log,
-            "doie: warning: {} array tasks is more than Slurm's default MaxArraySize allows (array indices 0 to {}), so the script's array covers tasks 0 to {}; submit it in parts, each a new FIRST task: {}",
+            "doie: warning: {} array tasks is more than Slurm's default MaxArraySize allows (array indices 0 to {}), so the script's array covers tasks 0 to {}; submit it in parts, each from a DOIE_FIRST task: {}",
             tasks.len(),
             SLURM_MAX_ARRAY - 1,
             SLURM_MAX_ARRAY - 1,
@@ -323,7 +323,7 @@ pub fn write_slurm(
 }
 
 /// The `sbatch` commands that submit `n` array tasks in parts of [`SLURM_MAX_ARRAY`]
-/// (the script runs task `FIRST + SLURM_ARRAY_TASK_ID`), the middle ones elided.
+/// (the script runs task `DOIE_FIRST + SLURM_ARRAY_TASK_ID`), the middle ones elided.
 fn slurm_parts(n: usize, script: &str) -> String {
     let parts: Vec<String> = (0..n.div_ceil(SLURM_MAX_ARRAY))
         .map(|i| {
@@ -337,7 +337,7 @@ fn slurm_parts(n: usize, script: &str) -> String {
             if first == 0 {
                 format!("sbatch {array}{script}")
             } else {
-                format!("FIRST={first} sbatch {array}{script}")
+                format!("DOIE_FIRST={first} sbatch {array}{script}")
             }
         })
         .collect();
@@ -670,7 +670,9 @@ pub fn slurm_script(tasks: &[SlurmTask], time: &str, mem: &str, default_out: &Pa
     s.push_str("# Written by `doie sweep --slurm`: one array task per (task, method, seed).\n");
     s.push_str("# Environment: DOIE = the doie binary (default: doie on PATH),\n");
     s.push_str("#              OUT = the output root (default below).\n");
-    s.push_str("# FIRST = the first task of this submission (default 0): a sweep of more than\n");
+    s.push_str(
+        "# DOIE_FIRST = the first task of this submission (default 0): a sweep of more than\n",
+    );
     s.push_str(&format!(
         "#         {SLURM_MAX_ARRAY} tasks is submitted in parts (see what `doie` printed).\n"
     ));
@@ -697,7 +699,7 @@ pub fn slurm_script(tasks: &[SlurmTask], time: &str, mem: &str, default_out: &Pa
         "  if [ -f \"$dir/checkpoint.bin\" ]; then exec \"$DOIE\" train --quiet --resume \"$dir\"; fi\n",
         "  exec \"$DOIE\" \"$@\" --force\n",
         "}\n",
-        "case \"$(( SLURM_ARRAY_TASK_ID + ${FIRST:-0} ))\" in\n",
+        "case \"$(( SLURM_ARRAY_TASK_ID + ${DOIE_FIRST:-0} ))\" in\n",
     ));
     for (i, t) in tasks.iter().enumerate() {
         let args: Vec<String> = t.args.iter().map(|a| quote_arg(a)).collect();
@@ -707,7 +709,7 @@ pub fn slurm_script(tasks: &[SlurmTask], time: &str, mem: &str, default_out: &Pa
             args.join(" ")
         ));
     }
-    s.push_str("  *) echo \"no run for array index $SLURM_ARRAY_TASK_ID (FIRST=${FIRST:-0})\" >&2; exit 1 ;;\nesac\n");
+    s.push_str("  *) echo \"no run for array index $SLURM_ARRAY_TASK_ID (DOIE_FIRST=${DOIE_FIRST:-0})\" >&2; exit 1 ;;\nesac\n");
     s
 }
 
@@ -781,9 +783,35 @@ mod tests {
         );
         assert_eq!(
             slurm_parts(2500, "f.sh"),
-            "sbatch f.sh; FIRST=1001 sbatch f.sh; FIRST=2002 sbatch --array=0-497 f.sh"
+            "sbatch f.sh; DOIE_FIRST=1001 sbatch f.sh; DOIE_FIRST=2002 sbatch --array=0-497 f.sh"
         );
         assert_eq!(slurm_parts(1001, "f.sh"), "sbatch f.sh");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_part_of_a_large_array_runs_the_tasks_from_its_first() {
+        let tmp = tempfile::tempdir().unwrap();
+        let tasks: Vec<SlurmTask> = (0..1500)
+            .map(|i| SlurmTask {
+                dir: format!("$OUT/run{i}"),
+                args: vec!["train".into(), format!("task{i}")],
+            })
+            .collect();
+        let path = tmp.path().join("s.sh");
+        std::fs::write(&path, slurm_script(&tasks, "1", "1G", tmp.path())).unwrap();
+        let run = |first: &str| {
+            let o = Command::new("bash")
+                .arg(&path)
+                .env("SLURM_ARRAY_TASK_ID", "3")
+                .env("DOIE_FIRST", first)
+                .env("DOIE", "echo")
+                .output()
+                .unwrap();
+            String::from_utf8_lossy(&o.stdout).into_owned()
+        };
+        assert_eq!(run("0"), "train task3 --force\n");
+        assert_eq!(run("1001"), "train task1004 --force\n");
     }
     #[cfg(unix)]
     #[test]
