@@ -828,3 +828,23 @@ fn an_extension_stopped_while_setting_up_is_finished_or_names_its_command() {
     assert_eq!(untimed_metrics(&dir), untimed_metrics(&long));
     assert_same_bytes(&dir, &long, &files, "the named command followed");
 }
+
+/// A guard of the bound on `run.threads` (not a case of the old code): a config.toml
+/// from a machine with more cores still resumes here, on every core, to the same run.
+#[test]
+fn a_run_from_a_machine_with_more_cores_resumes_on_this_ones() {
+    let root = tempfile::tempdir().unwrap();
+    let s = settings("pointmaze", "doie", None, &[]);
+    let (whole, _) = train_run(s.clone(), &root.path().join("a"), false, &mut NullSink).unwrap();
+    let err = train_run(s, &root.path().join("b"), false, &mut CrashAt(3)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"), "{err}");
+    let dir = root.path().join("b/pointmaze/doie/seed0");
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    let many = 4 * std::thread::available_parallelism().map_or(1, |n| n.get()) + 1;
+    let edited = config.replace("threads = 0", &format!("threads = {many}"));
+    assert_ne!(edited, config);
+    std::fs::write(dir.join("config.toml"), &edited).unwrap();
+    resume_run(&dir, &mut NullSink).unwrap();
+    std::fs::write(dir.join("config.toml"), &config).unwrap();
+    assert_same_run(&whole, &dir, "resumed with more threads than allowed here");
+}

@@ -198,8 +198,8 @@ pub fn train_run(
 /// uninterrupted run's would. Fails, saying why, when the run finished, has no
 /// checkpoint yet, or its files disagree with the checkpoint.
 pub fn resume_run(dir: &Path, observer: &mut dyn Sink) -> Result<Summary, TrainError> {
-    let (mut trainer, mut run_dir, _) = reopen(dir, None)?;
-    trainer.run_into(&mut run_dir, observer)
+    let mut r = reopen(dir, None)?;
+    r.trainer.run_into(&mut r.run_dir, observer)
 }
 
 /// Continues the run in `dir`, finished or interrupted, from its `checkpoint.bin` to
@@ -212,8 +212,8 @@ pub fn extend_run(
     episodes: usize,
     observer: &mut dyn Sink,
 ) -> Result<Summary, TrainError> {
-    let (mut trainer, mut run_dir, _) = reopen(dir, Some(episodes))?;
-    trainer.run_into(&mut run_dir, observer)
+    let mut r = reopen(dir, Some(episodes))?;
+    r.trainer.run_into(&mut r.run_dir, observer)
 }
 
 /// `path` with `.episodes-N` before its extension, or with a counter after it when
@@ -277,14 +277,20 @@ fn remove_stale_temporaries(dir: &Path) -> Result<(), TrainError> {
     Ok(())
 }
 
+/// A run folder opened to continue: its trainer and folder, the count of a stopped
+/// extension it finishes, and notes for the log.
+struct Reopened {
+    trainer: Trainer,
+    run_dir: RunDir,
+    finishing: Option<usize>,
+    notes: Vec<String>,
+}
+
 /// The trainer and folder of an interrupted run, ready to continue; with `extend`,
 /// of a finished or interrupted one, set to run to that many episodes. An extension
 /// that was stopped while setting up (its `extension.toml` left) is finished without
 /// `extend`; returns the episode count it finishes, if any.
-fn reopen(
-    dir: &Path,
-    extend: Option<usize>,
-) -> Result<(Trainer, RunDir, Option<usize>), TrainError> {
+fn reopen(dir: &Path, extend: Option<usize>) -> Result<Reopened, TrainError> {
     use crate::runs::{is_finished, load_run, Checkpoint, CHECKPOINT_FILE, CONFIG_FILE};
     use crate::runs::{EXTENSION_FILE, SUMMARY_FILE};
     let bad = |reason: String| TrainError::Resume {
@@ -331,9 +337,24 @@ fn reopen(
     }
     let checkpoint = Checkpoint::read(&ck_path)?;
     let done = checkpoint.episode as usize;
+    // A config.toml from a machine with more cores may ask for more threads than this
+    // one allows; the count changes no result, so this resume uses every core.
+    let mut notes = Vec::new();
+    let mut overrides = Vec::new();
+    let threads = settings::read_file(&dir.join(CONFIG_FILE))
+        .ok()
+        .and_then(|t| t.get("run")?.get("threads")?.as_integer());
+    let cores = crate::nn::parallel::available_cores();
+    if let Some(t) = threads.filter(|&t| usize::try_from(t).is_ok_and(|t| t > 4 * cores)) {
+        notes.push(format!(
+            "run.threads = {t} in config.toml is more than 4 times this machine's {cores} cores; this resume uses every core (the count changes no result)"
+        ));
+        overrides.push("run.threads=0".to_string());
+    }
     let request = |episodes: Option<usize>| SettingsRequest {
         config: Some(dir.join(CONFIG_FILE)),
         episodes: episodes.map(|n| i64::try_from(n).unwrap_or(i64::MAX)),
+        overrides: overrides.clone(),
         ..SettingsRequest::default()
     };
     // Extending, the checkpoint is checked against config.toml with the checkpoint's
@@ -415,7 +436,17 @@ fn reopen(
             })
         })?;
     }
-    Ok((trainer, run_dir, finishing))
+    if let Some(n) = finishing {
+        notes.push(format!(
+            "finishing the extension to {n} episodes that was stopped while it set up"
+        ));
+    }
+    Ok(Reopened {
+        trainer,
+        run_dir,
+        finishing,
+        notes,
+    })
 }
 
 /// What `doie train` is asked for.
@@ -446,13 +477,15 @@ pub fn train_command(
             .settings
             .episodes
             .map(|n| usize::try_from(n).unwrap_or(0));
-        let (mut trainer, mut run_dir, finishing) = reopen(dir, extend)?;
+        let Reopened {
+            mut trainer,
+            mut run_dir,
+            finishing,
+            notes,
+        } = reopen(dir, extend)?;
         let run = trainer.settings().run().clone();
-        if let Some(n) = finishing {
-            writeln!(
-                log,
-                "doie: note: finishing the extension to {n} episodes that was stopped while it set up"
-            )?;
+        for note in notes {
+            writeln!(log, "doie: note: {note}")?;
         }
         writeln!(
             log,
