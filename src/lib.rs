@@ -34,10 +34,12 @@
 pub mod agent;
 pub mod bench_util;
 pub mod choice;
+pub mod console;
 pub mod csv;
 pub mod env;
 pub mod experiment;
 pub mod explore;
+pub mod memory;
 pub mod metrics;
 pub mod nn;
 pub mod persist;

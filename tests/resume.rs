@@ -210,6 +210,10 @@ fn bad_checkpoints_and_finished_runs_are_refused_by_name() {
 
     std::fs::remove_file(&ck).unwrap();
     refuse("no checkpoint.bin yet");
+    // A folder where the checkpoint belongs is named as such, not as a missing file.
+    std::fs::create_dir(&ck).unwrap();
+    refuse("its checkpoint.bin is not a file");
+    std::fs::remove_dir(&ck).unwrap();
     std::fs::write(&ck, &good).unwrap();
 
     resume_run(&dir, &mut NullSink).unwrap();
@@ -454,6 +458,137 @@ mod signals {
             "{err}"
         );
     }
+
+    /// The pids of live processes whose command line mentions `fragment`.
+    fn processes_mentioning(fragment: &str) -> Vec<u32> {
+        let mut out = Vec::new();
+        for e in std::fs::read_dir("/proc").unwrap().flatten() {
+            let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+                continue;
+            };
+            let cmd = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
+            if String::from_utf8_lossy(&cmd).contains(fragment) {
+                out.push(pid);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn a_second_writer_of_a_live_run_is_refused_and_the_run_ends_whole() {
+        let root = tempfile::tempdir().unwrap();
+        let out = |x: &str| root.path().join(x).to_str().unwrap().to_string();
+        let (a, b) = (out("a"), out("b"));
+        assert!(doie(&train_args(&["--out", &a]))
+            .status()
+            .unwrap()
+            .success());
+        let dir = root.path().join("b/pointmaze/doie/seed0");
+        let d = dir.to_str().unwrap();
+        let mut child = doie(&train_args(&["--out", &b])).spawn().unwrap();
+        // Past its first checkpoint (episode 3), then held still while the others try.
+        wait_rows(&mut child, &dir, 4);
+        signal(&child, libc::SIGSTOP);
+        let holder = format!("is being written by process {}", child.id());
+        let refused = |args: &[String], what: &str| {
+            let o = doie(args).output().unwrap();
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{what}: {err}");
+            assert!(err.contains(&holder), "{what}: {err}");
+        };
+        let strings = |x: &[&str]| x.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        refused(&strings(&["train", "--quiet", "--resume", d]), "--resume");
+        refused(
+            &strings(&["train", "--resume", d, "--episodes", "20"]),
+            "extend",
+        );
+        refused(&train_args(&["--out", &b, "--force"]), "--force");
+        refused(&train_args(&["--out", &b]), "the same train");
+        // A sweep that would resume it refuses to start.
+        let mut sweep = sweep_args(&["--out", &b]);
+        sweep[6] = "0".into();
+        let o = doie(&sweep).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            o.status.code() == Some(2) && err.contains("being written by other processes"),
+            "{err}"
+        );
+        let parent = root.path().join("b/pointmaze/doie");
+        let names: Vec<String> = std::fs::read_dir(&parent)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| !n.starts_with('.'))
+            .collect();
+        assert_eq!(names, vec!["seed0".to_string()], "nothing set aside");
+        signal(&child, libc::SIGCONT);
+        let o = child.wait_with_output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(untimed_metrics(&dir).len(), 15, "header and 14 rows");
+        assert_same_run_14(&root.path().join("a/pointmaze/doie/seed0"), &dir);
+        // The writer is gone: its lock went with it.
+        let o = doie(&["train", "--resume", d]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("the run finished"), "{err}");
+    }
+
+    #[test]
+    fn sighup_is_handled_as_sigterm() {
+        let root = tempfile::tempdir().unwrap();
+        let b = root.path().join("b").to_str().unwrap().to_string();
+        let dir = root.path().join("b/pointmaze/doie/seed0");
+        let mut child = doie(&train_args(&["--out", &b])).spawn().unwrap();
+        wait_rows(&mut child, &dir, 4);
+        signal(&child, libc::SIGHUP);
+        let o = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(129), "{err}");
+        assert!(
+            err.contains("SIGHUP stopped the run after episode"),
+            "{err}"
+        );
+        let ck = doie::runs::Checkpoint::read(&dir.join("checkpoint.bin")).unwrap();
+        assert_eq!(ck.episode as usize, rows(&dir));
+    }
+
+    #[test]
+    fn the_runs_of_a_sweep_killed_with_sigkill_stop_and_the_sweep_continues_when_run_again() {
+        let root = tempfile::tempdir().unwrap();
+        let out = |x: &str| root.path().join(x).to_str().unwrap().to_string();
+        let (a, b) = (out("a"), out("b"));
+        let o = doie(&sweep_args(&["--out", &a, "--jobs", "2"]))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut sweep = doie(&sweep_args(&["--out", &b, "--jobs", "1"]))
+            .spawn()
+            .unwrap();
+        let seed0 = root.path().join("b/pointmaze/doie/seed0");
+        wait_rows(&mut sweep, &seed0, 4);
+        signal(&sweep, libc::SIGKILL);
+        sweep.wait().unwrap();
+        // Its run must not go on unseen: it stops (with a checkpoint) by itself.
+        let t = Instant::now();
+        while !processes_mentioning(&b).is_empty() {
+            assert!(t.elapsed() < Duration::from_secs(300), "the run went on");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert!(
+            !seed0.join("summary.json").exists(),
+            "the run went on after its sweep died"
+        );
+        assert!(seed0.join("checkpoint.bin").is_file());
+        let o = doie(&sweep_args(&["--out", &b, "--jobs", "2"]))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{err}");
+        assert!(err.contains("1 resume from their checkpoint"), "{err}");
+        for seed in ["seed0", "seed1"] {
+            let x = root.path().join("a/pointmaze/doie").join(seed);
+            let y = root.path().join("b/pointmaze/doie").join(seed);
+            assert_same_run_14(&x, &y);
+        }
+    }
 }
 
 #[test]
@@ -547,11 +682,179 @@ fn a_run_extended_to_more_episodes_equals_the_longer_run() {
     )
     .unwrap();
     let e = resume_run(&half, &mut NullSink).unwrap_err().to_string();
-    assert!(e.contains("continue with --episodes 10"), "{e}");
+    let command = format!("doie train --resume {} --episodes 10", half.display());
+    assert!(e.contains(&command), "{e}");
     extend_run(&half, 10, &mut NullSink).unwrap();
     assert!(
         !half.join("config.episodes-10.toml").exists(),
         "the new config copied aside"
     );
     same_files(&half, "stopped extension, then extended");
+}
+
+#[test]
+fn a_damaged_or_short_visited_csv_is_refused_by_name_and_left_as_it_is() {
+    let root = tempfile::tempdir().unwrap();
+    let s = settings("pointmaze", "doie", None, &[]);
+    let (whole, _) = train_run(s.clone(), &root.path().join("a"), false, &mut NullSink).unwrap();
+    // Crash after row 5: the checkpoint counts 4 episodes.
+    let err = train_run(s, &root.path().join("b"), false, &mut CrashAt(5)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"), "{err}");
+    let dir = root.path().join("b/pointmaze/doie/seed0");
+    let visited = dir.join("visited.csv");
+    let good = std::fs::read_to_string(&visited).unwrap();
+    let lines: Vec<&str> = good.lines().collect();
+    // A line of episode 2, well before the checkpoint's last row.
+    let at = lines.iter().position(|l| l.starts_with("2,")).unwrap() + 3;
+    let refuse = |text: &str, want: &[&str]| {
+        std::fs::write(&visited, text).unwrap();
+        let e = resume_run(&dir, &mut NullSink).unwrap_err().to_string();
+        for w in want {
+            assert!(e.contains(w), "wanted '{w}' in: {e}");
+        }
+        assert_eq!(
+            std::fs::read_to_string(&visited).unwrap(),
+            text,
+            "a refused visited.csv is not cut"
+        );
+    };
+    let with_line = |line: &str| {
+        let mut v = lines.clone();
+        v[at] = line;
+        v.iter().map(|l| format!("{l}\n")).collect::<String>()
+    };
+    let number = format!("line {}", at + 1);
+    refuse(
+        &with_line("2,3,abc,0.5"),
+        &["visited.csv", &number, "not a row"],
+    );
+    refuse(
+        &with_line("2,3,0.1\0\0\0\0,0.5"),
+        &["visited.csv", &number, "damaged"],
+    );
+    refuse(&with_line("2,3,0.1"), &["visited.csv", &number]);
+    // Short: only episodes 1 and 2 of the checkpoint's 4.
+    let short: String = lines
+        .iter()
+        .take_while(|l| !l.starts_with("3,"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    refuse(
+        &short,
+        &["visited.csv", "episodes 1 to 2", "the checkpoint counts 4"],
+    );
+    // Whole again: it resumes to the uninterrupted run.
+    std::fs::write(&visited, &good).unwrap();
+    resume_run(&dir, &mut NullSink).unwrap();
+    assert_same_run(&whole, &dir, "resumed after the refusals");
+}
+
+#[test]
+fn an_extension_stopped_while_setting_up_is_finished_or_names_its_command() {
+    let root = tempfile::tempdir().unwrap();
+    let seven = settings("pointmaze", "doie", None, &[]);
+    let ten = settings("pointmaze", "doie", None, &["run.episodes=10"]);
+    let (long, _) = train_run(ten, &root.path().join("long"), false, &mut NullSink).unwrap();
+    let files = [
+        "config.toml",
+        "checkpoint.bin",
+        "visited.csv",
+        "covering_set.csv",
+        "knownness.json",
+    ];
+    // Stopped after the summary was set aside, before anything recorded the new
+    // count (as a version without extension.toml leaves it), with a temporary file
+    // of an atomic write: a plain resume must not finish the 7-episode run.
+    let (dir, _) = train_run(
+        seven.clone(),
+        &root.path().join("old"),
+        false,
+        &mut NullSink,
+    )
+    .unwrap();
+    std::fs::rename(
+        dir.join("summary.json"),
+        dir.join("summary.episodes-7.json"),
+    )
+    .unwrap();
+    std::fs::write(dir.join("config.toml.tmp"), "half a config").unwrap();
+    let e = resume_run(&dir, &mut NullSink).unwrap_err().to_string();
+    assert!(
+        e.contains(&format!(
+            "doie train --resume {} --episodes N",
+            dir.display()
+        )) && e.contains("summary.episodes-7.json"),
+        "{e}"
+    );
+    assert!(
+        !dir.join("summary.json").exists(),
+        "the short run not finished"
+    );
+    assert!(
+        !dir.join("config.toml.tmp").exists(),
+        "stale temporaries removed"
+    );
+    extend_run(&dir, 10, &mut NullSink).unwrap();
+    assert_eq!(untimed_metrics(&dir), untimed_metrics(&long));
+    assert_same_bytes(&dir, &long, &files, "named, then extended");
+
+    // Stopped at the same step by this version, which records the count first: a
+    // plain resume finishes the extension.
+    let (dir, _) = train_run(seven, &root.path().join("new"), false, &mut NullSink).unwrap();
+    std::fs::write(
+        dir.join(doie::runs::EXTENSION_FILE),
+        "[run]\nepisodes = 10\n",
+    )
+    .unwrap();
+    std::fs::rename(
+        dir.join("summary.json"),
+        dir.join("summary.episodes-7.json"),
+    )
+    .unwrap();
+    std::fs::write(dir.join("checkpoint.bin.tmp"), "half a checkpoint").unwrap();
+    resume_run(&dir, &mut NullSink).unwrap();
+    assert_eq!(untimed_metrics(&dir), untimed_metrics(&long));
+    assert_same_bytes(&dir, &long, &files, "finished by a plain resume");
+    let left: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp") || n == doie::runs::EXTENSION_FILE)
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
+
+    // An extension under way (checkpoint under 10 episodes) whose config.toml was put
+    // back to the 7-episode one: the command named must work when followed.
+    let seven = settings("pointmaze", "doie", None, &[]);
+    let err = train_run(seven, &root.path().join("back"), false, &mut CrashAt(5)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"), "{err}");
+    let dir = root.path().join("back/pointmaze/doie/seed0");
+    let err = extend_run(&dir, 10, &mut CrashAt(6)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"), "{err}");
+    std::fs::copy(dir.join("config.episodes-7.toml"), dir.join("config.toml")).unwrap();
+    let e = resume_run(&dir, &mut NullSink).unwrap_err().to_string();
+    let command = format!("doie train --resume {} --episodes 10", dir.display());
+    assert!(e.contains(&command), "{e}");
+    extend_run(&dir, 10, &mut NullSink).unwrap();
+    assert_eq!(untimed_metrics(&dir), untimed_metrics(&long));
+    assert_same_bytes(&dir, &long, &files, "the named command followed");
+}
+
+/// A guard of the bound on `run.threads` (not a case of the old code): a config.toml
+/// from a machine with more cores still resumes here, on every core, to the same run.
+#[test]
+fn a_run_from_a_machine_with_more_cores_resumes_on_this_ones() {
+    let root = tempfile::tempdir().unwrap();
+    let s = settings("pointmaze", "doie", None, &[]);
+    let (whole, _) = train_run(s.clone(), &root.path().join("a"), false, &mut NullSink).unwrap();
+    let err = train_run(s, &root.path().join("b"), false, &mut CrashAt(3)).unwrap_err();
+    assert!(err.to_string().contains("simulated crash"), "{err}");
+    let dir = root.path().join("b/pointmaze/doie/seed0");
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    let many = 4 * std::thread::available_parallelism().map_or(1, |n| n.get()) + 1;
+    let edited = config.replace("threads = 0", &format!("threads = {many}"));
+    assert_ne!(edited, config);
+    std::fs::write(dir.join("config.toml"), &edited).unwrap();
+    resume_run(&dir, &mut NullSink).unwrap();
+    std::fs::write(dir.join("config.toml"), &config).unwrap();
+    assert_same_run(&whole, &dir, "resumed with more threads than allowed here");
 }

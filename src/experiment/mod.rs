@@ -180,7 +180,10 @@ pub fn train_run(
     let run = settings.run();
     let path = run_path(out, run.task.name(), &settings.label(), run.seed);
     let mut trainer = Trainer::new(settings.clone())?;
+    // Before anything is written: a live writer of the folder refuses this one.
+    let lock = crate::runs::RunLock::acquire(&path)?;
     let mut dir = RunDir::create(
+        lock,
         &path,
         &settings.to_toml(),
         trainer.env().spec(),
@@ -196,8 +199,8 @@ pub fn train_run(
 /// uninterrupted run's would. Fails, saying why, when the run finished, has no
 /// checkpoint yet, or its files disagree with the checkpoint.
 pub fn resume_run(dir: &Path, observer: &mut dyn Sink) -> Result<Summary, TrainError> {
-    let (mut trainer, mut run_dir) = reopen(dir, None)?;
-    trainer.run_into(&mut run_dir, observer)
+    let mut r = reopen(dir, None)?;
+    r.trainer.run_into(&mut r.run_dir, observer)
 }
 
 /// Continues the run in `dir`, finished or interrupted, from its `checkpoint.bin` to
@@ -210,8 +213,8 @@ pub fn extend_run(
     episodes: usize,
     observer: &mut dyn Sink,
 ) -> Result<Summary, TrainError> {
-    let (mut trainer, mut run_dir) = reopen(dir, Some(episodes))?;
-    trainer.run_into(&mut run_dir, observer)
+    let mut r = reopen(dir, Some(episodes))?;
+    r.trainer.run_into(&mut r.run_dir, observer)
 }
 
 /// `path` with `.episodes-N` before its extension, or with a counter after it when
@@ -241,10 +244,56 @@ fn aside_name(path: &Path, episodes: usize) -> PathBuf {
     }
 }
 
+/// The output root of run folder `dir` (`<root>/<task>/<method>/seed<N>`).
+fn run_root(dir: &Path) -> PathBuf {
+    dir.ancestors()
+        .nth(3)
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."))
+        .to_path_buf()
+}
+
+/// Removes the `*.tmp` files of atomic writes (of `.toml`, `.json` and `.bin` files) a
+/// stopped writer left in `dir` (the caller holds the folder's lock, so no live
+/// writer owns them).
+fn remove_stale_temporaries(dir: &Path) -> Result<(), TrainError> {
+    let io = |e: std::io::Error| {
+        TrainError::from(crate::runs::RunDirError::Io {
+            path: dir.display().to_string(),
+            source: e,
+        })
+    };
+    for entry in std::fs::read_dir(dir).map_err(io)? {
+        let p = entry.map_err(io)?.path();
+        let name = p.file_name().map(|n| n.to_string_lossy().into_owned());
+        let ours = name.is_some_and(|n| {
+            [".toml.tmp", ".json.tmp", ".bin.tmp"]
+                .iter()
+                .any(|x| n.ends_with(x))
+        });
+        if ours && p.is_file() {
+            std::fs::remove_file(&p).map_err(io)?;
+        }
+    }
+    Ok(())
+}
+
+/// A run folder opened to continue: its trainer and folder, the count of a stopped
+/// extension it finishes, and notes for the log.
+struct Reopened {
+    trainer: Trainer,
+    run_dir: RunDir,
+    finishing: Option<usize>,
+    notes: Vec<String>,
+}
+
 /// The trainer and folder of an interrupted run, ready to continue; with `extend`,
-/// of a finished or interrupted one, set to run to that many episodes.
-fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainError> {
+/// of a finished or interrupted one, set to run to that many episodes. An extension
+/// that was stopped while setting up (its `extension.toml` left) is finished without
+/// `extend`; returns the episode count it finishes, if any.
+fn reopen(dir: &Path, extend: Option<usize>) -> Result<Reopened, TrainError> {
     use crate::runs::{is_finished, load_run, Checkpoint, CHECKPOINT_FILE, CONFIG_FILE};
+    use crate::runs::{EXTENSION_FILE, SUMMARY_FILE};
     let bad = |reason: String| TrainError::Resume {
         path: dir.display().to_string(),
         reason,
@@ -252,6 +301,21 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
     if !dir.join(CONFIG_FILE).is_file() {
         return Err(bad(format!("it is not a run folder (no {CONFIG_FILE})")));
     }
+    // Before anything is read to continue: a live writer of the folder refuses this one.
+    let lock = crate::runs::RunLock::acquire(dir)?;
+    remove_stale_temporaries(dir)?;
+    // An extension stopped while it was setting up recorded its episode count first.
+    let marker = dir.join(EXTENSION_FILE);
+    let pending = match std::fs::read_to_string(&marker) {
+        Ok(t) => Some(settings::run_episodes(&t).ok_or_else(|| {
+            bad(format!(
+                "{EXTENSION_FILE} (an extension's episode count) does not hold `[run] episodes = N`; give --episodes N to finish the extension"
+            ))
+        })?),
+        Err(_) => None,
+    };
+    let finishing = extend.is_none().then_some(pending).flatten();
+    let extend = extend.or(pending);
     let finished = is_finished(dir);
     if finished && extend.is_none() {
         return Err(bad(
@@ -260,16 +324,38 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
         ));
     }
     let ck_path = dir.join(CHECKPOINT_FILE);
+    if ck_path.exists() && !ck_path.is_file() {
+        return Err(bad(format!(
+            "its {CHECKPOINT_FILE} is not a file (a folder or another kind of entry): move it away; the run's checkpoint was never written there"
+        )));
+    }
     if !ck_path.is_file() {
         return Err(bad(format!(
-            "it has no {CHECKPOINT_FILE} yet (the run stopped before its first checkpoint, run.checkpoint_every episodes in, or ran with run.checkpoint = false); start it again with --force"
+            "it has no {CHECKPOINT_FILE} yet (the run stopped before its first checkpoint, run.checkpoint_every episodes in, or ran with run.checkpoint = false); start it again (the old folder kept aside) with `doie train --config {} --out {} --force`",
+            dir.join(CONFIG_FILE).display(),
+            run_root(dir).display()
         )));
     }
     let checkpoint = Checkpoint::read(&ck_path)?;
     let done = checkpoint.episode as usize;
+    // A config.toml from a machine with more cores may ask for more threads than this
+    // one allows; the count changes no result, so this resume uses every core.
+    let mut notes = Vec::new();
+    let mut overrides = Vec::new();
+    let threads = settings::read_file(&dir.join(CONFIG_FILE))
+        .ok()
+        .and_then(|t| t.get("run")?.get("threads")?.as_integer());
+    let cores = crate::nn::parallel::available_cores();
+    if let Some(t) = threads.filter(|&t| usize::try_from(t).is_ok_and(|t| t > 4 * cores)) {
+        notes.push(format!(
+            "run.threads = {t} in config.toml is more than 4 times this machine's {cores} cores; this resume uses every core (the count changes no result)"
+        ));
+        overrides.push("run.threads=0".to_string());
+    }
     let request = |episodes: Option<usize>| SettingsRequest {
         config: Some(dir.join(CONFIG_FILE)),
         episodes: episodes.map(|n| i64::try_from(n).unwrap_or(i64::MAX)),
+        overrides: overrides.clone(),
         ..SettingsRequest::default()
     };
     // Extending, the checkpoint is checked against config.toml with the checkpoint's
@@ -279,6 +365,17 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
     let settings = request(check_episodes)
         .resolve()
         .map_err(|e| bad(e.to_string()))?;
+    // An extension of a finished run stopped after setting its summary aside, before
+    // anything recorded the new count (a version without extension.toml): resuming
+    // would finish the shorter run, so the command that extends it is named.
+    let aside_summary = dir.join(format!("summary.episodes-{done}.json"));
+    if extend.is_none() && settings.run().episodes == done && aside_summary.is_file() {
+        return Err(bad(format!(
+            "an extension of this finished {done}-episode run was stopped before it recorded its new count (summary.json is set aside as {}); finish it with `doie train --resume {} --episodes N` (N the count it was extended to), or keep the {done} episodes by renaming that file back to {SUMMARY_FILE}",
+            aside_summary.display(),
+            dir.display()
+        )));
+    }
     if let Some(n) = extend {
         if n <= done {
             return Err(bad(format!(
@@ -297,6 +394,9 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
     let what = ck_path.display().to_string();
     let mut trainer = Trainer::resume(settings.clone(), &checkpoint, data.rows, &what)?;
     let save_visited = settings.run().save_visited;
+    // Every file the run continues is checked (and cut to the checkpoint) before the
+    // extension writes anything.
+    let run_dir = RunDir::reopen(lock, dir, done, save_visited)?;
     if let Some(n) = extend {
         let longer = request(Some(n)).resolve().map_err(|e| bad(e.to_string()))?;
         let config = dir.join(CONFIG_FILE);
@@ -309,12 +409,14 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
         let old = settings::run_episodes(&String::from_utf8_lossy(&old_text));
         use crate::runs::checkpoint::write_atomic;
         // In an order that leaves the folder resumable after a stop at any step: the
-        // old summary aside first (a finished run's `done` is its episode count), so
-        // no stale summary marks the folder finished; a copy of the old config aside
+        // new count recorded first (a plain resume then finishes the extension); the
+        // old summary aside (a finished run's `done` is its episode count), so no
+        // stale summary marks the folder finished; a copy of the old config aside
         // (unless a stopped extension already replaced it), the new config in its
-        // place atomically; the checkpoint under the new count last.
+        // place atomically; the checkpoint under the new count; the record last.
+        write_atomic(&marker, format!("[run]\nepisodes = {n}\n").as_bytes())?;
         if finished {
-            let summary = dir.join(crate::runs::SUMMARY_FILE);
+            let summary = dir.join(SUMMARY_FILE);
             std::fs::rename(&summary, aside_name(&summary, done)).map_err(|e| {
                 TrainError::from(crate::runs::RunDirError::Io {
                     path: summary.display().to_string(),
@@ -328,9 +430,24 @@ fn reopen(dir: &Path, extend: Option<usize>) -> Result<(Trainer, RunDir), TrainE
         write_atomic(&config, longer.to_toml().as_bytes())?;
         trainer.settings = longer;
         trainer.checkpoint().write(&ck_path)?;
+        std::fs::remove_file(&marker).map_err(|e| {
+            TrainError::from(crate::runs::RunDirError::Io {
+                path: marker.display().to_string(),
+                source: e,
+            })
+        })?;
     }
-    let run_dir = RunDir::reopen(dir, done, save_visited)?;
-    Ok((trainer, run_dir))
+    if let Some(n) = finishing {
+        notes.push(format!(
+            "finishing the extension to {n} episodes that was stopped while it set up"
+        ));
+    }
+    Ok(Reopened {
+        trainer,
+        run_dir,
+        finishing,
+        notes,
+    })
 }
 
 /// What `doie train` is asked for.
@@ -361,12 +478,20 @@ pub fn train_command(
             .settings
             .episodes
             .map(|n| usize::try_from(n).unwrap_or(0));
-        let (mut trainer, mut run_dir) = reopen(dir, extend)?;
+        let Reopened {
+            mut trainer,
+            mut run_dir,
+            finishing,
+            notes,
+        } = reopen(dir, extend)?;
         let run = trainer.settings().run().clone();
+        for note in notes {
+            writeln!(log, "doie: note: {note}")?;
+        }
         writeln!(
             log,
             "doie: {} {} / {} / seed {} in {} after episode {} of {}",
-            if extend.is_some() {
+            if extend.is_some() || finishing.is_some() {
                 "extending"
             } else {
                 "resuming"
@@ -382,6 +507,7 @@ pub fn train_command(
             .resuming(trainer.episodes_done(), trainer.steps_done());
         let summary = trainer.run_into(&mut run_dir, &mut bar)?;
         bar.done();
+        warn_divergence(&summary, log)?;
         writeln!(log, "doie: {}", crate::report::finished_line(&summary))?;
         return Ok(dir.clone());
     }
@@ -402,6 +528,18 @@ pub fn train_command(
     let mut bar = progress::Progress::new(run.episodes as u64, req.quiet);
     let (path, summary) = train_run(settings, &req.out, req.force, &mut bar)?;
     bar.done();
+    warn_divergence(&summary, log)?;
     writeln!(log, "doie: {}", crate::report::finished_line(&summary))?;
     Ok(path)
+}
+
+/// The warning of a run that diverged and went on (`run.on_divergence = "warn"`).
+fn warn_divergence(summary: &Summary, log: &mut dyn std::io::Write) -> std::io::Result<()> {
+    match summary.diverged_at {
+        Some(e) => writeln!(
+            log,
+            "doie: warning: training diverged at episode {e} (a non-finite loss or Q) and went on (run.on_divergence = \"warn\"); the numbers after it are not to be trusted: lower agent.lr_value or agent.lr_location, or clip rewards harder (agent.reward_clip)"
+        ),
+        None => Ok(()),
+    }
 }

@@ -7,9 +7,11 @@
 //!
 //! Running a sweep again continues it: finished runs are skipped, interrupted ones
 //! resume from their checkpoint (`train --resume`), and one that stopped before its
-//! first checkpoint starts again (its folder kept aside). On SIGINT or SIGTERM the
-//! sweep starts no new run, passes the signal on to the running ones (each writes a
-//! checkpoint and stops) and waits for them.
+//! first checkpoint starts again (its folder kept aside); a sweep refuses to start
+//! while another process writes one of its runs (see [`crate::runs::RunLock`]), and
+//! runs named twice run once. On SIGINT, SIGTERM or SIGHUP the sweep starts no new
+//! run, passes the signal on to the running ones (each writes a checkpoint and stops)
+//! and waits for them; killed outright, its runs get SIGTERM (Linux).
 
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -153,6 +155,14 @@ pub enum SweepError {
         /// The cause.
         source: std::io::Error,
     },
+    /// Runs of the sweep are being written by live processes.
+    #[error("{count} runs of this sweep are being written by other processes ({list}); a sweep writes each run once: wait for them to end (the runs of a sweep that was killed stop at the end of their episode) and run the sweep again")]
+    Busy {
+        /// How many.
+        count: usize,
+        /// Each folder with its writer.
+        list: String,
+    },
     /// A signal stopped the sweep.
     #[error("{} stopped the sweep: {stopped} runs wrote a checkpoint and stopped, {not_started} did not start; run the same command again to continue", super::interrupt::name(*signal))]
     Interrupted {
@@ -176,13 +186,19 @@ pub enum SweepError {
 /// A run's `config.toml` text and folder label.
 type RunConfig = (String, String);
 
+/// The runs of a sweep, their settings, and notes about runs named twice.
+type ResolvedRuns = (Vec<PlannedRun>, Vec<RunConfig>, Vec<String>);
+
 /// Every run of the sweep with its settings (`config.toml` text and folder label),
-/// checked before anything starts.
-fn resolve_runs(req: &SweepRequest) -> Result<(Vec<PlannedRun>, Vec<RunConfig>), SweepError> {
+/// checked before anything starts, each run folder once: methods that name the same
+/// runs (`doie,doie`, or a method and its alias) are merged, with a note each.
+fn resolve_runs(req: &SweepRequest) -> Result<ResolvedRuns, SweepError> {
     let seeds = parse_seeds(&req.seeds).map_err(SweepError::Invalid)?;
     let runs = plan(&req.tasks, &req.methods, &seeds);
-    let mut configs = Vec::with_capacity(runs.len());
-    for r in &runs {
+    let mut configs: Vec<RunConfig> = Vec::with_capacity(runs.len());
+    let mut kept: Vec<PlannedRun> = Vec::with_capacity(runs.len());
+    let mut notes: Vec<String> = Vec::new();
+    for r in runs {
         let s = super::SettingsRequest {
             task: Some(r.task.clone()),
             method: Some(r.method.clone()),
@@ -201,9 +217,25 @@ fn resolve_runs(req: &SweepRequest) -> Result<(Vec<PlannedRun>, Vec<RunConfig>),
         }
         .resolve()
         .map_err(|e| SweepError::Invalid(format!("{} / {}: {e}", r.task, r.method)))?;
-        configs.push((s.to_toml(), s.label()));
+        let label = s.label();
+        let twin = kept
+            .iter()
+            .zip(&configs)
+            .find(|(k, (_, l))| k.task == r.task && k.seed == r.seed && *l == label);
+        if let Some((first, _)) = twin {
+            let note = format!(
+                "--method {} and {} name the same runs of {} (folder {}/{label}); each runs once",
+                first.method, r.method, r.task, r.task
+            );
+            if !notes.contains(&note) {
+                notes.push(note);
+            }
+            continue;
+        }
+        configs.push((s.to_toml(), label));
+        kept.push(r);
     }
-    Ok((runs, configs))
+    Ok((kept, configs, notes))
 }
 
 /// One array task of a Slurm script: its run folder and the `doie` arguments of a
@@ -224,7 +256,7 @@ pub fn slurm_tasks(req: &SweepRequest) -> Result<Vec<SlurmTask>, SweepError> {
 
 /// [`slurm_tasks`] with the runs in folder `sub` of `$OUT`.
 pub fn slurm_tasks_under(req: &SweepRequest, sub: &str) -> Result<Vec<SlurmTask>, SweepError> {
-    let (runs, configs) = resolve_runs(req)?;
+    let (runs, configs, _) = resolve_runs(req)?;
     let out = if sub.is_empty() {
         "$OUT".to_string()
     } else {
@@ -244,6 +276,9 @@ pub fn slurm_tasks_under(req: &SweepRequest, sub: &str) -> Result<Vec<SlurmTask>
         })
         .collect())
 }
+
+/// Slurm's default `MaxArraySize` (1001): array indices run from 0 to 1000.
+pub const SLURM_MAX_ARRAY: usize = 1001;
 
 /// Checks the limits and writes the Slurm script of `tasks` to `path` (never over an
 /// existing file).
@@ -274,7 +309,48 @@ pub fn write_slurm(
         tasks.len(),
         default_out.display()
     );
+    if tasks.len() > SLURM_MAX_ARRAY {
+        let _ = writeln!(
+            log,
+            "doie: warning: {} array tasks is more than Slurm's default MaxArraySize allows (array indices 0 to {}), so the script's array covers tasks 0 to {}; submit it in parts, each from a DOIE_FIRST task: {}",
+            tasks.len(),
+            SLURM_MAX_ARRAY - 1,
+            SLURM_MAX_ARRAY - 1,
+            slurm_parts(tasks.len(), &p.to_string())
+        );
+    }
     Ok(())
+}
+
+/// The `sbatch` commands that submit `n` array tasks in parts of [`SLURM_MAX_ARRAY`]
+/// (the script runs task `DOIE_FIRST + SLURM_ARRAY_TASK_ID`), the middle ones elided.
+fn slurm_parts(n: usize, script: &str) -> String {
+    let parts: Vec<String> = (0..n.div_ceil(SLURM_MAX_ARRAY))
+        .map(|i| {
+            let first = i * SLURM_MAX_ARRAY;
+            let len = (n - first).min(SLURM_MAX_ARRAY);
+            let array = if len < SLURM_MAX_ARRAY {
+                format!("--array=0-{} ", len - 1)
+            } else {
+                String::new()
+            };
+            if first == 0 {
+                format!("sbatch {array}{script}")
+            } else {
+                format!("DOIE_FIRST={first} sbatch {array}{script}")
+            }
+        })
+        .collect();
+    if parts.len() <= 4 {
+        parts.join("; ")
+    } else {
+        format!(
+            "{}; {}; ...; {}",
+            parts[0],
+            parts[1],
+            parts[parts.len() - 1]
+        )
+    }
 }
 
 /// Runs a sweep (or writes its Slurm script): checks every (task, method)'s settings
@@ -286,11 +362,34 @@ pub fn execute(
 ) -> Result<(), SweepError> {
     if let Some(path) = &req.slurm {
         let tasks = slurm_tasks(req)?;
+        for note in resolve_runs(req)?.2 {
+            let _ = writeln!(log, "doie: note: {note}");
+        }
         return write_slurm(path, &tasks, &req.slurm_time, &req.slurm_mem, &req.out, log);
     }
     let args = |r: &PlannedRun| train_args(req, r);
-    let (runs, configs) = resolve_runs(req)?;
+    let (runs, configs, notes) = resolve_runs(req)?;
+    for note in notes {
+        let _ = writeln!(log, "doie: note: {note}");
+    }
     let planned = runs.len();
+    // A run folder another process writes (a run of this sweep started earlier, still
+    // going): the sweep would write it a second time, so it refuses to start.
+    let mut busy = Vec::new();
+    for (r, (_, label)) in runs.iter().zip(&configs) {
+        let dir = crate::runs::run_path(&req.out, &r.task, label, r.seed);
+        match crate::runs::RunLock::holder(&dir) {
+            Ok(Some(holder)) => busy.push(format!("{} by {holder}", dir.display())),
+            Ok(None) => {}
+            Err(e) => return Err(SweepError::Invalid(e.to_string())),
+        }
+    }
+    if !busy.is_empty() {
+        return Err(SweepError::Busy {
+            count: busy.len(),
+            list: busy.join("; "),
+        });
+    }
     // A run whose folder exists continues when it ran these settings: skipped when it
     // finished, resumed from its checkpoint, or started again (folder kept aside) when
     // it has none. One that ran other settings is an error (it would be reported as
@@ -455,6 +554,8 @@ pub fn run_local(
             cmd.args(&args).stdout(Stdio::null()).stderr(Stdio::piped());
             #[cfg(unix)]
             std::os::unix::process::CommandExt::process_group(&mut cmd, 0);
+            #[cfg(target_os = "linux")]
+            die_with_parent(&mut cmd);
             match cmd.spawn() {
                 Ok(c) => active.push((r, c)),
                 Err(e) => {
@@ -510,6 +611,30 @@ pub fn run_local(
     done
 }
 
+/// Makes the child get SIGTERM when this process dies (it checkpoints and stops at the
+/// end of its episode), so the runs of a killed sweep do not go on unseen and meet a
+/// re-run of the sweep.
+#[cfg(target_os = "linux")]
+fn die_with_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: getpid(2) has no preconditions.
+    let parent = unsafe { libc::getpid() };
+    // SAFETY: the closure runs in the forked child before exec and calls only
+    // async-signal-safe functions (prctl, getppid, kill, getpid).
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The parent died before the prctl: the signal would never come.
+            if libc::getppid() != parent {
+                libc::kill(libc::getpid(), libc::SIGTERM);
+            }
+            Ok(())
+        });
+    }
+}
+
 fn shell_quote(s: &str) -> String {
     if s.is_empty() {
         return "''".into();
@@ -545,9 +670,15 @@ pub fn slurm_script(tasks: &[SlurmTask], time: &str, mem: &str, default_out: &Pa
     s.push_str("# Written by `doie sweep --slurm`: one array task per (task, method, seed).\n");
     s.push_str("# Environment: DOIE = the doie binary (default: doie on PATH),\n");
     s.push_str("#              OUT = the output root (default below).\n");
+    s.push_str(
+        "# DOIE_FIRST = the first task of this submission (default 0): a sweep of more than\n",
+    );
+    s.push_str(&format!(
+        "#         {SLURM_MAX_ARRAY} tasks is submitted in parts (see what `doie` printed).\n"
+    ));
     s.push_str(&format!(
         "#SBATCH --array=0-{}\n",
-        tasks.len().saturating_sub(1)
+        tasks.len().clamp(1, SLURM_MAX_ARRAY) - 1
     ));
     s.push_str("#SBATCH --cpus-per-task=1\n");
     s.push_str(&format!("#SBATCH --time={time}\n#SBATCH --mem={mem}\n"));
@@ -568,7 +699,7 @@ pub fn slurm_script(tasks: &[SlurmTask], time: &str, mem: &str, default_out: &Pa
         "  if [ -f \"$dir/checkpoint.bin\" ]; then exec \"$DOIE\" train --quiet --resume \"$dir\"; fi\n",
         "  exec \"$DOIE\" \"$@\" --force\n",
         "}\n",
-        "case \"$SLURM_ARRAY_TASK_ID\" in\n",
+        "case \"$(( SLURM_ARRAY_TASK_ID + ${DOIE_FIRST:-0} ))\" in\n",
     ));
     for (i, t) in tasks.iter().enumerate() {
         let args: Vec<String> = t.args.iter().map(|a| quote_arg(a)).collect();
@@ -578,7 +709,7 @@ pub fn slurm_script(tasks: &[SlurmTask], time: &str, mem: &str, default_out: &Pa
             args.join(" ")
         ));
     }
-    s.push_str("  *) echo \"no run for array index $SLURM_ARRAY_TASK_ID\" >&2; exit 1 ;;\nesac\n");
+    s.push_str("  *) echo \"no run for array index $SLURM_ARRAY_TASK_ID (DOIE_FIRST=${DOIE_FIRST:-0})\" >&2; exit 1 ;;\nesac\n");
     s
 }
 
@@ -644,6 +775,43 @@ mod tests {
         );
         assert!(s.contains("then OUT='my runs'; fi"), "{s}");
         assert!(!s.contains("/bin/doie"));
+        // More tasks than Slurm's default array size: the array is capped, and the
+        // parts are named.
+        assert!(
+            slurm_script(&vec![tasks[0].clone(); 2500], "1", "1G", Path::new("o"))
+                .contains("#SBATCH --array=0-1000\n")
+        );
+        assert_eq!(
+            slurm_parts(2500, "f.sh"),
+            "sbatch f.sh; DOIE_FIRST=1001 sbatch f.sh; DOIE_FIRST=2002 sbatch --array=0-497 f.sh"
+        );
+        assert_eq!(slurm_parts(1001, "f.sh"), "sbatch f.sh");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_part_of_a_large_array_runs_the_tasks_from_its_first() {
+        let tmp = tempfile::tempdir().unwrap();
+        let tasks: Vec<SlurmTask> = (0..1500)
+            .map(|i| SlurmTask {
+                dir: format!("$OUT/run{i}"),
+                args: vec!["train".into(), format!("task{i}")],
+            })
+            .collect();
+        let path = tmp.path().join("s.sh");
+        std::fs::write(&path, slurm_script(&tasks, "1", "1G", tmp.path())).unwrap();
+        let run = |first: &str| {
+            let o = Command::new("bash")
+                .arg(&path)
+                .env("SLURM_ARRAY_TASK_ID", "3")
+                .env("DOIE_FIRST", first)
+                .env("DOIE", "echo")
+                .output()
+                .unwrap();
+            String::from_utf8_lossy(&o.stdout).into_owned()
+        };
+        assert_eq!(run("0"), "train task3 --force\n");
+        assert_eq!(run("1001"), "train task1004 --force\n");
     }
     #[cfg(unix)]
     #[test]

@@ -13,6 +13,8 @@ pub const METRICS_FILE: &str = "metrics.csv";
 pub const VISITED_FILE: &str = "visited.csv";
 /// The agent's parameters.
 pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
+/// An extension's episode count, recorded while it sets the folder up.
+pub const EXTENSION_FILE: &str = "extension.toml";
 /// The summary, written last.
 pub const SUMMARY_FILE: &str = "summary.json";
 
@@ -47,6 +49,14 @@ pub enum RunDirError {
         /// "finished" or "unfinished".
         state: String,
     },
+    /// Another live process writes the folder (it holds the folder's lock).
+    #[error("run folder {path} is being written by {holder}; one process writes a run folder at a time: wait for it to end, or stop it (SIGTERM checkpoints it) and resume")]
+    Busy {
+        /// The folder.
+        path: String,
+        /// The process that holds the lock.
+        holder: String,
+    },
     /// Filesystem error.
     #[error("run folder {path}: {source}")]
     Io {
@@ -58,6 +68,14 @@ pub enum RunDirError {
     /// No run folder under a root.
     #[error("no run folders (with metrics.csv and config.toml) under {0}")]
     NoRuns(String),
+    /// Rows left out of a run that was read (report and plot say which, and why).
+    #[error("{path}: {what}")]
+    Dropped {
+        /// The file.
+        path: String,
+        /// Which rows, and why.
+        what: String,
+    },
     /// A file of the folder is malformed.
     #[error("{path}: {reason}")]
     Format {

@@ -333,16 +333,73 @@ impl InspectSource {
 /// The inspection command: the knownness of every query as CSV text,
 /// `query,distance,knownness`.
 pub fn inspect_to_csv(source: &InspectSource, queries: &Path) -> Result<String, KnownnessIoError> {
+    let points = match source {
+        InspectSource::Run(dir) => dir.join(COVER_FILE),
+        InspectSource::Points(p, _) => p.clone(),
+    };
+    fits_in_memory(&[&points, queries])?;
     let queries = read_points(queries)?;
     let results = match source {
         InspectSource::Run(dir) => inspect_run(dir, &queries)?,
-        InspectSource::Points(points, opts) => inspect(&read_points(points)?, &queries, opts)?,
+        InspectSource::Points(path, opts) => {
+            let points = read_points(path)?;
+            index_fits(&points, path)?;
+            inspect(&points, &queries, opts)?
+        }
     };
     let mut out = String::from("query,distance,knownness\n");
     for (i, r) in results.iter().enumerate() {
         let _ = writeln!(out, "{i},{},{}", r.distance, r.knownness);
     }
     Ok(out)
+}
+
+/// Refuses what would take more memory than this process may (see
+/// [`crate::memory::limit`]): `need` bytes for `what`.
+fn fits(need: f64, what: String) -> Result<(), KnownnessIoError> {
+    match crate::memory::limit() {
+        Some(limit) if need > limit.bytes => {
+            use crate::memory::show;
+            Err(KnownnessIoError::Invalid(format!(
+                "{what} needs about {}, more than the {} of {}: give fewer points (e.g. every k-th row)",
+                show(need),
+                show(limit.bytes),
+                limit.what
+            )))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// Refuses files whose reading would not fit, before any is read: the text, and at
+/// most one f32 per two bytes of it ("0,").
+fn fits_in_memory(files: &[&Path]) -> Result<(), KnownnessIoError> {
+    const PER_BYTE: f64 = 1.0 + 2.0;
+    for p in files {
+        let bytes = std::fs::metadata(p).map_or(0.0, |m| m.len() as f64);
+        fits(
+            bytes * PER_BYTE,
+            format!("reading {} ({})", p.display(), crate::memory::show(bytes)),
+        )?;
+    }
+    Ok(())
+}
+
+/// Refuses a covering set over `points` whose index would not fit (what is read is
+/// already counted in the limit, which leaves out what the process maps).
+fn index_fits(points: &PointFile, path: &Path) -> Result<(), KnownnessIoError> {
+    // The set's points, the index's copies and sketches of them and the buffers that
+    // grow while it is built (ten f32 per coordinate at the peak), with per-point
+    // bookkeeping.
+    let need = points.rows() as f64 * (points.cols as f64 * 4.0 * 10.0 + 16.0);
+    fits(
+        need,
+        format!(
+            "the index over the {} points of {}",
+            points.rows(),
+            path.display()
+        ),
+    )
 }
 
 /// One query's result.
@@ -382,16 +439,26 @@ pub fn inspect(
             queries.cols
         )));
     }
-    if !(opts.d0.is_finite() && opts.d0 > 0.0) {
+    // Used as 32-bit floats: a value they make 0, infinite or subnormal is refused.
+    let usable = |x: f64| (x as f32).is_normal();
+    let num = |x: f64| {
+        if x != 0.0 && (x.abs() >= 1e15 || x.abs() < 1e-4) {
+            format!("{x:e}")
+        } else {
+            format!("{x}")
+        }
+    };
+    const RANGE: &str = "in [1.2e-38, 3.4e38] (it is used as a 32-bit float)";
+    if !(opts.d0 > 0.0 && usable(opts.d0)) {
         return Err(KnownnessIoError::Invalid(format!(
-            "--d0 = {} must be a finite number > 0",
-            opts.d0
+            "--d0 = {} must be a number {RANGE}",
+            num(opts.d0)
         )));
     }
-    if !(opts.epsilon.is_finite() && opts.epsilon >= 0.0) {
+    if !(opts.epsilon == 0.0 || (opts.epsilon > 0.0 && usable(opts.epsilon))) {
         return Err(KnownnessIoError::Invalid(format!(
-            "--epsilon = {} must be a finite number >= 0",
-            opts.epsilon
+            "--epsilon = {} must be 0 or a number {RANGE}",
+            num(opts.epsilon)
         )));
     }
     let scale = match &opts.scale {
@@ -403,14 +470,32 @@ pub fn inspect(
             )))
         }
         Some(s) => {
-            if let Some(x) = s.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
+            if let Some(x) = s.iter().find(|x| !(**x > 0.0 && usable(**x))) {
                 return Err(KnownnessIoError::Invalid(format!(
-                    "--scale factor {x} must be a finite number > 0"
+                    "--scale factor {} must be a number {RANGE}",
+                    num(*x)
                 )));
             }
             s.clone()
         }
     };
+    // Distances are summed squares in f32: scaled coordinates beyond this would make
+    // them infinite (and the knownness NaN).
+    const MAX_SCALED: f64 = 1e18;
+    for (c, &a) in scale.iter().enumerate() {
+        let largest = [points, queries]
+            .iter()
+            .flat_map(|t| t.values.iter().skip(c).step_by(dim))
+            .fold(0.0f64, |m, &x| m.max(f64::from(x).abs()));
+        if largest * a > MAX_SCALED {
+            return Err(KnownnessIoError::Invalid(format!(
+                "--scale factor {} of column {} times its largest value, {}, is beyond {MAX_SCALED:e}: distances in 32-bit floats would overflow; give a smaller factor",
+                num(a),
+                c + 1,
+                num(largest)
+            )));
+        }
+    }
     let mut cover = CoveringSet::new(opts.epsilon as f32, Scaling::fixed(scale), opts.index);
     cover.add_episode(&points.values);
     let mut kn = Knownness::from_parts(dim, 0, opts.kernel, opts.d0 as f32, 0, cover);
