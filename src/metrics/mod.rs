@@ -1,10 +1,12 @@
 //! Metrics of exploration and learning: the coverage grid of a task on a plane (paper
 //! figure 2), the exploration amount (size of an epsilon-cover of visited states), the
 //! per-episode metrics row with its CSV header ([`row`]), the end-of-run summary
-//! ([`summary`]), and the [`Sink`] the training loop reports both to.
+//! ([`summary`]), the [`Sink`] the training loop reports both to, and a sink of
+//! TensorBoard event files ([`tensorboard`]).
 
 pub mod row;
 pub mod summary;
+pub mod tensorboard;
 
 pub use row::MetricsRow;
 pub use summary::Summary;
@@ -15,7 +17,7 @@ use crate::persist::{Decoder, Encoder};
 use crate::replay::Episode;
 
 /// What the training loop reports to after each episode (the run folder, a progress
-/// bar).
+/// bar, TensorBoard).
 pub trait Sink {
     /// Called once before the first episode with the metrics header.
     fn start(&mut self, _header: &[String]) -> std::io::Result<()> {

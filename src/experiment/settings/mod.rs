@@ -570,36 +570,42 @@ pub fn read_file(path: &std::path::Path) -> Result<Table, ConfigError> {
     })
 }
 
-/// The settings as TOML without `run.threads` (which changes speed, never results):
-/// what a checkpoint records, so a run's checkpoints are the same bytes at any thread
-/// count.
+/// The `run` keys that never change a run's results: `threads` (speed) and
+/// `tensorboard` (an extra output).
+pub const NOT_RESULTS: &[&str] = &["threads", "tensorboard"];
+
+/// The settings as TOML without the [`NOT_RESULTS`] keys: what a checkpoint records,
+/// so a run's checkpoints are the same bytes at any thread count, with or without
+/// TensorBoard output.
 pub fn identity_toml(s: &Settings) -> String {
     let mut t = s.to_table();
     if let Some(run) = t.get_mut("run").and_then(|r| r.as_table_mut()) {
-        run.remove("threads");
+        for k in NOT_RESULTS {
+            run.remove(*k);
+        }
     }
     toml::to_string(&t).expect("settings serialise as TOML")
 }
 
-/// Whether two `config.toml` texts describe the same run: equal TOML apart from
-/// `run.threads`, which changes speed, never results. Unparsable text is never the
-/// same run.
+/// Whether two `config.toml` texts describe the same run: equal TOML apart from the
+/// [`NOT_RESULTS`] keys. Unparsable text is never the same run.
 pub fn same_run(a: &str, b: &str) -> bool {
-    same_apart_from(a, b, &["threads"])
+    same_apart_from(a, b, &[])
 }
 
 /// [`same_run`] apart from `run.episodes` too: the same run, possibly extended
 /// (the schedules depend on the episode index, not on the total).
 pub fn same_run_but_episodes(a: &str, b: &str) -> bool {
-    same_apart_from(a, b, &["threads", "episodes"])
+    same_apart_from(a, b, &["episodes"])
 }
 
-/// Equal TOML apart from the given keys of the `run` section.
+/// Equal TOML apart from the given keys of the `run` section and the
+/// [`NOT_RESULTS`] ones.
 fn same_apart_from(a: &str, b: &str, run_keys: &[&str]) -> bool {
     let strip = |t: &str| {
         let mut table = t.parse::<Table>().ok()?;
         if let Some(run) = table.get_mut("run").and_then(|r| r.as_table_mut()) {
-            for k in run_keys {
+            for k in run_keys.iter().chain(NOT_RESULTS) {
                 run.remove(*k);
             }
         }
@@ -641,6 +647,22 @@ mod tests {
         assert!(same_run(&a, &b));
         assert!(!same_run(&a, &c));
         assert!(!same_run(&a, "not [toml"));
+    }
+
+    #[test]
+    fn tensorboard_output_does_not_make_another_run() {
+        let s = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        let mut t = s.clone();
+        t.run.tensorboard = true;
+        let text = |x: &UncheckedSettings| toml::to_string(&x.to_table()).unwrap();
+        let (a, b) = (text(&s), text(&t));
+        assert_ne!(a, b);
+        assert!(same_run(&a, &b));
+        // A config.toml written before the key existed is the same run.
+        let mut old = s.to_table();
+        let run = old.get_mut("run").unwrap().as_table_mut().unwrap();
+        assert!(run.remove("tensorboard").is_some());
+        assert!(same_run(&toml::to_string(&old).unwrap(), &b));
     }
 
     #[test]

@@ -178,6 +178,8 @@ crate::settings_section! {
         exploration_radius: f64 = 0.05, pos();
         /// write every visited training state to visited.csv
         save_visited: bool = true, bool_kind();
+        /// also write TensorBoard scalars of every metrics column, step = episode, to tensorboard/events.out.tfevents.* in the run folder as episodes finish (a resumed run adds a file); changes nothing else
+        tensorboard: bool = false, bool_kind();
         /// write checkpoint.bin (the whole run's state: networks, optimisers, replay, explorer, random streams) at the end
         checkpoint: bool = true, bool_kind();
         /// also write checkpoint.bin every this many episodes, so `doie train --resume` can continue an interrupted run (0: only at the end; none when run.checkpoint = false)

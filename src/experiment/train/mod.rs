@@ -20,7 +20,8 @@ use crate::env::Env;
 use crate::explore::{Explorer, Phase};
 use crate::metrics::row::header;
 use crate::metrics::summary::RunFacts;
-use crate::metrics::{CoverageGrid, MetricsRow, Sink, Summary};
+use crate::metrics::tensorboard::{TensorBoard, TENSORBOARD_DIR};
+use crate::metrics::{CoverageGrid, MetricsRow, Sink, Summary, Tee};
 use crate::replay::{Batch, Episode, ReplayBuffer};
 use crate::rng::{self, Rng};
 use crate::runs::{RunDir, RunDirError};
@@ -178,7 +179,8 @@ impl Trainer {
 
     /// Runs the whole schedule (or what is left of it after [`Trainer::resume`]) into a
     /// run folder: each episode's row (and visited states) as it finishes, also
-    /// reported to `observer` (e.g. a progress bar); a checkpoint every
+    /// reported to `observer` (e.g. a progress bar) and, with `run.tensorboard`, to a
+    /// new TensorBoard event file in the folder; a checkpoint every
     /// `run.checkpoint_every` episodes, and at the end of the current episode when
     /// SIGINT or SIGTERM arrives ([`TrainError::Interrupted`]); then the last
     /// checkpoint (when `run.checkpoint`), the explorer's state, and the summary last.
@@ -187,7 +189,18 @@ impl Trainer {
         dir: &mut RunDir,
         observer: &mut dyn Sink,
     ) -> Result<Summary, TrainError> {
-        let summary = self.run_loop(Some(&mut *dir), observer)?;
+        let summary = if self.settings.run().tensorboard {
+            // A new event file per start, so a resumed run adds one.
+            let header = header(&self.explorer.stat_names());
+            let mut tb =
+                TensorBoard::create(dir.path(), &header).map_err(|source| RunDirError::Io {
+                    path: dir.path().join(TENSORBOARD_DIR).display().to_string(),
+                    source,
+                })?;
+            self.run_loop(Some(&mut *dir), &mut Tee(vec![observer, &mut tb]))?
+        } else {
+            self.run_loop(Some(&mut *dir), observer)?
+        };
         self.save_state(dir)?;
         dir.finish(&summary)?;
         Ok(summary)
