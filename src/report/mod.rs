@@ -139,6 +139,43 @@ pub struct CurvePoint {
 /// no run has a value are left out.
 pub fn curve(runs: &[&RunData], column: &str) -> Vec<CurvePoint> {
     let cols: Vec<Vec<f64>> = runs.iter().filter_map(|r| r.column(column)).collect();
+    curve_of(&cols)
+}
+
+/// The running sum of `values` over episodes, empty (NaN) cells adding nothing; None
+/// when no cell has a value (e.g. a run without evaluation).
+pub fn running_sum(values: &[f64]) -> Option<Vec<f64>> {
+    if values.iter().all(|x| x.is_nan()) {
+        return None;
+    }
+    let mut total = 0.0;
+    Some(
+        values
+            .iter()
+            .map(|x| {
+                if !x.is_nan() {
+                    total += x;
+                }
+                total
+            })
+            .collect(),
+    )
+}
+
+/// As [`curve`], of each run's [`running_sum`] of the column: e.g. of
+/// `eval_success`, the cumulative success (the evaluation success rates summed over
+/// episodes: the successful evaluation episodes so far over the evaluation episodes
+/// per training episode).
+pub fn cumulative_curve(runs: &[&RunData], column: &str) -> Vec<CurvePoint> {
+    let cols: Vec<Vec<f64>> = runs
+        .iter()
+        .filter_map(|r| running_sum(&r.column(column)?))
+        .collect();
+    curve_of(&cols)
+}
+
+/// Mean and standard deviation per index over columns of values (see [`curve`]).
+fn curve_of(cols: &[Vec<f64>]) -> Vec<CurvePoint> {
     let n = cols.iter().map(Vec::len).max().unwrap_or(0);
     (0..n)
         .filter_map(|i| {
@@ -392,6 +429,24 @@ mod tests {
             "prefix must be followed by a unit"
         );
         assert!(curve(&[&a], "nonsense").is_empty());
+    }
+
+    #[test]
+    fn running_sums_skip_empty_cells() {
+        let nan = f64::NAN;
+        assert_eq!(
+            running_sum(&[nan, 1.0, nan, 0.5]),
+            Some(vec![0.0, 1.0, 1.0, 1.5])
+        );
+        assert_eq!(running_sum(&[nan, nan]), None);
+        let a = run(&[1.0, 0.5]);
+        let b = run(&[0.0, 1.0, 1.0]);
+        let c = cumulative_curve(&[&a, &b], "eval_return");
+        let p = |c: &CurvePoint| (c.episode, c.mean, c.sd, c.n);
+        assert_eq!(
+            c.iter().map(p).collect::<Vec<_>>(),
+            [(1, 0.5, 0.5, 2), (2, 1.25, 0.25, 2), (3, 2.0, 0.0, 1)]
+        );
     }
 
     #[test]
