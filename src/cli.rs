@@ -264,9 +264,15 @@ pub(crate) struct PlotArgs {
     /// Folder for the figure files (created).
     #[arg(long, default_value = "figures")]
     pub(crate) out: PathBuf,
-    /// Moving-average window over episodes for return and success curves.
-    #[arg(long, default_value_t = 10)]
+    /// Trailing-mean window over episodes for return and success curves (1: no smoothing).
+    #[arg(long, default_value_t = doie::plot::paper::SMOOTH)]
     pub(crate) smooth: usize,
+    /// Draw every seed's curve, thin in its method's colour, behind the mean (instead of the ±1 sd band).
+    #[arg(long)]
+    pub(crate) seeds: bool,
+    /// Cumulative success (evaluation success rates summed over episodes): an extra figure per task with a goal; with --figure, figures 3 and 7 show it instead of the success rate.
+    #[arg(long)]
+    pub(crate) cumulative: bool,
     /// Draw one of the paper's figures (fig2 ... fig8) from the runs, instead of every figure.
     #[arg(long)]
     pub(crate) figure: Option<String>,

@@ -9,7 +9,8 @@ use doie::experiment::rollout::{rollout, RolloutRequest};
 use doie::experiment::sweep::{self, SweepRequest};
 use doie::experiment::{interrupt, listing, train_command, SettingsRequest, TrainRequest};
 use doie::explore::knownness::io::{inspect_to_csv, InspectSource};
-use doie::plot::{draw_folder, PlotOptions};
+use doie::plot::paper::FigureOptions;
+use doie::plot::{draw_folder, CurveStyle, PlotOptions};
 use doie::report::{claims::claims_text, report_text};
 use doie::results;
 use std::io::Write;
@@ -139,12 +140,26 @@ fn dispatch(command: Command) -> Result<()> {
         }
         Command::Plot(a) if a.figure.is_some() => {
             let f = Figure::parse_choice(&a.figure.unwrap_or_default())?;
-            for p in doie::plot::paper::draw(f, &a.runs, a.caption.as_deref(), &a.out)? {
+            let opts = FigureOptions {
+                caption: a.caption,
+                style: CurveStyle {
+                    smooth: a.smooth,
+                    seeds: a.seeds,
+                },
+                cumulative: a.cumulative,
+            };
+            for p in doie::plot::paper::draw_with(f, &a.runs, &opts, &a.out)? {
                 writeln!(out, "{}", p.display())?;
             }
         }
         Command::Plot(a) => {
-            let (written, skipped) = draw_folder(&a.runs, &PlotOptions::new(a.out, a.smooth))?;
+            let opts = PlotOptions {
+                out: a.out,
+                smooth: a.smooth,
+                seeds: a.seeds,
+                cumulative: a.cumulative,
+            };
+            let (written, skipped) = draw_folder(&a.runs, &opts)?;
             skipped
                 .iter()
                 .for_each(|e| eprintln!("doie: warning: skipped {e}"));

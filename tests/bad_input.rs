@@ -194,6 +194,14 @@ const CASES: &[(&str, &str)] = &[
     ),
     ("plot --runs {dir} --caption x", "--figure"),
     (
+        "plot --runs {dir} --smooth 0",
+        "smoothing window (--smooth) is 0 episodes; it must be at least 1 (1: no smoothing)",
+    ),
+    (
+        "plot --runs {dir} --figure fig3 --smooth 0 --out {dir}/f",
+        "smoothing window (--smooth) is 0 episodes",
+    ),
+    (
         "train --resume {dir} --task pointmaze",
         "cannot be used with",
     ),

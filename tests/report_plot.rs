@@ -197,10 +197,7 @@ fn figures_plot_the_runs_data() {
     fixture(tmp.path());
     let runs = load_runs(tmp.path()).unwrap();
     let out = tmp.path().join("figs");
-    let opts = PlotOptions {
-        out: out.clone(),
-        smooth: 1,
-    };
+    let opts = PlotOptions::new(out.clone(), 1);
     let written = draw_all(&runs, &opts).unwrap();
     let names: Vec<String> = written
         .iter()
@@ -600,4 +597,278 @@ fn the_near_goal_competitive_and_td3_claims_match_hand_worked_numbers() {
     assert!(line("PointMaze: only DOIE and OMEGA")
         .ours
         .ends_with("(needs OMEGA, not implemented: compared without it)"));
+}
+
+// -----------------------------------------------------------------------------
+// Every seed's curve, cumulative success, the smoothing window, titles that fit.
+
+use doie::plot::figures::{cumulative_chart, task_chart};
+use doie::plot::paper::FigureOptions;
+use doie::plot::{text_width, CurveStyle, LineChart, Scatter};
+
+/// A polyline of a chart: its data-seed, stroke and points.
+type Line = (Option<u64>, String, Vec<(f64, f64)>);
+
+/// Polylines of a chart's SVG with a class.
+fn polylines(doc: &roxmltree::Document, class: &str) -> Vec<Line> {
+    doc.descendants()
+        .filter(|n| n.has_tag_name("polyline") && n.attribute("class") == Some(class))
+        .map(|n| {
+            (
+                n.attribute("data-seed").map(|s| s.parse().unwrap()),
+                n.attribute("stroke").unwrap().to_string(),
+                points(n.attribute("points").unwrap()),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn every_seeds_curve_is_drawn_with_its_values_in_its_methods_colour() {
+    let tmp = tempfile::tempdir().unwrap();
+    fixture(tmp.path());
+    let runs = load_runs(tmp.path()).unwrap();
+    let out = tmp.path().join("figs");
+    let mut opts = PlotOptions::new(out.clone(), 1);
+    opts.seeds = true;
+    draw_all(&runs, &opts).unwrap();
+    let text = svg(&out.join("pointmaze_eval_return.svg"));
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let seeds = polylines(&doc, "seed");
+    let means = polylines(&doc, "mean");
+    // doie's two seeds, rbfdqn's two (one stopped after 4 episodes); a mean each; no band.
+    assert_eq!(seeds.len(), 4);
+    assert_eq!(means.len(), 2);
+    assert!(doc.descendants().all(|n| !n.has_tag_name("polygon")));
+    let lens: Vec<(Option<u64>, usize)> = seeds.iter().map(|s| (s.0, s.2.len())).collect();
+    assert_eq!(
+        lens,
+        [(Some(0), 10), (Some(1), 10), (Some(0), 20), (Some(1), 4)]
+    );
+    assert!(seeds[..2].iter().all(|s| s.1 == means[0].1));
+    assert!(seeds[2..].iter().all(|s| s.1 == means[1].1));
+    // Pixel from value, fitted on doie seed 0's returns 0 (episode 1) and 1 (episode 6).
+    let s0 = &seeds[0].2;
+    let (p0, p1) = (s0[0].1, s0[5].1);
+    let to_px = |v: f64| p0 + v * (p1 - p0);
+    let want0 = |e: usize| if e >= 6 { 1.0 } else { 0.0 };
+    let want1 = |e: usize| if e == 10 { 0.5 } else { e as f64 / 10.0 };
+    for e in 1..=10 {
+        assert!(
+            (s0[e - 1].1 - to_px(want0(e))).abs() < 0.2,
+            "seed 0 episode {e}"
+        );
+        let s1 = &seeds[1].2;
+        assert!(
+            (s1[e - 1].1 - to_px(want1(e))).abs() < 0.2,
+            "seed 1 episode {e}"
+        );
+        assert!(
+            (s1[e - 1].0 - s0[e - 1].0).abs() < 0.01,
+            "same episode, same x"
+        );
+    }
+    for (_, _, pts) in &seeds[2..] {
+        assert!(
+            pts.iter().all(|p| (p.1 - to_px(2.0)).abs() < 0.2),
+            "rbfdqn returns 2"
+        );
+    }
+    // The library's data: seed curves smoothed as the mean is.
+    let c = task_chart(
+        &runs,
+        "pointmaze",
+        "eval_return",
+        "r",
+        &CurveStyle {
+            smooth: 2,
+            seeds: true,
+        },
+    );
+    let s1 = &c.series[0].seeds[1];
+    assert_eq!(s1.seed, 1);
+    assert_eq!(s1.points[..2], [(1.0, 0.1), (2.0, 0.15000000000000002)]);
+    assert_eq!(s1.points[9], (10.0, 0.7));
+}
+
+#[test]
+fn cumulative_success_is_the_running_sum_of_success_rates() {
+    let tmp = tempfile::tempdir().unwrap();
+    fixture(tmp.path());
+    let runs = load_runs(tmp.path()).unwrap();
+    let style = CurveStyle {
+        smooth: 10,
+        seeds: true,
+    };
+    let c = cumulative_chart(&runs, "pointmaze", "eval_success", "cumulative", &style);
+    // doie: seed 0 succeeds from episode 6 (sums 1 .. 5 at 6 .. 10), seed 1 never; never
+    // smoothed whatever the window.
+    let doie = &c.series[0];
+    let mean: Vec<f64> = doie.points.iter().map(|p| p.1).collect();
+    assert_eq!(mean, [0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 1.0, 1.5, 2.0, 2.5]);
+    let s0: Vec<f64> = doie.seeds[0].points.iter().map(|p| p.1).collect();
+    assert_eq!(s0, [0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0]);
+    // rbfdqn: 0.2 at episode 3 in both seeds (one of 20 episodes, one of 4).
+    let rb = &c.series[1];
+    assert_eq!(rb.points.len(), 20);
+    assert!(rb.points[2..].iter().all(|p| (p.1 - 0.2).abs() < 1e-12));
+    assert_eq!(rb.points[1].1, 0.0);
+    // Without seeds: mean +- sd, sd 2.5 at episode 10.
+    let c = cumulative_chart(
+        &runs,
+        "pointmaze",
+        "eval_success",
+        "cumulative",
+        &CurveStyle::smoothed(10),
+    );
+    assert_eq!(c.series[0].band[9], (0.0, 5.0));
+    // Drawn by `plot --cumulative`, for tasks with a goal only.
+    let out = tmp.path().join("figs");
+    let mut opts = PlotOptions::new(out.clone(), 10);
+    opts.cumulative = true;
+    let names: Vec<String> = draw_all(&runs, &opts)
+        .unwrap()
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert!(names
+        .iter()
+        .any(|n| n == "pointmaze_eval_success_cumulative.svg"));
+    assert!(!names.iter().any(|n| n.starts_with("pendulum_eval_success")));
+    // Figure 3 cumulative.
+    let f = FigureOptions {
+        cumulative: true,
+        ..FigureOptions::default()
+    };
+    let files = paper::draw_with(Figure::F3, tmp.path(), &f, &out).unwrap();
+    let text = svg(files
+        .iter()
+        .find(|f| f.extension().unwrap() == "svg")
+        .unwrap());
+    assert!(text.contains("Figure 3: PointMaze, cumulative success"));
+}
+
+#[test]
+fn paper_figures_take_the_smoothing_window_and_refuse_zero() {
+    let tmp = tempfile::tempdir().unwrap();
+    fixture(tmp.path());
+    let out = tmp.path().join("figs");
+    let doie_ys = |smooth: usize| -> Vec<f64> {
+        let f = FigureOptions {
+            style: CurveStyle::smoothed(smooth),
+            ..FigureOptions::default()
+        };
+        let files = paper::draw_with(Figure::F3, tmp.path(), &f, &out).unwrap();
+        let text = svg(files
+            .iter()
+            .find(|f| f.extension().unwrap() == "svg")
+            .unwrap());
+        let doc = roxmltree::Document::parse(&text).unwrap();
+        polylines(&doc, "mean")[0].2.iter().map(|p| p.1).collect()
+    };
+    // doie's mean success is 0 for 5 episodes, then 0.5: unsmoothed, two heights only.
+    let raw = doie_ys(1);
+    let mut distinct = raw.clone();
+    distinct.dedup();
+    assert_eq!(distinct.len(), 2, "{raw:?}");
+    let smoothed = doie_ys(3);
+    assert!(
+        smoothed[5] > raw[5] && smoothed[5] < raw[4],
+        "a trailing mean climbs"
+    );
+    let e = paper::draw_with(
+        Figure::F3,
+        tmp.path(),
+        &FigureOptions {
+            style: CurveStyle::smoothed(0),
+            ..FigureOptions::default()
+        },
+        &out,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("--smooth") && e.contains("at least 1"), "{e}");
+    let runs = load_runs(tmp.path()).unwrap();
+    assert!(draw_all(&runs, &PlotOptions::new(out, 0)).is_err());
+}
+
+/// Every centred text of `svg` (titles, axis labels; rotated ones aside) lies within
+/// the width of the document it is in, by the text-width estimate.
+fn assert_texts_fit(svg: &str) -> usize {
+    let doc = roxmltree::Document::parse(svg).unwrap();
+    let mut n = 0;
+    for t in doc.descendants().filter(|n| n.has_tag_name("text")) {
+        if t.attribute("text-anchor") != Some("middle") || t.attribute("transform").is_some() {
+            continue;
+        }
+        let width: f64 = t
+            .parent()
+            .unwrap()
+            .attribute("width")
+            .unwrap()
+            .parse()
+            .unwrap();
+        let x: f64 = t.attribute("x").unwrap().parse().unwrap();
+        let size: f64 = t.attribute("font-size").unwrap().parse().unwrap();
+        let w = text_width(t.text().unwrap_or(""), size);
+        assert!(
+            x - w / 2.0 >= 0.0 && x + w / 2.0 <= width,
+            "{:?} at x {x}, {w:.1} wide, size {size}, on a canvas {width} wide",
+            t.text()
+        );
+        n += 1;
+    }
+    n
+}
+
+#[test]
+fn titles_fit_their_canvas() {
+    let long = "Figure 9: a title far longer than any canvas it could be drawn on, with words and WIDE CAPITALS, and more words";
+    let chart = LineChart {
+        title: format!(
+            "{long}\nand a caption line that is long as well, as scaled reproductions have"
+        ),
+        x_label: "episode".into(),
+        y_label: "return".into(),
+        series: vec![],
+    };
+    let s = chart.to_svg();
+    assert!(assert_texts_fit(&s) >= 3);
+    // Shrunk, not cut: the title is all there, in smaller type than the default 16.
+    let doc = roxmltree::Document::parse(&s).unwrap();
+    let title = doc.descendants().find(|n| n.text() == Some(long)).unwrap();
+    let size: f64 = title.attribute("font-size").unwrap().parse().unwrap();
+    assert!(size < 16.0 && size > 5.0, "{size}");
+    // A title that fits keeps its size and its place over the plot.
+    let short = LineChart {
+        title: "short".into(),
+        ..chart.clone()
+    };
+    assert!(short
+        .to_svg()
+        .contains(r#"<text x="310" y="24" font-size="16""#));
+    let map = Scatter {
+        title: long.into(),
+        extent: (0.0, 1.0, 0.0, 1.0),
+        ..Scatter::default()
+    };
+    assert_texts_fit(&map.to_svg());
+    // Figure 4 from one DOIE run: the canvas widens to its title, the map centred.
+    let tmp = tempfile::tempdir().unwrap();
+    fixture(tmp.path());
+    let out = tmp.path().join("figs");
+    let files = paper::draw(Figure::F4, tmp.path(), Some(long), &out).unwrap();
+    let text = svg(files
+        .iter()
+        .find(|f| f.extension().unwrap() == "svg")
+        .unwrap());
+    assert_texts_fit(&text);
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let root = doc.root_element();
+    let width: f64 = root.attribute("width").unwrap().parse().unwrap();
+    let main = "Figure 4: PointMaze state visitation, first 1000 episodes (OPIQ, RND, DOIE)";
+    assert!(width >= text_width(main, 18.0) && width > 640.0, "{width}");
+    let cell = root.children().find(|n| n.has_tag_name("svg")).unwrap();
+    let x: f64 = cell.attribute("x").unwrap().parse().unwrap();
+    assert!((x - (width - 640.0) / 2.0).abs() < 0.1, "{x}");
 }

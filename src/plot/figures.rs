@@ -2,9 +2,12 @@
 //! floor plan and coverage grid) come from each run's saved spec, never from the task's
 //! name.
 //!
-//! - `<task>_<column>.svg`: mean over seeds with a band of one standard deviation, per
-//!   method, for the evaluation return, the evaluation success rate (tasks with a
-//!   goal), the coverage (tasks on a plane) and the exploration amount;
+//! - `<task>_<column>.svg`: mean over seeds with a band of one standard deviation (or
+//!   every seed's curve behind the mean, [`PlotOptions::seeds`]), per method, for the
+//!   evaluation return, the evaluation success rate (tasks with a goal), the coverage
+//!   (tasks on a plane) and the exploration amount;
+//! - `<task>_eval_success_cumulative.svg` ([`PlotOptions::cumulative`], tasks with a
+//!   goal): the cumulative success, the evaluation success rates summed over episodes;
 //! - `<task>_<method>_seed<s>_visitation.svg`: the training states of the first
 //!   [`VISITATION_EPISODES`] episodes coloured by episode (paper figure 4), first seed of
 //!   each method, tasks on a plane;
@@ -14,10 +17,10 @@
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use super::svg::{Heatmap, LineChart, Scatter, Segment, Series};
+use super::svg::{Heatmap, LineChart, Scatter, SeedCurve, Segment, Series};
 use crate::env::{make_env, EnvSpec, FloorPlan, TaskOptions};
 use crate::explore::knownness::{io as kio, IndexKind};
-use crate::report::{curve, group, smooth};
+use crate::report::{cumulative_curve, curve, group, running_sum, smooth};
 use crate::runs::RunData;
 
 /// Episodes shown in a visitation map (paper figure 4: the first 1000).
@@ -31,6 +34,11 @@ pub enum PlotError {
     /// The run folders could not be read.
     #[error(transparent)]
     Runs(#[from] crate::runs::RunDirError),
+    /// A smoothing window of 0 episodes.
+    #[error(
+        "the smoothing window (--smooth) is 0 episodes; it must be at least 1 (1: no smoothing)"
+    )]
+    Smooth,
     /// A file could not be written or read.
     #[error("{path}: {reason}")]
     File {
@@ -53,14 +61,61 @@ fn file_err(path: &Path, e: impl std::fmt::Display) -> PlotError {
 pub struct PlotOptions {
     /// Folder for the SVG files (created).
     pub out: PathBuf,
-    /// Moving-average window over episodes for return and success curves.
+    /// Moving-average window over episodes for return and success curves (1: none).
     pub smooth: usize,
+    /// Draw every seed's curve, thin, behind its method's mean (instead of the band).
+    pub seeds: bool,
+    /// Also draw the cumulative success of tasks with a goal
+    /// (`<task>_eval_success_cumulative.svg`, see [`cumulative_chart`]).
+    pub cumulative: bool,
 }
 
 impl PlotOptions {
-    /// Figures into `out`, return and success curves smoothed over `smooth` episodes.
+    /// Figures into `out`, return and success curves smoothed over `smooth` episodes,
+    /// the mean over seeds with a band, no cumulative success.
     pub fn new(out: PathBuf, smooth: usize) -> Self {
-        PlotOptions { out, smooth }
+        PlotOptions {
+            out,
+            smooth,
+            seeds: false,
+            cumulative: false,
+        }
+    }
+
+    /// The options' style of curves.
+    pub fn style(&self) -> CurveStyle {
+        CurveStyle {
+            smooth: self.smooth,
+            seeds: self.seeds,
+        }
+    }
+}
+
+/// How the curves of a chart are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CurveStyle {
+    /// Trailing-mean window over episodes for return and success curves (1: none; counts
+    /// and cumulative curves are never smoothed).
+    pub smooth: usize,
+    /// Every seed's curve, thin in its method's colour, behind the mean (and no band).
+    pub seeds: bool,
+}
+
+impl CurveStyle {
+    /// Mean and band, smoothed over `smooth` episodes.
+    pub fn smoothed(smooth: usize) -> Self {
+        CurveStyle {
+            smooth,
+            seeds: false,
+        }
+    }
+
+    /// An error unless the window is at least one episode.
+    pub fn check(&self) -> Result<(), PlotError> {
+        if self.smooth == 0 {
+            return Err(PlotError::Smooth);
+        }
+        Ok(())
     }
 }
 
@@ -107,12 +162,14 @@ pub fn draw_folder(
     root: &Path,
     opts: &PlotOptions,
 ) -> Result<(Vec<PathBuf>, Vec<crate::runs::RunDirError>), PlotError> {
+    opts.style().check()?;
     let loaded = crate::runs::load_nonempty(root)?;
     Ok((draw_all(&loaded.runs, opts)?, loaded.skipped))
 }
 
 /// Draws every figure of `runs` into `opts.out`; returns the files written.
 pub fn draw_all(runs: &[RunData], opts: &PlotOptions) -> Result<Vec<PathBuf>, PlotError> {
+    opts.style().check()?;
     std::fs::create_dir_all(&opts.out).map_err(|e| file_err(&opts.out, e))?;
     let mut written = Vec::new();
     curves(runs, opts, &mut written)?;
@@ -121,13 +178,39 @@ pub fn draw_all(runs: &[RunData], opts: &PlotOptions) -> Result<Vec<PathBuf>, Pl
     Ok(written)
 }
 
-/// The line charts of one task's column, one series per method.
+/// The line chart of one task's column, one series per method: the mean over seeds
+/// with a band of one standard deviation, or every seed's curve behind the mean
+/// (`style.seeds`).
 pub fn task_chart(
     runs: &[RunData],
     task: &str,
     column: &str,
     label: &str,
-    smooth_window: usize,
+    style: &CurveStyle,
+) -> LineChart {
+    chart(runs, task, column, label, style, false)
+}
+
+/// The cumulative chart of one task's column, as [`task_chart`] of each run's running
+/// sum (see [`crate::report::cumulative_curve`]), unsmoothed: of `eval_success`, the
+/// cumulative success.
+pub fn cumulative_chart(
+    runs: &[RunData],
+    task: &str,
+    column: &str,
+    label: &str,
+    style: &CurveStyle,
+) -> LineChart {
+    chart(runs, task, column, label, style, true)
+}
+
+fn chart(
+    runs: &[RunData],
+    task: &str,
+    column: &str,
+    label: &str,
+    style: &CurveStyle,
+    cumulative: bool,
 ) -> LineChart {
     let mut chart = LineChart {
         title: format!("{task}: {label}"),
@@ -139,18 +222,29 @@ pub fn task_chart(
         if t != task {
             continue;
         }
-        let c = curve(&rs, column);
+        let c = if cumulative {
+            cumulative_curve(&rs, column)
+        } else {
+            curve(&rs, column)
+        };
         if c.is_empty() {
             continue;
         }
-        // Cumulative counts are not smoothed (a trailing mean would lag).
-        let w = if matches!(column, "coverage" | "exploration") {
+        // Counts and running sums are not smoothed (a trailing mean would lag).
+        let w = if cumulative || matches!(column, "coverage" | "exploration") {
             1
         } else {
-            smooth_window
+            style.smooth
         };
         let m = smooth(&c.iter().map(|p| p.mean).collect::<Vec<_>>(), w);
         let sd = smooth(&c.iter().map(|p| p.sd).collect::<Vec<_>>(), w);
+        let seeds = if style.seeds {
+            rs.iter()
+                .filter_map(|r| seed_curve(r, column, cumulative, w))
+                .collect()
+        } else {
+            Vec::new()
+        };
         chart.series.push(Series {
             label: format!("{method} (n={})", rs.len()),
             points: c
@@ -158,11 +252,38 @@ pub fn task_chart(
                 .zip(&m)
                 .map(|(p, m)| (p.episode as f64, *m))
                 .collect(),
-            band: m.iter().zip(&sd).map(|(m, s)| (m - s, m + s)).collect(),
+            band: if style.seeds {
+                Vec::new()
+            } else {
+                m.iter().zip(&sd).map(|(m, s)| (m - s, m + s)).collect()
+            },
             colour: super::svg::method_colour(&method),
+            seeds,
         });
     }
     chart
+}
+
+/// One run's curve of a column: its values (or their running sum) at the episodes that
+/// have one, smoothed over `window` of those; None without any.
+fn seed_curve(run: &RunData, column: &str, cumulative: bool, window: usize) -> Option<SeedCurve> {
+    let mut values = run.column(column)?;
+    if cumulative {
+        values = running_sum(&values)?;
+    }
+    let (episodes, ys): (Vec<f64>, Vec<f64>) = values
+        .iter()
+        .enumerate()
+        .filter(|(_, y)| !y.is_nan())
+        .map(|(i, y)| ((i + 1) as f64, *y))
+        .unzip();
+    if ys.is_empty() {
+        return None;
+    }
+    Some(SeedCurve {
+        seed: run.seed,
+        points: episodes.into_iter().zip(smooth(&ys, window)).collect(),
+    })
 }
 
 fn curves(
@@ -171,6 +292,7 @@ fn curves(
     written: &mut Vec<PathBuf>,
 ) -> Result<(), PlotError> {
     let tasks: BTreeSet<&str> = runs.iter().map(|r| r.task.as_str()).collect();
+    let style = opts.style();
     for task in tasks {
         let spec = runs.iter().find(|r| r.task == task).and_then(spec_of);
         let goal = spec.as_ref().is_some_and(|s| s.goal_directed);
@@ -186,13 +308,21 @@ fn curves(
             columns.push(("coverage", format!("visited cells of {n}x{n}")));
         }
         columns.push(("exploration", "exploration (cover points)".into()));
-        for (col, label) in columns {
-            let chart = task_chart(runs, task, col, &label, opts.smooth);
+        let mut charts: Vec<(String, LineChart)> = columns
+            .into_iter()
+            .map(|(col, label)| (col.to_string(), task_chart(runs, task, col, &label, &style)))
+            .collect();
+        if goal && opts.cumulative {
+            let label = "cumulative success (evaluation success rates summed)";
+            let c = cumulative_chart(runs, task, "eval_success", label, &style);
+            charts.push(("eval_success_cumulative".into(), c));
+        }
+        for (name, chart) in charts {
             if chart.series.is_empty() {
                 continue;
             }
             write(
-                opts.out.join(format!("{task}_{col}.svg")),
+                opts.out.join(format!("{task}_{name}.svg")),
                 chart.to_svg(),
                 written,
             )?;

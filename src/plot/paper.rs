@@ -2,12 +2,14 @@
 //! `crate::experiment::reproduce`): mean over seeds with a band of one standard
 //! deviation, the seed count in each legend entry, method colours the same in every
 //! figure ([`super::svg::method_colour`]), returns and success rates smoothed by a
-//! trailing mean of [`SMOOTH`] episodes (the paper does not state its smoothing),
-//! counts unsmoothed. A scaled reproduction's caption goes into every title.
+//! trailing mean of [`SMOOTH`] episodes by default (the paper does not state its
+//! smoothing), counts unsmoothed. A scaled reproduction's caption goes into every
+//! title. [`FigureOptions`] change the smoothing, draw every seed's curve, or the
+//! cumulative success in figures 3 and 7.
 
 use std::path::{Path, PathBuf};
 
-use super::figures::{task_chart, visitation_map, write, PlotError};
+use super::figures::{cumulative_chart, task_chart, visitation_map, write, CurveStyle, PlotError};
 use super::svg::{grid, LineChart, Series};
 use crate::report::claims::{fig5_runs, radius_points, RadiusPoint};
 use crate::runs::RunData;
@@ -39,12 +41,38 @@ crate::choices!(Figure, "figure", {
     F8 = "fig8", Claims = "claims",
 } aliases { F2 = "2", F3 = "3", F4 = "4", F5 = "5", F6 = "6", F7 = "7", F8 = "8" });
 
-/// Trailing-mean window of return and success curves.
+/// Trailing-mean window of return and success curves, by default.
 pub const SMOOTH: usize = 10;
+/// The axis label of success rates.
+const SUCCESS: &str = "evaluation success rate";
+/// The axis label of cumulative success.
+const CUMULATIVE: &str = "cumulative success (evaluation success rates summed)";
 /// Figure 4's methods (the paper's are OPIQ, OMEGA and DOIE; OMEGA is not implemented,
 /// RND, the strongest other baseline on PointMaze here, takes its place).
 pub const FIG4_METHODS: &[&str] = &["opiq", "rnd", "doie"];
 pub use crate::report::claims::FIG5_EPISODE;
+
+/// How to draw a paper figure.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FigureOptions {
+    /// A second title line (e.g. a scaled reproduction's budget).
+    pub caption: Option<String>,
+    /// The curves' smoothing and whether every seed's curve is drawn.
+    pub style: CurveStyle,
+    /// Figures 3 and 7: the cumulative success instead of the success rate.
+    pub cumulative: bool,
+}
+
+impl Default for FigureOptions {
+    /// No caption, smoothed over [`SMOOTH`] episodes, mean and band, success rates.
+    fn default() -> Self {
+        FigureOptions {
+            caption: None,
+            style: CurveStyle::smoothed(SMOOTH),
+            cumulative: false,
+        }
+    }
+}
 
 fn titled(mut c: LineChart, title: &str, caption: Option<&str>) -> LineChart {
     c.title = match caption {
@@ -107,19 +135,37 @@ pub fn radius_chart(points: &[RadiusPoint], caption: Option<&str>) -> LineChart 
             points: pts.iter().map(|p| (p.0, p.1)).collect(),
             band: pts.iter().map(|p| (p.1 - p.2, p.1 + p.2)).collect(),
             colour: super::svg::method_colour("doie"),
+            seeds: Vec::new(),
         }],
     }
 }
 
-/// Draws `figure` from the runs under `root` into `out`
-/// (`<figure>.svg`, and `.png` with the `png` feature); returns the files written.
-/// Figure 5 reads `root/fig5/eps-<e>/` for each radius.
+/// Draws `figure` from the runs under `root` into `out` as [`draw_with`] does, with
+/// `caption` and the default [`FigureOptions`].
 pub fn draw(
     figure: Figure,
     root: &Path,
     caption: Option<&str>,
     out: &Path,
 ) -> Result<Vec<PathBuf>, PlotError> {
+    let opts = FigureOptions {
+        caption: caption.map(String::from),
+        ..FigureOptions::default()
+    };
+    draw_with(figure, root, &opts, out)
+}
+
+/// Draws `figure` from the runs under `root` into `out`
+/// (`<figure>.svg`, and `.png` with the `png` feature); returns the files written.
+/// Figure 5 reads `root/fig5/eps-<e>/` for each radius.
+pub fn draw_with(
+    figure: Figure,
+    root: &Path,
+    opts: &FigureOptions,
+    out: &Path,
+) -> Result<Vec<PathBuf>, PlotError> {
+    opts.style.check()?;
+    let (caption, style) = (opts.caption.as_deref(), &opts.style);
     std::fs::create_dir_all(out).map_err(|e| PlotError::File {
         path: out.display().to_string(),
         reason: e.to_string(),
@@ -138,25 +184,32 @@ pub fn draw(
             let runs = only(&load(root)?, |r| {
                 r.task == "pointmaze" && !r.method.starts_with("td3-")
             });
-            let (col, label, name) = if figure == Figure::F2 {
-                (
-                    "coverage",
-                    "visited cells of 40x40",
+            let chart = if figure == Figure::F2 {
+                titled(
+                    task_chart(
+                        &runs,
+                        "pointmaze",
+                        "coverage",
+                        "visited cells of 40x40",
+                        style,
+                    ),
                     "Figure 2: PointMaze, state space explored",
+                    caption,
+                )
+            } else if opts.cumulative {
+                titled(
+                    cumulative_chart(&runs, "pointmaze", "eval_success", CUMULATIVE, style),
+                    "Figure 3: PointMaze, cumulative success",
+                    caption,
                 )
             } else {
-                (
-                    "eval_success",
-                    "evaluation success rate",
+                titled(
+                    task_chart(&runs, "pointmaze", "eval_success", SUCCESS, style),
                     "Figure 3: PointMaze, success",
+                    caption,
                 )
             };
-            titled(
-                task_chart(&runs, "pointmaze", col, label, SMOOTH),
-                name,
-                caption,
-            )
-            .to_svg()
+            chart.to_svg()
         }
         "fig4" => {
             let runs = load(root)?;
@@ -199,7 +252,7 @@ pub fn draw(
             tasks.dedup();
             let charts: Vec<String> = tasks
                 .iter()
-                .map(|t| task_chart(&runs, t, "eval_return", "mean evaluation return", SMOOTH))
+                .map(|t| task_chart(&runs, t, "eval_return", "mean evaluation return", style))
                 .filter(|c| !c.series.is_empty())
                 .map(|c| c.to_svg())
                 .collect();
@@ -216,15 +269,13 @@ pub fn draw(
                 "mountaincar",
                 "eval_return",
                 "mean evaluation return",
-                SMOOTH,
+                style,
             );
-            let succ = task_chart(
-                &runs,
-                "mountaincar",
-                "eval_success",
-                "evaluation success rate",
-                SMOOTH,
-            );
+            let succ = if opts.cumulative {
+                cumulative_chart(&runs, "mountaincar", "eval_success", CUMULATIVE, style)
+            } else {
+                task_chart(&runs, "mountaincar", "eval_success", SUCCESS, style)
+            };
             grid(
                 &[ret.to_svg(), succ.to_svg()],
                 2,
@@ -239,7 +290,7 @@ pub fn draw(
                     "hopper",
                     "eval_return",
                     "mean evaluation return",
-                    SMOOTH,
+                    style,
                 ),
                 "Figure 8: Hopper with TD3",
                 caption,

@@ -1,6 +1,8 @@
 //! The SVG writer, without any plotting dependency: line charts with a band per
-//! series ([`LineChart`]), scatters of 2-D points coloured by a value ([`Scatter`],
-//! paper figure 4) and maps of values over a 2-D extent ([`Heatmap`]).
+//! series and optionally every seed's curve ([`LineChart`]), scatters of 2-D points
+//! coloured by a value ([`Scatter`], paper figure 4) and maps of values over a 2-D
+//! extent ([`Heatmap`]). Titles are fitted to their canvas by an estimate of their
+//! width ([`text_width`]).
 
 use std::fmt::Write as _;
 
@@ -17,7 +19,7 @@ const MT: f64 = 40.0;
 const MB: f64 = 55.0;
 
 /// One curve: points and an optional band (lower, upper) per point.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Series {
     /// Legend label.
     pub label: String,
@@ -27,6 +29,42 @@ pub struct Series {
     pub band: Vec<(f64, f64)>,
     /// Its colour (None: the palette's colour of its position).
     pub colour: Option<String>,
+    /// The curve of each seed behind the mean, drawn thin in the series' colour (empty:
+    /// none).
+    pub seeds: Vec<SeedCurve>,
+}
+
+/// One seed's curve of a [`Series`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SeedCurve {
+    /// The seed.
+    pub seed: u64,
+    /// (x, y) points.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// Free space kept at either side of a title.
+const TITLE_PAD: f64 = 8.0;
+
+/// The width of `text` set in `size`-unit type, estimated from DejaVu Sans's advance
+/// widths (the font PNG copies use, and wider than most sans-serif fonts), so text
+/// estimated to fit fits in those fonts too.
+pub fn text_width(text: &str, size: f64) -> f64 {
+    let em: f64 = text
+        .chars()
+        .map(|c| match c {
+            'i' | 'j' | 'l' | '\'' => 0.28,
+            ' ' | ',' | '.' | ':' | ';' | '!' | '|' | '/' | 'I' | 'J' => 0.34,
+            '-' | '(' | ')' | '[' | ']' | 'f' | 't' | 'r' => 0.42,
+            's' | 'z' | 'c' | '?' | '"' | '*' | '_' | '`' => 0.56,
+            'm' | 'M' | 'W' | '%' | '@' => 1.0,
+            'w' => 0.84,
+            'a'..='z' | '0'..='9' | '$' | '{' | '}' | 'F' | 'L' | 'P' | 'T' | 'Y' => 0.64,
+            'A'..='Z' | '#' | '&' | '+' | '<' | '=' | '>' | '^' | '~' => 0.84,
+            _ => 1.0,
+        })
+        .sum();
+    em * size
 }
 
 /// The colour of a method, the same in every figure (TD3 runs, `td3-<method>`, share
@@ -64,14 +102,17 @@ pub fn grid(docs: &[String], cols: usize, title: &str) -> String {
         head[at..].split('"').next()?.parse().ok()
     };
     let (w, h) = (attr("width").unwrap_or(W), attr("height").unwrap_or(H));
+    // A canvas wider than the cells when the title needs it, the cells centred on it.
+    let cells = w * cols as f64;
+    let width = cells.max((title_width(title, GRID_TITLE_SIZE) + 2.0 * TITLE_PAD).ceil());
+    let left = ((width - cells) * 5.0).round() / 10.0;
     let mut out = format!(
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif"><rect x="0" y="0" width="100%" height="100%" fill="white"/>{}"#,
-        w * cols as f64,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{}" font-family="sans-serif"><rect x="0" y="0" width="100%" height="100%" fill="white"/>{}"#,
         top + h * rows as f64,
-        title_text(w * cols as f64 / 2.0, title, 18.0)
+        title_text(width / 2.0, width, title, GRID_TITLE_SIZE)
     );
     for (i, d) in docs.iter().enumerate() {
-        let (x, y) = (w * (i % cols) as f64, top + h * (i / cols) as f64);
+        let (x, y) = (left + w * (i % cols) as f64, top + h * (i / cols) as f64);
         let inner = d.trim().strip_prefix("<svg ").unwrap_or(d);
         let _ = write!(out, r#"<svg x="{x}" y="{y}" {inner}"#);
     }
@@ -147,20 +188,49 @@ impl Frame {
     }
 }
 
-/// A title, and a second line (after a newline, e.g. a scaled run's caption) in
-/// smaller type, centred on `x`.
-fn title_text(x: f64, title: &str, size: f64) -> String {
+/// Type size of a grid's title.
+const GRID_TITLE_SIZE: f64 = 18.0;
+
+/// A title's two lines: the title, and a second line (after a newline, e.g. a scaled
+/// run's caption) in smaller type.
+fn title_lines(title: &str, size: f64) -> [(&str, f64); 2] {
     let (main, sub) = title.split_once('\n').unwrap_or((title, ""));
+    [(main, size), (sub, (size * 0.7).round())]
+}
+
+/// The estimated width of a title's wider line at type size `size`.
+fn title_width(title: &str, size: f64) -> f64 {
+    title_lines(title, size)
+        .iter()
+        .map(|(t, s)| text_width(t, *s))
+        .fold(0.0, f64::max)
+}
+
+/// A title (see [`title_lines`]) centred on `x` where it fits on a canvas `width`
+/// wide; moved towards the canvas's middle, then set smaller, where it does not.
+fn title_text(x: f64, width: f64, title: &str, size: f64) -> String {
+    let room = (width - 2.0 * TITLE_PAD).max(1.0);
+    let full = title_width(title, size);
+    let shrink = if full > room { room / full } else { 1.0 };
+    let half = full * shrink / 2.0;
+    let x = x.clamp(
+        (TITLE_PAD + half).min(width / 2.0),
+        (width - TITLE_PAD - half).max(width / 2.0),
+    );
+    let [(main, size), (sub, sub_size)] = title_lines(title, size);
+    // Type sizes to a tenth of a unit, rounded down so the estimate stays within room.
+    let fit = |s: f64| (s * shrink * 10.0).floor() / 10.0;
     let mut t = format!(
-        r#"<text x="{x}" y="{}" font-size="{size}" text-anchor="middle">{}</text>"#,
+        r#"<text x="{x}" y="{}" font-size="{}" text-anchor="middle">{}</text>"#,
         if sub.is_empty() { 24.0 } else { 19.0 },
+        fit(size),
         esc(main)
     );
     if !sub.is_empty() {
         let _ = write!(
             t,
             r##"<text x="{x}" y="35" font-size="{}" text-anchor="middle" fill="#a00">{}</text>"##,
-            (size * 0.7).round(),
+            fit(sub_size),
             esc(sub)
         );
     }
@@ -171,7 +241,7 @@ fn axes(svg: &mut String, f: &Frame, title: &str, xl: &str, yl: &str) {
     let _ = write!(
         svg,
         r#"<rect x="0" y="0" width="{W}" height="{H}" fill="white"/>{}"#,
-        title_text((ML + W - MR) / 2.0, title, 16.0)
+        title_text((ML + W - MR) / 2.0, W, title, 16.0)
     );
     let _ = write!(
         svg,
@@ -220,6 +290,7 @@ impl LineChart {
         let all = self.series.iter().flat_map(|s| {
             s.points
                 .iter()
+                .chain(s.seeds.iter().flat_map(|c| &c.points))
                 .map(|p| (p.0, p.1, p.1))
                 .chain(s.band.iter().zip(&s.points).map(|(b, p)| (p.0, b.0, b.1)))
         });
@@ -272,13 +343,25 @@ impl LineChart {
                     r#"<polygon points="{d}" fill="{c}" fill-opacity="0.18" stroke="none"/>"#
                 );
             }
-            let mut d = String::new();
-            for p in &s.points {
-                let _ = write!(d, "{:.1},{:.1} ", f.px(p.0), f.py(p.1));
+            let line = |pts: &[(f64, f64)]| {
+                let mut d = String::new();
+                for p in pts {
+                    let _ = write!(d, "{:.1},{:.1} ", f.px(p.0), f.py(p.1));
+                }
+                d
+            };
+            for sc in &s.seeds {
+                let _ = write!(
+                    svg,
+                    r#"<polyline class="seed" data-seed="{}" points="{}" fill="none" stroke="{c}" stroke-width="0.8" stroke-opacity="0.5"/>"#,
+                    sc.seed,
+                    line(&sc.points)
+                );
             }
             let _ = write!(
                 svg,
-                r#"<polyline points="{d}" fill="none" stroke="{c}" stroke-width="1.8"/>"#
+                r#"<polyline class="mean" points="{}" fill="none" stroke="{c}" stroke-width="1.8"/>"#,
+                line(&s.points)
             );
             let ly = MT + 14.0 + 20.0 * i as f64;
             let _ = write!(
@@ -355,12 +438,11 @@ impl MapFrame {
 
     /// The document's opening, background and title.
     fn open(&self, title: &str) -> String {
+        let width = Self::SIZE + 160.0;
         format!(
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{}" height="{}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/><text x="{}" y="24" font-size="15" text-anchor="middle">{}</text>"#,
-            Self::SIZE + 160.0,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{}" font-family="sans-serif"><rect width="100%" height="100%" fill="white"/>{}"#,
             Self::SIZE + 80.0,
-            Self::OX + Self::SIZE / 2.0,
-            esc(title)
+            title_text(Self::OX + Self::SIZE / 2.0, width, title, 15.0)
         )
     }
 
@@ -514,6 +596,7 @@ mod tests {
                 points: vec![(1.0, 0.0), (2.0, 1.0)],
                 band: vec![(-0.5, 0.5), (0.5, 1.5)],
                 colour: None,
+                seeds: vec![],
             }],
         };
         let s = c.to_svg();
