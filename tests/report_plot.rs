@@ -839,6 +839,20 @@ fn titles_fit_their_canvas() {
     let title = doc.descendants().find(|n| n.text() == Some(long)).unwrap();
     let size: f64 = title.attribute("font-size").unwrap().parse().unwrap();
     assert!(size < 16.0 && size > 5.0, "{size}");
+    // A y label longer than the plot's height (440 less margins of 40 and 55) is set
+    // smaller to fit along it.
+    let tall = LineChart {
+        y_label: long.into(),
+        ..chart.clone()
+    };
+    let s = tall.to_svg();
+    let doc = roxmltree::Document::parse(&s).unwrap();
+    let y = doc
+        .descendants()
+        .find(|n| n.text() == Some(long) && n.attribute("transform").is_some())
+        .unwrap();
+    let size: f64 = y.attribute("font-size").unwrap().parse().unwrap();
+    assert!(text_width(long, size) <= 345.0 && size > 4.0, "{size}");
     // A title that fits keeps its size and its place over the plot.
     let short = LineChart {
         title: "short".into(),

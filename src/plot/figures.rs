@@ -313,7 +313,7 @@ fn curves(
             .map(|(col, label)| (col.to_string(), task_chart(runs, task, col, &label, &style)))
             .collect();
         if goal && opts.cumulative {
-            let label = "cumulative success (evaluation success rates summed)";
+            let label = "cumulative success (success rates summed)";
             let c = cumulative_chart(runs, task, "eval_success", label, &style);
             charts.push(("eval_success_cumulative".into(), c));
         }

@@ -46,7 +46,7 @@ pub const SMOOTH: usize = 10;
 /// The axis label of success rates.
 const SUCCESS: &str = "evaluation success rate";
 /// The axis label of cumulative success.
-const CUMULATIVE: &str = "cumulative success (evaluation success rates summed)";
+const CUMULATIVE: &str = "cumulative success (success rates summed)";
 /// Figure 4's methods (the paper's are OPIQ, OMEGA and DOIE; OMEGA is not implemented,
 /// RND, the strongest other baseline on PointMaze here, takes its place).
 pub const FIG4_METHODS: &[&str] = &["opiq", "rnd", "doie"];

@@ -272,9 +272,11 @@ fn axes(svg: &mut String, f: &Frame, title: &str, xl: &str, yl: &str) {
             fmt_tick(t)
         );
     }
+    // The y label runs along the plot's height: smaller type where it is longer.
+    let y_size = (13.0 * ((H - MT - MB) / text_width(yl, 13.0)).min(1.0) * 10.0).floor() / 10.0;
     let _ = write!(
         svg,
-        r#"<text x="{}" y="{}" font-size="13" text-anchor="middle">{}</text><text x="16" y="{}" font-size="13" text-anchor="middle" transform="rotate(-90 16 {})">{}</text>"#,
+        r#"<text x="{}" y="{}" font-size="13" text-anchor="middle">{}</text><text x="16" y="{}" font-size="{y_size}" text-anchor="middle" transform="rotate(-90 16 {})">{}</text>"#,
         (ML + W - MR) / 2.0,
         H - 14.0,
         esc(xl),
