@@ -3,7 +3,8 @@
 //! the folder; this check catches a library removed after mujoco-rs was built) and adds
 //! an rpath to the MuJoCo library directory (mujoco-rs links dynamically but
 //! emits no rpath, so binaries, tests and benches would otherwise fail to load
-//! `libmujoco.so.3.17.0`). Without the feature it does nothing.
+//! `libmujoco.so.3.17.0`). In every build it records the git commit for each run's
+//! summary (`DOIE_COMMIT`, see `commit()`).
 
 use std::path::PathBuf;
 
@@ -73,7 +74,8 @@ fn commit() {
     }
     if let Some(dir) = git(&["rev-parse", "--absolute-git-dir"]) {
         let dir = PathBuf::from(dir);
-        for f in ["HEAD", "packed-refs"] {
+        // A new commit writes a loose ref under refs/heads even when refs are packed.
+        for f in ["HEAD", "packed-refs", "refs/heads"] {
             if dir.join(f).exists() {
                 println!("cargo:rerun-if-changed={}", dir.join(f).display());
             }
@@ -84,7 +86,8 @@ fn commit() {
             }
         }
     }
-    // Plumbing that does not rewrite the index (which would rerun this script).
+    // Refreshed first, so a file touched but unchanged is not counted as an edit.
+    let _ = git(&["update-index", "-q", "--refresh"]);
     let dirty = git(&["diff-index", "--name-only", "HEAD", "--"]).is_some_and(|s| !s.is_empty());
     let suffix = if dirty { "-dirty" } else { "" };
     println!("cargo:rustc-env=DOIE_COMMIT={hash}{suffix}");

@@ -88,6 +88,9 @@ pub(crate) struct ResultsAddArgs {
     /// The commit that made the runs, for runs that do not record their own.
     #[arg(long)]
     pub(crate) commit: Option<String>,
+    /// The machine that made the runs (e.g. "AMD EPYC, 2 cores"), for runs that do not record their own.
+    #[arg(long)]
+    pub(crate) machine: Option<String>,
     /// Replace a kept run whose files differ.
     #[arg(long)]
     pub(crate) replace: bool,

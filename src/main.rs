@@ -113,7 +113,7 @@ fn dispatch(command: Command) -> Result<()> {
                 report_text(&a.runs, a.column.as_deref(), a.every as usize)?
             };
             skipped.iter().for_each(|e| {
-                let _ = writeln!(log, "doie: warning: skipped {e}");
+                let _ = writeln!(log, "{}", e.log_line());
             });
             write!(out, "{text}")?;
         }
@@ -138,6 +138,7 @@ fn dispatch(command: Command) -> Result<()> {
                 root: a.to,
                 visited_rows: a.visited_rows,
                 commit: a.commit,
+                machine: a.machine,
                 replace: a.replace,
             };
             for dir in &a.runs {
@@ -178,7 +179,7 @@ fn dispatch(command: Command) -> Result<()> {
             };
             let (written, skipped) = draw_folder(&a.runs, &opts)?;
             skipped.iter().for_each(|e| {
-                let _ = writeln!(log, "doie: warning: skipped {e}");
+                let _ = writeln!(log, "{}", e.log_line());
             });
             for p in written {
                 writeln!(out, "{}", p.display())?;

@@ -49,7 +49,18 @@ mod tests {
     #[test]
     fn the_current_provenance_names_a_commit_and_a_machine() {
         let p = Provenance::current();
-        assert!(!p.commit.is_empty());
+        // The commit is git's HEAD where the sources are a checkout, else "unknown".
+        let head = std::process::Command::new("git")
+            .args(["rev-parse", "--short=12", "HEAD"])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string());
+        match head {
+            Some(h) => assert!(p.commit.starts_with(&h), "{} against HEAD {h}", p.commit),
+            None => assert_eq!(p.commit, "unknown"),
+        }
         assert!(p.machine.ends_with(" cores"), "{}", p.machine);
         let back: Provenance = serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
         assert_eq!(back, p);

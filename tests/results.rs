@@ -134,6 +134,14 @@ fn add_keeps_the_light_files_and_every_kth_visited_state() {
         ))
     };
     assert_eq!(report(&results), report(&tmp.path().join("runs")));
+    // A copy an interrupted add left half-written (a hidden folder) is not read.
+    let left = results.join("pointmaze/doie/.seed0.adding-1");
+    std::fs::create_dir(&left).unwrap();
+    for f in ["config.toml", "metrics.csv", "summary.json"] {
+        std::fs::copy(kept.join(f), left.join(f)).unwrap();
+    }
+    assert_eq!(report(&results), report(&tmp.path().join("runs")));
+    std::fs::remove_dir_all(&left).unwrap();
 
     // Adding it again changes nothing; other files are refused unless --replace.
     let again = ok(&doie_in(
@@ -214,9 +222,47 @@ fn add_refuses_unfinished_runs_foreign_layouts_and_unknown_commits() {
     ));
     let origin = read(&tmp.path().join("results/pointmaze/doie/seed1/origin.json"));
     assert!(
-        origin.contains("\"commit\": \"abc123\"") && origin.contains("\"recorded_by\": \"add\""),
+        origin.contains("\"commit\": \"abc123\"")
+            && origin.contains("\"recorded_by\": \"add\"")
+            && origin.contains("\"machine\": \"unknown\""),
         "{origin}"
     );
+    // A binary built outside git records "unknown": as good as no record; an empty
+    // --commit is none either.
+    v["provenance"] = serde_json::json!({"version": "0.1.0", "commit": "unknown", "machine": "m"});
+    std::fs::write(run.join("summary.json"), v.to_string()).unwrap();
+    let to2 = tmp.path().join("results2");
+    let to2 = to2.to_str().unwrap();
+    for extra in [&[][..], &["--commit", ""][..]] {
+        let mut a = vec!["results", "add", run.to_str().unwrap(), "--to", to2];
+        a.extend_from_slice(extra);
+        let o = doie_in(tmp.path(), &a);
+        assert!(
+            !o.status.success() && text(&o.stderr).contains("give --commit HASH"),
+            "{}",
+            text(&o.stderr)
+        );
+    }
+    ok(&doie_in(
+        tmp.path(),
+        &[
+            "results",
+            "add",
+            run.to_str().unwrap(),
+            "--to",
+            to2,
+            "--commit",
+            "def456",
+            "--machine",
+            "Box, 8 cores",
+        ],
+    ));
+    let origin = read(&tmp.path().join("results2/pointmaze/doie/seed1/origin.json"));
+    assert!(
+        origin.contains("\"machine\": \"Box, 8 cores\"") && origin.contains("def456"),
+        "{origin}"
+    );
+    v.as_object_mut().unwrap().remove("provenance");
     // A run still going (no summary) is refused, and nothing is written for it.
     let fig5 = tmp.path().join("rep/fig5/eps-0.01/pointmaze/doie/seed1");
     std::fs::create_dir_all(&fig5).unwrap();

@@ -704,6 +704,9 @@ fn a_damaged_or_short_visited_csv_is_refused_by_name_and_left_as_it_is() {
     let visited = dir.join("visited.csv");
     let good = std::fs::read_to_string(&visited).unwrap();
     let lines: Vec<&str> = good.lines().collect();
+    // metrics.csv holds the crashed episode 5's row beyond the checkpoint.
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().count(), 1 + 5);
     // A line of episode 2, well before the checkpoint's last row.
     let at = lines.iter().position(|l| l.starts_with("2,")).unwrap() + 3;
     let refuse = |text: &str, want: &[&str]| {
@@ -716,6 +719,11 @@ fn a_damaged_or_short_visited_csv_is_refused_by_name_and_left_as_it_is() {
             std::fs::read_to_string(&visited).unwrap(),
             text,
             "a refused visited.csv is not cut"
+        );
+        assert_eq!(
+            std::fs::read_to_string(dir.join("metrics.csv")).unwrap(),
+            metrics,
+            "a refused resume cuts no file"
         );
     };
     let with_line = |line: &str| {

@@ -161,7 +161,12 @@ fn tensorboard_reads_back_every_scalar_of_every_column() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
-    let run = train(&tmp.path().join("on"), 4, &["run.tensorboard=true"]);
+    // With the evaluation agent, whose columns follow the explorer's, also after a resume.
+    let run = train(
+        &tmp.path().join("on"),
+        4,
+        &["run.tensorboard=true", "run.evaluation_agent=true"],
+    );
     let tb = run.join("tensorboard");
     let (files, got) = read_back(&py, &tb);
     assert_eq!(files, 1);
@@ -172,6 +177,10 @@ fn tensorboard_reads_back_every_scalar_of_every_column() {
         "{want:?}"
     );
     assert!(want.contains_key("covering_points"), "an explorer column");
+    assert!(
+        want.contains_key("eval_agent_q"),
+        "the evaluation agent's column"
+    );
     assert_eq!(got, want);
     // Episode 1 had no updates (40 steps, batches of 64): loss has no scalar there.
     let loss = &got["loss"];

@@ -206,6 +206,39 @@ impl Plan {
         })
     }
 
+    /// The sweeps of group `g`: one, or under a profile whose presets lengthen some
+    /// runs (the release's OPIQ), one per (task, method) with its own episodes.
+    fn sweeps(
+        &self,
+        g: &Group,
+        req: &ReproduceRequest,
+        root: &Path,
+    ) -> Result<Vec<super::sweep::SweepRequest>, String> {
+        let mut pairs = Vec::new();
+        for t in &g.tasks {
+            for m in &g.methods {
+                pairs.push((
+                    t.clone(),
+                    m.clone(),
+                    self.episodes_under(g, t, m, req.profile)?,
+                ));
+            }
+        }
+        let whole = g.sweep(req, root);
+        if pairs.iter().all(|p| p.2 == g.episodes) {
+            return Ok(vec![whole]);
+        }
+        Ok(pairs
+            .into_iter()
+            .map(|(t, m, e)| super::sweep::SweepRequest {
+                tasks: vec![t],
+                methods: vec![m],
+                episodes: Some(e as i64),
+                ..whole.clone()
+            })
+            .collect())
+    }
+
     /// The folder of every run of the plan under `root` (the plan's root) with its
     /// group's episodes.
     pub fn run_dirs(&self, root: &Path) -> Vec<(PathBuf, usize)> {
@@ -529,11 +562,16 @@ pub fn execute(
         hours(wall_seconds(&per_run, req.jobs)),
         req.jobs
     )?;
-    // Runs already finished under the root (a results folder, or an earlier reproduction).
-    let done: Vec<bool> = plan
-        .run_dirs(&root)
+    // Runs already finished under the root (a results folder, or an earlier
+    // reproduction), each with its own episodes (the profile's).
+    let done: Vec<bool> = all
         .iter()
-        .map(|(d, e)| finished_with(d, *e))
+        .map(|(gi, s)| {
+            let sub = root.join(&plan.groups[*gi].subdir);
+            let dir =
+                crate::runs::layout::run_path(&sub, s.task().name(), &s.label(), s.run().seed);
+            finished_with(&dir, s.run().episodes)
+        })
         .collect();
     let kept = done.iter().filter(|d| **d).count();
     if kept > 0 {
@@ -560,26 +598,27 @@ pub fn execute(
         let mut tasks = Vec::new();
         for g in &plan.groups {
             let sub = g.subdir.clone();
-            tasks.extend(super::sweep::slurm_tasks_under(
-                &g.sweep(req, Path::new("")),
-                &sub,
-            )?);
+            for sw in plan.sweeps(g, req, Path::new(""))? {
+                tasks.extend(super::sweep::slurm_tasks_under(&sw, &sub)?);
+            }
         }
         super::sweep::write_slurm(path, &tasks, &req.slurm_time, &req.slurm_mem, &root, log)?;
         return Ok(());
     }
     let mut failed = None;
     for g in &plan.groups {
-        match super::sweep::execute(&g.sweep(req, &root), exe, log) {
-            Ok(()) => {}
-            Err(e @ super::sweep::SweepError::Failed { .. }) => failed = Some(e),
-            Err(e) => return Err(e.into()),
+        for sw in plan.sweeps(g, req, &root)? {
+            match super::sweep::execute(&sw, exe, log) {
+                Ok(()) => {}
+                Err(e @ super::sweep::SweepError::Failed { .. }) => failed = Some(e),
+                Err(e) => return Err(e.into()),
+            }
         }
     }
     if req.figure == Figure::Claims {
         let (text, skipped) = crate::report::claims::claims_text(&root)?;
         for e in skipped {
-            writeln!(log, "doie: warning: skipped {e}")?;
+            writeln!(log, "{}", e.log_line())?;
         }
         write!(out, "{text}")?;
     } else {
@@ -665,6 +704,44 @@ mod tests {
         assert_eq!(at(1.0, Profile::Release), (600, 350, 300));
         // A quick look keeps the ratio: 30 episodes at scale 0.1, OPIQ's 60 and 35.
         assert_eq!(at(0.1, Profile::Release), (60, 35, 30));
+        // The sweeps run what the plan prices: one per (task, method) under the
+        // release, OPIQ's with its longer runs; one for the whole group under the paper.
+        let plan = Plan::new(Figure::F6, 1.0).unwrap();
+        let req = |profile| ReproduceRequest {
+            figure: Figure::F6,
+            scale: 1.0,
+            jobs: 2,
+            out: PathBuf::from("r"),
+            profile,
+            slurm: None,
+            slurm_time: "1:00:00".into(),
+            slurm_mem: "4G".into(),
+            plan_only: true,
+        };
+        let paper = plan
+            .sweeps(&plan.groups[0], &req(Profile::Paper), Path::new("r"))
+            .unwrap();
+        assert_eq!(paper.len(), 1);
+        assert_eq!(paper[0].episodes, Some(300));
+        let release = plan
+            .sweeps(&plan.groups[0], &req(Profile::Release), Path::new("r"))
+            .unwrap();
+        assert_eq!(release.len(), DMC_TASKS.len() * ALL_METHODS.len());
+        let eps = |task: &str, m: &str| {
+            release
+                .iter()
+                .find(|s| s.tasks == [task] && s.methods == [m])
+                .and_then(|s| s.episodes)
+        };
+        assert_eq!(
+            (
+                eps("pendulum", "opiq"),
+                eps("ball_in_cup", "opiq"),
+                eps("hopper", "opiq"),
+                eps("pendulum", "doie")
+            ),
+            (Some(600), Some(350), Some(300), Some(300))
+        );
     }
 
     #[test]

@@ -80,8 +80,11 @@ pub fn load_trainer(dir: &Path) -> Result<Trainer, ValueMapError> {
         )));
     }
     let checkpoint = Checkpoint::read(&ck).map_err(|e| bad(e.to_string()))?;
+    // Threads change no value; a config.toml from a larger machine may ask for more
+    // than this one allows.
     let settings = SettingsRequest {
         config: Some(dir.join(CONFIG_FILE)),
+        overrides: vec!["run.threads=1".into()],
         ..SettingsRequest::default()
     }
     .resolve()

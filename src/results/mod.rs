@@ -12,7 +12,6 @@ use std::path::{Component, Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::provenance::Provenance;
 use crate::runs::layout::{CONFIG_FILE, METRICS_FILE, SPEC_FILE, SUMMARY_FILE, VISITED_FILE};
 use crate::runs::{load_run, RunDirError};
 
@@ -28,10 +27,11 @@ pub const DEFAULT_VISITED_ROWS: usize = 4000;
 pub struct Origin {
     /// The commit of the binary that made the run.
     pub commit: String,
-    /// The machine it ran on.
+    /// The machine it ran on ("unknown" when the run did not record it and none was
+    /// given).
     pub machine: String,
     /// Whether the run recorded its commit and machine itself ("run") or they were
-    /// given or read when it was added ("add").
+    /// given when it was added ("add").
     pub recorded_by: String,
     /// The folder it was copied from, as given.
     pub source: String,
@@ -52,6 +52,8 @@ pub struct AddOptions {
     pub visited_rows: usize,
     /// The commit, for runs that do not record their own.
     pub commit: Option<String>,
+    /// The machine, for runs that do not record their own.
+    pub machine: Option<String>,
     /// Replace a kept run whose files differ (else refused).
     pub replace: bool,
 }
@@ -62,6 +64,7 @@ impl Default for AddOptions {
             root: PathBuf::from(DEFAULT_ROOT),
             visited_rows: DEFAULT_VISITED_ROWS,
             commit: None,
+            machine: None,
             replace: false,
         }
     }
@@ -100,7 +103,7 @@ pub enum ResultsError {
         seed: u64,
     },
     /// No commit for a run that does not record its own.
-    #[error("{0} does not record the commit that made it (runs before doie recorded it): give --commit HASH")]
+    #[error("{0} does not record the commit that made it (runs before doie recorded it, or a binary built outside git): give --commit HASH (and --machine)")]
     NoCommit(String),
     /// The given commit contradicts the run's own.
     #[error("{path} records commit {recorded}, but --commit {given} was given")]
@@ -232,7 +235,11 @@ fn light_files(
         .summary
         .as_ref()
         .ok_or_else(|| ResultsError::Unfinished(shown.clone()))?;
-    let recorded = summary.provenance.clone();
+    // A binary built outside git records "unknown": as good as no record.
+    let recorded = summary.provenance.clone().filter(|p| p.commit != "unknown");
+    if opts.commit.as_deref().is_some_and(|c| c.trim().is_empty()) {
+        return Err(ResultsError::NoCommit(shown));
+    }
     let (commit, machine, recorded_by) = match (&recorded, &opts.commit) {
         (Some(p), Some(c)) if !p.commit.starts_with(c.as_str()) && !c.starts_with(&p.commit) => {
             return Err(ResultsError::CommitMismatch {
@@ -242,7 +249,11 @@ fn light_files(
             })
         }
         (Some(p), _) => (p.commit.clone(), p.machine.clone(), "run"),
-        (None, Some(c)) => (c.clone(), Provenance::current().machine, "add"),
+        (None, Some(c)) => (
+            c.clone(),
+            opts.machine.clone().unwrap_or_else(|| "unknown".into()),
+            "add",
+        ),
         (None, None) => return Err(ResultsError::NoCommit(shown)),
     };
     let read = |name: &str| -> Result<Option<String>, ResultsError> {
@@ -324,10 +335,16 @@ pub fn add(dir: &Path, opts: &AddOptions) -> Result<Added, ResultsError> {
     let o = tmp.join(ORIGIN_FILE);
     let json = serde_json::to_string_pretty(&origin).expect("an origin serialises") + "\n";
     std::fs::write(&o, json).map_err(io(&o))?;
+    // The old copy aside, the new one in, then the old one gone: a failure at any
+    // step leaves a whole copy in place or beside it (hidden folders are not read).
+    let old = parent.join(format!(".seed{seed}.replaced-{}", std::process::id()));
     if existed {
-        std::fs::remove_dir_all(&dest).map_err(io(&dest))?;
+        std::fs::rename(&dest, &old).map_err(io(&dest))?;
     }
     std::fs::rename(&tmp, &dest).map_err(io(&dest))?;
+    if existed {
+        std::fs::remove_dir_all(&old).map_err(io(&old))?;
+    }
     Ok(if existed {
         Added::Replaced(dest)
     } else {

@@ -86,6 +86,16 @@ pub enum RunDirError {
     },
 }
 
+impl RunDirError {
+    /// The log line of a folder a reader left out or of rows it dropped.
+    pub fn log_line(&self) -> String {
+        match self {
+            RunDirError::Dropped { .. } => format!("doie: note: {self}"),
+            _ => format!("doie: warning: skipped {self}"),
+        }
+    }
+}
+
 pub(super) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunDirError + '_ {
     move |source| RunDirError::Io {
         path: path.display().to_string(),

@@ -56,14 +56,20 @@ fn lock_path(dir: &Path, create: bool) -> Result<Option<PathBuf>, RunDirError> {
     ))
 }
 
-/// Tries to take the exclusive lock of `file` without waiting: Ok(true) taken,
-/// Ok(false) held by another process.
+/// Tries to take the lock of `file` without waiting, exclusive or shared (a probe's:
+/// it conflicts with a writer's, and needs only read access where `flock` is emulated
+/// with `fcntl`, as on NFS): Ok(true) taken, Ok(false) held by another process.
 #[cfg(unix)]
-fn try_flock(file: &File) -> std::io::Result<bool> {
+fn try_flock(file: &File, exclusive: bool) -> std::io::Result<bool> {
     use std::os::unix::io::AsRawFd;
+    let kind = if exclusive {
+        libc::LOCK_EX
+    } else {
+        libc::LOCK_SH
+    };
     loop {
         // SAFETY: flock(2) on a file descriptor this `File` owns.
-        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } == 0 {
+        if unsafe { libc::flock(file.as_raw_fd(), kind | libc::LOCK_NB) } == 0 {
             return Ok(true);
         }
         let e = std::io::Error::last_os_error();
@@ -77,7 +83,7 @@ fn try_flock(file: &File) -> std::io::Result<bool> {
 
 /// Off Unix there is no lock: every writer takes it.
 #[cfg(not(unix))]
-fn try_flock(_file: &File) -> std::io::Result<bool> {
+fn try_flock(_file: &File, _exclusive: bool) -> std::io::Result<bool> {
     Ok(true)
 }
 
@@ -96,6 +102,9 @@ fn describe_holder(text: &str) -> String {
     }
 }
 
+/// Tries, 10 ms apart, before a writer is refused (rides out a probe's instant).
+const PROBE_WAITS: usize = 20;
+
 impl RunLock {
     /// Takes the lock of run folder `dir` (which need not exist yet; its parent
     /// folders are created), or fails with [`RunDirError::Busy`] naming the process
@@ -109,7 +118,16 @@ impl RunLock {
             .truncate(false)
             .open(&path)
             .map_err(io_err(&path))?;
-        if !try_flock(&file).map_err(io_err(&path))? {
+        // A moment's wait: a probe (`holder`) holds the lock shared for an instant.
+        let mut taken = false;
+        for _ in 0..PROBE_WAITS {
+            taken = try_flock(&file, true).map_err(io_err(&path))?;
+            if taken {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        if !taken {
             let mut text = String::new();
             let _ = file.read_to_string(&mut text);
             return Err(RunDirError::Busy {
@@ -141,7 +159,7 @@ impl RunLock {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(io_err(&path)(e)),
         };
-        if try_flock(&file).map_err(io_err(&path))? {
+        if try_flock(&file, false).map_err(io_err(&path))? {
             return Ok(None);
         }
         let mut text = String::new();

@@ -109,8 +109,8 @@ pub fn is_nested(name: &str) -> bool {
 }
 
 /// Finds every run folder (one holding `metrics.csv` and `config.toml`) under `root`,
-/// skipping folders set aside by `--force` (`*.replaced-*`); sorted by task, method,
-/// seed. Any folder that cannot be read is an error.
+/// skipping folders set aside by `--force` (`*.replaced-*`) and hidden ones; sorted
+/// by task, method, seed. Any folder that cannot be read is an error.
 pub fn load_runs(root: &Path) -> Result<Vec<RunData>, RunDirError> {
     let loaded = load_all(root)?;
     let unread = loaded
@@ -166,7 +166,8 @@ pub fn load_all(root: &Path) -> Result<Loaded, RunDirError> {
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_default();
-            if p.is_dir() && !name.contains(".replaced-") {
+            // Folders set aside by `--force` and hidden ones (a copy being written).
+            if p.is_dir() && !name.contains(".replaced-") && !name.starts_with('.') {
                 stack.push(p);
             }
         }

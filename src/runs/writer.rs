@@ -1,6 +1,7 @@
 //! Writing a run folder as the run goes: [`RunDir`] creates it (never over an existing
-//! one, and only under the folder's [`RunLock`], which it keeps), takes each episode's row and visited states as a [`Sink`], and writes the
-//! checkpoint, and the summary last.
+//! one, and only under the folder's [`RunLock`], which it keeps), takes each episode's
+//! row and visited states as a [`Sink`], and writes the checkpoint, and the summary
+//! last.
 
 use std::fs::{self, File};
 use std::io::{BufWriter, Write};
@@ -95,15 +96,19 @@ impl RunDir {
         episodes: usize,
         save_visited: bool,
     ) -> Result<RunDir, RunDirError> {
+        // Both files are checked before either is cut: a refused resume changes nothing.
         let m = path.join(METRICS_FILE);
-        let keep = kept_prefix(&m, |i, _| i <= episodes, episodes + 1)?;
-        let metrics = BufWriter::new(truncate_for_append(&m, keep)?);
-        let visited = if save_visited {
-            let v = path.join(VISITED_FILE);
-            let keep = visited_prefix(&v, episodes)?;
-            Some(BufWriter::new(truncate_for_append(&v, keep)?))
+        let keep_m = kept_prefix(&m, |i, _| i <= episodes, episodes + 1)?;
+        let v = path.join(VISITED_FILE);
+        let keep_v = if save_visited {
+            Some(visited_prefix(&v, episodes)?)
         } else {
             None
+        };
+        let metrics = BufWriter::new(truncate_for_append(&m, keep_m)?);
+        let visited = match keep_v {
+            Some(keep) => Some(BufWriter::new(truncate_for_append(&v, keep)?)),
+            None => None,
         };
         Ok(RunDir {
             path: path.to_path_buf(),

@@ -492,7 +492,7 @@ impl Settings {
 /// RND's frozen target and its predictor with gradients and Adam's moments, MPE's
 /// model likewise, and a batch of their activations), and DOIE's index at
 /// `explore.epsilon = 0`, which keeps every visited state-action (`run.episodes` times
-/// the episode's steps).
+/// the episode's steps); the networks twice with `run.evaluation_agent`.
 pub fn memory_estimate(
     s: &UncheckedSettings,
     obs_dim: usize,
@@ -521,10 +521,18 @@ pub fn memory_estimate(
     };
     let index = if s.explore.kind == ExploreKind::Doie && s.explore.epsilon == 0.0 {
         let points = s.run.episodes as f64 * (s.env.max_episode_steps as f64 + 1.0);
-        points * ((o + a) * f * 6.0 + 16.0)
+        // State-only knownness keeps the states alone.
+        let dim = if s.explore.state_only_knownness {
+            o
+        } else {
+            o + a
+        };
+        points * (dim * f * 6.0 + 16.0)
     } else {
         0.0
     };
+    // `run.evaluation_agent` holds a second set of the agent's networks.
+    let agents = if s.run.evaluation_agent { 2.0 } else { 1.0 };
     vec![
         (
             "replay.buffer_size",
@@ -532,13 +540,16 @@ pub fn memory_estimate(
         ),
         (
             "agent.hidden",
-            copies * (2.0 * (o + a + 1.0) * h + l * (h * h + h)),
+            agents * copies * (2.0 * (o + a + 1.0) * h + l * (h * h + h)),
         ),
         (
             "agent.centroids",
-            copies * h * k * (1.0 + a) + k * k * f + batch * k * (4.0 * a + 8.0) * f,
+            agents * (copies * h * k * (1.0 + a) + k * k * f + batch * k * (4.0 * a + 8.0) * f),
         ),
-        ("replay.batch_size", batch * (3.0 * l * h + 3.0 * h) * f),
+        (
+            "replay.batch_size",
+            agents * batch * (3.0 * l * h + 3.0 * h) * f,
+        ),
         ("explore.bonus_hidden", bonus),
         ("run.episodes", index),
     ]
@@ -657,13 +668,13 @@ pub fn same_run_but_episodes(a: &str, b: &str) -> bool {
     same_apart_from(a, b, &["episodes"])
 }
 
-/// Keys added after runs (and their checkpoints) existed, with the value that does
-/// what the run did without them: a config or checkpoint that lacks one is the same
-/// run as one that holds it at that value.
-const LATER_KEYS: &[(&str, &str, bool)] = &[
-    ("run", "reward_free", false),
-    ("run", "evaluation_agent", false),
-    ("explore", "state_only_knownness", false),
+/// Keys added after runs (and their checkpoints) existed, whose declared default does
+/// what the runs did without them: a config or checkpoint that lacks one is the same
+/// run as one that holds it at its default.
+const LATER_KEYS: &[&str] = &[
+    "run.reward_free",
+    "run.evaluation_agent",
+    "explore.state_only_knownness",
 ];
 
 /// Equal TOML apart from the given keys of the `run` section, the [`NOT_RESULTS`]
@@ -676,10 +687,12 @@ fn same_apart_from(a: &str, b: &str, run_keys: &[&str]) -> bool {
                 run.remove(*k);
             }
         }
-        for (section, key, neutral) in LATER_KEYS {
-            if let Some(sec) = table.get_mut(*section).and_then(|r| r.as_table_mut()) {
-                if sec.get(*key).and_then(|v| v.as_bool()) == Some(*neutral) {
-                    sec.remove(*key);
+        let defaults = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        for full in LATER_KEYS {
+            let (section, key) = full.split_once('.').expect("section.key");
+            if let Some(sec) = table.get_mut(section).and_then(|r| r.as_table_mut()) {
+                if sec.get(key).is_some() && sec.get(key) == defaults.get(full).as_ref() {
+                    sec.remove(key);
                 }
             }
         }
@@ -729,20 +742,19 @@ mod tests {
         let now = toml::to_string(&s.to_table()).unwrap();
         // A file written before the research modes existed lacks their keys.
         let mut old = s.to_table();
-        for (section, key, _) in LATER_KEYS {
-            let sec = old
-                .get_mut(*section)
-                .and_then(|t| t.as_table_mut())
-                .unwrap();
-            assert!(sec.remove(*key).is_some(), "{section}.{key} is declared");
+        for full in LATER_KEYS {
+            let (section, key) = full.split_once('.').unwrap();
+            let sec = old.get_mut(section).and_then(|t| t.as_table_mut()).unwrap();
+            assert!(sec.remove(key).is_some(), "{full} is declared");
         }
         let old = toml::to_string(&old).unwrap();
         assert_ne!(old, now);
         assert!(same_run(&old, &now) && same_run(&now, &old));
         // Turned on, each is another run.
-        for (section, key, _) in LATER_KEYS {
+        for full in LATER_KEYS {
+            let (section, key) = full.split_once('.').unwrap();
             let mut on = s.to_table();
-            let sec = on.get_mut(*section).and_then(|t| t.as_table_mut()).unwrap();
+            let sec = on.get_mut(section).and_then(|t| t.as_table_mut()).unwrap();
             sec.insert(key.to_string(), toml::Value::Boolean(true));
             assert!(!same_run(&old, &toml::to_string(&on).unwrap()), "{key}");
         }

@@ -227,7 +227,7 @@ impl Trainer {
     ) -> Result<Summary, TrainError> {
         let summary = if self.settings.run().tensorboard {
             // A new event file per start, so a resumed run adds one.
-            let header = header(&self.explorer.stat_names());
+            let header = header(&self.stat_names());
             let mut tb =
                 TensorBoard::create(dir.path(), &header).map_err(|source| RunDirError::Io {
                     path: dir.path().join(TENSORBOARD_DIR).display().to_string(),
