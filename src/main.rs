@@ -141,13 +141,19 @@ fn dispatch(command: Command) -> Result<()> {
                 machine: a.machine,
                 replace: a.replace,
             };
+            // Every run is tried; the ones refused are named, and the command fails.
+            let mut failed = 0;
             for dir in &a.runs {
-                let what = match results::add(dir, &opts)? {
-                    results::Added::New(p) => format!("added {}", p.display()),
-                    results::Added::Replaced(p) => format!("replaced {}", p.display()),
-                    results::Added::Same(p) => format!("already kept: {}", p.display()),
-                };
-                writeln!(out, "{what}")?;
+                match results::add(dir, &opts) {
+                    Ok(added) => writeln!(out, "{}", added.line())?,
+                    Err(e) => {
+                        failed += 1;
+                        let _ = writeln!(log, "error: {e}");
+                    }
+                }
+            }
+            if failed > 0 {
+                anyhow::bail!("{failed} of {} runs were not added (above)", a.runs.len());
             }
         }
         Command::Results(ResultsCommand::Page(a)) => {

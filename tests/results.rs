@@ -289,6 +289,30 @@ fn add_refuses_unfinished_runs_foreign_layouts_and_unknown_commits() {
         .path()
         .join("results/fig5/eps-0.01/pointmaze/doie/seed1/metrics.csv")
         .is_file());
+    // Every run given is tried: one refused does not stop the others, and is named.
+    let to3 = tmp.path().join("results3");
+    let o = doie_in(
+        tmp.path(),
+        &[
+            "results",
+            "add",
+            odd.to_str().unwrap(),
+            fig5.to_str().unwrap(),
+            "--to",
+            to3.to_str().unwrap(),
+            "--commit",
+            "abc123",
+        ],
+    );
+    assert!(!o.status.success());
+    assert!(
+        text(&o.stderr).contains("1 of 2 runs were not added"),
+        "{}",
+        text(&o.stderr)
+    );
+    assert!(to3
+        .join("fig5/eps-0.01/pointmaze/doie/seed1/metrics.csv")
+        .is_file());
 }
 
 /// The committed page holds exactly what `doie report` prints for the committed

@@ -81,6 +81,17 @@ pub enum Added {
     Same(PathBuf),
 }
 
+impl Added {
+    /// What `doie results add` prints for it.
+    pub fn line(&self) -> String {
+        match self {
+            Added::New(p) => format!("added {}", p.display()),
+            Added::Replaced(p) => format!("replaced {}", p.display()),
+            Added::Same(p) => format!("already kept: {}", p.display()),
+        }
+    }
+}
+
 /// Errors of the results folder.
 #[derive(Debug, thiserror::Error)]
 pub enum ResultsError {
