@@ -4,13 +4,15 @@ use crate::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use crate::agent::td3::{Td3, Td3Config};
 use crate::agent::{random::RandomAgent, Agent};
 use crate::env::{Env, EnvError, EnvSpec};
-use crate::explore::counts::{CountsConfig, Opiq};
 use crate::explore::doie::DoieExplorer;
 use crate::explore::knownness::{DoieConfig, IndexKind};
+use crate::explore::mpe::Mpe;
+use crate::explore::opiq::{CountsConfig, Opiq};
 use crate::explore::opt_bias::OptBias;
-use crate::explore::prediction::{Mpe, PredictionConfig, Rnd};
+use crate::explore::prediction::PredictionConfig;
 use crate::explore::q_max::QMax;
 use crate::explore::reward_shaping::RewardShaping;
+use crate::explore::rnd::Rnd;
 use crate::explore::{none::NoExplorer, Explorer};
 use crate::rng;
 

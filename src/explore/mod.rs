@@ -17,18 +17,20 @@
 //! Evaluation episodes act with [`Phase::Evaluate`], where no method adds optimism
 //! (DOIE clips at `Q_max`, as the release does) and no value bias applies.
 
-pub mod counts;
 pub mod doie;
 pub mod hints;
 pub mod knownness;
+pub mod mpe;
 pub mod none;
 pub mod normalizer;
+pub mod opiq;
 pub mod opt_bias;
 pub mod optimistic;
 pub mod prediction;
 pub mod q_max;
 pub mod reward_free;
 pub mod reward_shaping;
+pub mod rnd;
 
 use crate::persist::{Decoder, Encoder};
 use crate::replay::{Batch, Episode};
