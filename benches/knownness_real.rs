@@ -153,8 +153,13 @@ fn cases(arg: &str) -> Vec<Case> {
         }
     }
     let states = load_states(dir, obs);
-    if dir.join(io::META_FILE).exists() {
-        let k = io::load(dir, IndexKind::BruteForce).expect("covering set");
+    if dir.join(doie::runs::META_FILE).exists() {
+        let k = io::load(
+            &dir.join(doie::runs::COVER_FILE),
+            &dir.join(doie::runs::META_FILE),
+            IndexKind::BruteForce,
+        )
+        .expect("covering set");
         let cover = k.cover();
         let f = cover.scaling().factors.clone();
         let mut pts = Vec::with_capacity(cover.points().len());

@@ -4,11 +4,11 @@
 use anyhow::{Context, Result};
 use clap::Parser;
 use doie::choice::Choice as _;
+use doie::experiment::knownness_command::{inspect_to_csv, InspectSource};
 use doie::experiment::reproduce::{self, Figure, ReproduceRequest};
 use doie::experiment::rollout::{rollout, RolloutRequest};
 use doie::experiment::sweep::{self, SweepRequest};
 use doie::experiment::{interrupt, listing, train_command, SettingsRequest, TrainRequest};
-use doie::explore::knownness::io::{inspect_to_csv, InspectSource};
 use doie::plot::paper::FigureOptions;
 use doie::plot::{draw_folder, CurveStyle, PlotOptions};
 use doie::report::{claims::claims_text, report_text};

@@ -6,6 +6,7 @@
 
 pub mod build;
 pub mod interrupt;
+pub mod knownness_command;
 pub mod listing;
 pub mod presets;
 pub mod progress;

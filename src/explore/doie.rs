@@ -154,7 +154,12 @@ impl DoieExplorer {
 
     /// Loads a knownness module saved by [`Explorer::save`] from a run folder.
     pub fn load_knownness(dir: &Path) -> Result<Knownness, io::KnownnessIoError> {
-        io::load(dir, super::knownness::IndexKind::Auto)
+        use crate::runs::{COVER_FILE, META_FILE};
+        io::load(
+            &dir.join(COVER_FILE),
+            &dir.join(META_FILE),
+            super::knownness::IndexKind::Auto,
+        )
     }
 
     fn mean_call_secs(&self) -> f64 {
@@ -336,7 +341,8 @@ impl Explorer for DoieExplorer {
     }
 
     fn save(&self, dir: &Path) -> std::io::Result<()> {
-        io::save(&self.knownness, dir)
+        use crate::runs::{COVER_FILE, META_FILE};
+        io::save(&self.knownness, &dir.join(COVER_FILE), &dir.join(META_FILE))
     }
 
     fn save_state(&self, out: &mut crate::persist::Encoder) {

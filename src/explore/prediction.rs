@@ -1,6 +1,6 @@
 //! What the prediction-error bonuses share: RND ([`super::rnd`], random network
 //! distillation) and MPE ([`super::mpe`], model prediction error) each train a
-//! [`Predictor`] (a network with its Adam optimiser) on every agent update's batch and
+//! `Predictor` (a network with its Adam optimiser) on every agent update's batch and
 //! add `scaling * bonus(s')` to the bootstrap value (inside `gamma * (1 - terminal)`,
 //! through [`super::Explorer::bootstrap_bonus`]); [`BonusStats`] logs the mean bonus of
 //! each episode.

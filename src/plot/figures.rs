@@ -383,7 +383,12 @@ fn visitation_maps(
 /// `(x, y, action 0)` on a [`KNOWNNESS_MAP_CELLS`]-square grid over the floor. None when
 /// the saved set is not over a 2-D state.
 pub fn knownness_map(run: &RunData, plan: &FloorPlan) -> Result<Option<Heatmap>, PlotError> {
-    let mut kn = kio::load(&run.path, IndexKind::Auto).map_err(|e| file_err(&run.path, e))?;
+    let mut kn = kio::load(
+        &run.path.join(crate::runs::COVER_FILE),
+        &run.path.join(crate::runs::META_FILE),
+        IndexKind::Auto,
+    )
+    .map_err(|e| file_err(&run.path, e))?;
     if kn.obs_dim() != 2 {
         return Ok(None);
     }
@@ -421,7 +426,7 @@ fn knownness_maps(
 ) -> Result<(), PlotError> {
     let mut seen = BTreeSet::new();
     for r in runs {
-        if !r.path.join(kio::META_FILE).exists() || !seen.insert((&r.task, &r.method)) {
+        if !r.path.join(crate::runs::META_FILE).exists() || !seen.insert((&r.task, &r.method)) {
             continue;
         }
         let Some(plan) = spec_of(r).and_then(|s| s.floor_plan) else {

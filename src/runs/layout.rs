@@ -17,6 +17,10 @@ pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
 pub const EXTENSION_FILE: &str = "extension.toml";
 /// The summary, written last.
 pub const SUMMARY_FILE: &str = "summary.json";
+/// A DOIE run's covering set: one unscaled point per row.
+pub const COVER_FILE: &str = "covering_set.csv";
+/// A DOIE run's knownness settings and scaling (with [`COVER_FILE`]).
+pub const META_FILE: &str = "knownness.json";
 
 /// The conventional folder of a run: `<out>/<task>/<method>/seed<seed>`.
 pub fn run_path(out: &Path, task: &str, method: &str, seed: u64) -> PathBuf {

@@ -29,8 +29,8 @@ mod writer;
 
 pub use checkpoint::Checkpoint;
 pub use layout::{
-    is_finished, label, run_path, RunDirError, CHECKPOINT_FILE, CONFIG_FILE, EXTENSION_FILE,
-    METRICS_FILE, SPEC_FILE, SUMMARY_FILE, VISITED_FILE,
+    is_finished, label, run_path, RunDirError, CHECKPOINT_FILE, CONFIG_FILE, COVER_FILE,
+    EXTENSION_FILE, META_FILE, METRICS_FILE, SPEC_FILE, SUMMARY_FILE, VISITED_FILE,
 };
 pub use lock::RunLock;
 pub use reader::{

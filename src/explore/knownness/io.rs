@@ -1,5 +1,7 @@
-//! Files of the knownness module: a reader for point files, saving and loading a
-//! covering set, and the library side of the `doie knownness` inspection command.
+//! Files of the knownness module: a reader for point files, and saving and loading a
+//! covering set (a run folder names the two files: [`crate::runs::COVER_FILE`] and
+//! [`crate::runs::META_FILE`]; the `doie knownness` command is
+//! [`crate::experiment::knownness_command`]).
 //!
 //! # Point files
 //!
@@ -7,12 +9,12 @@
 //! whose fields are not all numbers), blank lines ignored. Errors name the row (1-based,
 //! as in an editor), the column and the bad value, or the inconsistent column count.
 //!
-//! # Saved covering set (a run folder)
+//! # Saved covering set
 //!
-//! - `covering_set.csv`: header `s0,..,s{n-1},a0,..,a{m-1}`, then one unscaled covering
+//! - the points (a run's `covering_set.csv`): header `s0,..,s{n-1},a0,..,a{m-1}`, then one unscaled covering
 //!   point per row in insertion order (values written with Rust's shortest round-trip
 //!   formatting, so they read back bit for bit);
-//! - `knownness.json`: [`SavedKnownness`]: format version, dimensions, kernel, `d0`,
+//! - the settings (a run's `knownness.json`): [`SavedKnownness`]: format version, dimensions, kernel, `d0`,
 //!   `epsilon`, `min_points`, points observed, and the [`Scaling`] (mode, base factors,
 //!   `delta`, observed ranges, current factors `A`).
 
@@ -25,14 +27,10 @@ use super::kernel::Kernel;
 use super::scaling::Scaling;
 use super::Knownness;
 
-/// Name of the covering-point file in a run folder.
-pub const COVER_FILE: &str = "covering_set.csv";
-/// Name of the settings file in a run folder.
-pub const META_FILE: &str = "knownness.json";
 /// Version written to [`SavedKnownness::format_version`].
 pub const FORMAT_VERSION: u32 = 1;
 
-/// Errors of the knownness files and the inspection command.
+/// Errors of the knownness files (and of the inspection command built on them).
 #[derive(Debug, thiserror::Error)]
 pub enum KnownnessIoError {
     /// A file could not be read or written.
@@ -121,9 +119,14 @@ pub struct SavedKnownness {
     pub scaling: Scaling,
 }
 
-/// Writes `covering_set.csv` and `knownness.json` into `dir` (created if missing).
-pub fn save(kn: &Knownness, dir: &Path) -> std::io::Result<()> {
-    std::fs::create_dir_all(dir)?;
+/// Writes the covering points to `cover` and the settings to `meta` (their folders
+/// created if missing).
+pub fn save(kn: &Knownness, cover: &Path, meta: &Path) -> std::io::Result<()> {
+    for p in [cover, meta] {
+        if let Some(d) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(d)?;
+        }
+    }
     let c = kn.cover();
     let (o, a) = (kn.obs_dim(), kn.act_dim());
     let mut s = String::new();
@@ -144,8 +147,8 @@ pub fn save(kn: &Knownness, dir: &Path) -> std::io::Result<()> {
             s.push('\n');
         }
     }
-    std::fs::write(dir.join(COVER_FILE), s)?;
-    let meta = SavedKnownness {
+    std::fs::write(cover, s)?;
+    let saved = SavedKnownness {
         format_version: FORMAT_VERSION,
         obs_dim: o,
         act_dim: a,
@@ -157,13 +160,13 @@ pub fn save(kn: &Knownness, dir: &Path) -> std::io::Result<()> {
         covering_points: c.len(),
         scaling: c.scaling().clone(),
     };
-    let json = serde_json::to_string_pretty(&meta).map_err(std::io::Error::other)?;
-    std::fs::write(dir.join(META_FILE), json)
+    let json = serde_json::to_string_pretty(&saved).map_err(std::io::Error::other)?;
+    std::fs::write(meta, json)
 }
 
 /// Loads what [`save`] wrote from a run folder.
-pub fn load(dir: &Path, kind: IndexKind) -> Result<Knownness, KnownnessIoError> {
-    let mpath = dir.join(META_FILE);
+pub fn load(cover: &Path, meta: &Path, kind: IndexKind) -> Result<Knownness, KnownnessIoError> {
+    let mpath = meta.to_path_buf();
     let text = std::fs::read_to_string(&mpath).map_err(|source| KnownnessIoError::Io {
         path: mpath.clone(),
         source,
@@ -205,7 +208,7 @@ pub fn load(dir: &Path, kind: IndexKind) -> Result<Knownness, KnownnessIoError> 
             s.factors
         )));
     }
-    let cpath = dir.join(COVER_FILE);
+    let cpath = cover.to_path_buf();
     let mut points = crate::csv::read(
         &cpath,
         &crate::csv::ReadOptions {
@@ -257,266 +260,6 @@ pub fn load(dir: &Path, kind: IndexKind) -> Result<Knownness, KnownnessIoError> 
     ))
 }
 
-/// Settings of the inspection command `doie knownness`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct InspectOptions {
-    /// Lengthscale `d0` (> 0).
-    pub d0: f64,
-    /// Covering radius (>= 0).
-    pub epsilon: f64,
-    /// Fixed per-dimension factors (None: 1 for every dimension).
-    pub scale: Option<Vec<f64>>,
-    /// Kernel.
-    pub kernel: Kernel,
-    /// Backend.
-    pub index: IndexKind,
-}
-
-/// Where the covering set of an inspection comes from.
-#[derive(Debug, Clone, PartialEq)]
-pub enum InspectSource {
-    /// A DOIE run folder's saved covering set, scaling, kernel and `d0`.
-    Run(PathBuf),
-    /// A covering set built from a point file, in file order.
-    Points(PathBuf, InspectOptions),
-}
-
-impl InspectSource {
-    /// The source the command-line flags name: a run folder, or points with `d0`
-    /// and `epsilon` (and optionally `scale` and the kernel, polynomial by default).
-    pub fn from_flags(
-        run: Option<PathBuf>,
-        points: Option<PathBuf>,
-        d0: Option<f64>,
-        epsilon: Option<f64>,
-        scale: Option<Vec<f64>>,
-        kernel: Option<Kernel>,
-    ) -> Result<Self, KnownnessIoError> {
-        match (run, points, d0, epsilon) {
-            (Some(run), None, None, None) if scale.is_none() && kernel.is_none() => {
-                Ok(InspectSource::Run(run))
-            }
-            (Some(_), ..) => Err(KnownnessIoError::Invalid(
-                "--points, --d0, --epsilon, --scale and --kernel cannot be combined with --run: the run's saved settings apply".into(),
-            )),
-            (None, Some(p), Some(d0), Some(e)) => {
-                Ok(Self::points(p, d0, e, scale, kernel.unwrap_or_default()))
-            }
-            _ => Err(KnownnessIoError::Invalid(
-                "give --run DIR, or --points FILE with --d0 and --epsilon".into(),
-            )),
-        }
-    }
-
-    /// A covering set built from a point file with these settings (automatic index).
-    pub fn points(
-        path: PathBuf,
-        d0: f64,
-        epsilon: f64,
-        scale: Option<Vec<f64>>,
-        kernel: Kernel,
-    ) -> Self {
-        let index = IndexKind::Auto;
-        InspectSource::Points(
-            path,
-            InspectOptions {
-                d0,
-                epsilon,
-                scale,
-                kernel,
-                index,
-            },
-        )
-    }
-}
-
-/// The inspection command: the knownness of every query as CSV text,
-/// `query,distance,knownness`.
-pub fn inspect_to_csv(source: &InspectSource, queries: &Path) -> Result<String, KnownnessIoError> {
-    let points = match source {
-        InspectSource::Run(dir) => dir.join(COVER_FILE),
-        InspectSource::Points(p, _) => p.clone(),
-    };
-    fits_in_memory(&[&points, queries])?;
-    let queries = read_points(queries)?;
-    let results = match source {
-        InspectSource::Run(dir) => inspect_run(dir, &queries)?,
-        InspectSource::Points(path, opts) => {
-            let points = read_points(path)?;
-            index_fits(&points, path)?;
-            inspect(&points, &queries, opts)?
-        }
-    };
-    let mut out = String::from("query,distance,knownness\n");
-    for (i, r) in results.iter().enumerate() {
-        let _ = writeln!(out, "{i},{},{}", r.distance, r.knownness);
-    }
-    Ok(out)
-}
-
-/// Refuses what would take more memory than this process may (see
-/// [`crate::memory::limit`]): `need` bytes for `what`.
-fn fits(need: f64, what: String) -> Result<(), KnownnessIoError> {
-    match crate::memory::limit() {
-        Some(limit) if need > limit.bytes => {
-            use crate::memory::show;
-            Err(KnownnessIoError::Invalid(format!(
-                "{what} needs about {}, more than the {} of {}: give fewer points (e.g. every k-th row)",
-                show(need),
-                show(limit.bytes),
-                limit.what
-            )))
-        }
-        _ => Ok(()),
-    }
-}
-
-/// Refuses files whose reading would not fit, before any is read: the text, and at
-/// most one f32 per two bytes of it ("0,").
-fn fits_in_memory(files: &[&Path]) -> Result<(), KnownnessIoError> {
-    const PER_BYTE: f64 = 1.0 + 2.0;
-    for p in files {
-        let bytes = std::fs::metadata(p).map_or(0.0, |m| m.len() as f64);
-        fits(
-            bytes * PER_BYTE,
-            format!("reading {} ({})", p.display(), crate::memory::show(bytes)),
-        )?;
-    }
-    Ok(())
-}
-
-/// Refuses a covering set over `points` whose index would not fit (what is read is
-/// already counted in the limit, which leaves out what the process maps).
-fn index_fits(points: &PointFile, path: &Path) -> Result<(), KnownnessIoError> {
-    // The set's points, the index's copies and sketches of them and the buffers that
-    // grow while it is built (ten f32 per coordinate at the peak), with per-point
-    // bookkeeping.
-    let need = points.rows() as f64 * (points.cols as f64 * 4.0 * 10.0 + 16.0);
-    fits(
-        need,
-        format!(
-            "the index over the {} points of {}",
-            points.rows(),
-            path.display()
-        ),
-    )
-}
-
-/// One query's result.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct QueryResult {
-    /// Approximate distance `max(d_nearest - epsilon, 0)` (scaled).
-    pub distance: f32,
-    /// Knownness `beta(distance)`.
-    pub knownness: f32,
-}
-
-fn query_all(kn: &mut Knownness, queries: &PointFile) -> Vec<QueryResult> {
-    let mut dist = vec![0.0f32; queries.rows()];
-    kn.approx_distances(&queries.values, &mut dist);
-    let (k, d0) = (kn.kernel(), kn.d0());
-    dist.into_iter()
-        .map(|d| QueryResult {
-            distance: d,
-            knownness: k.eval(d, d0),
-        })
-        .collect()
-}
-
-/// `doie knownness --points P --queries Q`: builds the covering set from the points in
-/// file order under fixed scaling (`opts.scale`, default 1 per dimension) and returns
-/// per query the approximate distance and the knownness. `min_points` does not apply
-/// here (the tool reports the kernel of the distance even for tiny point sets).
-pub fn inspect(
-    points: &PointFile,
-    queries: &PointFile,
-    opts: &InspectOptions,
-) -> Result<Vec<QueryResult>, KnownnessIoError> {
-    let dim = points.cols;
-    if queries.cols != dim {
-        return Err(KnownnessIoError::Dimension(format!(
-            "the points have {dim} columns but the queries have {}",
-            queries.cols
-        )));
-    }
-    // Used as 32-bit floats: a value they make 0, infinite or subnormal is refused.
-    let usable = |x: f64| (x as f32).is_normal();
-    let num = |x: f64| {
-        if x != 0.0 && (x.abs() >= 1e15 || x.abs() < 1e-4) {
-            format!("{x:e}")
-        } else {
-            format!("{x}")
-        }
-    };
-    const RANGE: &str = "in [1.2e-38, 3.4e38] (it is used as a 32-bit float)";
-    if !(opts.d0 > 0.0 && usable(opts.d0)) {
-        return Err(KnownnessIoError::Invalid(format!(
-            "--d0 = {} must be a number {RANGE}",
-            num(opts.d0)
-        )));
-    }
-    if !(opts.epsilon == 0.0 || (opts.epsilon > 0.0 && usable(opts.epsilon))) {
-        return Err(KnownnessIoError::Invalid(format!(
-            "--epsilon = {} must be 0 or a number {RANGE}",
-            num(opts.epsilon)
-        )));
-    }
-    let scale = match &opts.scale {
-        None => vec![1.0; dim],
-        Some(s) if s.len() != dim => {
-            return Err(KnownnessIoError::Dimension(format!(
-                "--scale has {} factors, the points have {dim} columns",
-                s.len()
-            )))
-        }
-        Some(s) => {
-            if let Some(x) = s.iter().find(|x| !(**x > 0.0 && usable(**x))) {
-                return Err(KnownnessIoError::Invalid(format!(
-                    "--scale factor {} must be a number {RANGE}",
-                    num(*x)
-                )));
-            }
-            s.clone()
-        }
-    };
-    // Distances are summed squares in f32: scaled coordinates beyond this would make
-    // them infinite (and the knownness NaN).
-    const MAX_SCALED: f64 = 1e18;
-    for (c, &a) in scale.iter().enumerate() {
-        let largest = [points, queries]
-            .iter()
-            .flat_map(|t| t.values.iter().skip(c).step_by(dim))
-            .fold(0.0f64, |m, &x| m.max(f64::from(x).abs()));
-        if largest * a > MAX_SCALED {
-            return Err(KnownnessIoError::Invalid(format!(
-                "--scale factor {} of column {} times its largest value, {}, is beyond {MAX_SCALED:e}: distances in 32-bit floats would overflow; give a smaller factor",
-                num(a),
-                c + 1,
-                num(largest)
-            )));
-        }
-    }
-    let mut cover = CoveringSet::new(opts.epsilon as f32, Scaling::fixed(scale), opts.index);
-    cover.add_episode(&points.values);
-    let mut kn = Knownness::from_parts(dim, 0, opts.kernel, opts.d0 as f32, 0, cover);
-    Ok(query_all(&mut kn, queries))
-}
-
-/// `doie knownness --run DIR --queries Q`: loads the covering set a run saved and
-/// returns per query the approximate distance and knownness under the saved kernel,
-/// `d0` and scaling (`min_points` ignored, as in [`inspect`]).
-pub fn inspect_run(dir: &Path, queries: &PointFile) -> Result<Vec<QueryResult>, KnownnessIoError> {
-    let mut kn = load(dir, IndexKind::Auto)?;
-    let dim = kn.obs_dim() + kn.act_dim();
-    if queries.cols != dim {
-        return Err(KnownnessIoError::Dimension(format!(
-            "the saved covering set has {dim} columns but the queries have {}",
-            queries.cols
-        )));
-    }
-    Ok(query_all(&mut kn, queries))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -554,38 +297,6 @@ mod tests {
     }
 
     #[test]
-    fn inspect_hand_worked() {
-        // Points 0 and 1 on a line, eps 0.5: covering set {0} (1 is 1 > 0.5 away, so it
-        // joins too: {0, 1}). Query 3 -> nearest 1, d = 2 - 0.5 = 1.5; kernel with
-        // d0 = 1.5 -> 0.5. Query 0.25 -> d = max(0.25 - 0.5, 0) = 0 -> 1.
-        let pts = p("0\n1\n0.2\n").unwrap();
-        let qs = p("3\n0.25\n").unwrap();
-        let opts = InspectOptions {
-            d0: 1.5,
-            epsilon: 0.5,
-            scale: Some(vec![1.0]),
-            kernel: Kernel::Polynomial,
-            index: IndexKind::Auto,
-        };
-        let r = inspect(&pts, &qs, &opts).unwrap();
-        assert!((r[0].distance - 1.5).abs() < 1e-6 && (r[0].knownness - 0.5).abs() < 1e-6);
-        assert_eq!((r[1].distance, r[1].knownness), (0.0, 1.0));
-        // Scale 2 doubles distances: query 3 -> 2*2 - 0.5 = 3.5.
-        let r = inspect(
-            &pts,
-            &qs,
-            &InspectOptions {
-                scale: Some(vec![2.0]),
-                ..opts.clone()
-            },
-        )
-        .unwrap();
-        assert!((r[0].distance - 3.5).abs() < 1e-6);
-        let bad = inspect(&pts, &p("1,2\n").unwrap(), &opts).unwrap_err();
-        assert!(matches!(bad, KnownnessIoError::Dimension(_)));
-    }
-
-    #[test]
     fn save_load_round_trip() {
         let dir = tempfile::tempdir().unwrap();
         let cfg = DoieConfig {
@@ -601,8 +312,9 @@ mod tests {
         let s: Vec<f32> = (0..400).map(|_| r.gen_range(-3.0..3.0)).collect();
         let a: Vec<f32> = (0..200).map(|_| r.gen_range(-1.0..1.0)).collect();
         kn.observe(&s, &a);
-        save(&kn, dir.path()).unwrap();
-        let mut back = load(dir.path(), IndexKind::Auto).unwrap();
+        let (cover, meta) = (dir.path().join("points.csv"), dir.path().join("meta.json"));
+        save(&kn, &cover, &meta).unwrap();
+        let mut back = load(&cover, &meta, IndexKind::Auto).unwrap();
         assert_eq!(back.cover().points(), kn.cover().points());
         assert_eq!(back.cover().scaling(), kn.cover().scaling());
         assert_eq!(back.cover().observed(), kn.cover().observed());
@@ -611,24 +323,21 @@ mod tests {
         kn.knownness_points(&q, &mut o1);
         back.knownness_points(&q, &mut o2);
         assert_eq!(o1, o2);
-        let qf = PointFile {
-            cols: 3,
-            values: q,
-            header: None,
-        };
-        assert_eq!(inspect_run(dir.path(), &qf).unwrap().len(), 100);
         // A corrupted saved state is refused, naming what is wrong.
-        let meta = dir.path().join(META_FILE);
         let good = std::fs::read_to_string(&meta).unwrap();
         let mut bad: serde_json::Value = serde_json::from_str(&good).unwrap();
         bad["scaling"]["factors"][0] = serde_json::json!("-1");
         std::fs::write(&meta, bad.to_string()).unwrap();
-        let e = load(dir.path(), IndexKind::Auto).unwrap_err().to_string();
+        let e = load(&cover, &meta, IndexKind::Auto)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("scaling factor -1"), "{e}");
         let mut bad: serde_json::Value = serde_json::from_str(&good).unwrap();
         bad["covering_points"] = serde_json::json!(3);
         std::fs::write(&meta, bad.to_string()).unwrap();
-        let e = load(dir.path(), IndexKind::Auto).unwrap_err().to_string();
+        let e = load(&cover, &meta, IndexKind::Auto)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("covering_points = 3"), "{e}");
         // Non-finite points or queries are an error, not knownness 0.
         let e = parse_points("1,2\nnan,3\n", Path::new("q.csv"))
