@@ -40,9 +40,10 @@ impl HintCache {
     /// Most entries (states) kept by default: 2^19, more than the paper's largest
     /// replay buffer (500,000 transitions), so no two of its states share a slot. At
     /// that size, with 20 candidates: 44 MB of hints and, where lists are kept, 306 MB
-    /// of lists (two per state). (At 2^17, a Hopper run's knownness per update tripled between
-    /// episodes 131 and 167, from when its replay buffer outgrew the table and states
-    /// began to take each other's slots; the timing points there, not a test of it.)
+    /// of lists (two per state). (At 2^17, a Hopper run's knownness per update rose
+    /// several-fold once its replay buffer outgrew the table and states began to take
+    /// each other's slots; the timing points there, not a test of it:
+    /// `docs/speed-history.md`, "The hint cache was too small".)
     pub const MAX_SLOTS: usize = 1 << 19;
 
     /// An empty cache of at most `max_slots` entries (rounded up to a power of two).

@@ -348,11 +348,11 @@ fn best_of_state(
         return best;
     }
     // Upper bounds on every candidate's distance: the distance to its hint, else one
-    // descent per tree. (On Hopper's episode-60 checkpoint, the nearest rows of an
-    // update's candidates were still the nearest for 98% of the same states' candidates
-    // 250 updates later, and a descent on top of the hint cost more than it saved, with
-    // 16-point leaves. Leaves above 8 dimensions are now up to 256 points, which makes
-    // a descent dearer still; the call without hints still got faster with them.)
+    // descent per tree. (A hint is mostly still its candidate's nearest row at the
+    // state's next visit, and a descent on top of it cost more than it saved even with
+    // 16-point leaves: `docs/speed-history.md`, "Hints". Leaves above 8 dimensions are
+    // now up to 256 points, which makes a descent dearer still; the call without hints
+    // still got faster with them.)
     let mut hi = [(0f32, 0usize); MAX_CANDIDATES];
     let mut order = [(0f32, 0usize); MAX_CANDIDATES];
     let mut known = [0f32; MAX_CANDIDATES];
@@ -377,11 +377,11 @@ fn best_of_state(
     }
     // Candidates in the order of their fully known values (`Q'`) when some have no
     // hint: an update's next states are visited ones, where knownness is high and `Q'`
-    // decides; on Hopper's checkpoints this order needed fewer exact searches than the
-    // order of the descents' bounds. When every candidate has a hint, its bound is
-    // mostly its exact value, so the order of the bounds puts the winner first and the
-    // others are skipped on their bounds: one exact search per state (on Hopper's
-    // episode-60 checkpoint the hinted call went from 5.4 to 3.8 ms).
+    // decides; on Hopper this order needed fewer exact searches than the order of the
+    // descents' bounds. When every candidate has a hint, its bound is mostly its exact
+    // value, so the order of the bounds puts the winner first and the others are
+    // skipped on their bounds: one exact search per state (measured:
+    // `docs/speed-history.md`, "Hints").
     if hinted == k {
         for (o, &u) in order.iter_mut().zip(&ub[..k]) {
             o.0 = u;
@@ -393,12 +393,11 @@ fn best_of_state(
         bound < best.1 || (bound == best.1 && j > best.0)
     };
     // A call builds at most one list: for the candidate that won the state's last call
-    // (on Hopper's 299,224-point run the same candidate won again at 83 to 89% of the
-    // visits), at its search, when its own list does not serve it. Without a recorded
-    // winner, none while a list serves its candidate (not built for another: on
-    // Hopper's episode-116 checkpoint, rebuilding the one list for the first candidate
-    // searched threw away lists that would have served the winner), else at the first
-    // exact search.
+    // (mostly the next call's winner too: `docs/speed-history.md`, "Lists that last"),
+    // at its search, when its own list does not serve it. Without a recorded winner,
+    // none while a list serves its candidate (not built for another: rebuilding the one
+    // list for the first candidate searched threw away lists that would have served the
+    // winner, "Neighbour lists" there), else at the first exact search.
     let last = near
         .lists
         .as_deref()

@@ -8,8 +8,8 @@ use super::parallel::chunk_len;
 /// through it. An average that decays geometrically (a parameter whose gradient stays
 /// 0, such as a dead unit's) would otherwise sink into the subnormal range and stay
 /// there, and every operation on a subnormal costs the CPU a microcode assist. That made
-/// a trained RBFDQN agent's update 30 to 55% slower than a fresh one's
-/// (`knownness_real`, PointMaze after 300 episodes: 14.7 against 9.5 ms).
+/// a trained RBFDQN agent's update markedly slower than a fresh one's (measured:
+/// `docs/speed-history.md`, "A trained agent's update").
 ///
 /// Each step still uses the unflushed value, so the step that flushes is the formula's.
 /// A later step can differ only as follows:

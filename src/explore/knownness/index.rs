@@ -50,7 +50,8 @@ use super::tree::WideTree;
 pub const TAIL_ROWS: usize = 256;
 
 /// Largest dimension for which [`IndexKind::Auto`] picks the k-d tree (measured on the
-/// tasks' state-actions up to Hopper's 19).
+/// tasks' state-actions up to Hopper's 19: `docs/speed-history.md`, "The index alone,
+/// on every candidate (Intel Xeon)").
 pub const AUTO_TREE_MAX_DIM: usize = 32;
 
 /// Largest dimension the k-d tree backend supports (larger ones scan).

@@ -221,7 +221,8 @@ enum Search {
 ///   rests on one set size and the trees may slow down as the set grows. It never runs
 ///   blindly on a large set, where it can cost many times a tree search.
 /// - The scan's first timing costs a full scan: on a resumed run with a large set in
-///   many dimensions, once, up to seconds (2.6 s at 300,000 19-D points).
+///   many dimensions, once, up to seconds (the scan column of `docs/speed-history.md`,
+///   "The index alone, on every candidate (Intel Xeon)").
 /// - The scan is a candidate only when `scan` allows it (the `auto` index).
 #[derive(Debug, Clone, Default)]
 struct SearchChoice {

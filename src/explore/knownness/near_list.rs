@@ -2,33 +2,32 @@
 //! between calls, from a handful of rows instead of a search.
 //!
 //! An update's next states come back every few hundred updates, and by then the target
-//! network's centroid actions have barely moved: on Hopper's episode-116 checkpoint
-//! (100,755 points, 19-D), 250 updates move the winning candidate of a state by a
-//! median 1.6% of its nearest distance `r` (95% of them by less than 5.5%), and a
-//! ball of radius `1.2 r` around it holds a median 7 covering points (at most 30).
-//! So a state keeps a [`NearList`]: a query `q0`, its nearest distance `r0`, and every
-//! row within a radius `R > r0` of it. A row outside the list is farther than `R` from
-//! `q0`, so farther than `R - delta` from a later query `q` at distance `delta` of
-//! `q0`. So when the nearest of the list's rows and of the rows added since (scanned)
-//! is at most `R - delta` from `q`, it is the exact nearest: the same bits as a search
-//! (the same sums), from about ten distances. That always holds when `r0 + 2 delta <=
-//! R` (the list's nearest row is then at most `r0 + delta` away), and often farther
-//! out. (In molecular dynamics this is a Verlet list.) A rescaling of the covering
-//! set ([`CoveringSet::rebuilds`]) moves every row, but keeps them in order, so a
-//! list carries over with its radius shrunk by the smallest ratio of new to old
-//! factor ([`CoveringSet::carry_from`]); adaptive factors only shrink, and late in a
-//! run by little. (On Hopper a state coordinate's range widened in 11 of episodes 280
-//! to 360 of a paper-length run, while a state comes back every 1.4 episodes.)
+//! network's centroid actions have barely moved: a state's winning candidate has moved
+//! by a small fraction of its nearest distance `r`, and a ball of radius `1.2 r` around
+//! it holds a few covering points (measured on Hopper: `docs/speed-history.md`,
+//! "Neighbour lists"). So a state keeps a [`NearList`]: a query `q0`, its nearest
+//! distance `r0`, and every row within a radius `R > r0` of it. A row outside the list
+//! is farther than `R` from `q0`, so farther than `R - delta` from a later query `q` at
+//! distance `delta` of `q0`. So when the nearest of the list's rows and of the rows
+//! added since (scanned) is at most `R - delta` from `q`, it is the exact nearest: the
+//! same bits as a search (the same sums), from a few distances. That always holds
+//! when `r0 + 2 delta <= R` (the list's nearest row is then at most `r0 + delta` away),
+//! and often farther out. (In molecular dynamics this is a Verlet list.) A rescaling of
+//! the covering set ([`CoveringSet::rebuilds`]) moves every row, but keeps them in
+//! order, so a list carries over with its radius shrunk by the smallest ratio of new to
+//! old factor ([`CoveringSet::carry_from`]); adaptive factors only shrink, and late in
+//! a run by little and far less often than a state comes back (counted on Hopper:
+//! `docs/speed-history.md`, "Why 299,224 points miss, and four mends").
 //!
 //! A state keeps two lists ([`StateLists`]), each for one of its candidates: mostly
 //! the one that won its last call and the one that won before (a list is built only
 //! for a last winner, or with none recorded, at the first exact search). Four habits
 //! keep them useful for long ([`crate::explore::optimistic`] uses them):
 //! - a list is kept for the candidate that won its state's last call
-//!   ([`StateLists::winner`]); at a later visit the same candidate won again 83 to 89%
-//!   of the time on Hopper's 299,224-point run;
-//! - the list of the winner before is kept too: of the visits whose winner changed,
-//!   about half went back to that one;
+//!   ([`StateLists::winner`]): at a later visit the same candidate mostly wins again
+//!   (`docs/speed-history.md`, "Lists that last");
+//! - the list of the winner before is kept too: a visit whose winner changed often goes
+//!   back to that one (`docs/speed-history.md`, "Two lists per state");
 //! - a ball denser than [`LIST_ROWS`] rows keeps its nearest ones with a smaller
 //!   radius instead of being refused;
 //! - it takes in the rows added since ([`NearList::absorb`]), restated first in the
@@ -46,18 +45,16 @@ pub const LIST_ROWS: usize = 32;
 pub const MARGIN: f32 = 1.2;
 
 /// The smallest dimension where DOIE keeps lists by default. Below it an exact search
-/// costs about as little as a lookup with its upkeep: in `benches/knownness_real.rs`
-/// (the hinted call 250 updates on, with lists over without) PointMaze (4-D) 1.02,
-/// MountainCar (3-D) 1.06, Acrobot (7-D) 1.15, Ball in cup (10-D, where no list was
-/// kept) 1.03, and Hopper (19-D) 0.54.
+/// costs about as little as a lookup with its upkeep; in 19-D (Hopper) lists pay
+/// (measured on every task: `docs/speed-history.md`, "Neighbour lists").
 pub const MIN_DIM: usize = 12;
 
 /// Most rows added since a list was built or last took them in
 /// ([`NearList::absorb`]) that a lookup scans or a list takes in (more: rebuild it).
-/// At the paper's Hopper settings about 870 rows join the set per episode, and a
-/// state comes back every 250 to 1,400 updates (a quarter of an episode to 1.4), so
-/// a list that takes them in at each visit never meets the limit unless its state is
-/// not sampled for about four episodes; the scan is vectorised over the rows.
+/// At the paper's Hopper settings that is several episodes' new rows, while a state
+/// comes back within an episode or two, so a list that takes them in at each visit
+/// meets the limit only when its state goes unsampled for long
+/// (`docs/speed-history.md`, "Lists that last"); the scan is vectorised over the rows.
 pub const MAX_NEW_ROWS: usize = 4096;
 
 /// Relative slack on every distance of the validity test: a summed `f32` squared
@@ -131,10 +128,10 @@ impl NearList {
     /// `8 * LIST_ROWS` rows (or too many at about its nearest distance for a
     /// useful radius), or a list it held was left so: over this `cover`'s current
     /// rows, with at most [`MAX_NEW_ROWS`] added since. Dense places stay dense, so a
-    /// new build there would most likely be refused too (on Hopper's 299,224-point
-    /// checkpoint, before denser balls kept their nearest rows, 15 of an update's 256
-    /// states were refused, each for about what the build of a list costs). Retried
-    /// once as many rows were added as a list would scan, or after a rescaling.
+    /// new build there would most likely be refused too, each refusal costing about
+    /// what a build does (`docs/speed-history.md`, "Why 299,224 points miss, and four
+    /// mends"). Retried once as many rows were added as a list would scan, or after a
+    /// rescaling.
     pub fn refused(&self, cover: &CoveringSet) -> bool {
         let n = cover.index().len();
         let then = self.rows_then as usize;
@@ -407,10 +404,9 @@ impl NearList {
 ///
 /// A candidate's search looks only in its own list. A build for a candidate replaces
 /// its own list, else fills an empty slot, else replaces the less recently useful
-/// list. So a state whose winner goes back
-/// and forth between two candidates keeps a list for each: on Hopper's 299,224-point
-/// run, once the lists had settled, a visit's winner was another than the last one's
-/// at 19% of the visits, and at half of those the one that had won before.
+/// list. So a state whose winner goes back and forth between two candidates keeps a
+/// list for each (how often winners do: `docs/speed-history.md`, "Two lists per
+/// state").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StateLists {
     lists: [NearList; 2],
@@ -438,7 +434,7 @@ fn candidate_byte(j: usize) -> Option<u8> {
 impl StateLists {
     /// The candidate that won the last call on this state, if one was recorded
     /// ([`StateLists::set_winner`]), with or without a list. The next call's winner is
-    /// mostly the same one (on Hopper's 299,224-point run, 83 to 89% of the visits).
+    /// mostly the same one (`docs/speed-history.md`, "Lists that last").
     pub fn winner(&self) -> Option<usize> {
         (self.winner != NO_CANDIDATE).then_some(self.winner as usize)
     }
@@ -550,9 +546,9 @@ impl StateLists {
 }
 
 /// Most rows a build's range search looks for (a ball with more keeps no list): a
-/// denser ball keeps its [`LIST_ROWS`] nearest with a smaller radius. On Hopper's
-/// 299,224-point run, builds refused for more than 32 rows left 16% of an update's
-/// winners without a list.
+/// denser ball keeps its [`LIST_ROWS`] nearest with a smaller radius: refusing every
+/// ball of more than [`LIST_ROWS`] rows left many of Hopper's winners without a list
+/// (`docs/speed-history.md`, "Lists that last").
 const SEARCH_ROWS: usize = 8 * LIST_ROWS;
 
 /// Keeps in `buf` (rows with their computed squared distances to a query: every row

@@ -1,21 +1,19 @@
 //! A tree's points projected on their leading principal axes, as small integers: a
 //! lower bound on every distance of a leaf block that reads a third of its bytes.
 //!
-//! In 19 dimensions at 314,675 points (Hopper's state-actions), a search from a hint
-//! scans hundreds of leaf blocks whose points cannot beat the hint, and it is bound by
-//! memory: a block took 1.6 to 2.1 times as long as at 93,580 points (the set no
-//! longer fits the cache). The first third of a block's coordinates, summed, let
-//! half the blocks through to the rest; [`SKETCH_DIM`] principal coordinates let about
-//! one in fifty through on that data (measured with the first, half-precision version
-//! below), from 24 bytes a point instead of 76.
+//! In 19 dimensions (Hopper's state-actions), a search from a hint scans many leaf
+//! blocks whose points cannot beat the hint, and once the set no longer fits the cache
+//! it is bound by memory. The first third of a block's coordinates, summed, lets many
+//! of those blocks through to the rest; [`SKETCH_DIM`] principal coordinates, from 24
+//! bytes a point instead of 76, let far fewer through on that data (measured:
+//! `docs/speed-history.md`, "Principal-coordinate sketches").
 //!
 //! Each coordinate is stored as a 13-bit integer on one grid for all axes (its
 //! spacing is the sketch's `step`), so a block's sums are exact integers, two
 //! coordinates per multiply-add instruction (`vpmaddwd`). The first version stored
-//! half-precision floats: a block cost about 22 ns, bound by the conversions and the
-//! adds, not by memory (computing each block's sums twice added their whole share),
-//! and stopping after the first 4 or 6 coordinates did not help (a block's check is
-//! decided by its first 4 for only a third of the blocks, by 6 for about 60%).
+//! half-precision floats, whose block check was bound by the conversions and the adds,
+//! not by memory, and stopping it after its first few coordinates did not help
+//! (measured: `docs/speed-history.md`, "The sketch on an integer grid").
 //!
 //! The bound is exact: a block is skipped only when no point of it can have a computed
 //! distance (the scan's `f32` sum) below the best, whatever the rounding of the
@@ -51,13 +49,14 @@ pub const SKETCH_MIN_DIM: usize = 16;
 
 /// Trees of fewer points get no sketch: their searches reach few blocks, and the
 /// query's projection (once per tree) and the axes' estimate cost more than the sketch
-/// saves (`benches/knownness.rs`, uniform 19-D, 1,000 points in several trees: 22.8
-/// against 14.1 ms with a sketch on every tree).
+/// saves on a forest of small trees (measured: `docs/speed-history.md`,
+/// "Principal-coordinate sketches", its "Not on every tree").
 pub const SKETCH_MIN_POINTS: usize = 4096;
 
 /// Least share of the sample's variance the axes must hold for a sketch. Without a
-/// low-dimensional structure the bound skips little and costs a pass (uniform 19-D
-/// data: 12 of 19 axes hold about 63%); on Hopper's state-actions they hold 97%.
+/// low-dimensional structure (uniform data) the bound skips little and costs a pass;
+/// Hopper's state-actions clear it easily (the shares: `docs/speed-history.md`,
+/// "Principal-coordinate sketches").
 pub const SKETCH_MIN_SHARE: f64 = 0.9;
 
 /// At most this many points estimate the principal axes (spread over the tree): any

@@ -36,11 +36,9 @@ const WIDE_LEAF_BLOCKS: usize = 16;
 /// Most points of a leaf in `dim` dimensions, a whole number of blocks: one block up to
 /// [`ONE_BLOCK_MAX_DIM`], sixteen (256 points) above. In 19-D the cell bounds prune
 /// little at the scale of a few blocks, so fewer, larger leaves save nodes and bound
-/// checks for few more scans: on Hopper's state-actions (`benches/knownness_real.rs`;
-/// `docs/speed-history.md`, "Full leaves") two blocks took 14% off one, four 10% off
-/// two, eight and sixteen a few percent each, and 32 was slower again. In 4-D two
-/// blocks were no better than one on an update's candidates (uniform data,
-/// `benches/knownness.rs`).
+/// checks for few more scans. On Hopper's state-actions each doubling up to sixteen
+/// blocks helped and 32 did not; in 4-D two blocks were no better than one (measured:
+/// `docs/speed-history.md`, "Full leaves").
 fn leaf_cap(dim: usize) -> usize {
     if dim <= ONE_BLOCK_MAX_DIM {
         LEAF
@@ -55,7 +53,8 @@ pub const MAX_DIM: usize = 32;
 /// Up to this dimension a leaf's kernel is inlined into the search (plain code, which
 /// the compiler vectorises with the baseline instructions): few leaves are visited per
 /// query there, and the call into a wider-instruction kernel cost more than it saved
-/// (`benches/knownness_real.rs`: 12% on PointMaze and Pendulum).
+/// (measured on PointMaze and Pendulum: `docs/speed-history.md`, "What the index
+/// does").
 const INLINE_MAX_DIM: usize = 8;
 
 // The inlined leaf loops have no sketch check.
@@ -343,11 +342,11 @@ impl WideTree {
     /// and of `rd`, still reaches the best distance: no point whose computed distance
     /// is smaller is ever skipped, so the result is the scan's.
     ///
-    /// (Measured and dropped, on Hopper's 19-D state-actions with the agent's own
-    /// queries, `benches/knownness_real.rs`: bounding boxes of every node, and balls
-    /// around their means, give tighter bounds but cost a full-dimensional distance
-    /// per node, and made the search 2 to 3 times slower; a sweep over every leaf
-    /// block without bounds was 1.2 times slower than the tree.)
+    /// (Measured and dropped on Hopper's 19-D state-actions: bounding boxes of every
+    /// node, or balls around their means, give tighter bounds but cost a
+    /// full-dimensional distance per node; they, and a sweep over every leaf block
+    /// without bounds, were slower than this search: `docs/speed-history.md`, "Why
+    /// 19-D stays expensive".)
     #[allow(clippy::too_many_arguments)]
     fn visit_box(
         &self,
@@ -663,9 +662,9 @@ fn improve(acc: &[f32; LEAF], ids: &[u32], best: &mut (f32, usize)) {
 }
 
 /// After how many of `d` coordinates a one-query leaf scan checks whether any slot
-/// can still improve (`d` above [`INLINE_MAX_DIM`]). Measured on Hopper's 19-D
-/// episode-10 checkpoint (`benches/knownness_real.rs`, a busy machine): a third
-/// beat a half; a quarter was within the noise of a third.
+/// can still improve (`d` above [`INLINE_MAX_DIM`]): a third, which on Hopper's 19-D
+/// data did at least as well as a quarter or a half (measured: `docs/speed-history.md`,
+/// "What the index does" and "Full leaves").
 #[inline(always)]
 fn partial_dims(d: usize) -> usize {
     d / 3
@@ -947,7 +946,8 @@ struct Scratch {
 /// the first half of the leaves the node needs (`ceil(m / cap)`), each full. So every
 /// leaf of a tree is full but its last, and a split stays within `cap` points of the
 /// median. (At the median, `m / 2`, leaves held between half and all of `cap` by the
-/// tree's size: 9 of 16 at 299,224 points, and a block's kernel computes all 16.)
+/// tree's size, while a block's kernel computes all its slots: `docs/speed-history.md`,
+/// "Full leaves".)
 #[inline]
 fn left_size(m: usize, cap: usize) -> usize {
     debug_assert!(m > cap);
