@@ -33,9 +33,8 @@ use std::path::Path;
 
 use doie::bench_util::{human, machine_line, paired, report, report_paired, time};
 use doie::csv::{self, ReadOptions};
-use doie::explore::knownness::{
-    io, CoveringSet, IndexKind, Kernel, Knownness, NearestIndex, Scaling,
-};
+use doie::explore::doie::files as io;
+use doie::explore::knownness::{CoveringSet, IndexKind, Kernel, Knownness, NearestIndex, Scaling};
 use rand::Rng as _;
 
 const STATES: usize = 256;

@@ -33,7 +33,8 @@
 
 pub mod agent;
 pub mod bench_util;
-pub mod choice;
+pub use doie_base::choice;
+pub use doie_base::choices;
 pub mod console;
 pub mod csv;
 pub mod env;
@@ -42,13 +43,13 @@ pub mod explore;
 pub mod memory;
 pub mod metrics;
 pub mod nn;
-pub mod persist;
+pub use doie_base::persist;
 pub mod plot;
 pub mod provenance;
 pub mod replay;
 pub mod report;
 pub mod results;
-pub mod rng;
+pub use doie_base::rng;
 pub mod runs;
 
 /// The README's examples, compiled and run as doc tests.

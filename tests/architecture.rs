@@ -117,6 +117,7 @@ fn resolve(
     here: &[String],
     path: &[String],
     modules: &BTreeMap<Vec<String>, PathBuf>,
+    externals: &BTreeSet<Vec<String>>,
 ) -> Option<PathBuf> {
     let mut base: Vec<String> = Vec::new();
     let mut rest = path;
@@ -139,6 +140,11 @@ fn resolve(
     for i in 0..=rest.len() {
         let mut m = base.clone();
         m.extend(rest[..i].iter().cloned());
+        // A name a module re-exports from the workspace's other crates is not a file
+        // of this one: the path leaves the crate there.
+        if i > 0 && externals.contains(&m) {
+            return None;
+        }
         if let Some(f) = modules.get(&m) {
             best = Some(f.clone());
         }
@@ -146,9 +152,44 @@ fn resolve(
     best
 }
 
+/// The module paths that a file re-exports from another crate of the workspace:
+/// `pub use doie_base::persist;` in `src/lib.rs` makes `[persist]`, `pub use
+/// doie_knownness as knownness;` in `src/explore/mod.rs` makes `[explore, knownness]`.
+fn reexports(module: &[String], code: &str) -> Vec<Vec<String>> {
+    let mut out = Vec::new();
+    for l in code.lines() {
+        let l = l.trim();
+        let Some(rest) = l.strip_prefix("pub use doie_") else {
+            continue;
+        };
+        let rest = rest.trim_end_matches(';');
+        let name = match rest.split_once(" as ") {
+            Some((_, alias)) => alias.trim().to_string(),
+            None => rest.rsplit("::").next().unwrap_or("").to_string(),
+        };
+        if !name.is_empty() && !name.contains('{') {
+            let mut m = module.to_vec();
+            m.push(name);
+            out.push(m);
+        }
+    }
+    out
+}
+
 #[test]
 fn no_file_imports_one_that_imports_it_back() {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    check_crate(&root.join("src"), true);
+    // The workspace's other crates keep the same rule among their own files.
+    for c in ["crates/base/src", "crates/knownness/src"] {
+        check_crate(&root.join(c), false);
+    }
+}
+
+/// The check over one crate's `src` folder; `app`: the application (its binary's
+/// files left out, and the checker's own sanity checks on its known imports).
+fn check_crate(src: &Path, app: bool) {
+    let src = src.to_path_buf();
     let mut files = Vec::new();
     rust_files(&src, &mut files);
     // The binary's files (its flags and its dispatch) are not library modules.
@@ -161,22 +202,39 @@ fn no_file_imports_one_that_imports_it_back() {
         .map(|f| (module_of(&src, f), f.clone()))
         .collect();
     let mut imports: BTreeMap<PathBuf, BTreeSet<PathBuf>> = BTreeMap::new();
+    let externals: BTreeSet<Vec<String>> = files
+        .iter()
+        .flat_map(|f| {
+            reexports(
+                &module_of(&src, f),
+                &code(&std::fs::read_to_string(f).unwrap()),
+            )
+        })
+        .collect();
+    // The checker sees the re-exports: `crate::persist` is `doie-base`'s.
+    assert!(!app || externals.contains(&vec!["persist".to_string()]));
     for f in &files {
         let here = module_of(&src, f);
         let text = code(&std::fs::read_to_string(f).unwrap());
         let deps = paths(&text)
             .iter()
-            .filter_map(|p| resolve(&here, p, &modules))
+            .filter_map(|p| resolve(&here, p, &modules, &externals))
             .filter(|d| d != f)
             .collect();
         imports.insert(f.clone(), deps);
     }
     // The checker itself must see imports: the training loop imports the settings, and
     // a parent its child through a bare `use child::..`.
-    let train = src.join("experiment/train/mod.rs");
-    assert!(imports[&train].contains(&src.join("experiment/settings/mod.rs")));
-    let settings = src.join("experiment/settings/mod.rs");
-    assert!(imports[&settings].contains(&src.join("experiment/settings/schema.rs")));
+    if app {
+        let train = src.join("experiment/train/mod.rs");
+        assert!(imports[&train].contains(&src.join("experiment/settings/mod.rs")));
+        let settings = src.join("experiment/settings/mod.rs");
+        assert!(imports[&settings].contains(&src.join("experiment/settings/schema.rs")));
+    } else {
+        // An engine file's imports are seen too (the tree uses the block layout).
+        let tree = src.join("tree.rs");
+        assert!(!tree.exists() || imports[&tree].contains(&src.join("block.rs")));
+    }
     let mut loops = Vec::new();
     for (a, deps) in &imports {
         for b in deps {

@@ -6,8 +6,8 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use crate::explore::doie::files::{load, read_points, KnownnessIoError, PointFile};
 use crate::explore::knownness::cover::CoveringSet;
-use crate::explore::knownness::io::{load, read_points, KnownnessIoError, PointFile};
 use crate::explore::knownness::scaling::Scaling;
 use crate::explore::knownness::{IndexKind, Kernel, Knownness};
 use crate::runs::{COVER_FILE, META_FILE};
@@ -275,7 +275,7 @@ pub fn inspect_run(dir: &Path, queries: &PointFile) -> Result<Vec<QueryResult>, 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::explore::knownness::io::parse_points;
+    use crate::explore::doie::files::parse_points;
 
     fn p(s: &str) -> Result<PointFile, KnownnessIoError> {
         parse_points(s, Path::new("x.csv"))

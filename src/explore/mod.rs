@@ -18,14 +18,14 @@
 //! (DOIE clips at `Q_max`, as the release does) and no value bias applies.
 
 pub mod doie;
-pub mod hints;
-pub mod knownness;
+pub use doie_knownness as knownness;
+pub use doie_knownness::hints;
 pub mod mpe;
 pub mod none;
 pub mod normalizer;
 pub mod opiq;
 pub mod opt_bias;
-pub mod optimistic;
+pub use doie_knownness::best_candidate as optimistic;
 pub mod prediction;
 pub mod q_max;
 pub mod reward_free;

@@ -21,11 +21,11 @@ pub mod linear;
 pub mod matmul;
 pub mod mlp;
 pub mod optim;
-pub mod parallel;
+pub use doie_base::parallel;
 pub mod rbf;
 #[cfg(test)]
 pub(crate) mod reference;
-pub mod simd;
+pub use doie_base::simd;
 
 pub use activation::Activation;
 pub use linear::Linear;

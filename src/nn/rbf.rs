@@ -223,15 +223,7 @@ pub fn centroid_values(
 }
 
 /// Index and value of the largest entry of `row` (first one on ties).
-pub fn argmax(row: &[f32]) -> (usize, f32) {
-    let mut best = (0, f32::NEG_INFINITY);
-    for (i, &v) in row.iter().enumerate() {
-        if v > best.1 {
-            best = (i, v);
-        }
-    }
-    best
-}
+pub use doie_base::argmax;
 
 /// An independent f64 reference of the RBF head, shared by the tests of this module
 /// and of the agent.

@@ -19,7 +19,8 @@ use std::path::{Path, PathBuf};
 
 use super::svg::{Heatmap, LineChart, Scatter, SeedCurve, Segment, Series};
 use crate::env::{make_env, EnvSpec, FloorPlan, TaskOptions};
-use crate::explore::knownness::{io as kio, IndexKind};
+use crate::explore::doie::files as kio;
+use crate::explore::knownness::IndexKind;
 use crate::report::{cumulative_curve, curve, group, running_sum, smooth};
 use crate::runs::RunData;
 

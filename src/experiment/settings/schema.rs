@@ -334,14 +334,21 @@ impl Setting for bool {
     }
 }
 
-impl<C: Choice> Setting for C {
-    fn from_value(v: &Value) -> Option<Self> {
-        v.as_str().and_then(C::from_name)
-    }
-    fn to_value(&self) -> Value {
-        Value::String(self.name().to_string())
-    }
+/// A named choice as TOML holds it: its name. (One impl per type: the `Choice` trait
+/// lives in `doie-base`, so a blanket impl would overlap the numbers'.)
+macro_rules! choice_settings {
+    ($($ty:ty),* $(,)?) => {$(
+        impl $crate::experiment::settings::schema::Setting for $ty {
+            fn from_value(v: &toml::Value) -> Option<Self> {
+                v.as_str().and_then(<$ty as $crate::choice::Choice>::from_name)
+            }
+            fn to_value(&self) -> toml::Value {
+                toml::Value::String($crate::choice::Choice::name(*self).to_string())
+            }
+        }
+    )*};
 }
+pub(crate) use choice_settings;
 
 /// A factor per dimension: one number for every dimension, or one each.
 #[derive(Debug, Clone, PartialEq)]

@@ -320,6 +320,19 @@ crate::settings_section! {
     }
 }
 
+super::schema::choice_settings!(
+    Task,
+    Method,
+    AgentKind,
+    ExploreKind,
+    NoiseKind,
+    OnDivergence,
+    Kernel,
+    ScalingMode,
+    QMaxKind,
+    Potential,
+);
+
 const fn bool_kind() -> super::schema::Kind {
     super::schema::Kind::Bool
 }

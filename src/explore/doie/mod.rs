@@ -17,12 +17,15 @@
 //! of every candidate plus the blend. Runs from before the bounded search timed every
 //! candidate's knownness, so their column is not comparable with today's.
 
+pub mod files;
+
 use std::path::Path;
 use std::time::Instant;
 
+use self::files as io;
 use super::hints;
 use super::knownness::near_list::{self, StateLists};
-use super::knownness::{io, ConfigError, DoieConfig, Knownness};
+use super::knownness::{ConfigError, DoieConfig, Knownness};
 use super::optimistic::{self, blend, Blend};
 use super::q_max::QMax;
 use super::{Candidates, Explorer, Phase};

@@ -8,15 +8,18 @@
 //! lasts every knownness is 0, as in the release: fewer than `min_points` covering-set
 //! points when `epsilon > 0`, fewer than `min_points` observed points when `epsilon = 0`.
 //!
-//! [`Knownness`] bundles these; [`DoieConfig`] holds and validates its settings;
-//! [`io`] reads point files, saves and loads a covering set, and implements the
-//! `doie knownness` inspection command. The DOIE explorer itself is
-//! [`crate::explore::doie`].
+//! [`Knownness`] bundles these; [`DoieConfig`] holds and validates its settings. The
+//! bounded search for each state's best candidate under any value monotone in the
+//! nearest distance is [`best_candidate`], and what a search keeps for a state across
+//! calls is [`hints`]. The engine is exact: every search gives the bits of the plain
+//! scan, on every instruction set and thread count. The application `doie` builds the
+//! DOIE explorer on it (its `explore::doie`); this crate depends on nothing of it.
 
+pub mod best_candidate;
 pub mod block;
 pub mod cover;
+pub mod hints;
 pub mod index;
-pub mod io;
 pub mod kernel;
 pub mod near_list;
 pub mod scaling;
@@ -370,12 +373,12 @@ impl Knownness {
     }
 
     /// Writes the covering set and scaling for a checkpoint.
-    pub fn save_state(&self, out: &mut crate::persist::Encoder) {
+    pub fn save_state(&self, out: &mut doie_base::persist::Encoder) {
         self.cover.save_state(out);
     }
 
     /// Restores what [`Knownness::save_state`] wrote.
-    pub fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
+    pub fn load_state(&mut self, inp: &mut doie_base::persist::Decoder<'_>) -> std::io::Result<()> {
         self.cover.load_state(inp)
     }
 
@@ -559,7 +562,7 @@ mod tests {
     #[test]
     fn approximate_knownness_is_never_below_exact_knownness() {
         // Paper eq. 11, over many random sets, radii, scalings and queries.
-        let mut r = crate::rng::stream(5, "eq11");
+        let mut r = doie_base::rng::stream(5, "eq11");
         for trial in 0..40 {
             let (o, a) = (r.gen_range(1..5), r.gen_range(1..3));
             let dim = o + a;
@@ -759,7 +762,7 @@ mod tests {
         // later calls whichever was faster: every call gives the same bits.
         let (o, a, k, n) = (3, 2, 7, 40);
         let mut kn = Knownness::new(&cfg(0.3, 0.0), o, a).unwrap();
-        let mut r = crate::rng::stream(4, "search-choice");
+        let mut r = doie_base::rng::stream(4, "search-choice");
         let s: Vec<f32> = (0..3000 * o).map(|_| r.gen_range(-1.0f32..1.0)).collect();
         let act: Vec<f32> = (0..3000 * a).map(|_| r.gen_range(-1.0f32..1.0)).collect();
         kn.observe(&s, &act);
@@ -833,7 +836,7 @@ mod tests {
 
     #[test]
     fn candidates_match_concatenated_points() {
-        let mut r = crate::rng::stream(9, "cands");
+        let mut r = doie_base::rng::stream(9, "cands");
         let c = DoieConfig {
             alpha: 2.0,
             bound_scale: vec![0.55, 7.14],

@@ -68,13 +68,13 @@ pub struct UnknownChoice {
     pub allowed: String,
 }
 
-/// Implements [`Choice`](crate::choice::Choice) for an enum:
+/// Implements [`Choice`] for an enum:
 ///
 /// ```
 /// #[derive(Debug, Clone, Copy, PartialEq)]
 /// enum Side { Left, Right }
-/// doie::choices!(Side, "side", { Left = "left", Right = "right" } aliases { Left = "l" });
-/// use doie::choice::Choice;
+/// doie_base::choices!(Side, "side", { Left = "left", Right = "right" } aliases { Left = "l" });
+/// use doie_base::choice::Choice;
 /// assert_eq!(Side::parse_choice("l").unwrap(), Side::Left);
 /// assert_eq!(Side::Right.name(), "right");
 /// assert!(Side::parse_choice("up").unwrap_err().to_string().contains("left, right"));

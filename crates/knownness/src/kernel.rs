@@ -43,7 +43,7 @@ pub const KERNELS: &[(&str, Kernel)] = &[
     ("step-release", Kernel::StepRelease),
 ];
 
-impl crate::choice::Choice for Kernel {
+impl doie_base::choice::Choice for Kernel {
     const WHAT: &'static str = "kernel";
     fn all() -> &'static [(&'static str, Self)] {
         KERNELS
@@ -125,7 +125,7 @@ impl fmt::Display for Kernel {
 }
 
 impl TryFrom<String> for Kernel {
-    type Error = crate::choice::UnknownChoice;
+    type Error = doie_base::choice::UnknownChoice;
 
     fn try_from(s: String) -> Result<Self, Self::Error> {
         s.parse()
@@ -139,11 +139,11 @@ impl From<Kernel> for String {
 }
 
 impl FromStr for Kernel {
-    type Err = crate::choice::UnknownChoice;
+    type Err = doie_base::choice::UnknownChoice;
 
-    /// The exact name (as in settings files): one parser, [`crate::choice::Choice`].
+    /// The exact name (as in settings files): one parser, [`doie_base::choice::Choice`].
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        <Kernel as crate::choice::Choice>::parse_choice(s)
+        <Kernel as doie_base::choice::Choice>::parse_choice(s)
     }
 }
 

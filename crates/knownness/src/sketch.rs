@@ -670,7 +670,7 @@ mod tests {
         // 10,000 points near a plane of 19-D; the sample takes every third, and
         // row 1, far out, is not in it: the grid must still hold it.
         let dim = 19;
-        let mut r = crate::rng::stream(6, "sketch-grid");
+        let mut r = doie_base::rng::stream(6, "sketch-grid");
         let mut points: Vec<Vec<f32>> = (0..10_000)
             .map(|_| {
                 let (a, b) = (r.gen_range(-1.0f32..1.0), r.gen_range(-1.0f32..1.0));
@@ -707,11 +707,11 @@ mod tests {
 
     #[test]
     fn the_vector_kernel_gives_the_exact_sums() {
-        let mut r = crate::rng::stream(5, "sketch-kernels");
+        let mut r = doie_base::rng::stream(5, "sketch-kernels");
         for t in 0..20_001 {
             // Random grid values, the grid's edges often (the largest sums); last,
             // every slot at one edge and the query at the other (the largest sum).
-            let code = |r: &mut crate::rng::Rng| match r.gen_range(0..6) {
+            let code = |r: &mut doie_base::rng::Rng| match r.gen_range(0..6) {
                 0 => CODE_MAX,
                 1 => -CODE_MAX,
                 _ => r.gen_range(-CODE_MAX..=CODE_MAX),
@@ -763,7 +763,7 @@ mod tests {
 
     #[test]
     fn jacobi_gives_orthonormal_eigenvectors_with_descending_eigenvalues() {
-        let mut r = crate::rng::stream(3, "eigen");
+        let mut r = doie_base::rng::stream(3, "eigen");
         // Special matrices: zero, the identity, diagonal, rank one.
         for (n, a) in [
             (3, vec![0.0; 9]),
@@ -857,7 +857,7 @@ mod tests {
         // best is set to each point's own computed distance and just above it: a
         // block is skipped only when every point's computed distance reaches it.
         let dim = 19;
-        let mut r = crate::rng::stream(4, "sketch-bound");
+        let mut r = doie_base::rng::stream(4, "sketch-bound");
         let mut skipped = 0usize;
         let mut checked = 0usize;
         for scale in [1e-3f32, 1.0, 37.0, 3000.0] {
@@ -867,7 +867,7 @@ mod tests {
             let offset: Vec<f32> = (0..dim)
                 .map(|_| r.gen_range(-2.0f32..2.0) * scale)
                 .collect();
-            let on_subspace = |r: &mut crate::rng::Rng| -> Vec<f32> {
+            let on_subspace = |r: &mut doie_base::rng::Rng| -> Vec<f32> {
                 let c: Vec<f32> = (0..8).map(|_| r.gen_range(-1.0f32..1.0) * scale).collect();
                 (0..dim)
                     .map(|d| offset[d] + (0..8).map(|k| c[k] * basis[k][d]).sum::<f32>())

@@ -1,5 +1,5 @@
 //! Threads for one run's updates: [`set_threads`] picks how many; the large matrix
-//! products ([`super::matmul`]) run their two halves side by side, the elementwise
+//! products (the application's `nn::matmul`) run their two halves side by side, the elementwise
 //! passes (optimisers, Polyak averaging) split their parameters, and [`both`] runs two
 //! independent passes side by side (RBFDQN's target pass and online forward, its two
 //! networks; TD3's twin critics).

@@ -5,7 +5,8 @@
 //!
 //! Each part that carries state across episodes (the replay buffer, the explorers, the
 //! environments' random streams, the loop itself) writes its own section with these;
-//! [`crate::runs::checkpoint`] frames the sections into one versioned, checksummed file.
+//! The application's `runs::checkpoint` frames the sections into one versioned,
+//! checksummed file.
 
 use std::io;
 

@@ -17,7 +17,7 @@
 
 use super::index::{IndexKind, NearestIndex};
 use super::scaling::Scaling;
-use crate::persist::{invalid, Decoder, Encoder};
+use doie_base::persist::{invalid, Decoder, Encoder};
 
 /// Earlier generations of factors a covering set keeps ([`CoveringSet::carry_from`]).
 pub const FACTOR_HISTORY: usize = 32;
@@ -444,7 +444,7 @@ mod tests {
 
     #[test]
     fn every_observed_point_is_within_epsilon_of_the_set() {
-        let mut r = crate::rng::stream(21, "cover-test");
+        let mut r = doie_base::rng::stream(21, "cover-test");
         for mode in [ScalingMode::Fixed, ScalingMode::Adaptive] {
             for (dim, eps) in [(3usize, 0.1f32), (6, 0.3), (19, 0.75)] {
                 let base: Vec<f64> = (0..dim).map(|i| 0.5 + i as f64 * 0.1).collect();

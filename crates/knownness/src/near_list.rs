@@ -22,7 +22,7 @@
 //! A state keeps two lists ([`StateLists`]), each for one of its candidates: mostly
 //! the one that won its last call and the one that won before (a list is built only
 //! for a last winner, or with none recorded, at the first exact search). Four habits
-//! keep them useful for long ([`crate::explore::optimistic`] uses them):
+//! keep them useful for long ([`crate::best_candidate`] uses them):
 //! - a list is kept for the candidate that won its state's last call
 //!   ([`StateLists::winner`]): at a later visit the same candidate mostly wins again
 //!   (`docs/speed-history.md`, "Lists that last");
@@ -582,8 +582,8 @@ fn useful(radius: f32, near: f32) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::explore::knownness::cover::FACTOR_HISTORY;
-    use crate::explore::knownness::{IndexKind, Scaling, ScalingMode};
+    use crate::cover::FACTOR_HISTORY;
+    use crate::{IndexKind, Scaling, ScalingMode};
     use rand::Rng;
 
     /// The exact nearest squared distance by brute force over the set's scaled rows
@@ -613,7 +613,7 @@ mod tests {
 
     #[test]
     fn lookups_are_the_exact_nearest_as_queries_drift_and_the_set_grows() {
-        let mut r = crate::rng::stream(21, "near-list-test");
+        let mut r = doie_base::rng::stream(21, "near-list-test");
         let dim = 8;
         let centres = five_centres(&mut r, dim);
         let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
@@ -725,7 +725,7 @@ mod tests {
 
     #[test]
     fn a_state_keeps_lists_for_two_candidates_and_replaces_the_less_recently_useful() {
-        let mut r = crate::rng::stream(23, "state-lists");
+        let mut r = doie_base::rng::stream(23, "state-lists");
         let dim = 3;
         let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
         let pts: Vec<f32> = (0..600 * dim).map(|_| r.gen_range(-1.0..1.0)).collect();
@@ -813,7 +813,7 @@ mod tests {
 
     #[test]
     fn dense_balls_keep_their_nearest_rows() {
-        let mut r = crate::rng::stream(29, "near-list-dense");
+        let mut r = doie_base::rng::stream(29, "near-list-dense");
         let dim = 12;
         // A flat grid of rows in a sparse background; queries 0.06 off the grid have
         // about 50 rows within 1.2 times their nearest distance.
@@ -862,7 +862,7 @@ mod tests {
 
     #[test]
     fn lists_take_in_new_rows_and_outlive_the_scan_limit() {
-        let mut r = crate::rng::stream(31, "near-list-absorb");
+        let mut r = doie_base::rng::stream(31, "near-list-absorb");
         let dim = 12;
         let centres = five_centres(&mut r, dim);
         let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
@@ -945,7 +945,7 @@ mod tests {
 
     #[test]
     fn restated_full_lists_take_in_rows_without_growing() {
-        let mut r = crate::rng::stream(37, "near-list-restate");
+        let mut r = doie_base::rng::stream(37, "near-list-restate");
         let dim = 12;
         let (mut restated, mut served) = (0, 0);
         // Coordinate 0's range widens by `frac` (its factor shrinks, the others stay),
@@ -1061,7 +1061,7 @@ mod tests {
 
     #[test]
     fn lists_carry_over_rescalings_exactly() {
-        let mut r = crate::rng::stream(23, "near-list-carry");
+        let mut r = doie_base::rng::stream(23, "near-list-carry");
         let dim = 6;
         let mut cover = adaptive_cover(dim);
         let centres: Vec<Vec<f32>> = (0..4)
@@ -1148,7 +1148,7 @@ mod tests {
     fn lists_of_other_rows_serve_nothing() {
         // The same points in a new set, and the set reloaded from its own state: the
         // same generation and row count, but a new epoch.
-        let mut r = crate::rng::stream(24, "near-list-epoch");
+        let mut r = doie_base::rng::stream(24, "near-list-epoch");
         let dim = 4;
         let pts: Vec<f32> = (0..300 * dim).map(|_| r.gen_range(-1.0..1.0)).collect();
         let make = || {
@@ -1165,10 +1165,10 @@ mod tests {
         assert!(l.lookup(&a, &q).is_some() && l.serves(&a, &q));
         assert_eq!((a.rebuilds(), a.len()), (b.rebuilds(), b.len()));
         assert!(l.lookup(&b, &q).is_none() && !l.serves(&b, &q) && !refused.refused(&b));
-        let mut out = crate::persist::Encoder::new();
+        let mut out = doie_base::persist::Encoder::new();
         a.save_state(&mut out);
         let bytes = out.into_bytes();
-        a.load_state(&mut crate::persist::Decoder::new(&bytes, "test"))
+        a.load_state(&mut doie_base::persist::Decoder::new(&bytes, "test"))
             .expect("reload");
         assert!(
             l.lookup(&a, &q).is_none() && !refused.refused(&a),
@@ -1178,7 +1178,7 @@ mod tests {
 
     #[test]
     fn lookups_stay_exact_after_a_rescaling_and_too_many_new_rows_serve_none() {
-        let mut r = crate::rng::stream(22, "near-list-rescale");
+        let mut r = doie_base::rng::stream(22, "near-list-rescale");
         let dim = 3;
         let mut cover = adaptive_cover(dim);
         let pts: Vec<f32> = (0..500 * dim).map(|_| r.gen_range(-1.0..1.0)).collect();

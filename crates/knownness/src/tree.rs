@@ -21,7 +21,7 @@
 //! same.
 
 use super::sketch::{Probe, Sketch, SKETCH_MIN_DIM, SKETCH_MIN_POINTS};
-use crate::nn::simd::{self, Level};
+use doie_base::simd::{self, Level};
 
 /// The width of a leaf's block: a leaf's points are stored in blocks of this many.
 pub use super::block::LEAF;
@@ -1052,7 +1052,7 @@ mod tests {
 
     #[test]
     fn equals_the_scan_bit_for_bit_on_anisotropic_and_duplicate_data() {
-        let mut r = crate::rng::stream(9, "wide-tree");
+        let mut r = doie_base::rng::stream(9, "wide-tree");
         for (dim, n) in [(1, 50), (2, 1000), (4, 5000), (7, 3000), (19, 2000)] {
             let mut cols = vec![Vec::new(); dim];
             for i in 0..n {
@@ -1097,7 +1097,7 @@ mod tests {
 
     #[test]
     fn every_leaf_is_full_but_the_last_and_splits_stay_near_the_median() {
-        let mut r = crate::rng::stream(5, "wide-tree-leaves");
+        let mut r = doie_base::rng::stream(5, "wide-tree-leaves");
         for dim in [3, 19] {
             let cap = leaf_cap(dim);
             assert!(cap.is_multiple_of(LEAF) && cap >= LEAF);
@@ -1176,7 +1176,7 @@ mod tests {
     #[test]
     fn every_search_equals_brute_force_at_leaf_boundaries() {
         // Sizes around one and two wide leaves (256 points in 19-D), and one point.
-        let mut r = crate::rng::stream(6, "wide-tree-boundaries");
+        let mut r = doie_base::rng::stream(6, "wide-tree-boundaries");
         let (dim, k, o) = (19, 20, 15);
         for n in [1, 255, 256, 257, 271, 513] {
             let cols: Vec<Vec<f32>> = (0..dim)
@@ -1226,7 +1226,7 @@ mod tests {
         // Clustered 19-D points near an 8-dimensional subspace (as state-actions lie),
         // queries on and near them: every search with the sketch gives the distance
         // and row of the same tree without it, and the sketch skips blocks.
-        let mut r = crate::rng::stream(8, "wide-tree-sketch");
+        let mut r = doie_base::rng::stream(8, "wide-tree-sketch");
         let (dim, n) = (19, 5000);
         let basis: Vec<Vec<f32>> = (0..8)
             .map(|_| (0..dim).map(|_| r.gen::<f32>() - 0.5).collect())
@@ -1234,7 +1234,7 @@ mod tests {
         let centres: Vec<Vec<f32>> = (0..12)
             .map(|_| (0..8).map(|_| r.gen::<f32>() * 4.0).collect())
             .collect();
-        let point = |r: &mut crate::rng::Rng| -> Vec<f32> {
+        let point = |r: &mut doie_base::rng::Rng| -> Vec<f32> {
             let c = &centres[r.gen_range(0..centres.len())];
             (0..dim)
                 .map(|d| {
@@ -1382,7 +1382,7 @@ mod tests {
 
     #[test]
     fn every_instruction_set_gives_the_same_bits() {
-        let mut r = crate::rng::stream(4, "wide-tree-simd");
+        let mut r = doie_base::rng::stream(4, "wide-tree-simd");
         let (dim, n, k, o) = (19, 3000, 20, 15);
         let cols: Vec<Vec<f32>> = (0..dim)
             .map(|_| (0..n).map(|_| r.gen::<f32>() * 2.0 - 0.5).collect())

@@ -8,7 +8,7 @@
 //! [`best_candidates`]:
 //! - bounds each candidate's value from a cheap upper bound on its distance: the
 //!   distance to its hint (the row found for the same state and candidate in an
-//!   earlier call, see [`crate::explore::hints::HintCache`]), else one descent of
+//!   earlier call, see [`crate::hints::HintCache`]), else one descent of
 //!   each tree;
 //! - takes the candidates in the order of their fully known values (`Q'`), skipping
 //!   those whose bound is below the best so far, and valuing those with `Q' = Q_max`
@@ -24,14 +24,14 @@
 //!   serves its candidate).
 //!
 //! The answers are those of computing every candidate's exact knownness and blend and
-//! taking [`crate::nn::rbf::argmax`] of each row, bit for bit: each winner's value is
+//! taking [`doie_base::argmax`] of each row, bit for bit: each winner's value is
 //! computed by the same formula from its exact nearest distance, and a candidate is
 //! dropped only when its value cannot reach the winner's (the formula is exactly
 //! monotone in the distance; see `Values::slack` for the two kernels of `exp`).
 
-use super::knownness::near_list::StateLists;
-use super::knownness::tree::MAX_GROUP;
-use super::knownness::{CoveringSet, Kernel, NearestIndex};
+use crate::near_list::StateLists;
+use crate::tree::MAX_GROUP;
+use crate::{CoveringSet, Kernel, NearestIndex};
 
 /// The blend of one candidate, `k Q' + (1 - k) q_max` with `Q' = min(q, q_max)` if
 /// clip, computed as `q_max + k (Q' - q_max)`. In `f32` this form is exactly monotone
@@ -146,7 +146,7 @@ impl Values<'_> {
 }
 
 /// The first of the largest values of a row (`(0, -inf)` when none is above `-inf`),
-/// as [`crate::nn::rbf::argmax`] picks it, from candidates that were computed.
+/// as [`doie_base::argmax`] picks it, from candidates that were computed.
 #[inline]
 fn better(v: f32, j: usize, best: (usize, f32)) -> bool {
     v > best.1 || (v == best.1 && j < best.0)
@@ -170,14 +170,14 @@ pub struct CandidateValues<'a> {
 /// them (`(0, -inf)` when no value is above `-inf`).
 ///
 /// In `c`, `scaled` holds the states' `k` candidates, scaled, concatenated (`n * k * dim`, as
-/// [`super::knownness::Knownness::scaled_candidates`] gives them), `q` their Q-values
+/// [`crate::Knownness::scaled_candidates`] gives them), `q` their Q-values
 /// (`n * k`), `q_max` each state's `Q_max(s)`. The index of `cover` should use trees
 /// (otherwise every candidate is searched exactly). `k <=` [`MAX_CANDIDATES`]. Runs
 /// on the run's threads for large batches, with the same answers.
 ///
 /// `hints` (`n * k`) name for each candidate a covering row to start its search from
 /// ([`NO_ROW`], or any row not in the set: none), such as the row found for the same
-/// state and candidate in an earlier call ([`crate::explore::hints::HintCache`]). Any
+/// state and candidate in an earlier call ([`crate::hints::HintCache`]). Any
 /// hint gives the same
 /// answers; a near one saves the search most of its work. On return each holds a row
 /// near its candidate: the nearest where the search was exact, else the nearest
@@ -243,7 +243,7 @@ pub fn best_candidates(
                 *o = best_of_state(&v, &scaled[s * k * d..(s + 1) * k * d], k, zero, h, near);
             }
         };
-    let threads = crate::nn::parallel::threads();
+    let threads = doie_base::parallel::threads();
     let work = (n * k).saturating_mul(cover.len().max(1));
     if threads <= 1 || n < 2 || work < (1 << 20) {
         return part(0, best, hints, lists);
@@ -466,9 +466,9 @@ fn best_of_state(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::explore::knownness::kernel::KERNELS;
-    use crate::explore::knownness::near_list::NearList;
-    use crate::explore::knownness::{IndexKind, Scaling};
+    use crate::kernel::KERNELS;
+    use crate::near_list::NearList;
+    use crate::{IndexKind, Scaling};
     use rand::Rng;
 
     /// Every candidate's exact value, then `argmax` of each row: the definition.
@@ -496,14 +496,14 @@ mod tests {
                         blend(q[i * k + j], kn, q_max[i], b.clip)
                     })
                     .collect();
-                crate::nn::rbf::argmax(&vals)
+                doie_base::argmax(&vals)
             })
             .collect()
     }
 
     #[test]
     fn the_best_candidates_equal_every_candidates_argmax_bit_for_bit() {
-        let mut r = crate::rng::stream(11, "optimistic-test");
+        let mut r = doie_base::rng::stream(11, "optimistic-test");
         let mut cases = 0;
         let mut built = 0;
         for dim in [2usize, 5, 9] {
@@ -669,7 +669,7 @@ mod tests {
 
     #[test]
     fn kept_lists_give_the_same_answers_as_queries_drift_and_the_set_grows() {
-        let mut r = crate::rng::stream(13, "optimistic-lists");
+        let mut r = doie_base::rng::stream(13, "optimistic-lists");
         let dim = 19;
         let mut cover = CoveringSet::new(0.05, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
         // Dense clusters, so a query that moves far has other nearest rows.
@@ -805,7 +805,7 @@ mod tests {
 
     #[test]
     fn lists_are_kept_for_the_last_winner() {
-        let mut r = crate::rng::stream(17, "optimistic-winner-lists");
+        let mut r = doie_base::rng::stream(17, "optimistic-winner-lists");
         let case = WinnerCase::new(&mut r);
         let (cover, scaled, mut q, n, k) =
             (&case.cover, &case.scaled, case.q.clone(), case.n, case.k);
@@ -847,7 +847,7 @@ mod tests {
 
     #[test]
     fn a_winner_that_goes_back_and_forth_keeps_a_list_for_each() {
-        let mut r = crate::rng::stream(19, "optimistic-two-lists");
+        let mut r = doie_base::rng::stream(19, "optimistic-two-lists");
         let case = WinnerCase::new(&mut r);
         let (cover, qa, n, k) = (&case.cover, &case.q, case.n, case.k);
         let dim = cover.dim();
@@ -971,7 +971,7 @@ mod tests {
     /// consecutive `f32` values.
     #[test]
     fn values_are_exactly_monotone_in_the_distance_for_the_kernels_without_exp() {
-        let mut r = crate::rng::stream(14, "monotone");
+        let mut r = doie_base::rng::stream(14, "monotone");
         for &(name, kernel) in KERNELS {
             if matches!(kernel, Kernel::Exponential | Kernel::Normal) {
                 continue;
@@ -1028,7 +1028,7 @@ mod tests {
 
     #[test]
     fn the_blend_is_the_papers_formula_monotone_in_knownness_and_capped() {
-        let mut r = crate::rng::stream(13, "blend");
+        let mut r = doie_base::rng::stream(13, "blend");
         for _ in 0..2000 {
             let qm = r.gen_range(-50.0f32..150.0);
             let q = qm + r.gen_range(-80.0f32..40.0);
@@ -1061,7 +1061,7 @@ mod tests {
 
     #[test]
     fn two_threads_give_the_answers_of_one() {
-        let mut r = crate::rng::stream(12, "optimistic-threads");
+        let mut r = doie_base::rng::stream(12, "optimistic-threads");
         let dim = 6;
         let mut cover = CoveringSet::new(0.1, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
         let pts: Vec<f32> = (0..3000 * dim).map(|_| r.gen_range(-1.0..1.0)).collect();
@@ -1102,12 +1102,12 @@ mod tests {
         }
         let mut rows = Vec::new();
         for threads in [1, 2] {
-            crate::nn::parallel::set_threads(threads);
+            doie_base::parallel::set_threads(threads);
             let mut got = vec![(0usize, 0f32); n];
             let mut hints = start.clone();
             let mut lists = kept.clone();
             best_candidates(&cover, b, &c, &mut hints, &mut lists, &mut got);
-            crate::nn::parallel::set_threads(1);
+            doie_base::parallel::set_threads(1);
             let same = got
                 .iter()
                 .zip(&want)

@@ -20,7 +20,7 @@ pub enum ScalingMode {
     Adaptive,
 }
 
-crate::choices!(ScalingMode, "scaling", { Fixed = "fixed", Adaptive = "adaptive" });
+doie_base::choices!(ScalingMode, "scaling", { Fixed = "fixed", Adaptive = "adaptive" });
 
 /// The scaling state: mode, base factors, observed ranges and the current factors.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -201,7 +201,7 @@ mod tests {
 
     #[test]
     fn adaptive_scaling_never_increases_a_distance() {
-        let mut r = crate::rng::stream(11, "scaling-test");
+        let mut r = doie_base::rng::stream(11, "scaling-test");
         let dim = 5;
         let mut s = Scaling::new(ScalingMode::Adaptive, vec![1.0, 0.5, 2.0, 1.0, 3.0], 1e-6);
         let mut history: Vec<f32> = Vec::new();

@@ -38,7 +38,7 @@
 //! knownness module times the tree searches against the scan
 //! ([`NearestIndex::nearest_sq_batch_scan`]) and takes the one it measures or predicts
 //! faster. With
-//! more than one thread ([`crate::nn::parallel`]) a batch is cut into one part per
+//! more than one thread ([`doie_base::parallel`]) a batch is cut into one part per
 //! thread.
 //!
 //! All coordinates must be finite (the covering set filters non-finite points out
@@ -455,7 +455,7 @@ impl NearestIndex {
     }
 
     /// Runs `f` on `out.len() / unit` units of work (groups of `unit` answers, each
-    /// `unit * d` query values) on the run's threads ([`crate::nn::parallel`]), in as
+    /// `unit * d` query values) on the run's threads ([`doie_base::parallel`]), in as
     /// many contiguous parts as threads; on one thread, or for small batches, in one
     /// call. Every answer is an exact nearest distance, found whatever a search starts
     /// from, so the parts give the bits of one call.
@@ -463,7 +463,7 @@ impl NearestIndex {
     where
         F: Fn(&[f32], &mut [f32]) + Sync,
     {
-        let threads = crate::nn::parallel::threads();
+        let threads = doie_base::parallel::threads();
         let units = out.len() / unit.max(1);
         // Below this much work (queries times points) a second thread costs more than it saves.
         let work = out.len().saturating_mul(self.len.max(1));
@@ -764,7 +764,7 @@ mod tests {
     }
 
     fn check(dim: usize, kind: IndexKind, duplicates: bool, seed: u64) {
-        let mut r = crate::rng::stream(seed, "index-test");
+        let mut r = doie_base::rng::stream(seed, "index-test");
         let mut idx = NearestIndex::new(dim, kind);
         assert_eq!(idx.uses_tree(), kind.uses_tree(dim), "backend at dim {dim}");
         let mut points: Vec<f32> = Vec::new();
@@ -839,7 +839,7 @@ mod tests {
         // shared by consecutive queries; some queries exactly at stored points, one not
         // finite.
         for (dim, act) in [(4, 2), (7, 1), (10, 4), (19, 4)] {
-            let mut r = crate::rng::stream(dim as u64, "shared-state");
+            let mut r = doie_base::rng::stream(dim as u64, "shared-state");
             let mut scan = NearestIndex::new(dim, IndexKind::BruteForce);
             let mut tree = NearestIndex::new(dim, IndexKind::KdTree);
             assert!(tree.uses_tree() && !scan.uses_tree());
@@ -917,7 +917,7 @@ mod tests {
             tree.nearest_sq_batch_scan(&q, &mut c);
             assert_eq!(bits(&a), bits(&c), "dim {dim}: the tree index scanned");
             // On two threads (the batch is cut in two parts): the same bits.
-            crate::nn::parallel::set_threads(2);
+            doie_base::parallel::set_threads(2);
             for (name, idx, k) in [
                 ("tree", &tree, 1),
                 ("tree", &tree, 20),
@@ -938,7 +938,7 @@ mod tests {
                     "dim {dim}: {name}, groups of {k}, two threads"
                 );
             }
-            crate::nn::parallel::set_threads(1);
+            doie_base::parallel::set_threads(1);
             assert!(a[5].is_infinite());
             assert!(a.iter().filter(|&&x| x == 0.0).count() >= 13);
         }
@@ -946,7 +946,7 @@ mod tests {
 
     #[test]
     fn within_finds_exactly_the_rows_in_the_ball_and_gives_up_past_its_cap() {
-        let mut r = crate::rng::stream(31, "index-within");
+        let mut r = doie_base::rng::stream(31, "index-within");
         for (dim, kind) in [
             (7, IndexKind::KdTree),
             (19, IndexKind::KdTree),
@@ -1014,7 +1014,7 @@ mod tests {
 
     #[test]
     fn deferred_inserts_give_the_same_answers_before_and_after_compaction() {
-        let mut r = crate::rng::stream(11, "deferred");
+        let mut r = doie_base::rng::stream(11, "deferred");
         let dim = 5;
         let pts: Vec<f32> = (0..3000 * dim).map(|_| r.gen_range(-1.0f32..1.0)).collect();
         let mut eager = NearestIndex::new(dim, IndexKind::KdTree);
@@ -1044,7 +1044,7 @@ mod tests {
 
     #[test]
     fn upper_bounds_and_early_stops_keep_their_promises() {
-        let mut r = crate::rng::stream(12, "upper-stop");
+        let mut r = doie_base::rng::stream(12, "upper-stop");
         for (dim, kind) in [
             (3, IndexKind::KdTree),
             (19, IndexKind::KdTree),

@@ -1,7 +1,7 @@
-//! Files of the knownness module: a reader for point files, and saving and loading a
+//! The DOIE explorer's files: a reader for point files, and saving and loading a
 //! covering set (a run folder names the two files: [`crate::runs::COVER_FILE`] and
 //! [`crate::runs::META_FILE`]; the `doie knownness` command is
-//! [`crate::experiment::knownness_command`]).
+//! `experiment::knownness_command`).
 //!
 //! # Point files
 //!
@@ -21,11 +21,11 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::cover::CoveringSet;
-use super::index::IndexKind;
-use super::kernel::Kernel;
-use super::scaling::Scaling;
-use super::Knownness;
+use crate::explore::knownness::cover::CoveringSet;
+use crate::explore::knownness::index::IndexKind;
+use crate::explore::knownness::kernel::Kernel;
+use crate::explore::knownness::scaling::Scaling;
+use crate::explore::knownness::Knownness;
 
 /// Version written to [`SavedKnownness::format_version`].
 pub const FORMAT_VERSION: u32 = 1;
@@ -109,7 +109,7 @@ pub struct SavedKnownness {
     pub d0: f32,
     /// Covering radius.
     pub epsilon: f32,
-    /// The warm-up threshold (see [`super::Knownness::warming_up`]).
+    /// The warm-up threshold (see [`Knownness::warming_up`]).
     pub min_points: u64,
     /// Points observed when saved.
     pub observed: u64,

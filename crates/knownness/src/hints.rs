@@ -7,11 +7,11 @@
 //! nearest row is mostly the same and the winner's query is mostly within its list's
 //! reach. Neither changes an answer; both save searches.
 
-use super::knownness::near_list::StateLists;
-use super::optimistic::NO_ROW;
+use crate::best_candidate::NO_ROW;
+use crate::near_list::StateLists;
 
-/// A key that names no state ([`crate::replay::NO_SLOT`]).
-pub const NO_KEY: u32 = crate::replay::NO_SLOT;
+/// A key that names no state (the application's `replay::NO_SLOT` is this value).
+pub const NO_KEY: u32 = u32::MAX;
 
 /// The hints and neighbour lists of states, by key. Direct-mapped: a key's entry
 /// lives in slot `key mod size` with the key as its tag, so a key that lost its slot
@@ -206,7 +206,7 @@ mod tests {
 
     #[test]
     fn lists_are_kept_with_their_keys_and_dropped_with_them() {
-        use crate::explore::knownness::{CoveringSet, IndexKind, Scaling};
+        use crate::{CoveringSet, IndexKind, Scaling};
         let mut cover = CoveringSet::new(0.0, Scaling::fixed(vec![1.0; 2]), IndexKind::KdTree);
         cover.add_episode(&[0.0, 0.0, 1.0, 0.0, 0.0, 1.0]);
         let mut built = StateLists::default();
