@@ -2,7 +2,7 @@
 //! binary stays a thin layer over the library.
 //!
 //! A file's imports are the `crate::`, `super::` and `self::` paths in its code
-//! (comments, unit-test modules and macro paths aside), each resolved to the file of
+//! (comments and unit-test modules aside; a macro path too), each resolved to the file of
 //! the longest module prefix that exists.
 
 use std::collections::{BTreeMap, BTreeSet};
@@ -60,7 +60,7 @@ fn children(code: &str) -> Vec<String> {
 }
 
 /// The paths `crate::a::b`, `super::x`, `self::y` in `code`, and `use child::..` of a
-/// declared child module (as `self::child::..`); not macro calls (`crate::m!`) nor
+/// declared child module (as `self::child::..`), macro paths (`crate::m!`) too; not
 /// `$crate` paths.
 fn paths(code: &str) -> Vec<Vec<String>> {
     let bytes = code.as_bytes();
@@ -97,9 +97,6 @@ fn paths(code: &str) -> Vec<Vec<String>> {
                 && (bytes[end].is_ascii_alphanumeric() || bytes[end] == b'_' || bytes[end] == b':')
             {
                 end += 1;
-            }
-            if end < bytes.len() && bytes[end] == b'!' {
-                continue;
             }
             out.push(
                 code[at..end]

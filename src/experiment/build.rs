@@ -67,7 +67,7 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
                 batch_size: s.replay().batch_size,
                 seed: rng::splitmix(seed ^ 0x7d3),
             })
-            .map_err(BuildError::Invalid)?;
+            .map_err(|err| BuildError::Invalid(err.to_string()))?;
             Ok(Box::new(agent))
         }
     }

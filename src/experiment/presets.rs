@@ -51,9 +51,9 @@ pub enum Profile {
 crate::choices!(Profile, "profile", { Paper = "paper", Release = "release" });
 
 impl std::str::FromStr for Profile {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        <Profile as crate::choice::Choice>::parse_choice(s).map_err(|e| e.to_string())
+    type Err = crate::choice::UnknownChoice;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        <Profile as crate::choice::Choice>::parse_choice(s)
     }
 }
 

@@ -57,6 +57,37 @@ pub struct Plan {
     pub groups: Vec<Group>,
 }
 
+/// What keeps a figure's plan from being made or measured.
+#[derive(Debug, thiserror::Error)]
+pub enum ReproduceError {
+    /// `--scale` out of (0, 1].
+    #[error("--scale {0} is out of range: give a number in (0, 1] (1 = the paper's budgets)")]
+    Scale(f64),
+    /// `--scale` names a folder longer than a file name can be.
+    #[error("--scale {scale:e} names the folder {start}… ({len} characters), longer than a file name can be ({MAX_NAME}): give a scale with fewer digits, e.g. 0.001")]
+    ScaleName {
+        /// The scale.
+        scale: f64,
+        /// The folder name's start.
+        start: String,
+        /// Its length.
+        len: usize,
+    },
+    /// A run's settings do not resolve.
+    #[error("{task} / {method}: {source}")]
+    Settings {
+        /// The task.
+        task: String,
+        /// The method.
+        method: String,
+        /// Why.
+        source: Box<super::ConfigError>,
+    },
+    /// A run's parts could not be built to measure it.
+    #[error(transparent)]
+    Build(#[from] super::build::BuildError),
+}
+
 fn strings(xs: &[&str]) -> Vec<String> {
     xs.iter().map(|s| s.to_string()).collect()
 }
@@ -79,20 +110,18 @@ fn scaled(n: usize, scale: f64, min: usize) -> usize {
 impl Plan {
     /// The plan of `figure` at `scale` in (0, 1] (1: the paper's episodes and seeds;
     /// smaller: `episodes * scale` and `seeds * scale`, at least 2 seeds).
-    pub fn new(figure: Figure, scale: f64) -> Result<Plan, String> {
+    pub fn new(figure: Figure, scale: f64) -> Result<Plan, ReproduceError> {
         if !(scale > 0.0 && scale <= 1.0) {
-            return Err(format!(
-                "--scale {scale} is out of range: give a number in (0, 1] (1 = the paper's budgets)"
-            ));
+            return Err(ReproduceError::Scale(scale));
         }
         // The runs go to `scale-<s>/`: the name must be one a file system can hold.
         let name = scale_folder(scale);
         if name.len() > MAX_NAME {
-            return Err(format!(
-                "--scale {scale:e} names the folder {}… ({} characters), longer than a file name can be ({MAX_NAME}): give a scale with fewer digits, e.g. 0.001",
-                &name[..24],
-                name.len()
-            ));
+            return Err(ReproduceError::ScaleName {
+                scale,
+                start: name[..24].to_string(),
+                len: name.len(),
+            });
         }
         let g = |tasks: &[&str],
                  methods: &[&str],
@@ -182,7 +211,7 @@ impl Plan {
         task: &str,
         method: &str,
         profile: Profile,
-    ) -> Result<usize, String> {
+    ) -> Result<usize, ReproduceError> {
         if profile == Profile::Paper {
             return Ok(g.episodes);
         }
@@ -196,7 +225,11 @@ impl Plan {
             }
             .resolve()
             .map(|s| s.run().episodes)
-            .map_err(|e| format!("{task} / {method}: {e}"))
+            .map_err(|e| ReproduceError::Settings {
+                task: task.to_string(),
+                method: method.to_string(),
+                source: Box::new(e),
+            })
         };
         let (paper, this) = (preset(Profile::Paper)?, preset(profile)?);
         Ok(if paper == this || paper == 0 {
@@ -213,7 +246,7 @@ impl Plan {
         g: &Group,
         req: &ReproduceRequest,
         root: &Path,
-    ) -> Result<Vec<super::sweep::SweepRequest>, String> {
+    ) -> Result<Vec<super::sweep::SweepRequest>, ReproduceError> {
         let mut pairs = Vec::new();
         for t in &g.tasks {
             for m in &g.methods {
@@ -278,7 +311,7 @@ impl Plan {
     }
 
     /// Every run's settings: (group index, task, method, seed) and its settings.
-    pub fn settings(&self, profile: Profile) -> Result<Vec<(usize, Settings)>, String> {
+    pub fn settings(&self, profile: Profile) -> Result<Vec<(usize, Settings)>, ReproduceError> {
         let mut out = Vec::new();
         for (i, g) in self.groups.iter().enumerate() {
             for t in &g.tasks {
@@ -296,7 +329,11 @@ impl Plan {
                             ..SettingsRequest::default()
                         }
                         .resolve()
-                        .map_err(|e| format!("{t} / {m}: {e}"))?;
+                        .map_err(|e| ReproduceError::Settings {
+                            task: t.clone(),
+                            method: m.clone(),
+                            source: Box::new(e),
+                        })?;
                         out.push((i, s));
                     }
                 }
@@ -343,15 +380,15 @@ impl Cost {
 /// a batch of random transitions after an episode's worth of random state-actions
 /// observed, and a few hundred acting-and-stepping steps. The knownness of a real run
 /// grows with its covering set, so this is the cost at the start of a run.
-pub fn measure(s: &Settings) -> Result<Cost, String> {
+pub fn measure(s: &Settings) -> Result<Cost, ReproduceError> {
     use crate::explore::Phase;
     use crate::replay::{Batch, Episode};
     use rand::Rng as _;
     crate::nn::parallel::set_threads(1);
-    let env = super::build::build_env(s).map_err(|e| e.to_string())?;
+    let env = super::build::build_env(s)?;
     let spec = env.spec().clone();
-    let mut agent = super::build::build_agent(s, &spec).map_err(|e| e.to_string())?;
-    let mut explorer = super::build::build_explorer(s, &spec).map_err(|e| e.to_string())?;
+    let mut agent = super::build::build_agent(s, &spec)?;
+    let mut explorer = super::build::build_explorer(s, &spec)?;
     let (o, a) = (spec.obs_dim, spec.act_dim);
     let mut rng = crate::rng::stream(0, "reproduce-cost");
     let mut ep = Episode::new(o, a);
@@ -679,7 +716,10 @@ mod tests {
         assert!(f8.groups[0].agent.as_deref() == Some("td3"));
         assert!(!f8.groups[0].methods.contains(&"random".to_string()));
         for bad in [0.0, -1.0, 1.5, f64::NAN] {
-            assert!(Plan::new(Figure::F2, bad).unwrap_err().contains("(0, 1]"));
+            assert!(Plan::new(Figure::F2, bad)
+                .unwrap_err()
+                .to_string()
+                .contains("(0, 1]"));
         }
     }
 

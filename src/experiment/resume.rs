@@ -149,7 +149,7 @@ impl Trainer {
     }
 
     fn restore(&mut self, c: &Checkpoint) -> io::Result<()> {
-        let get = |name: &str| c.section(name).map_err(invalid);
+        let get = |name: &str| c.section(name).map_err(|e| invalid(e.to_string()));
         let mut d = Decoder::new(get("loop")?, "the loop section");
         let done = &mut self.done;
         done.episode = d.usize()?;

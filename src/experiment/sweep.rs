@@ -290,8 +290,8 @@ pub fn write_slurm(
     default_out: &Path,
     log: &mut dyn std::io::Write,
 ) -> Result<(), SweepError> {
-    check_slurm_time(time).map_err(SweepError::Invalid)?;
-    check_slurm_mem(mem).map_err(SweepError::Invalid)?;
+    check_slurm_time(time).map_err(|e| SweepError::Invalid(e.to_string()))?;
+    check_slurm_mem(mem).map_err(|e| SweepError::Invalid(e.to_string()))?;
     let p = path.display();
     if path.exists() {
         return Err(SweepError::Invalid(format!(
@@ -473,10 +473,22 @@ pub fn execute(
     Ok(())
 }
 
+/// A Slurm flag that Slurm would refuse.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SlurmFlagError {
+    /// `--slurm-time` is not a time limit.
+    #[error("--slurm-time '{0}' is not a Slurm time limit (e.g. 90, 06:00:00, 1-12:00:00)")]
+    Time(String),
+    /// `--slurm-mem` is not a memory size.
+    #[error(
+        "--slurm-mem '{0}' is not a Slurm memory size (a whole number with K, M, G or T, e.g. 4G)"
+    )]
+    Mem(String),
+}
+
 /// Checks a Slurm `--time` value: `M`, `M:S`, `H:M:S`, `D-H`, `D-H:M` or `D-H:M:S`.
-pub fn check_slurm_time(t: &str) -> Result<(), String> {
-    let bad =
-        || format!("--slurm-time '{t}' is not a Slurm time limit (e.g. 90, 06:00:00, 1-12:00:00)");
+pub fn check_slurm_time(t: &str) -> Result<(), SlurmFlagError> {
+    let bad = || SlurmFlagError::Time(t.to_string());
     let (days, rest) = match t.split_once('-') {
         Some((d, r)) => (Some(d), r),
         None => (None, t),
@@ -493,13 +505,11 @@ pub fn check_slurm_time(t: &str) -> Result<(), String> {
 }
 
 /// Checks a Slurm `--mem` value: a whole number with an optional unit K, M, G or T.
-pub fn check_slurm_mem(m: &str) -> Result<(), String> {
+pub fn check_slurm_mem(m: &str) -> Result<(), SlurmFlagError> {
     let digits = m.trim_end_matches(['K', 'M', 'G', 'T']);
     let unit_len = m.len() - digits.len();
     if digits.is_empty() || unit_len > 1 || !digits.chars().all(|c| c.is_ascii_digit()) {
-        return Err(format!(
-            "--slurm-mem '{m}' is not a Slurm memory size (a whole number with K, M, G or T, e.g. 4G)"
-        ));
+        return Err(SlurmFlagError::Mem(m.to_string()));
     }
     Ok(())
 }

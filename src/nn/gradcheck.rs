@@ -23,21 +23,22 @@ pub fn numeric_grad<F: FnMut(&[f64]) -> f64>(x: &[f64], h: f64, mut f: F) -> Vec
 
 /// Checks `|analytic - numeric| <= atol + rtol * max(|analytic|, |numeric|)` per
 /// coordinate, and that the overall relative error `||a - n|| / max(||a||, ||n||)`
-/// stays below `rtol`. Returns a description of the first failure.
-pub fn assert_close(analytic: &[f32], numeric: &[f64], rtol: f64, atol: f64) -> Result<(), String> {
+/// stays below `rtol`. Returns the first failure.
+pub fn assert_close(
+    analytic: &[f32],
+    numeric: &[f64],
+    rtol: f64,
+    atol: f64,
+) -> Result<(), GradMismatch> {
     if analytic.len() != numeric.len() {
-        return Err(format!(
-            "length mismatch: analytic {} vs numeric {}",
-            analytic.len(),
-            numeric.len()
-        ));
+        return Err(GradMismatch::Length(analytic.len(), numeric.len()));
     }
     let (mut diff2, mut a2, mut n2) = (0.0f64, 0.0f64, 0.0f64);
     for (i, (&a, &n)) in analytic.iter().zip(numeric).enumerate() {
         let a = f64::from(a);
         let d = (a - n).abs();
         if d > atol + rtol * a.abs().max(n.abs()) {
-            return Err(format!("coordinate {i}: analytic {a:e} vs numeric {n:e}"));
+            return Err(GradMismatch::Coordinate(i, a, n));
         }
         diff2 += d * d;
         a2 += a * a;
@@ -45,9 +46,23 @@ pub fn assert_close(analytic: &[f32], numeric: &[f64], rtol: f64, atol: f64) -> 
     }
     let scale = a2.max(n2).sqrt();
     if scale > 0.0 && diff2.sqrt() / scale > rtol {
-        return Err(format!("overall relative error {:e}", diff2.sqrt() / scale));
+        return Err(GradMismatch::Overall(diff2.sqrt() / scale));
     }
     Ok(())
+}
+
+/// Where an analytic gradient and its finite differences disagree.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum GradMismatch {
+    /// The two have other lengths.
+    #[error("length mismatch: analytic {0} vs numeric {1}")]
+    Length(usize, usize),
+    /// A coordinate is off: index, analytic, numeric.
+    #[error("coordinate {0}: analytic {1:e} vs numeric {2:e}")]
+    Coordinate(usize, f64, f64),
+    /// The relative error of the whole vector.
+    #[error("overall relative error {0:e}")]
+    Overall(f64),
 }
 
 #[cfg(test)]

@@ -33,6 +33,33 @@ pub struct Checkpoint {
     sections: Vec<(String, Vec<u8>)>,
 }
 
+/// What is wrong with a checkpoint's bytes (each message completes "cannot resume from
+/// FILE: ...").
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CheckpointError {
+    /// An agent-only file of an older doie.
+    #[error("it holds only an agent's parameters (written by an older doie, which checkpointed the agent alone); it cannot be resumed")]
+    AgentOnly,
+    /// Not a doie checkpoint at all.
+    #[error("it is not a doie checkpoint (bad magic bytes)")]
+    NotACheckpoint,
+    /// Shorter than its header.
+    #[error("it is truncated")]
+    Truncated,
+    /// Another format version.
+    #[error("it has format version {0}; this doie reads version {VERSION} (resume it with the doie that wrote it)")]
+    Version(u32),
+    /// The checksum does not match.
+    #[error("it is truncated or corrupted (its checksum does not match)")]
+    Checksum,
+    /// The framing inside does not parse.
+    #[error("{0}")]
+    Malformed(String),
+    /// A section the reader needs is missing.
+    #[error("it has no '{0}' section")]
+    NoSection(String),
+}
+
 impl Checkpoint {
     /// An empty checkpoint after `episode` episodes of a run with `settings`.
     pub fn new(episode: u64, settings: String) -> Self {
@@ -54,12 +81,12 @@ impl Checkpoint {
     }
 
     /// The bytes of section `name`.
-    pub fn section(&self, name: &str) -> Result<&[u8], String> {
+    pub fn section(&self, name: &str) -> Result<&[u8], CheckpointError> {
         self.sections
             .iter()
             .find(|(n, _)| n == name)
             .map(|(_, b)| b.as_slice())
-            .ok_or_else(|| format!("it has no '{name}' section"))
+            .ok_or_else(|| CheckpointError::NoSection(name.to_string()))
     }
 
     /// The file's bytes.
@@ -81,28 +108,26 @@ impl Checkpoint {
     }
 
     /// Parses a file's bytes: checks the magic, the version and the checksum first.
-    pub fn from_bytes(b: &[u8]) -> Result<Checkpoint, String> {
+    pub fn from_bytes(b: &[u8]) -> Result<Checkpoint, CheckpointError> {
         if b.len() < 8 || &b[..8] != MAGIC {
             let agent_only = b.len() >= 8 && (&b[..8] == b"DOIERBFQ" || &b[..8] == b"DOIETD3_");
             return Err(if agent_only {
-                "it holds only an agent's parameters (written by an older doie, which checkpointed the agent alone); it cannot be resumed".into()
+                CheckpointError::AgentOnly
             } else {
-                "it is not a doie checkpoint (bad magic bytes)".into()
+                CheckpointError::NotACheckpoint
             });
         }
         if b.len() < 16 {
-            return Err("it is truncated".into());
+            return Err(CheckpointError::Truncated);
         }
         let version = u32::from_le_bytes(b[8..12].try_into().expect("4 bytes"));
         if version != VERSION {
-            return Err(format!(
-                "it has format version {version}; this doie reads version {VERSION} (resume it with the doie that wrote it)"
-            ));
+            return Err(CheckpointError::Version(version));
         }
         let (body, tail) = b.split_at(b.len() - 4);
         let stored = u32::from_le_bytes(tail.try_into().expect("4 bytes"));
         if crc32(body) != stored {
-            return Err("it is truncated or corrupted (its checksum does not match)".into());
+            return Err(CheckpointError::Checksum);
         }
         let parse = || -> std::io::Result<Checkpoint> {
             let mut d = Decoder::new(&body[12..], "the checkpoint");
@@ -121,15 +146,15 @@ impl Checkpoint {
                 sections,
             })
         };
-        parse().map_err(|e| e.to_string())
+        parse().map_err(|e| CheckpointError::Malformed(e.to_string()))
     }
 
     /// Reads and checks `path`.
     pub fn read(path: &Path) -> Result<Checkpoint, RunDirError> {
         let b = fs::read(path).map_err(io_err(path))?;
-        Checkpoint::from_bytes(&b).map_err(|reason| RunDirError::Format {
+        Checkpoint::from_bytes(&b).map_err(|e| RunDirError::Format {
             path: path.display().to_string(),
-            reason,
+            reason: e.to_string(),
         })
     }
 
@@ -185,7 +210,10 @@ mod tests {
         let back = Checkpoint::from_bytes(&c.to_bytes()).unwrap();
         assert_eq!(back, c);
         assert_eq!(back.section("loop").unwrap(), &[1, 2, 3]);
-        assert!(back.section("replay").unwrap_err().contains("no 'replay'"));
+        assert_eq!(
+            back.section("replay").unwrap_err(),
+            CheckpointError::NoSection("replay".into())
+        );
     }
 
     #[test]
@@ -197,7 +225,7 @@ mod tests {
         for i in 0..b.len() {
             let mut c = b.clone();
             c[i] ^= 0x10;
-            let e = Checkpoint::from_bytes(&c).unwrap_err();
+            let e = Checkpoint::from_bytes(&c).unwrap_err().to_string();
             let why = if i < 8 {
                 "magic"
             } else if i < 12 {
@@ -213,11 +241,15 @@ mod tests {
     fn older_and_foreign_files_are_named() {
         let mut b = sample().to_bytes();
         b[8..12].copy_from_slice(&2u32.to_le_bytes());
-        let e = Checkpoint::from_bytes(&b).unwrap_err();
+        let e = Checkpoint::from_bytes(&b).unwrap_err().to_string();
         assert!(e.contains("version 2") && e.contains("version 1"), "{e}");
-        let e = Checkpoint::from_bytes(b"DOIERBFQ\x01\0\0\0rest").unwrap_err();
+        let e = Checkpoint::from_bytes(b"DOIERBFQ\x01\0\0\0rest")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("only an agent"), "{e}");
-        let e = Checkpoint::from_bytes(b"{\"json\": true}").unwrap_err();
+        let e = Checkpoint::from_bytes(b"{\"json\": true}")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("not a doie checkpoint"), "{e}");
     }
 

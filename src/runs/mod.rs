@@ -27,7 +27,7 @@ mod lock;
 mod reader;
 mod writer;
 
-pub use checkpoint::Checkpoint;
+pub use checkpoint::{Checkpoint, CheckpointError};
 pub use layout::{
     is_finished, label, run_path, RunDirError, CHECKPOINT_FILE, CONFIG_FILE, COVER_FILE,
     EXTENSION_FILE, META_FILE, METRICS_FILE, SPEC_FILE, SUMMARY_FILE, VISITED_FILE,

@@ -85,7 +85,7 @@ impl Default for DoieConfig {
 /// An invalid setting: the field, its value and what is allowed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("invalid DOIE setting `{field}` = {value}: {allowed}")]
-pub struct ConfigError {
+pub struct DoieConfigError {
     /// The setting's name.
     pub field: &'static str,
     /// The value given (formatted).
@@ -94,8 +94,8 @@ pub struct ConfigError {
     pub allowed: String,
 }
 
-fn bad(field: &'static str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
-    ConfigError {
+fn bad(field: &'static str, value: impl std::fmt::Display, allowed: &str) -> DoieConfigError {
+    DoieConfigError {
         field,
         value: value.to_string(),
         allowed: allowed.to_string(),
@@ -105,7 +105,7 @@ fn bad(field: &'static str, value: impl std::fmt::Display, allowed: &str) -> Con
 impl DoieConfig {
     /// Checks every field for a task with the given dimensions. An empty `bound_scale`
     /// means 1 per state dimension; otherwise its length must be `obs_dim`.
-    pub fn validate(&self, obs_dim: usize, act_dim: usize) -> Result<(), ConfigError> {
+    pub fn validate(&self, obs_dim: usize, act_dim: usize) -> Result<(), DoieConfigError> {
         // Both are used in f32: a value above f32's largest would become infinite
         // (the settings' own check, `schema::pos_f32`, says the same for files).
         // Subnormal or rounded to 0 in f32 is refused too.
@@ -312,7 +312,7 @@ impl SearchChoice {
 
 impl Knownness {
     /// Builds the module for a task; validates `cfg` first.
-    pub fn new(cfg: &DoieConfig, obs_dim: usize, act_dim: usize) -> Result<Self, ConfigError> {
+    pub fn new(cfg: &DoieConfig, obs_dim: usize, act_dim: usize) -> Result<Self, DoieConfigError> {
         cfg.validate(obs_dim, act_dim)?;
         let scaling = Scaling::new(cfg.scaling, cfg.base_factors(obs_dim, act_dim), cfg.delta);
         Ok(Self::from_parts(

@@ -89,53 +89,74 @@ impl Td3Config {
         }
     }
 
-    /// Checks every field; the message names the field, its value and what is allowed.
-    pub fn validate(&self) -> Result<(), String> {
-        let pos = |name: &str, v: f32| {
+    /// Checks every field; the error names the field, its value and what is allowed.
+    pub fn validate(&self) -> Result<(), Td3ConfigError> {
+        let bad = |field: &'static str, value: String, allowed: &'static str| {
+            Err(Td3ConfigError {
+                field,
+                value,
+                allowed,
+            })
+        };
+        let pos = |field: &'static str, v: f32| {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(format!(
-                    "invalid TD3 setting {name} = {v}: allowed finite and > 0"
-                ))
+                bad(field, v.to_string(), "finite and > 0")
             }
         };
-        if self.obs_dim == 0 || self.act_dim == 0 || self.hidden == 0 || self.critic_layers == 0 {
-            return Err("invalid TD3 setting: dimensions, hidden width and critic layers must be at least 1".into());
+        for (field, n) in [
+            ("obs_dim", self.obs_dim),
+            ("act_dim", self.act_dim),
+            ("hidden", self.hidden),
+            ("critic_layers", self.critic_layers),
+            ("batch_size", self.batch_size),
+        ] {
+            if n == 0 {
+                return bad(field, "0".into(), "at least 1");
+            }
         }
         if self.action_bound.len() != self.act_dim
             || !self.action_bound.iter().all(|b| b.is_finite() && *b > 0.0)
         {
-            return Err(format!(
-                "invalid TD3 setting action_bound = {:?}: allowed act_dim finite positive values",
-                self.action_bound
-            ));
+            return bad(
+                "action_bound",
+                format!("{:?}", self.action_bound),
+                "act_dim finite positive values",
+            );
         }
         pos("lr_critic", self.lr_critic)?;
         pos("lr_actor", self.lr_actor)?;
-        if !(0.0..=1.0).contains(&self.tau) || !(0.0..=1.0).contains(&self.gamma) {
-            return Err(format!(
-                "invalid TD3 setting tau = {} / gamma = {}: allowed in [0, 1]",
-                self.tau, self.gamma
-            ));
+        for (field, v) in [("tau", self.tau), ("gamma", self.gamma)] {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(field, v.to_string(), "in [0, 1]");
+            }
         }
         if self.reward_clip.is_nan() || self.reward_clip <= 0.0 {
-            return Err(format!(
-                "invalid TD3 setting reward_clip = {}: allowed > 0",
-                self.reward_clip
-            ));
+            return bad("reward_clip", self.reward_clip.to_string(), "> 0");
         }
-        let finite_nonneg = |x: f32| x.is_finite() && x >= 0.0;
-        if !(finite_nonneg(self.policy_noise) && finite_nonneg(self.noise_clip)) {
-            return Err(
-                "invalid TD3 setting: policy_noise and noise_clip must be finite and >= 0".into(),
-            );
-        }
-        if self.batch_size == 0 {
-            return Err("invalid TD3 setting batch_size = 0: allowed at least 1".into());
+        for (field, v) in [
+            ("policy_noise", self.policy_noise),
+            ("noise_clip", self.noise_clip),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(field, v.to_string(), "finite and >= 0");
+            }
         }
         Ok(())
     }
+}
+
+/// An invalid [`Td3Config`] field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("invalid TD3 setting {field} = {value}: allowed {allowed}")]
+pub struct Td3ConfigError {
+    /// Field name.
+    pub field: &'static str,
+    /// Offending value.
+    pub value: String,
+    /// What is allowed.
+    pub allowed: &'static str,
 }
 
 /// Buffers of one batch capacity.
@@ -246,7 +267,7 @@ enum Which {
 impl Td3 {
     /// Builds the networks with PyTorch's default initialisation, rejecting an invalid
     /// configuration.
-    pub fn try_new(cfg: Td3Config) -> Result<Self, String> {
+    pub fn try_new(cfg: Td3Config) -> Result<Self, Td3ConfigError> {
         cfg.validate()?;
         let (s, a, h) = (cfg.obs_dim, cfg.act_dim, cfg.hidden);
         let mut sizes = vec![s + a];

@@ -397,8 +397,6 @@ impl Setting for PerDim {
 /// /// doc (the key's description)
 /// name: Type = default, kind;
 /// ```
-#[macro_export]
-#[doc(hidden)]
 macro_rules! settings_section {
     ($(#[doc = $sdoc:literal])* $Name:ident, $sec:literal {
         $( #[doc = $doc:literal] $field:ident : $ty:ty = $default:expr, $kind:expr; )*
@@ -458,6 +456,7 @@ macro_rules! settings_section {
         }
     };
 }
+pub(crate) use settings_section;
 
 /// Levenshtein distance, for "did you mean" hints.
 pub fn edit_distance(a: &str, b: &str) -> usize {

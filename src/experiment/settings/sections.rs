@@ -160,7 +160,7 @@ impl std::fmt::Display for Method {
     }
 }
 
-crate::settings_section! {
+super::schema::settings_section! {
     /// `[run]`: what is run and its schedule.
     RunSettings, "run" {
         /// task to train on
@@ -196,7 +196,7 @@ crate::settings_section! {
     }
 }
 
-crate::settings_section! {
+super::schema::settings_section! {
     /// `[env]`: the task's wrappers.
     EnvSettings, "env" {
         /// episode limit in agent steps (after frame skip)
@@ -208,7 +208,7 @@ crate::settings_section! {
     }
 }
 
-crate::settings_section! {
+super::schema::settings_section! {
     /// `[agent]`: the base agent's networks and update.
     AgentSettings, "agent" {
         /// base agent
@@ -242,7 +242,7 @@ crate::settings_section! {
     }
 }
 
-crate::settings_section! {
+super::schema::settings_section! {
     /// `[replay]`: the replay buffer and its minibatches.
     ReplaySettings, "replay" {
         /// minibatch size of each update
@@ -252,7 +252,7 @@ crate::settings_section! {
     }
 }
 
-crate::settings_section! {
+super::schema::settings_section! {
     /// `[noise]`: the policy noise of training episodes.
     NoiseSettings, "noise" {
         /// training-episode policy noise: e_greedy (uniform action with prob episode^(-1/epsilon_decay)), gaussian, or greedy
@@ -266,7 +266,7 @@ crate::settings_section! {
     }
 }
 
-crate::settings_section! {
+super::schema::settings_section! {
     /// `[explore]`: the exploration method (not every kind uses every key).
     ExploreSettings, "explore" {
         /// exploration method

@@ -25,7 +25,7 @@ use std::time::Instant;
 use self::files as io;
 use super::hints;
 use super::knownness::near_list::{self, StateLists};
-use super::knownness::{ConfigError, DoieConfig, Knownness};
+use super::knownness::{DoieConfig, DoieConfigError, Knownness};
 use super::optimistic::{self, blend, Blend};
 use super::q_max::QMax;
 use super::{Candidates, Explorer, Phase};
@@ -67,7 +67,7 @@ impl DoieExplorer {
         obs_dim: usize,
         act_dim: usize,
         q_max: Box<dyn QMax>,
-    ) -> Result<Self, ConfigError> {
+    ) -> Result<Self, DoieConfigError> {
         Ok(Self::from_knownness(
             Knownness::new(cfg, obs_dim, act_dim)?,
             q_max,
@@ -81,7 +81,7 @@ impl DoieExplorer {
         cfg: &DoieConfig,
         obs_dim: usize,
         q_max: Box<dyn QMax>,
-    ) -> Result<Self, ConfigError> {
+    ) -> Result<Self, DoieConfigError> {
         let cfg = DoieConfig {
             action_bound_scale: None,
             ..cfg.clone()
