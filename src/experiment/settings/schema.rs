@@ -1,6 +1,6 @@
 //! The declaration machinery of settings: what kind of value a key takes ([`Kind`]),
 //! one key's declaration ([`KeySpec`]), how a typed field converts from and to TOML
-//! ([`Setting`]), and [`section!`](crate::settings_section), which declares a section's
+//! ([`Setting`]), and `settings_section!`, which declares a section's
 //! typed struct, its defaults and its [`KeySpec`]s from one list, so each key is written
 //! once. The sections themselves are in [`super::sections`].
 
