@@ -1,5 +1,5 @@
 //! Nearest-neighbour index over (already scaled) points: exact nearest squared
-//! Euclidean distance, by k-d tree ([`super::tree::WideTree`]) or brute-force scan.
+//! Euclidean distance, by k-d tree (`super::tree::WideTree`) or brute-force scan.
 //!
 //! # Layout and why
 //!
@@ -13,7 +13,7 @@
 //! covering set after each episode) merges everything into one tree, so the queries of
 //! the training updates hit a single tree.
 //!
-//! The trees split each node on its widest dimension (see [`super::tree`]); an earlier
+//! The trees split each node on its widest dimension (see `super::tree`); an earlier
 //! version used kiddo's trees, whose cyclic splits made queries on PointMaze's
 //! anisotropic state-actions (actions scaled by 0.01) several times slower, and whose
 //! mutable variant rejects buckets of points sharing a coordinate
@@ -31,7 +31,7 @@
 //! the state part of each distance summed once, only the candidates that may still
 //! improve scanned) helps in 19-D (`benches/knownness_real.rs`). A tree of 16 or more
 //! dimensions and 4,096 or more points whose points lie near a subspace also keeps a
-//! sketch of their principal coordinates on an integer grid ([`super::sketch`]): an exact
+//! sketch of their principal coordinates on an integer grid (`super::sketch`): an exact
 //! lower bound that lets a one-query search or a range search skip a block without
 //! reading its points. [`IndexKind::Auto`] uses the tree up to
 //! [`AUTO_TREE_MAX_DIM`] dimensions (all the tree supports) and the scan above; the
@@ -298,7 +298,7 @@ impl NearestIndex {
     }
 
     /// An upper bound on the squared nearest distance of `q` and the row attaining it:
-    /// one descent per tree (see [`WideTree::descend`]) and the scan of the rows not yet
+    /// one descent per tree (see `WideTree::descend`) and the scan of the rows not yet
     /// in a tree; the exact nearest without trees. The distance is computed like every
     /// search's, so it is the exact squared distance to the returned row.
     pub fn upper_sq(&self, q: &[f32]) -> (f32, usize) {
@@ -527,7 +527,7 @@ impl NearestIndex {
     /// group sharing their first `shared` coordinates (an update's candidate actions
     /// at one state; `queries.len() = n * k * dim`, `out.len() = n * k`). The same
     /// answers as [`NearestIndex::nearest_sq_batch`], bit for bit; with trees, each
-    /// group is one traversal ([`WideTree::nearest_group`]).
+    /// group is one traversal (`WideTree::nearest_group`).
     pub fn nearest_sq_groups(&self, queries: &[f32], k: usize, shared: usize, out: &mut [f32]) {
         assert_eq!(queries.len(), out.len() * self.dim, "batch shape");
         if k == 0 || !out.len().is_multiple_of(k) {

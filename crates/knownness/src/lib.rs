@@ -16,15 +16,15 @@
 //! DOIE explorer on it (its `explore::doie`); this crate depends on nothing of it.
 
 pub mod best_candidate;
-pub mod block;
+pub(crate) mod block;
 pub mod cover;
 pub mod hints;
 pub mod index;
 pub mod kernel;
 pub mod near_list;
 pub mod scaling;
-pub mod sketch;
-pub mod tree;
+pub(crate) mod sketch;
+pub(crate) mod tree;
 
 pub use cover::CoveringSet;
 pub use index::{IndexKind, NearestIndex};

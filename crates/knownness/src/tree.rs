@@ -130,7 +130,8 @@ fn far_bound(rd: f64, old: f32, gap: f32) -> f64 {
 #[derive(Debug, Clone)]
 pub struct WideTree {
     dim: usize,
-    /// Number of points.
+    /// Number of points (read by the tests' brute-force checks).
+    #[cfg_attr(not(test), allow(dead_code))]
     len: usize,
     /// Blocks of `LEAF * dim` values, each leaf's blocks in a row, in leaf order:
     /// coordinate `d` of a block's slot `l` at `d * LEAF + l`. Unused slots (the last
@@ -219,17 +220,20 @@ impl WideTree {
     }
 
     /// Number of points.
+    #[cfg_attr(not(test), allow(dead_code))]
     pub fn len(&self) -> usize {
         self.len
     }
 
     /// True when the tree holds no point.
+    #[cfg_attr(not(test), allow(dead_code))]
     pub fn is_empty(&self) -> bool {
         self.len == 0
     }
 
     /// Squared distance and row (relative to the range's start) of the nearest point;
     /// `(+inf, usize::MAX)` when empty. `q` has the tree's dimension.
+    #[cfg_attr(not(test), allow(dead_code))]
     pub fn nearest(&self, q: &[f32]) -> (f32, usize) {
         self.nearest_within(q, (f32::INFINITY, usize::MAX))
     }
@@ -239,6 +243,7 @@ impl WideTree {
     /// replace it, and subtrees that cannot hold one are skipped. A good start (the
     /// previous query's nearest point, for queries that share their state) prunes from
     /// the first node on.
+    #[cfg_attr(not(test), allow(dead_code))]
     pub fn nearest_within(&self, q: &[f32], start: (f32, usize)) -> (f32, usize) {
         self.nearest_until(q, start, -1.0)
     }
