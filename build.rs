@@ -69,7 +69,7 @@ fn commit() {
         return;
     };
     // A commit or a checkout moves HEAD or its ref; an edit changes the sources.
-    for f in ["src", "Cargo.toml", "Cargo.lock"] {
+    for f in ["src", "crates", "Cargo.toml", "Cargo.lock"] {
         println!("cargo:rerun-if-changed={f}");
     }
     if let Some(dir) = git(&["rev-parse", "--absolute-git-dir"]) {

@@ -229,7 +229,7 @@ fn check_crate(src: &Path, app: bool) {
         assert!(imports[&settings].contains(&src.join("experiment/settings/schema.rs")));
     } else {
         // An engine file's imports are seen too (the tree uses the block layout).
-        let tree = src.join("tree.rs");
+        let tree = src.join("tree/mod.rs");
         assert!(!tree.exists() || imports[&tree].contains(&src.join("block.rs")));
     }
     let mut loops = Vec::new();

@@ -9,11 +9,13 @@
 //! points when `epsilon > 0`, fewer than `min_points` observed points when `epsilon = 0`.
 //!
 //! [`Knownness`] bundles these; [`DoieConfig`] holds and validates its settings. The
-//! bounded search for each state's best candidate under any value monotone in the
-//! nearest distance is [`best_candidate`], and what a search keeps for a state across
-//! calls is [`hints`]. The engine is exact: every search gives the bits of the plain
+//! bounded search for each state's best candidate under DOIE's blend (whose value is
+//! monotone in the nearest distance) is [`best_candidate`], and what a search keeps for
+//! a state across calls is [`hints`]. The engine is exact: every search gives the bits of the plain
 //! scan, on every instruction set and thread count. The application `doie` builds the
 //! DOIE explorer on it (its `explore::doie`); this crate depends on nothing of it.
+
+#![warn(missing_docs)]
 
 pub mod best_candidate;
 pub(crate) mod block;

@@ -31,6 +31,9 @@ use super::q_max::QMax;
 use super::{Candidates, Explorer, Phase};
 use crate::replay::Episode;
 
+// The hint cache's "no state" key is the replay buffer's "no slot".
+const _: () = assert!(crate::replay::NO_SLOT == hints::NO_KEY);
+
 /// DOIE: knownness-weighted optimism.
 #[derive(Debug)]
 pub struct DoieExplorer {
