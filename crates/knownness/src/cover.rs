@@ -20,13 +20,13 @@ use super::scaling::Scaling;
 use doie_base::persist::{invalid, Decoder, Encoder};
 
 /// Earlier generations of factors a covering set keeps ([`CoveringSet::carry_from`]).
-pub const FACTOR_HISTORY: usize = 32;
+pub(crate) const FACTOR_HISTORY: usize = 32;
 
 /// How an earlier generation's rows map to the current ones: coordinate `i` of every
 /// row was multiplied by `ratio[i]` (new factor over old, up to the rounding of the
 /// scaled `f32` coordinates); `min` and `max` are the smallest and largest ratio.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Carry {
+pub(crate) struct Carry {
     /// Per coordinate, the current factor over the generation's.
     pub ratio: Vec<f64>,
     /// The smallest ratio.
@@ -282,7 +282,7 @@ impl CoveringSet {
     /// [`CoveringSet::rebuilds`], one of the last [`FACTOR_HISTORY`]) map to the
     /// current ones; `None` for another generation, or ratios that are not positive
     /// finite numbers.
-    pub fn carry_from(&self, generation: u64) -> Option<&Carry> {
+    pub(crate) fn carry_from(&self, generation: u64) -> Option<&Carry> {
         self.history
             .iter()
             .find(|g| g.number == generation)
@@ -375,7 +375,7 @@ impl CoveringSet {
     /// The largest squared distance whose approximate distance is 0 (`sqrt(x) <=
     /// epsilon` in `f32`): a query with any covering point at most this far has
     /// approximate distance 0, whichever point is the nearest.
-    pub fn zero_sq(&self) -> f32 {
+    pub(crate) fn zero_sq(&self) -> f32 {
         let eps = self.epsilon;
         let mut x = eps * eps;
         if x == f32::INFINITY {
@@ -394,7 +394,7 @@ impl CoveringSet {
     /// Approximate distances `max(d_nearest - epsilon, 0)` of already *scaled* queries
     /// (`n * dim` values, `out.len() = n`). `+inf` when the set is empty. Allocates
     /// nothing.
-    pub fn approx_distances_scaled(&self, scaled_queries: &[f32], out: &mut [f32]) {
+    pub(crate) fn approx_distances_scaled(&self, scaled_queries: &[f32], out: &mut [f32]) {
         self.index.nearest_sq_batch(scaled_queries, out);
         for o in out.iter_mut() {
             *o = self.approx_distance(*o);
@@ -403,7 +403,7 @@ impl CoveringSet {
 
     /// [`CoveringSet::approx_distances_scaled`] by the brute-force scan (the same
     /// results; faster than a tree for tiny sets or data a tree cannot split).
-    pub fn approx_distances_scaled_scan(&self, scaled_queries: &[f32], out: &mut [f32]) {
+    pub(crate) fn approx_distances_scaled_scan(&self, scaled_queries: &[f32], out: &mut [f32]) {
         self.index.nearest_sq_batch_scan(scaled_queries, out);
         for o in out.iter_mut() {
             *o = self.approx_distance(*o);
@@ -413,7 +413,7 @@ impl CoveringSet {
     /// [`CoveringSet::approx_distances_scaled`] for groups of `k` consecutive queries
     /// that share their first `shared` coordinates (the same results, found with one
     /// search per group; see [`NearestIndex::nearest_sq_groups`]).
-    pub fn approx_distances_scaled_groups(
+    pub(crate) fn approx_distances_scaled_groups(
         &self,
         scaled_queries: &[f32],
         k: usize,

@@ -7,7 +7,7 @@
 //! brute-force scan vectorise across points. Over them sits a small *forest* of
 //! immutable k-d trees, each covering a contiguous range of rows, plus a *tail* of the
 //! newest rows that no tree covers yet, which is scanned. Inserting appends to the tail;
-//! when the tail reaches [`TAIL_ROWS`] it becomes a tree, and trees of similar size are
+//! when the tail reaches `TAIL_ROWS` it becomes a tree, and trees of similar size are
 //! merged (the logarithmic method), so inserting `n` points costs `O(n log^2 n)` in total
 //! and a query looks at `O(log n)` trees. [`NearestIndex::compact`] (called by the
 //! covering set after each episode) merges everything into one tree, so the queries of
@@ -36,7 +36,7 @@
 //! reading its points. [`IndexKind::Auto`] uses the tree up to
 //! [`AUTO_TREE_MAX_DIM`] dimensions (all the tree supports) and the scan above; the
 //! knownness module times the tree searches against the scan
-//! ([`NearestIndex::nearest_sq_batch_scan`]) and takes the one it measures or predicts
+//! (`NearestIndex::nearest_sq_batch_scan`) and takes the one it measures or predicts
 //! faster. With
 //! more than one thread ([`doie_base::parallel`]) a batch is cut into one part per
 //! thread.
@@ -47,7 +47,7 @@
 use super::tree::WideTree;
 
 /// Rows of the tail that are scanned before they are turned into a tree.
-pub const TAIL_ROWS: usize = 256;
+pub(crate) const TAIL_ROWS: usize = 256;
 
 /// Largest dimension for which [`IndexKind::Auto`] picks the k-d tree (measured on the
 /// tasks' state-actions up to Hopper's 19: `docs/speed-history.md`, "The index alone,
@@ -55,7 +55,7 @@ pub const TAIL_ROWS: usize = 256;
 pub const AUTO_TREE_MAX_DIM: usize = 32;
 
 /// Largest dimension the k-d tree backend supports (larger ones scan).
-pub const MAX_TREE_DIM: usize = super::tree::MAX_DIM;
+pub(crate) const MAX_TREE_DIM: usize = super::tree::MAX_DIM;
 
 /// Points per block of the brute-force scan.
 const BLOCK: usize = 256;
@@ -70,7 +70,7 @@ pub enum IndexKind {
     /// split; see `SearchChoice` in [`super`]).
     #[default]
     Auto,
-    /// k-d tree (falls back to the scan above [`MAX_TREE_DIM`] dimensions).
+    /// k-d tree (falls back to the scan above `MAX_TREE_DIM` dimensions).
     KdTree,
     /// Brute-force scan of every point.
     BruteForce,
@@ -247,7 +247,7 @@ impl NearestIndex {
     }
 
     /// Coordinate `d` of row `i`.
-    pub fn coord(&self, i: usize, d: usize) -> f32 {
+    pub(crate) fn coord(&self, i: usize, d: usize) -> f32 {
         self.cols[d][i]
     }
 
@@ -301,7 +301,7 @@ impl NearestIndex {
     /// one descent per tree (see `WideTree::descend`) and the scan of the rows not yet
     /// in a tree; the exact nearest without trees. The distance is computed like every
     /// search's, so it is the exact squared distance to the returned row.
-    pub fn upper_sq(&self, q: &[f32]) -> (f32, usize) {
+    pub(crate) fn upper_sq(&self, q: &[f32]) -> (f32, usize) {
         let Some(f) = &self.forest else {
             return self.nearest(q);
         };
@@ -325,7 +325,7 @@ impl NearestIndex {
 
     /// Squared distance from `q` to row `i`, summed like every search (dimension 0
     /// first, no fused multiply-add).
-    pub fn dist_sq(&self, q: &[f32], i: usize) -> f32 {
+    pub(crate) fn dist_sq(&self, q: &[f32], i: usize) -> f32 {
         let mut acc = 0.0f32;
         for (&c, &y) in self.rows[i * self.dim..(i + 1) * self.dim].iter().zip(q) {
             let t = c - y;
@@ -334,7 +334,7 @@ impl NearestIndex {
         acc
     }
 
-    /// Every row whose squared distance to `q` (as [`NearestIndex::dist_sq`] computes
+    /// Every row whose squared distance to `q` (as `NearestIndex::dist_sq` computes
     /// it) is at most `r2`, appended to `out` with its distance, in no particular
     /// order: a range search of every tree and a scan of the rest. Gives up (false,
     /// `out` partial) once more than `cap` rows were found. `q` finite, of length
@@ -376,7 +376,7 @@ impl NearestIndex {
     /// computes it) is at most `r2`, appended to `out` with it, in row order: a
     /// vectorised scan of 16 rows at a time, and distances only where a block's
     /// nearest is within `r2`.
-    pub fn rows_within(
+    pub(crate) fn rows_within(
         &self,
         q: &[f32],
         from: usize,
@@ -403,7 +403,7 @@ impl NearestIndex {
 
     /// The nearest of rows `from..to` (exact, by scanning; `(+inf, usize::MAX)` when
     /// the range is empty), its distance computed as [`NearestIndex::dist_sq`] does.
-    pub fn nearest_in_rows(&self, q: &[f32], from: usize, to: usize) -> (f32, usize) {
+    pub(crate) fn nearest_in_rows(&self, q: &[f32], from: usize, to: usize) -> (f32, usize) {
         let to = to.min(self.len);
         if from >= to {
             return (f32::INFINITY, usize::MAX);
@@ -414,7 +414,7 @@ impl NearestIndex {
     /// [`NearestIndex::nearest`] starting from a known candidate (its squared distance
     /// as [`NearestIndex::dist_sq`] gives it, and its row): the same answer, found with
     /// less search when the candidate is close.
-    pub fn nearest_from(&self, q: &[f32], start: (f32, usize)) -> (f32, usize) {
+    pub(crate) fn nearest_from(&self, q: &[f32], start: (f32, usize)) -> (f32, usize) {
         self.nearest_until(q, start, -1.0)
     }
 
@@ -422,7 +422,7 @@ impl NearestIndex {
     /// `stop`: the exact nearest when that is above `stop`, otherwise some point at
     /// most `stop` away, or `start` itself when it already is (a negative `stop`
     /// never stops early). Points are looked for only strictly closer than `start`.
-    pub fn nearest_until(&self, q: &[f32], start: (f32, usize), stop: f32) -> (f32, usize) {
+    pub(crate) fn nearest_until(&self, q: &[f32], start: (f32, usize), stop: f32) -> (f32, usize) {
         let (mut best, from) = match &self.forest {
             Some(f) => (f.nearest_until(q, start, stop), f.covered()),
             None => (start, 0),
@@ -448,7 +448,7 @@ impl NearestIndex {
     /// [`NearestIndex::nearest_sq_batch`] by the brute-force scan even when trees are
     /// in use (the same bits: every answer is the exact nearest distance, and ties in
     /// distance do not change it).
-    pub fn nearest_sq_batch_scan(&self, queries: &[f32], out: &mut [f32]) {
+    pub(crate) fn nearest_sq_batch_scan(&self, queries: &[f32], out: &mut [f32]) {
         assert_eq!(queries.len(), out.len() * self.dim, "batch shape");
         let d = self.dim.max(1);
         self.split_over_threads(queries, out, 1, d, |q, o| self.scan_on(q, o));

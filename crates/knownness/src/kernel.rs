@@ -101,7 +101,7 @@ impl Kernel {
     /// kernel is above `k` nearer than that (for `step`: at most `d0` away, the edge
     /// of its support), in exact arithmetic. `None` for `step-release`, which grows
     /// with the distance, and for `k` outside `(0, 1)`.
-    pub fn distance_at(self, k: f64, d0: f64) -> Option<f64> {
+    pub(crate) fn distance_at(self, k: f64, d0: f64) -> Option<f64> {
         if !(k > 0.0 && k < 1.0) {
             return None;
         }

@@ -15,7 +15,7 @@
 //! and often farther out. (In molecular dynamics this is a Verlet list.) A rescaling of
 //! the covering set ([`CoveringSet::rebuilds`]) moves every row, but keeps them in
 //! order, so a list carries over with its radius shrunk by the smallest ratio of new to
-//! old factor ([`CoveringSet::carry_from`]); adaptive factors only shrink, and late in
+//! old factor (`CoveringSet::carry_from`); adaptive factors only shrink, and late in
 //! a run by little and far less often than a state comes back (counted on Hopper:
 //! `docs/speed-history.md`, "Why 299,224 points miss, and four mends").
 //!
@@ -30,9 +30,9 @@
 //!   back to that one (`docs/speed-history.md`, "Two lists per state");
 //! - a ball denser than [`LIST_ROWS`] rows keeps its nearest ones with a smaller
 //!   radius instead of being refused;
-//! - it takes in the rows added since ([`NearList::absorb`]), restated first in the
+//! - it takes in the rows added since (`NearList::absorb`), restated first in the
 //!   current scaling after a rescaling, so it neither scans them at every lookup nor
-//!   expires after [`MAX_NEW_ROWS`] of them.
+//!   expires after `MAX_NEW_ROWS` of them.
 
 use super::tree::MAX_DIM;
 use super::{CoveringSet, NearestIndex};
@@ -42,7 +42,7 @@ pub const LIST_ROWS: usize = 32;
 
 /// A list's radius over the nearest distance found when it is built: it serves queries
 /// within `(MARGIN - 1) / 2` of that distance from the built one (10%).
-pub const MARGIN: f32 = 1.2;
+pub(crate) const MARGIN: f32 = 1.2;
 
 /// The smallest dimension where DOIE keeps lists by default. Below it an exact search
 /// costs about as little as a lookup with its upkeep; in 19-D (Hopper) lists pay
@@ -55,7 +55,7 @@ pub const MIN_DIM: usize = 12;
 /// comes back within an episode or two, so a list that takes them in at each visit
 /// meets the limit only when its state goes unsampled for long
 /// (`docs/speed-history.md`, "Lists that last"); the scan is vectorised over the rows.
-pub const MAX_NEW_ROWS: usize = 4096;
+pub(crate) const MAX_NEW_ROWS: usize = 4096;
 
 /// Relative slack on every distance of the validity test: a summed `f32` squared
 /// distance in up to 32 dimensions is within `2e-6` of the exact one.
@@ -127,7 +127,7 @@ impl NearList {
     /// Whether a build for this state was refused lately, its ball holding more than
     /// `8 * LIST_ROWS` rows (or too many at about its nearest distance for a
     /// useful radius), or a list it held was left so: over this `cover`'s current
-    /// rows, with at most [`MAX_NEW_ROWS`] added since. Dense places stay dense, so a
+    /// rows, with at most `MAX_NEW_ROWS` added since. Dense places stay dense, so a
     /// new build there would most likely be refused too, each refusal costing about
     /// what a build does (`docs/speed-history.md`, "Why 299,224 points miss, and four
     /// mends"). Retried once as many rows were added as a list would scan, or after a
@@ -144,7 +144,7 @@ impl NearList {
     }
 
     /// The exact nearest row of `q` (its squared distance as
-    /// [`NearestIndex::dist_sq`] computes it, and the first such row), when the list
+    /// `NearestIndex::dist_sq` computes it, and the first such row), when the list
     /// proves it: built over this `cover`'s current rows, few enough rows added since,
     /// and the nearest of its rows and of those added since within its radius less the
     /// distance from `q` to the built query. `None` otherwise. Answers whenever
@@ -303,7 +303,7 @@ impl NearList {
     /// that proves its own query keeps no rows, as after a refused build
     /// ([`NearList::refused`]); it serves nothing. `buf` is scratch space. Its
     /// lookups stay the exact nearest: the list holds every row within its radius.
-    pub fn absorb(&mut self, cover: &CoveringSet, buf: &mut Vec<(f32, u32)>) {
+    pub(crate) fn absorb(&mut self, cover: &CoveringSet, buf: &mut Vec<(f32, u32)>) {
         if self.is_some() && self.generation != cover.rebuilds() {
             self.reframe(cover);
         }
@@ -433,14 +433,14 @@ fn candidate_byte(j: usize) -> Option<u8> {
 
 impl StateLists {
     /// The candidate that won the last call on this state, if one was recorded
-    /// ([`StateLists::set_winner`]), with or without a list. The next call's winner is
+    /// (`StateLists::set_winner`), with or without a list. The next call's winner is
     /// mostly the same one (`docs/speed-history.md`, "Lists that last").
     pub fn winner(&self) -> Option<usize> {
         (self.winner != NO_CANDIDATE).then_some(self.winner as usize)
     }
 
     /// Records the candidate that won this call (ignored beyond 254).
-    pub fn set_winner(&mut self, j: usize) {
+    pub(crate) fn set_winner(&mut self, j: usize) {
         self.winner = candidate_byte(j).unwrap_or(NO_CANDIDATE);
     }
 
@@ -456,7 +456,7 @@ impl StateLists {
 
     /// The candidates that have a list (built, refused, or left unable to serve), the
     /// more recently useful first.
-    pub fn owners(&self) -> impl Iterator<Item = usize> + '_ {
+    pub(crate) fn owners(&self) -> impl Iterator<Item = usize> + '_ {
         [RECENT, OLDER]
             .into_iter()
             .filter(|&i| self.holds(i))
@@ -464,7 +464,7 @@ impl StateLists {
     }
 
     /// The exact nearest row of candidate `j`'s query `q` from its own list, which
-    /// first takes in the rows added since ([`NearList::absorb`]); a list that answers
+    /// first takes in the rows added since (`NearList::absorb`); a list that answers
     /// becomes the more recently useful. `None` when `j` has no list or it does not
     /// prove the nearest ([`NearList::lookup`]).
     pub fn lookup(

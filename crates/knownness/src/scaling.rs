@@ -123,11 +123,6 @@ impl Scaling {
             *o = (f64::from(v) * a) as f32;
         }
     }
-
-    /// The current factors as `f32`.
-    pub fn factors_f32(&self) -> Vec<f32> {
-        self.factors.iter().map(|&a| a as f32).collect()
-    }
 }
 
 /// Serde helper: `f64` vectors written exactly. Each value is written as a string in
