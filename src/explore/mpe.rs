@@ -173,21 +173,7 @@ impl Explorer for Mpe {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::Rng;
-    use rand::Rng as _;
-
-    fn cfg(normalize: bool) -> PredictionConfig {
-        PredictionConfig {
-            scaling: 1.0,
-            hidden: 32,
-            lr: 1e-3,
-            normalize,
-        }
-    }
-
-    fn points(rng: &mut Rng, n: usize, d: usize, lo: f32, hi: f32) -> Vec<f32> {
-        (0..n * d).map(|_| rng.gen_range(lo..hi)).collect()
-    }
+    use crate::explore::prediction::test_support::{cfg, points};
 
     #[test]
     fn mpe_model_gradient_matches_finite_differences() {

@@ -132,3 +132,26 @@ pub(crate) fn squared_errors(a: &[f32], b: &[f32], out: &mut Vec<f32>) {
     out.clear();
     out.extend(a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)));
 }
+
+/// What the RND and MPE tests share: a small config and uniform points.
+#[cfg(test)]
+pub(crate) mod test_support {
+    use super::PredictionConfig;
+    use crate::rng::Rng;
+    use rand::Rng as _;
+
+    /// A small predictor's settings, with the bonus unscaled.
+    pub(crate) fn cfg(normalize: bool) -> PredictionConfig {
+        PredictionConfig {
+            scaling: 1.0,
+            hidden: 32,
+            lr: 1e-3,
+            normalize,
+        }
+    }
+
+    /// `n` points of `d` coordinates uniform in `[lo, hi)`.
+    pub(crate) fn points(rng: &mut Rng, n: usize, d: usize, lo: f32, hi: f32) -> Vec<f32> {
+        (0..n * d).map(|_| rng.gen_range(lo..hi)).collect()
+    }
+}

@@ -177,21 +177,7 @@ impl Explorer for Rnd {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::rng::Rng;
-    use rand::Rng as _;
-
-    fn cfg(normalize: bool) -> PredictionConfig {
-        PredictionConfig {
-            scaling: 1.0,
-            hidden: 32,
-            lr: 1e-3,
-            normalize,
-        }
-    }
-
-    fn points(rng: &mut Rng, n: usize, d: usize, lo: f32, hi: f32) -> Vec<f32> {
-        (0..n * d).map(|_| rng.gen_range(lo..hi)).collect()
-    }
+    use crate::explore::prediction::test_support::{cfg, points};
 
     #[test]
     fn rnd_bonus_falls_where_it_trains_and_stays_high_elsewhere() {
