@@ -13,7 +13,8 @@
 //! checksumming them (`to_bytes`), and the atomic write with fsync (`write`), on
 //! whatever disk the temporary folder is. `cargo bench --bench checkpoint`.
 
-use doie::bench_util::{human, machine_line, report, time};
+mod support;
+
 use doie::env::{Env, EnvError, EnvSpec, StepResult};
 use doie::experiment::build::{build_agent, build_explorer};
 use doie::experiment::presets::Profile;
@@ -23,6 +24,7 @@ use doie::explore::knownness::{CoveringSet, IndexKind, Knownness, Scaling};
 use doie::explore::q_max::ConstantQMax;
 use doie::replay::Episode;
 use rand::Rng as _;
+use support::{human, machine_line, report, time};
 
 /// A task with given dimensions that does nothing (the checkpoint only asks its state).
 struct Shape(EnvSpec);

@@ -10,15 +10,17 @@
 //!
 //! Run: `cargo bench --features mujoco --bench dmc`.
 
+mod support;
+
 use std::hint::black_box;
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
-use doie::bench_util::{human, machine_line, report, time};
 use doie::env::{dmc, Env};
 use doie::rng::stream;
 use rand::Rng as _;
+use support::{human, machine_line, report, time};
 
 const TASKS: [(&str, &str, &str); 4] = [
     ("pendulum", "pendulum", "swingup"),

@@ -5,9 +5,10 @@
 //! preset), and blends. Also the optimistic greedy action. Single-threaded.
 //! Run with `cargo bench --bench doie`.
 
+mod support;
+
 use doie::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use doie::agent::Agent;
-use doie::bench_util::{machine_line, report, time};
 use doie::explore::doie::DoieExplorer;
 use doie::explore::knownness::DoieConfig;
 use doie::explore::none::NoExplorer;
@@ -15,6 +16,7 @@ use doie::explore::q_max::ConstantQMax;
 use doie::explore::{Candidates, Explorer, Phase};
 use doie::replay::{Batch, Episode};
 use rand::Rng as _;
+use support::{machine_line, report, time};
 
 fn maze_batch() -> Batch {
     let mut rng = doie::rng::stream(1, "bench-batch");

@@ -4,12 +4,14 @@
 //! when an episode ends, as a training loop would); the median time per step is reported
 //! along with the implied steps per second.
 
-use doie::bench_util::{machine_line, report, time, Timing};
+mod support;
+
 use doie::env::mountain_car::MountainCar;
 use doie::env::point_maze::PointMaze;
 use doie::env::Env;
 use rand::{Rng, SeedableRng};
 use std::hint::black_box;
+use support::{machine_line, report, time, Timing};
 
 const BATCH: usize = 10_000;
 

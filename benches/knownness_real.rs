@@ -29,13 +29,15 @@
 //! whole updates of the checkpoint's own agent on that batch, plain and with the
 //! explorer, against a fresh agent's plain update on the same batch.
 
+mod support;
+
 use std::path::Path;
 
-use doie::bench_util::{human, machine_line, paired, report, report_paired, time};
 use doie::csv::{self, ReadOptions};
 use doie::explore::doie::files as io;
 use doie::explore::knownness::{CoveringSet, IndexKind, Kernel, Knownness, NearestIndex, Scaling};
 use rand::Rng as _;
+use support::{human, machine_line, paired, report, report_paired, time};
 
 const STATES: usize = 256;
 
@@ -291,8 +293,8 @@ fn hint_age(transitions: usize, batch: usize) -> usize {
 /// set (and adds that row), and the calls without and with the lists of the scaling
 /// before are timed again.
 fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
-    use doie::explore::knownness::near_list::StateLists;
-    use doie::explore::optimistic::NO_ROW;
+    use doie::explore::knownness::StateLists;
+    use doie::explore::knownness::NO_ROW;
     use doie::explore::{Candidates, Explorer as _, Phase};
     let n = u.n;
     let keys = u.slots.clone();
@@ -387,9 +389,7 @@ fn hinted_call(u: &mut UpdateCall, k: usize, act: usize, age: usize) -> Hinted {
                     .zip(f)
                     .map(|(&v, &fa)| (f64::from(v) * fa) as f32)
                     .collect();
-                kept_lists[i]
-                    .of(j)
-                    .is_some_and(|l| l.lookup(cover, &x).is_some())
+                kept_lists[i].answers(cover, j, &x)
             })
             .count()
     };
@@ -496,14 +496,14 @@ fn report_hinted(u: &mut UpdateCall, k: usize, act: usize) -> Hinted {
 /// [`hinted_call`]'s timings: the call from no hints against the hinted one, and the
 /// checkpoint agent's plain update against the hinted call.
 struct Hinted {
-    against_none: doie::bench_util::Paired,
+    against_none: support::Paired,
     /// The hinted call without lists against the one with them.
-    lists: doie::bench_util::Paired,
+    lists: support::Paired,
     /// The same after a rescaling (the kept lists of the scaling before), and the
     /// winners they serve then.
-    after_rescaling: doie::bench_util::Paired,
+    after_rescaling: support::Paired,
     served_rescaled: usize,
-    against_update: doie::bench_util::Paired,
+    against_update: support::Paired,
     /// States with a kept list, and those whose list serves their winner's query.
     kept: usize,
     served: usize,
@@ -594,7 +594,7 @@ fn from_checkpoint(dir: &Path, task: &str) -> Result<Case, String> {
 }
 
 /// One update of the plain agent (no exploration method) at a task's shapes.
-fn update_time(obs: usize, act: usize, centroids: usize) -> doie::bench_util::Timing {
+fn update_time(obs: usize, act: usize, centroids: usize) -> support::Timing {
     use doie::agent::Agent as _;
     let mut rng = doie::rng::stream(1, "bench-real-update");
     let mut b = doie::replay::Batch::new(256, obs, act);

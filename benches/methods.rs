@@ -3,16 +3,18 @@
 //! observed state-actions (200 episodes of 50 steps, uniform over the maze's box), and
 //! TD3's update with and without DOIE. Single-threaded. `cargo bench --bench methods`.
 
+mod support;
+
 use doie::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use doie::agent::td3::{Td3, Td3Config};
 use doie::agent::Agent;
-use doie::bench_util::{machine_line, report, time};
 use doie::experiment::build::build_explorer;
 use doie::experiment::presets::Profile;
 use doie::experiment::settings_for;
 use doie::explore::Explorer;
 use doie::replay::{Batch, Episode};
 use rand::Rng as _;
+use support::{machine_line, report, time};
 
 fn maze_batch() -> Batch {
     let mut rng = doie::rng::stream(1, "bench-batch");

@@ -8,13 +8,15 @@
 //! Besides wall-clock medians (`bench_util`), on-CPU medians (thread CPU time) are
 //! printed: they are less disturbed by other processes sharing the cores.
 
+mod support;
+
 use doie::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use doie::agent::Agent;
-use doie::bench_util::{machine_line, paired, report, time};
 use doie::explore::none::NoExplorer;
 use doie::explore::Phase;
 use doie::replay::Batch;
 use rand::Rng as _;
+use support::{machine_line, paired, report, time};
 
 /// Nanoseconds this thread has run on a CPU (`/proc/thread-self/schedstat`, updated at
 /// scheduler ticks, so time groups of calls lasting tens of milliseconds), if
@@ -44,8 +46,8 @@ fn print_cpu(name: &str, t: Option<(f64, f64)>) {
     if let Some((med, min)) = t {
         println!(
             "{name:<60} on-CPU median {:>10}  min {:>10}",
-            doie::bench_util::human(med),
-            doie::bench_util::human(min)
+            support::human(med),
+            support::human(min)
         );
     }
 }
@@ -91,8 +93,8 @@ fn detail() {
             let gflops = 2.0 * (m * nn * k) as f64 / min / 1e9;
             println!(
                 "gemm {name:<40} on-CPU median {:>10}  min {:>10}  ({gflops:.0} GFLOP/s at min)",
-                doie::bench_util::human(med),
-                doie::bench_util::human(min)
+                support::human(med),
+                support::human(min)
             );
         }
     }
@@ -259,17 +261,13 @@ fn overhead_parts(s: usize, a: usize, k: usize) -> f64 {
     let mut sum = 0.0;
     for (name, med) in &parts {
         sum += med;
-        println!(
-            "{:<60} {name:<36} {:>10}",
-            "",
-            doie::bench_util::human(*med)
-        );
+        println!("{:<60} {name:<36} {:>10}", "", support::human(*med));
     }
     println!(
         "{:<60} {:<36} {:>10}  ({np} parameters; the fused pass's memory floor)",
         "",
         "same traffic, no square root or division",
-        doie::bench_util::human(floor)
+        support::human(floor)
     );
     sum
 }
@@ -306,7 +304,7 @@ fn main() {
             "{:<60} its {} matrix products alone: {}; update / products: {:.3}",
             "",
             update_products(s, a, k).iter().map(|x| x.5).sum::<usize>(),
-            doie::bench_util::human(p),
+            support::human(p),
             t.median / p
         );
         // The update and its products in a row, in alternating blocks: the update's
@@ -318,7 +316,7 @@ fn main() {
         println!(
             "{:<60} the same products in a row on their own buffers: {}; update / those: {:.3} (median over {} rounds of alternating blocks; quartiles {:.3} to {:.3})",
             "",
-            doie::bench_util::human(pr.a.median),
+            support::human(pr.a.median),
             pr.ratio,
             pr.ratios,
             pr.quartiles.0,
@@ -329,7 +327,7 @@ fn main() {
             "{:<60} {:<36} {:>10}  (update - products - parts: {:.3} ms)",
             "",
             "parts above, summed",
-            doie::bench_util::human(o),
+            support::human(o),
             (t.median - p - o) * 1e3
         );
         print_cpu(

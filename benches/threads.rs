@@ -6,14 +6,16 @@
 //! drifting host slows both alike (the ratio is the median of the rounds' ratios).
 //! `cargo bench --bench threads` on an otherwise idle machine.
 
+mod support;
+
 use doie::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use doie::agent::td3::{Td3, Td3Config};
 use doie::agent::Agent;
-use doie::bench_util::{machine_line, paired, report_paired};
 use doie::explore::none::NoExplorer;
 use doie::nn::parallel::set_threads;
 use doie::replay::Batch;
 use rand::Rng as _;
+use support::{machine_line, paired, report_paired};
 
 fn batch(obs: usize, act: usize) -> Batch {
     let mut rng = doie::rng::stream(1, "bench-threads");

@@ -35,7 +35,6 @@ pub mod agent;
 // Timing helpers for `benches/` (which can only reach public items); not part of the
 // library's API.
 #[doc(hidden)]
-pub mod bench_util;
 pub use doie_base::choice;
 pub use doie_base::choices;
 pub mod console;

@@ -7,8 +7,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::explore::doie::files::{load, read_points, KnownnessIoError, PointFile};
-use crate::explore::knownness::cover::CoveringSet;
-use crate::explore::knownness::scaling::Scaling;
+use crate::explore::knownness::CoveringSet;
+use crate::explore::knownness::Scaling;
 use crate::explore::knownness::{IndexKind, Kernel, Knownness};
 use crate::runs::{COVER_FILE, META_FILE};
 

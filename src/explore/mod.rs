@@ -19,13 +19,11 @@
 
 pub mod doie;
 pub use doie_knownness as knownness;
-pub use doie_knownness::hints;
 pub mod mpe;
 pub mod none;
 pub mod normalizer;
 pub mod opiq;
 pub mod opt_bias;
-pub use doie_knownness::best_candidate as optimistic;
 pub mod prediction;
 pub mod q_max;
 pub mod reward_free;

@@ -1,18 +1,19 @@
-//! DOIE's optimistic blend, and the best candidate of each state under it found without
-//! the exact knownness of every candidate.
+//! The best candidate of each state under a value that is monotone in the candidate's
+//! nearest covering distance, found without the exact distance of every candidate
+//! ([`best_candidates_by`], for any [`DistanceValues`]); and DOIE's optimistic blend,
+//! the value it is used for ([`blend`], [`best_candidates`]).
 //!
 //! `Q+ = k Q' + (1 - k) Q_max(s)` (paper eq. 2), `Q' = min(Q, Q_max(s))` when targets
 //! are clipped, computed as `Q_max + k (Q' - Q_max)` ([`blend`]). The TD target (eq. 3)
 //! needs only the largest `Q+` among each next state's candidates, and `Q+` of a
-//! candidate is a monotone function of its nearest covering distance. So
-//! [`best_candidates`]:
+//! candidate is a monotone function of its nearest covering distance. So the search:
 //! - bounds each candidate's value from a cheap upper bound on its distance: the
 //!   distance to its hint (the row found for the same state and candidate in an
 //!   earlier call, see [`crate::hints::HintCache`]), else one descent of
 //!   each tree;
-//! - takes the candidates in the order of their fully known values (`Q'`), skipping
-//!   those whose bound is below the best so far, and valuing those with `Q' = Q_max`
-//!   (`Q_max`, at any distance) without a search;
+//! - takes the candidates in the order of their values at distance 0 (`Q'`), skipping
+//!   those whose bound is below the best so far, and valuing those whose value does
+//!   not depend on the distance (`Q' = Q_max`) without a search;
 //! - stops a search as soon as it finds a point near enough to prove that its
 //!   candidate loses (or within epsilon, where the value is exact), and otherwise
 //!   finishes it exactly;
@@ -23,15 +24,17 @@
 //!   serve it (with no winner recorded: at the first exact search, when no list
 //!   serves its candidate).
 //!
-//! The answers are those of computing every candidate's exact knownness and blend and
-//! taking [`doie_base::argmax`] of each row, bit for bit: each winner's value is
-//! computed by the same formula from its exact nearest distance, and a candidate is
-//! dropped only when its value cannot reach the winner's (the formula is exactly
-//! monotone in the distance; see `Values::slack` for the two kernels of `exp`).
+//! The answers are those of computing every candidate's value from its exact nearest
+//! distance and taking [`doie_base::argmax`] of each row, bit for bit: each winner's
+//! value is computed by the same formula from its exact nearest distance, and a
+//! candidate is dropped only when its value cannot reach the winner's (the formula is
+//! monotone in the distance up to [`DistanceValues::slack`]).
 
+use crate::cover::CoveringSet;
+use crate::index::NearestIndex;
+use crate::kernel::Kernel;
 use crate::near_list::StateLists;
 use crate::tree::MAX_GROUP;
-use crate::{CoveringSet, Kernel, NearestIndex};
 
 /// The blend of one candidate, `k Q' + (1 - k) q_max` with `Q' = min(q, q_max)` if
 /// clip, computed as `q_max + k (Q' - q_max)`. In `f32` this form is exactly monotone
@@ -71,7 +74,49 @@ pub struct Blend {
 }
 
 /// The values of one state's candidates as functions of their squared nearest
-/// distances (scaled units).
+/// covering distances (scaled units), each monotone in the distance (either way) up to
+/// [`DistanceValues::slack`]: what [`best_candidates_by`] maximises.
+pub trait DistanceValues {
+    /// The value of candidate `j` at squared nearest distance `d2`: the formula of the
+    /// full computation, whose largest value (the first among ties) is the answer.
+    fn at(&self, j: usize, d2: f32) -> f32;
+
+    /// At least how far rounding can move candidate `j`'s value away from a monotone
+    /// function of the distance (0 for a formula of correctly rounded operations).
+    fn slack(&self, _j: usize) -> f32 {
+        0.0
+    }
+
+    /// Whether candidate `j`'s value is the same at every distance (it is then valued
+    /// without a search).
+    fn constant(&self, _j: usize) -> bool {
+        false
+    }
+
+    /// A squared distance nearer than which candidate `j`'s value is below `best`, if
+    /// one is known: a heuristic that lets a search stop early (every use checks it
+    /// with [`DistanceValues::at`]); `None` stops none.
+    fn radius_sq(&self, _j: usize, _best: f32) -> Option<f32> {
+        None
+    }
+
+    /// Whether every input of the values is finite; if not, every candidate is
+    /// searched exactly (NaN values never win, as in `argmax`).
+    fn finite(&self) -> bool {
+        true
+    }
+}
+
+/// An upper bound on candidate `j`'s value when its squared nearest distance is at
+/// most `d2`, given its value `at0` at distance 0 (the value is monotone in the
+/// distance, so the larger of its values at 0 and `d2`, plus the slack).
+#[inline]
+fn upper<V: DistanceValues>(v: &V, j: usize, at0: f32, d2: f32) -> f32 {
+    at0.max(v.at(j, d2)) + v.slack(j)
+}
+
+/// DOIE's blend of one state's candidates: [`blend`] of each `Q` with the knownness
+/// of its distance.
 struct Values<'a> {
     q: &'a [f32],
     q_max: f32,
@@ -80,8 +125,15 @@ struct Values<'a> {
 }
 
 impl Values<'_> {
-    /// The value of candidate `j` at squared nearest distance `d2`, by the formula of
-    /// the full computation (approximate distance, kernel, blend).
+    /// `Q'` of candidate `j`.
+    #[inline]
+    fn clipped(&self, j: usize) -> f32 {
+        clipped(self.q[j], self.q_max, self.b.clip)
+    }
+}
+
+impl DistanceValues for Values<'_> {
+    /// The approximate distance, the kernel, the blend.
     #[inline]
     fn at(&self, j: usize, d2: f32) -> f32 {
         let k = self
@@ -91,8 +143,7 @@ impl Values<'_> {
         blend(self.q[j], k, self.q_max, self.b.clip)
     }
 
-    /// More than the formula's rounding can move a value away from a monotone function
-    /// of the distance. The approximate distance, the blend and the kernels built of
+    /// The approximate distance, the blend and the kernels built of
     /// basic operations (rounded correctly, hence monotone) are exactly monotone: no
     /// slack. The two kernels of `exp` are monotone only up to `exp`'s rounding (a few
     /// units in the last place of `k <= 1`, times `|Q' - q_max| <= |Q| + |q_max|`):
@@ -107,31 +158,14 @@ impl Values<'_> {
         }
     }
 
-    /// `Q'` of candidate `j`.
-    #[inline]
-    fn clipped(&self, j: usize) -> f32 {
-        clipped(self.q[j], self.q_max, self.b.clip)
-    }
-
-    /// Whether candidate `j`'s value does not depend on its knownness (`Q' = q_max`:
-    /// the value is `q_max` exactly, at any distance).
+    /// `Q' = q_max`: the value is `q_max` exactly, at any distance.
     #[inline]
     fn constant(&self, j: usize) -> bool {
         self.clipped(j) == self.q_max
     }
 
-    /// An upper bound on candidate `j`'s value when its squared nearest distance is
-    /// at most `d2`, given its value `at0` at distance 0 (the value is monotone in the
-    /// distance, so the larger of its values at 0 and `d2`, plus the slack).
-    #[inline]
-    fn upper(&self, j: usize, at0: f32, d2: f32) -> f32 {
-        at0.max(self.at(j, d2)) + self.slack(j)
-    }
-
-    /// A squared distance nearer than which candidate `j`'s value is below `best`
-    /// (a heuristic radius: every use checks with [`Values::upper`]). `None` when the
-    /// value does not grow with the distance (`Q' > Q_max` unclipped, or the kernel
-    /// grows with the distance) or no radius exists.
+    /// `None` when the value does not grow with the distance (`Q' > Q_max` unclipped,
+    /// or the kernel grows with the distance) or no radius exists.
     fn radius_sq(&self, j: usize, best: f32) -> Option<f32> {
         let (qm, q) = (f64::from(self.q_max), f64::from(self.clipped(j)));
         if qm <= q {
@@ -142,6 +176,11 @@ impl Values<'_> {
         let d = self.b.kernel.distance_at(level, f64::from(self.b.d0))?;
         let r = d + f64::from(self.cover.epsilon());
         Some((r * r * (1.0 - 1e-4)) as f32)
+    }
+
+    #[inline]
+    fn finite(&self) -> bool {
+        self.q_max.is_finite() && self.q.iter().all(|x| x.is_finite())
     }
 }
 
@@ -187,11 +226,11 @@ pub struct CandidateValues<'a> {
 /// call; empty ones where none), or is empty (no lists). A search whose query its
 /// candidate's list serves takes the exact nearest from the list (where an early stop
 /// would have done). Each state records the candidate that won its call
-/// ([`StateLists::winner`]); when that candidate's list does not serve it at the next
+/// (`StateLists::winner`); when that candidate's list does not serve it at the next
 /// call, its search from a hint (exact, or one that may stop early) builds the list
 /// anew, in place of its old one or of the less recently useful of the two (with no
 /// winner recorded: the first exact search, when no list serves its candidate),
-/// unless a build was refused there lately ([`StateLists::refused`]). Any lists give
+/// unless a build was refused there lately (`StateLists::refused`). Any lists give
 /// the same answers.
 pub fn best_candidates(
     cover: &CoveringSet,
@@ -208,11 +247,38 @@ pub fn best_candidates(
         q_max,
     } = *c;
     let n = best.len();
+    assert_eq!(q.len(), n * k, "Q-values");
+    assert_eq!(q_max.len(), n, "Q_max values");
+    let values = |s: usize| Values {
+        q: &q[s * k..(s + 1) * k],
+        q_max: q_max[s],
+        cover,
+        b,
+    };
+    best_candidates_by(cover, scaled, k, values, hints, lists, best);
+}
+
+/// For each of `n = best.len()` states: the first candidate with the largest value
+/// under `values(state)` and that value, exactly as computing every candidate's value
+/// from its exact nearest distance and taking [`doie_base::argmax`] of each row gives
+/// them (`(0, -inf)` when no value is above `-inf`). `scaled`, `k`, `hints` and `lists`
+/// are as for [`best_candidates`], which is this search for DOIE's blend.
+pub fn best_candidates_by<F, V>(
+    cover: &CoveringSet,
+    scaled: &[f32],
+    k: usize,
+    values: F,
+    hints: &mut [u32],
+    lists: &mut [StateLists],
+    best: &mut [(usize, f32)],
+) where
+    F: Fn(usize) -> V + Sync,
+    V: DistanceValues,
+{
+    let n = best.len();
     let d = cover.dim();
     assert!(k <= MAX_CANDIDATES, "at most {MAX_CANDIDATES} candidates");
     assert_eq!(scaled.len(), n * k * d, "scaled candidates");
-    assert_eq!(q.len(), n * k, "Q-values");
-    assert_eq!(q_max.len(), n, "Q_max values");
     assert_eq!(hints.len(), n * k, "one hint per candidate");
     assert!(
         lists.is_empty() || lists.len() == n,
@@ -229,18 +295,14 @@ pub fn best_candidates(
             let mut buf = Vec::new();
             for (i, (o, h)) in out.iter_mut().zip(hints.chunks_exact_mut(k)).enumerate() {
                 let s = from + i;
-                let v = Values {
-                    q: &q[s * k..(s + 1) * k],
-                    q_max: q_max[s],
-                    cover,
-                    b,
-                };
+                let v = values(s);
                 let near = Near {
                     lists: lists.get_mut(i),
                     buf: &mut buf,
                     keep: false,
                 };
-                *o = best_of_state(&v, &scaled[s * k * d..(s + 1) * k * d], k, zero, h, near);
+                let qs = &scaled[s * k * d..(s + 1) * k * d];
+                *o = best_of_state(cover, &v, qs, k, zero, h, near);
             }
         };
     let threads = doie_base::parallel::threads();
@@ -317,23 +379,23 @@ fn hint_of(row: usize) -> u32 {
     u32::try_from(row).unwrap_or(NO_ROW)
 }
 
-/// [`best_candidates`] for one state's `k` candidates `qs` (`k * dim`), their `hints`
-/// (`k`, updated) and its lists; `zero` is the covering set's [`CoveringSet::zero_sq`].
-fn best_of_state(
-    v: &Values<'_>,
+/// [`best_candidates_by`] for one state's `k` candidates `qs` (`k * dim`) valued by
+/// `v`, their `hints` (`k`, updated) and its lists; `zero` is the covering set's
+/// [`CoveringSet::zero_sq`].
+fn best_of_state<V: DistanceValues>(
+    cover: &CoveringSet,
+    v: &V,
     qs: &[f32],
     k: usize,
     zero: f32,
     hints: &mut [u32],
     mut near: Near<'_>,
 ) -> (usize, f32) {
-    let idx: &NearestIndex = v.cover.index();
-    let d = v.cover.dim();
+    let idx: &NearestIndex = cover.index();
+    let d = cover.dim();
     let row = |j: usize| &qs[j * d..(j + 1) * d];
     let mut best = (0usize, f32::NEG_INFINITY);
-    let finite = v.q_max.is_finite()
-        && v.q.iter().all(|x| x.is_finite())
-        && qs.iter().all(|x| x.is_finite());
+    let finite = v.finite() && qs.iter().all(|x| x.is_finite());
     if !finite || d == 0 || !idx.uses_tree() {
         // Every candidate exactly (NaN values never win, as in `argmax`); without
         // trees a bound would cost a full scan.
@@ -372,10 +434,10 @@ fn best_of_state(
         };
         hints[j] = hint_of(hi[j].1);
         known[j] = v.at(j, 0.0);
-        ub[j] = v.upper(j, known[j], hi[j].0);
+        ub[j] = upper(v, j, known[j], hi[j].0);
         order[j] = (known[j], j);
     }
-    // Candidates in the order of their fully known values (`Q'`) when some have no
+    // Candidates in the order of their values at distance 0 (DOIE: `Q'`) when some have no
     // hint: an update's next states are visited ones, where knownness is high and `Q'`
     // decides; on Hopper this order needed fewer exact searches than the order of the
     // descents' bounds. When every candidate has a hint, its bound is mostly its exact
@@ -405,8 +467,8 @@ fn best_of_state(
         .filter(|&w| w < k);
     if let Some(l) = near.lists.as_deref() {
         near.keep = match last {
-            Some(w) => l.serves(v.cover, w, row(w)),
-            None => l.owners().any(|j| j < k && l.serves(v.cover, j, row(j))),
+            Some(w) => l.serves(cover, w, row(w)),
+            None => l.owners().any(|j| j < k && l.serves(cover, j, row(j))),
         };
     }
     let mut searched = false;
@@ -441,14 +503,14 @@ fn best_of_state(
                 Some(w) => w == j,
                 None => stop == zero,
             };
-        let (mut e, from_list) = near.search(v.cover, j, row(j), hi[j], stop, build);
+        let (mut e, from_list) = near.search(cover, j, row(j), hi[j], stop, build);
         hints[j] = hint_of(e.1);
         if !from_list && e.0 > zero && e.0 <= stop {
-            if loses(v.upper(j, at0, e.0), j, best) {
+            if loses(upper(v, j, at0, e.0), j, best) {
                 continue;
             }
             // Not proven: finish the exact search.
-            (e, _) = near.search(v.cover, j, row(j), e, zero, false);
+            (e, _) = near.search(cover, j, row(j), e, zero, false);
             hints[j] = hint_of(e.1);
         }
         searched = true;
@@ -466,9 +528,10 @@ fn best_of_state(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::index::IndexKind;
     use crate::kernel::KERNELS;
     use crate::near_list::NearList;
-    use crate::{IndexKind, Scaling};
+    use crate::scaling::Scaling;
     use rand::Rng;
 
     /// Every candidate's exact value, then `argmax` of each row: the definition.
@@ -499,6 +562,81 @@ mod tests {
                 doie_base::argmax(&vals)
             })
             .collect()
+    }
+
+    /// A value of another shape: `w_j * (d2 + 1)^p`, growing (`w_j > 0`) or falling
+    /// (`w_j < 0`) with the distance, with ties (equal weights).
+    struct Scaled<'a> {
+        w: &'a [f32],
+        p: f32,
+    }
+
+    impl DistanceValues for Scaled<'_> {
+        fn at(&self, j: usize, d2: f32) -> f32 {
+            self.w[j] * (d2 + 1.0).powf(self.p)
+        }
+        // powf is monotone up to a few ulps; the values here stay below 1000 |w|.
+        fn slack(&self, j: usize) -> f32 {
+            1e-2 * self.w[j].abs() + f32::MIN_POSITIVE
+        }
+        fn constant(&self, j: usize) -> bool {
+            self.w[j] == 0.0
+        }
+    }
+
+    #[test]
+    fn any_monotone_value_gets_the_argmax_of_its_exact_values() {
+        let mut r = doie_base::rng::stream(5, "monotone-value-test");
+        let dim = 4;
+        let mut cover = CoveringSet::new(0.05, Scaling::fixed(vec![1.0; dim]), IndexKind::KdTree);
+        for _ in 0..3 {
+            let ep: Vec<f32> = (0..400 * dim).map(|_| r.gen_range(-1.0..1.0)).collect();
+            cover.add_episode(&ep);
+        }
+        let mut brute = NearestIndex::new(dim, IndexKind::BruteForce);
+        for p in cover.points().chunks_exact(dim) {
+            brute.insert(p);
+        }
+        let (n, k) = (40, 9);
+        let scaled: Vec<f32> = (0..n * k * dim).map(|_| r.gen_range(-1.6..1.6)).collect();
+        // Rows of values that grow with the distance, and rows of values that fall
+        // (the winner then near the set), some with a constant candidate.
+        let w: Vec<f32> = (0..n * k)
+            .map(|i| {
+                // Near weights, so the distances decide; ties from equal weights.
+                let w = [1.0, 1.0, 1.05, 1.1][r.gen_range(0..4)];
+                match (i / k) % 3 {
+                    0 => w,
+                    1 => -w,
+                    _ if i % k == 0 => 0.0,
+                    _ => w,
+                }
+            })
+            .collect();
+        let mut d2 = vec![0f32; n * k];
+        brute.nearest_sq_batch(&scaled, &mut d2);
+        for p in [0.5f32, 1.0, 2.0] {
+            let values = |s: usize| Scaled {
+                w: &w[s * k..(s + 1) * k],
+                p,
+            };
+            let want: Vec<(usize, f32)> = (0..n)
+                .map(|s| {
+                    let v = values(s);
+                    let row: Vec<f32> = (0..k).map(|j| v.at(j, d2[s * k + j])).collect();
+                    doie_base::argmax(&row)
+                })
+                .collect();
+            let mut hints = vec![NO_ROW; n * k];
+            for _ in 0..2 {
+                // A second call starts from the first call's hints.
+                let mut got = vec![(0, 0.0); n];
+                best_candidates_by(&cover, &scaled, k, values, &mut hints, &mut [], &mut got);
+                for (g, w) in got.iter().zip(&want) {
+                    assert_eq!((g.0, g.1.to_bits()), (w.0, w.1.to_bits()), "p {p}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -62,7 +62,7 @@ impl Kernel {
 
     /// `beta(d)` for lengthscale `d0 > 0`. A non-finite or negative `d` is treated as
     /// "infinitely far" (`+inf` and NaN give the far limit, 0 for every kernel but
-    /// `step-release`); negative distances do not arise from [`super::cover`].
+    /// `step-release`); negative distances do not arise from a [`crate::CoveringSet`].
     #[inline]
     pub fn eval(self, d: f32, d0: f32) -> f32 {
         if d.is_nan() {

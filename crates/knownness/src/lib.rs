@@ -1,36 +1,43 @@
 //! Knownness over an epsilon-covering set: the optimism module of DOIE.
 //!
 //! The knownness of a state-action `x = concat(s, a)` is `beta(d_hat(x))`, with `beta` a
-//! [`kernel::Kernel`] of lengthscale `d0` and `d_hat` the approximate distance to the
-//! observed state-actions (paper eq. 5 to 10): the scaled Euclidean distance
-//! ([`scaling`]) to the nearest point of an epsilon-covering set ([`cover`]) minus
-//! `epsilon`, floored at 0, found with a nearest-neighbour [`index`]. While the warm-up
-//! lasts every knownness is 0, as in the release: fewer than `min_points` covering-set
-//! points when `epsilon > 0`, fewer than `min_points` observed points when `epsilon = 0`.
+//! [`Kernel`] of lengthscale `d0` and `d_hat` the approximate distance to the observed
+//! state-actions (paper eq. 5 to 10): the scaled Euclidean distance ([`Scaling`]) to
+//! the nearest point of an epsilon-covering set ([`CoveringSet`]) minus `epsilon`,
+//! floored at 0, found with a [`NearestIndex`]. While the warm-up lasts every
+//! knownness is 0, as in the release: fewer than `min_points` covering-set points when
+//! `epsilon > 0`, fewer than `min_points` observed points when `epsilon = 0`.
 //!
 //! [`Knownness`] bundles these; [`DoieConfig`] holds and validates its settings. The
-//! bounded search for each state's best candidate under DOIE's blend (whose value is
-//! monotone in the nearest distance) is [`best_candidate`], and what a search keeps for
-//! a state across calls is [`hints`]. The engine is exact: every search gives the bits of the plain
-//! scan, on every instruction set and thread count. The application `doie` builds the
-//! DOIE explorer on it (its `explore::doie`); this crate depends on nothing of it.
+//! bounded search for each state's best candidate under any value monotone in the
+//! nearest distance is [`best_candidates_by`] (DOIE's blend: [`best_candidates`]); what
+//! a search keeps for a state across calls is a [`HintCache`] and [`StateLists`]. The
+//! engine is exact: every search gives the bits of the plain scan, on every
+//! instruction set and thread count (see the crate's README). The application `doie`
+//! builds the DOIE explorer on it; this crate depends on nothing of it.
 
 #![warn(missing_docs)]
 
-pub mod best_candidate;
-pub(crate) mod block;
-pub mod cover;
-pub mod hints;
-pub mod index;
-pub mod kernel;
-pub mod near_list;
-pub mod scaling;
-pub(crate) mod sketch;
-pub(crate) mod tree;
+mod best_candidate;
+mod block;
+mod cover;
+mod hints;
+mod index;
+mod kernel;
+mod near_list;
+mod scaling;
+mod sketch;
+mod tree;
 
+pub use best_candidate::{
+    best_candidates, best_candidates_by, blend, Blend, CandidateValues, DistanceValues,
+    MAX_CANDIDATES, NO_ROW,
+};
 pub use cover::CoveringSet;
-pub use index::{IndexKind, NearestIndex};
+pub use hints::{HintCache, NO_KEY};
+pub use index::{IndexKind, NearestIndex, AUTO_TREE_MAX_DIM};
 pub use kernel::Kernel;
+pub use near_list::{StateLists, MIN_DIM};
 pub use scaling::{Scaling, ScalingMode};
 
 /// Settings of the knownness module and the DOIE blend (paper names).

@@ -34,8 +34,9 @@
 //!   current scaling after a rescaling, so it neither scans them at every lookup nor
 //!   expires after `MAX_NEW_ROWS` of them.
 
+use super::cover::CoveringSet;
+use super::index::NearestIndex;
 use super::tree::MAX_DIM;
-use super::{CoveringSet, NearestIndex};
 
 /// Most rows a list holds (a denser ball keeps its nearest, with a smaller radius).
 pub const LIST_ROWS: usize = 32;
@@ -397,7 +398,7 @@ impl NearList {
     }
 }
 
-/// What one state of the TD target keeps between calls: two [`NearList`]s, each for
+/// What one state of the TD target keeps between calls: two neighbour lists, each for
 /// one of its candidates (its owner, by index among the state's candidates), the
 /// more recently useful first (the one that served a lookup or was built last), and
 /// the candidate that won its last call.
@@ -435,7 +436,7 @@ impl StateLists {
     /// The candidate that won the last call on this state, if one was recorded
     /// (`StateLists::set_winner`), with or without a list. The next call's winner is
     /// mostly the same one (`docs/speed-history.md`, "Lists that last").
-    pub fn winner(&self) -> Option<usize> {
+    pub(crate) fn winner(&self) -> Option<usize> {
         (self.winner != NO_CANDIDATE).then_some(self.winner as usize)
     }
 
@@ -445,13 +446,19 @@ impl StateLists {
     }
 
     /// Candidate `j`'s list, if it has one (built, refused, or left unable to serve).
-    pub fn of(&self, j: usize) -> Option<&NearList> {
+    pub(crate) fn of(&self, j: usize) -> Option<&NearList> {
         self.slot(j).map(|i| &self.lists[i])
     }
 
-    /// Whether some list is held ([`NearList::is_some`]).
+    /// Whether some list is held.
     pub fn is_some(&self) -> bool {
         self.lists.iter().any(NearList::is_some)
+    }
+
+    /// Whether candidate `j`'s list gives the exact nearest row of its query `q`
+    /// (what a search would take from it; for statistics).
+    pub fn answers(&self, cover: &CoveringSet, j: usize, q: &[f32]) -> bool {
+        self.of(j).is_some_and(|l| l.lookup(cover, q).is_some())
     }
 
     /// The candidates that have a list (built, refused, or left unable to serve), the
@@ -467,7 +474,7 @@ impl StateLists {
     /// first takes in the rows added since (`NearList::absorb`); a list that answers
     /// becomes the more recently useful. `None` when `j` has no list or it does not
     /// prove the nearest ([`NearList::lookup`]).
-    pub fn lookup(
+    pub(crate) fn lookup(
         &mut self,
         cover: &CoveringSet,
         j: usize,
@@ -483,13 +490,13 @@ impl StateLists {
 
     /// Whether candidate `j`'s list answers its query `q` for certain
     /// ([`NearList::serves`]).
-    pub fn serves(&self, cover: &CoveringSet, j: usize, q: &[f32]) -> bool {
+    pub(crate) fn serves(&self, cover: &CoveringSet, j: usize, q: &[f32]) -> bool {
         self.of(j).is_some_and(|l| l.serves(cover, q))
     }
 
     /// Whether a build of candidate `j`'s list was refused lately
     /// ([`NearList::refused`]).
-    pub fn refused(&self, cover: &CoveringSet, j: usize) -> bool {
+    pub(crate) fn refused(&self, cover: &CoveringSet, j: usize) -> bool {
         self.of(j).is_some_and(|l| l.refused(cover))
     }
 
@@ -499,7 +506,7 @@ impl StateLists {
     /// refused: remembered). `None` for a `j` past 254 (no list) and as
     /// [`NearList::build`] gives it; a build that leaves no list (not even a refusal)
     /// frees its slot.
-    pub fn build(
+    pub(crate) fn build(
         &mut self,
         cover: &CoveringSet,
         j: usize,
@@ -583,7 +590,8 @@ fn useful(radius: f32, near: f32) -> bool {
 mod tests {
     use super::*;
     use crate::cover::FACTOR_HISTORY;
-    use crate::{IndexKind, Scaling, ScalingMode};
+    use crate::index::IndexKind;
+    use crate::scaling::{Scaling, ScalingMode};
     use rand::Rng;
 
     /// The exact nearest squared distance by brute force over the set's scaled rows

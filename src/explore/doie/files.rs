@@ -21,11 +21,11 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::explore::knownness::cover::CoveringSet;
-use crate::explore::knownness::index::IndexKind;
-use crate::explore::knownness::kernel::Kernel;
-use crate::explore::knownness::scaling::Scaling;
+use crate::explore::knownness::CoveringSet;
+use crate::explore::knownness::IndexKind;
+use crate::explore::knownness::Kernel;
 use crate::explore::knownness::Knownness;
+use crate::explore::knownness::Scaling;
 
 /// Version written to [`SavedKnownness::format_version`].
 pub const FORMAT_VERSION: u32 = 1;

@@ -13,7 +13,7 @@
 //! knownness time per update, averaged over the updates since the previous episode was
 //! observed (if there were none, the previous window's mean). For RBFDQN with trees
 //! the call is the bounded search of each next state's best candidate
-//! ([`optimistic::best_candidates`]); otherwise (TD3, no trees, warm-up) the knownness
+//! ([`engine::best_candidates`]); otherwise (TD3, no trees, warm-up) the knownness
 //! of every candidate plus the blend. Runs from before the bounded search timed every
 //! candidate's knownness, so their column is not comparable with today's.
 
@@ -23,22 +23,21 @@ use std::path::Path;
 use std::time::Instant;
 
 use self::files as io;
-use super::hints;
-use super::knownness::near_list::{self, StateLists};
-use super::knownness::{DoieConfig, DoieConfigError, Knownness};
-use super::optimistic::{self, blend, Blend};
+use super::knownness::{
+    self as engine, blend, Blend, DoieConfig, DoieConfigError, HintCache, Knownness, StateLists,
+};
 use super::q_max::QMax;
 use super::{Candidates, Explorer, Phase};
 use crate::replay::Episode;
 
 // The hint cache's "no state" key is the replay buffer's "no slot".
-const _: () = assert!(crate::replay::NO_SLOT == hints::NO_KEY);
+const _: () = assert!(crate::replay::NO_SLOT == engine::NO_KEY);
 
 /// DOIE: knownness-weighted optimism.
 #[derive(Debug)]
 pub struct DoieExplorer {
     knownness: Knownness,
-    /// Knownness over the state alone (`explore.state_only_knownness`): the covering
+    /// Knownness over the state alone (`explore.doie.state_only_knownness`): the covering
     /// set holds states, and every candidate action of a state is as known as it.
     state_only: bool,
     /// One knownness per state of a call, when `state_only`.
@@ -51,9 +50,9 @@ pub struct DoieExplorer {
     /// The covering rows found near each next state's candidates and its neighbour
     /// list, by replay slot: the next search of the same state starts from them. Not
     /// saved with a checkpoint: they change no answer, only the time.
-    hints: hints::HintCache,
+    hints: HintCache,
     /// Whether the TD target keeps neighbour lists (`None`: from
-    /// [`near_list::MIN_DIM`] dimensions on; set only to measure them).
+    /// [`engine::MIN_DIM`] dimensions on; set only to measure them).
     lists: Option<bool>,
     /// One call's hints and lists.
     hint_buf: Vec<u32>,
@@ -106,7 +105,7 @@ impl DoieExplorer {
             clip_targets,
             k_buf: Vec::new(),
             qm_buf: Vec::new(),
-            hints: hints::HintCache::default(),
+            hints: HintCache::default(),
             lists: None,
             hint_buf: Vec::new(),
             list_buf: Vec::new(),
@@ -118,12 +117,12 @@ impl DoieExplorer {
 
     /// The hints kept for the TD target's states, by key (a benchmark puts back the
     /// ones an earlier call left, to time the same call again).
-    pub fn hints_mut(&mut self) -> &mut hints::HintCache {
+    pub fn hints_mut(&mut self) -> &mut HintCache {
         &mut self.hints
     }
 
     /// Keeps neighbour lists in the TD target or not, whatever the dimension (by
-    /// default: from [`near_list::MIN_DIM`] dimensions on). Changes no answer: for
+    /// default: from [`engine::MIN_DIM`] dimensions on). Changes no answer: for
     /// benchmarks that measure them.
     pub fn set_lists(&mut self, on: bool) {
         self.lists = Some(on);
@@ -132,7 +131,7 @@ impl DoieExplorer {
     /// Whether the TD target keeps neighbour lists.
     fn lists_on(&self) -> bool {
         self.lists
-            .unwrap_or(self.knownness.cover().dim() >= near_list::MIN_DIM)
+            .unwrap_or(self.knownness.cover().dim() >= engine::MIN_DIM)
     }
 
     /// Adds a call started at `t0` (see [`window_start`]) to the window behind
@@ -152,7 +151,7 @@ impl DoieExplorer {
     /// The knownness values of the last call that computed every candidate's
     /// (`n * k`): [`Explorer::optimistic_values`] outside evaluation, or an
     /// [`Explorer::optimistic_argmax`] that did not bound them (the warm-up, an index
-    /// without trees, more than [`optimistic::MAX_CANDIDATES`] candidates). Evaluation
+    /// without trees, more than [`engine::MAX_CANDIDATES`] candidates). Evaluation
     /// computes none.
     pub fn last_knownness(&self) -> &[f32] {
         &self.k_buf
@@ -248,10 +247,10 @@ impl Explorer for DoieExplorer {
         self.count_window(t0);
     }
 
-    /// In the TD target and in acting, with trees: [`optimistic::best_candidates`],
+    /// In the TD target and in acting, with trees: [`engine::best_candidates`],
     /// which searches exactly only the candidates that may be the best (the same
     /// answers as every value's argmax). Elsewhere (evaluation, the warm-up, a scan
-    /// only, more than [`optimistic::MAX_CANDIDATES`] candidates) every value, as the
+    /// only, more than [`engine::MAX_CANDIDATES`] candidates) every value, as the
     /// default does. In the TD target, when the states have keys, each search starts
     /// from the rows kept for that state the last time (its hints). Only the TD
     /// target's calls count in `knownness_per_update`.
@@ -265,7 +264,7 @@ impl Explorer for DoieExplorer {
         // State-only knownness is one query per state: every value is as cheap.
         let bounded = matches!(phase, Phase::Bootstrap | Phase::Act)
             && !self.state_only
-            && c.k <= optimistic::MAX_CANDIDATES
+            && c.k <= engine::MAX_CANDIDATES
             && !self.knownness.warming_up()
             && self.knownness.cover().index().uses_tree();
         if !bounded {
@@ -289,7 +288,7 @@ impl Explorer for DoieExplorer {
             .keys
             .filter(|k| phase == Phase::Bootstrap && k.len() == c.n);
         self.hint_buf.clear();
-        self.hint_buf.resize(c.n * c.k, optimistic::NO_ROW);
+        self.hint_buf.resize(c.n * c.k, engine::NO_ROW);
         self.list_buf.clear();
         if let Some(keys) = keys {
             if self.lists_on() {
@@ -301,13 +300,13 @@ impl Explorer for DoieExplorer {
         let (cover, scaled) = self
             .knownness
             .scaled_candidates(c.n, c.k, c.states, c.actions);
-        let values = optimistic::CandidateValues {
+        let values = engine::CandidateValues {
             scaled,
             k: c.k,
             q,
             q_max: &self.qm_buf,
         };
-        optimistic::best_candidates(
+        engine::best_candidates(
             cover,
             b,
             &values,
@@ -358,7 +357,7 @@ impl Explorer for DoieExplorer {
     fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
         // Rows of another covering set would be poor hints (and its lists are refused:
         // the set's epoch changes); start afresh.
-        self.hints = hints::HintCache::default();
+        self.hints = HintCache::default();
         self.knownness.load_state(inp)
     }
 }

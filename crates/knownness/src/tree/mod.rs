@@ -7,8 +7,9 @@
 //!
 //! Why our own: kiddo's trees split dimensions cyclically, which wastes half the
 //! splits on strongly anisotropic data such as PointMaze's state-actions (actions scaled
-//! by `alpha = 0.01`, so two of four coordinates are nearly constant): a query there
-//! cost 3 to 4 times as much as on isotropic data. Splitting on the widest dimension
+//! by `alpha = 0.01`, so two of four coordinates are nearly constant), where its
+//! queries cost several times their isotropic price (`docs/speed-history.md`). Splitting
+//! on the widest dimension
 //! adapts to any scaling. The dimension is a run-time value, so one implementation
 //! serves every task.
 //!

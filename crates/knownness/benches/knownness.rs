@@ -9,19 +9,23 @@
 //! is first estimated from 256 queries (times 30); a configuration estimated above
 //! `CAP_SECS` per batch is reported with that estimate and not run in full.
 //!
-//! Run: `cargo bench --bench knownness` (single thread; `-- quick` for 1k and 10k only;
+//! Run: `cargo bench -p doie-knownness --bench knownness` (single thread; `-- quick` for 1k and 10k only;
 //! `-- crossover` for tree vs scan at 5 to 12 dimensions).
 
-use doie::bench_util::{human, machine_line, report, time};
-use doie::explore::knownness::{DoieConfig, IndexKind, Knownness, NearestIndex};
+// The workspace's timing harness, shared with the application's benches.
+#[path = "../../../benches/support/mod.rs"]
+mod support;
+
+use doie_knownness::{DoieConfig, IndexKind, Knownness, NearestIndex};
 use rand::Rng;
 use std::time::Instant;
+use support::{human, machine_line, report, time};
 
 const QUERIES: usize = 256 * 30;
 const CAP_SECS: f64 = 3.0;
 
 fn uniform(n: usize, dim: usize, stream: &str) -> Vec<f32> {
-    let mut r = doie::rng::stream(1, stream);
+    let mut r = doie_base::rng::stream(1, stream);
     (0..n * dim).map(|_| r.gen::<f32>()).collect()
 }
 
