@@ -33,19 +33,19 @@ const CASES: &[(&str, &str)] = &[
         "'run.episodes' = -1 is invalid",
     ),
     (
-        "train --task pointmaze --method doie --set explore.d0=0",
-        "explore.d0",
+        "train --task pointmaze --method doie --set explore.doie.d0=0",
+        "explore.doie.d0",
     ),
     (
-        "train --task pointmaze --method doie --set explore.d0=nan",
-        "explore.d0",
+        "train --task pointmaze --method doie --set explore.doie.d0=nan",
+        "explore.doie.d0",
     ),
     (
-        "train --task pointmaze --method doie --set explore.epsilon=-1",
+        "train --task pointmaze --method doie --set explore.doie.epsilon=-1",
         "[0, 3.4e38]",
     ),
     (
-        "train --task pointmaze --method doie --set explore.kernel=gauss",
+        "train --task pointmaze --method doie --set explore.doie.kernel=gauss",
         "polynomial",
     ),
     (
@@ -74,18 +74,18 @@ const CASES: &[(&str, &str)] = &[
     ),
     (
         "train --task pointmaze --method doie --set explore.d00=1",
-        "did you mean 'explore.d0'",
+        "did you mean 'explore.doie.d0'",
     ),
     (
         "train --task pointmaze --method doie --set d0=1",
-        "did you mean 'explore.d0'",
+        "did you mean 'explore.doie.d0'",
     ),
     (
         "train --task pointmaze --method doie --set bogus.key=1",
         "[explore]",
     ),
     (
-        "train --task pointmaze --method doie --set explore.d0",
+        "train --task pointmaze --method doie --set explore.doie.d0",
         "key=value",
     ),
     (
@@ -240,8 +240,8 @@ const CASES: &[(&str, &str)] = &[
     // Floating settings are checked in f32, the type they are used in (again with a
     // later rule's refusal, so an old version fails fast).
     (
-        "train --task pointmaze --method doie --set explore.d0=1e-50 --set env.settle_steps=5",
-        "'explore.d0' = 1e-50 is invalid: expected a number in (0, 3.4e38], and 0 or at least 1.2e-38 in magnitude: it is used as a 32-bit float",
+        "train --task pointmaze --method doie --set explore.doie.d0=1e-50 --set env.settle_steps=5",
+        "'explore.doie.d0' = 1e-50 is invalid: expected a number in (0, 3.4e38], and 0 or at least 1.2e-38 in magnitude: it is used as a 32-bit float",
     ),
     (
         "train --task pointmaze --method doie --set explore.q_max=1e300 --set env.settle_steps=5",
@@ -256,7 +256,7 @@ const CASES: &[(&str, &str)] = &[
         "'explore.alpha' = 1e300 is invalid: expected a number in (0, 3.4e38]",
     ),
     (
-        "train --task pointmaze --method opiq --set explore.count_cell=1e-45 --set env.settle_steps=5",
+        "train --task pointmaze --method opiq --set explore.opiq.cell=1e-45 --set env.settle_steps=5",
         "32-bit float",
     ),
     (
@@ -448,8 +448,16 @@ fn sizes_beyond_the_processs_memory_limit_are_refused_by_name() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().to_str().unwrap();
     let cases = [
-        ("rnd", "explore.bonus_hidden=20000", "explore.bonus_hidden"),
-        ("mpe", "explore.bonus_hidden=20000", "explore.bonus_hidden"),
+        (
+            "rnd",
+            "explore.predictor.hidden=20000",
+            "explore.predictor.hidden",
+        ),
+        (
+            "mpe",
+            "explore.predictor.hidden=20000",
+            "explore.predictor.hidden",
+        ),
         ("doie", "replay.buffer_size=100000000", "replay.buffer_size"),
     ];
     for (method, set, want) in cases {

@@ -211,12 +211,12 @@ fn bad_settings_fail_cleanly_before_creating_a_folder() {
         "rbfdqn",
         "0",
         "2",
-        &["--set", "explore.epsilon=-1"],
+        &["--set", "explore.doie.epsilon=-1"],
     );
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
     assert!(
-        e.contains("explore.epsilon") && e.contains("-1") && e.contains("[0, 3.4e38]"),
+        e.contains("explore.doie.epsilon") && e.contains("-1") && e.contains("[0, 3.4e38]"),
         "{e}"
     );
     assert!(!e.contains("panicked"), "{e}");
@@ -251,7 +251,7 @@ fn presets_lists_tasks_methods_and_settings() {
         "mountaincar",
         "hopper",
         "doie-antishaped",
-        "explore.d0",
+        "explore.doie.d0",
         "agent.temperature",
     ] {
         assert!(s.contains(w), "missing {w}");

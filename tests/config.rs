@@ -36,16 +36,16 @@ fn presets_carry_the_papers_numbers() {
     assert_eq!(s.run().episodes, 2000);
     assert_eq!(s.agent().centroids, 30);
     assert_eq!(s.agent().temperature, 0.2);
-    assert_eq!(s.explore().d0, 0.1);
-    assert_eq!(s.explore().epsilon, 0.001);
+    assert_eq!(s.doie().d0, 0.1);
+    assert_eq!(s.doie().epsilon, 0.001);
     assert_eq!(s.explore().alpha, 0.01);
     assert_eq!(s.bound_scale(), vec![0.1, 0.1]);
     assert_eq!(s.env().max_episode_steps, 50);
     assert_eq!(s.policy(), Policy::EGreedy { decay: 2.75 });
     let p = settings_for("mountaincar", "doie", Profile::Paper, None, &[]).unwrap();
     let r = settings_for("mountaincar", "doie", Profile::Release, None, &[]).unwrap();
-    assert_eq!(p.explore().d0, 0.3);
-    assert_eq!(r.explore().d0, 0.25);
+    assert_eq!(p.doie().d0, 0.3);
+    assert_eq!(r.doie().d0, 0.25);
     assert_eq!(p.run().updates_per_episode, 1000);
     assert_eq!(r.run().updates_per_episode, 200);
     assert_eq!(p.env().max_episode_steps, 80);
@@ -54,15 +54,15 @@ fn presets_carry_the_papers_numbers() {
 #[test]
 fn overrides_apply_with_types() {
     let o = vec![
-        "explore.d0=0.5".to_string(),
-        "explore.kernel=normal".to_string(),
+        "explore.doie.d0=0.5".to_string(),
+        "explore.doie.kernel=normal".to_string(),
         "explore.bound_scale=[0.2, 0.3]".to_string(),
         "run.save_visited=false".to_string(),
         "agent.centroids=7".to_string(),
     ];
     let s = settings_for("pointmaze", "doie", Profile::Paper, None, &o).unwrap();
-    assert_eq!(s.explore().d0, 0.5);
-    assert_eq!(s.explore().kernel, Kernel::Normal);
+    assert_eq!(s.doie().d0, 0.5);
+    assert_eq!(s.doie().kernel, Kernel::Normal);
     assert_eq!(s.bound_scale(), vec![0.2, 0.3]);
     assert!(!s.run().save_visited);
     assert_eq!(s.agent().centroids, 7);
@@ -173,14 +173,14 @@ fn the_release_profile_reaches_the_releases_run_commands() {
     };
     // OPIQ PointMaze: cell side and C.
     let (p, r) = both("pointmaze", "opiq", None);
-    assert_eq!((p.explore().count_cell, p.explore().count_c), (0.1, 0.001));
-    assert_eq!((r.explore().count_cell, r.explore().count_c), (0.01, 0.01));
+    assert_eq!((p.opiq().cell, p.opiq().c), (0.1, 0.001));
+    assert_eq!((r.opiq().cell, r.opiq().c), (0.01, 0.01));
     // OPIQ Hopper, RBFDQN and TD3: C 0.0001; TD3's cells 0.3 (paper 0.5).
     let (p, r) = both("hopper", "opiq", None);
-    assert_eq!((p.explore().count_c, r.explore().count_c), (0.001, 1e-4));
+    assert_eq!((p.opiq().c, r.opiq().c), (0.001, 1e-4));
     let (p, r) = both("hopper", "opiq", Some("td3"));
-    assert_eq!((p.explore().count_c, r.explore().count_c), (0.001, 1e-4));
-    assert_eq!((p.explore().count_cell, r.explore().count_cell), (0.5, 0.3));
+    assert_eq!((p.opiq().c, r.opiq().c), (0.001, 1e-4));
+    assert_eq!((p.opiq().cell, r.opiq().cell), (0.5, 0.3));
     // OPIQ's longer runs at 1000 updates per episode.
     for (task, episodes) in [("pendulum", 600), ("acrobot", 600), ("ball_in_cup", 350)] {
         let (p, r) = both(task, "opiq", None);
@@ -200,52 +200,52 @@ fn the_release_profile_reaches_the_releases_run_commands() {
     ] {
         let (p, r) = both(task, "mpe", None);
         assert_eq!(
-            (p.explore().mpe_scaling, r.explore().mpe_scaling),
+            (p.mpe().scaling, r.mpe().scaling),
             (paper, release),
             "{task}"
         );
-        assert_eq!(p.explore().mpe_normalize, task == "hopper", "{task}");
-        assert!(r.explore().mpe_normalize, "{task}");
+        assert_eq!(p.mpe().normalize, task == "hopper", "{task}");
+        assert!(r.mpe().normalize, "{task}");
     }
     let (p, r) = both("pointmaze", "mpe", None);
-    assert!(!p.explore().mpe_normalize && !r.explore().mpe_normalize);
+    assert!(!p.mpe().normalize && !r.mpe().normalize);
     // TD3 Hopper: RND 0.01 (paper 0.003), DOIE alpha 1.0 (paper: Hopper's 2.0).
     let (p, r) = both("hopper", "rnd", Some("td3"));
-    assert_eq!(
-        (p.explore().rnd_scaling, r.explore().rnd_scaling),
-        (0.003, 0.01)
-    );
+    assert_eq!((p.rnd().scaling, r.rnd().scaling), (0.003, 0.01));
     let (p, r) = both("hopper", "doie", Some("td3"));
     assert_eq!((p.explore().alpha, r.explore().alpha), (2.0, 1.0));
-    assert_eq!((r.explore().d0, r.explore().epsilon), (1.0, 0.5));
+    assert_eq!((r.doie().d0, r.doie().epsilon), (1.0, 0.5));
 }
 
 #[test]
 fn unknown_keys_are_named_with_suggestions() {
     let e = err("pointmaze", "doie", &["explore.d00=1"]);
     assert!(
-        e.contains("explore.d00") && e.contains("did you mean 'explore.d0'"),
+        e.contains("explore.d00") && e.contains("did you mean 'explore.doie.d0'"),
         "{e}"
     );
     let e = err("pointmaze", "doie", &["d0=1"]);
-    assert!(e.contains("did you mean 'explore.d0'"), "{e}");
+    assert!(e.contains("did you mean 'explore.doie.d0'"), "{e}");
     let e = err("pointmaze", "doie", &["bogus.key=1"]);
     assert!(e.contains("bogus.key") && e.contains("[explore]"), "{e}");
 }
 
 #[test]
 fn wrong_types_and_ranges_are_rejected_with_what_is_allowed() {
-    let e = err("pointmaze", "doie", &["explore.epsilon=-0.1"]);
+    let e = err("pointmaze", "doie", &["explore.doie.epsilon=-0.1"]);
     assert!(
-        e.contains("explore.epsilon") && e.contains("-0.1") && e.contains("[0, 3.4e38]"),
+        e.contains("explore.doie.epsilon") && e.contains("-0.1") && e.contains("[0, 3.4e38]"),
         "{e}"
     );
-    let e = err("pointmaze", "doie", &["explore.d0=0"]);
-    assert!(e.contains("explore.d0") && e.contains("(0, 3.4e38]"), "{e}");
-    // The knownness works in f32: values beyond its range are refused too.
-    let e = err("pointmaze", "doie", &["explore.epsilon=1e39"]);
+    let e = err("pointmaze", "doie", &["explore.doie.d0=0"]);
     assert!(
-        e.contains("explore.epsilon") && e.contains("[0, 3.4e38]"),
+        e.contains("explore.doie.d0") && e.contains("(0, 3.4e38]"),
+        "{e}"
+    );
+    // The knownness works in f32: values beyond its range are refused too.
+    let e = err("pointmaze", "doie", &["explore.doie.epsilon=1e39"]);
+    assert!(
+        e.contains("explore.doie.epsilon") && e.contains("[0, 3.4e38]"),
         "{e}"
     );
     // No clipping is a value of its own.
@@ -267,7 +267,7 @@ fn wrong_types_and_ranges_are_rejected_with_what_is_allowed() {
         e.contains("agent.centroids") && e.contains("integer"),
         "{e}"
     );
-    let e = err("pointmaze", "doie", &["explore.kernel=gauss"]);
+    let e = err("pointmaze", "doie", &["explore.doie.kernel=gauss"]);
     assert!(e.contains("gauss") && e.contains("polynomial"), "{e}");
     let e = err("pointmaze", "doie", &["run.save_visited=yes"]);
     assert!(e.contains("true or false"), "{e}");
@@ -275,8 +275,8 @@ fn wrong_types_and_ranges_are_rejected_with_what_is_allowed() {
     assert!(e.contains("2 state then 2 action dimensions"), "{e}");
     let e = err("pointmaze", "doie", &["agent.tau=1.5"]);
     assert!(e.contains("[0, 1]"), "{e}");
-    let e = err("pointmaze", "doie", &["explore.d0=nan"]);
-    assert!(e.contains("explore.d0"), "{e}");
+    let e = err("pointmaze", "doie", &["explore.doie.d0=nan"]);
+    assert!(e.contains("explore.doie.d0"), "{e}");
 }
 
 #[test]
@@ -352,11 +352,11 @@ fn inconsistent_settings_are_rejected() {
 
 #[test]
 fn malformed_overrides_are_rejected() {
-    assert!(parse_override("explore.d0").is_err());
+    assert!(parse_override("explore.doie.d0").is_err());
     assert!(parse_override("=3").is_err());
-    assert!(parse_override("explore.d0=").is_err());
-    let (k, v) = parse_override(" explore.d0 = 0.25 ").unwrap();
-    assert_eq!(k, "explore.d0");
+    assert!(parse_override("explore.doie.d0=").is_err());
+    let (k, v) = parse_override(" explore.doie.d0 = 0.25 ").unwrap();
+    assert_eq!(k, "explore.doie.d0");
     assert_eq!(v.as_float(), Some(0.25));
 }
 
@@ -366,17 +366,20 @@ fn config_files_are_validated_too() {
     let p = dir.path().join("c.toml");
     std::fs::write(&p, "[explore]\nd0 = 0.7\n").unwrap();
     let s = settings_for("pointmaze", "doie", Profile::Paper, Some(&p), &[]).unwrap();
-    assert_eq!(s.explore().d0, 0.7);
+    assert_eq!(s.doie().d0, 0.7);
     std::fs::write(&p, "[explore]\nd0 = \"big\"\n").unwrap();
     let e = settings_for("pointmaze", "doie", Profile::Paper, Some(&p), &[])
         .unwrap_err()
         .to_string();
-    assert!(e.contains("explore.d0") && e.contains("\"big\""), "{e}");
+    assert!(
+        e.contains("explore.doie.d0") && e.contains("\"big\""),
+        "{e}"
+    );
     std::fs::write(&p, "d0 = 0.7\n").unwrap();
     let e = settings_for("pointmaze", "doie", Profile::Paper, Some(&p), &[])
         .unwrap_err()
         .to_string();
-    assert!(e.contains("d0") && e.contains("explore.d0"), "{e}");
+    assert!(e.contains("d0") && e.contains("explore.doie.d0"), "{e}");
     std::fs::write(&p, "[explore\n").unwrap();
     let e = settings_for("pointmaze", "doie", Profile::Paper, Some(&p), &[])
         .unwrap_err()
@@ -388,7 +391,7 @@ fn config_files_are_validated_too() {
         "doie",
         Profile::Paper,
         None,
-        &["explore.d0=0.123".into()],
+        &["explore.doie.d0=0.123".into()],
     )
     .unwrap();
     std::fs::write(&p, s.to_toml()).unwrap();

@@ -135,7 +135,7 @@ fn every_agent_and_method_resumes_to_the_uninterrupted_run() {
     }
     // Adaptive scaling and epsilon = 0 for DOIE and OPIQ, Gaussian noise, and random
     // actions (checkpoints on).
-    let adaptive = vec!["explore.scaling=adaptive", "explore.epsilon=0"];
+    let adaptive = vec!["explore.scaling=adaptive", "explore.doie.epsilon=0"];
     cases.push(("pointmaze", "doie", None, adaptive.clone()));
     cases.push(("pointmaze", "opiq", None, adaptive));
     cases.push(("pointmaze", "doie", None, vec!["noise.kind=gaussian"]));
@@ -153,7 +153,7 @@ fn every_agent_and_method_resumes_to_the_uninterrupted_run() {
         "pointmaze",
         "doie",
         None,
-        vec!["explore.state_only_knownness=true"],
+        vec!["explore.doie.state_only_knownness=true"],
     ));
     #[cfg(feature = "mujoco")]
     cases.push(("pendulum", "doie", None, vec!["env.settle_steps=0"]));

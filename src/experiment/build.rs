@@ -123,16 +123,16 @@ fn symmetric_bounds(spec: &EnvSpec, agent: &str) -> Result<Vec<f32>, BuildError>
 /// The DOIE settings of a run (knownness and blend), validated by the knownness
 /// module against the task's dimensions.
 pub fn doie_config(s: &Settings) -> DoieConfig {
-    let e = s.explore();
+    let (e, d) = (s.explore(), s.doie());
     DoieConfig {
-        d0: e.d0,
-        epsilon: e.epsilon,
+        d0: d.d0,
+        epsilon: d.epsilon,
         alpha: e.alpha,
-        kernel: e.kernel,
+        kernel: d.kernel,
         scaling: e.scaling,
         bound_scale: s.bound_scale().to_vec(),
         action_bound_scale: Some(s.action_bound_scale().to_vec()),
-        clip_targets: e.clip_targets,
+        clip_targets: d.clip_targets,
         min_points: e.min_points as u64,
         delta: 1e-6,
         index: IndexKind::Auto,
@@ -152,7 +152,7 @@ pub fn build_explorer(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Explorer>,
     match e.kind {
         ExploreKind::None => Ok(Box::new(NoExplorer)),
         ExploreKind::Doie => {
-            let x = if e.state_only_knownness {
+            let x = if s.doie().state_only_knownness {
                 DoieExplorer::state_only(&doie_config(s), spec.obs_dim, q_max_provider(s))
             } else {
                 DoieExplorer::new(
@@ -169,13 +169,13 @@ pub fn build_explorer(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Explorer>,
         ExploreKind::Rnd | ExploreKind::Mpe => {
             let cfg = PredictionConfig {
                 scaling: if e.kind == ExploreKind::Rnd {
-                    e.rnd_scaling
+                    s.rnd().scaling
                 } else {
-                    e.mpe_scaling
+                    s.mpe().scaling
                 } as f32,
-                hidden: e.bonus_hidden,
-                lr: e.bonus_lr as f32,
-                normalize: e.mpe_normalize,
+                hidden: s.predictor().hidden,
+                lr: s.predictor().lr as f32,
+                normalize: s.mpe().normalize,
             };
             let seed = rng::splitmix(s.run().seed ^ 0xb0_7a5);
             Ok(if e.kind == ExploreKind::Rnd {
@@ -187,12 +187,13 @@ pub fn build_explorer(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Explorer>,
         ExploreKind::Opiq => {
             let mut factors = s.bound_scale().to_vec();
             factors.extend(s.action_bound_scale().iter().map(|x| x * e.alpha));
+            let o = s.opiq();
             let cfg = CountsConfig {
-                cell: e.count_cell,
-                beta: e.count_beta as f32,
-                c: e.count_c as f32,
-                exponent: e.count_exponent as f32,
-                bonus_in_bootstrap: e.count_bonus_in_bootstrap,
+                cell: o.cell,
+                beta: o.beta as f32,
+                c: o.c as f32,
+                exponent: o.exponent as f32,
+                bonus_in_bootstrap: o.bonus_in_bootstrap,
                 scaling: e.scaling,
                 factors,
                 min_points: e.min_points,
@@ -201,8 +202,8 @@ pub fn build_explorer(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Explorer>,
         }
         ExploreKind::RewardShaping => {
             let mut r = RewardShaping::new(s.agent().gamma as f32);
-            r.alpha = e.shaping_alpha as f32;
-            r.potential = e.shaping_potential;
+            r.alpha = s.reward_shaping().alpha as f32;
+            r.potential = s.reward_shaping().potential;
             Ok(Box::new(r))
         }
     }
@@ -260,6 +261,44 @@ mod tests {
                 _ => unreachable!(),
             }
             assert_eq!(schema_ok, c.validate().is_ok(), "{key} = {v}");
+        }
+    }
+
+    #[test]
+    fn doies_checks_agree_with_the_schema_at_the_edges() {
+        // The engine checks its own config (it stands alone); each value is accepted
+        // by both the settings and `DoieConfig::validate` or by neither.
+        let cases: &[(&str, f64)] = &[
+            ("explore.doie.d0", 0.0),
+            ("explore.doie.d0", 1e-30),
+            ("explore.doie.d0", 1e-40),
+            ("explore.doie.d0", 3e38),
+            ("explore.doie.d0", 1e39),
+            ("explore.doie.epsilon", 0.0),
+            ("explore.doie.epsilon", -1e-3),
+            ("explore.doie.epsilon", 1e-40),
+            ("explore.doie.epsilon", 0.5),
+            ("explore.alpha", 0.0),
+            ("explore.alpha", 1e-3),
+            ("explore.alpha", -1.0),
+        ];
+        for &(key, v) in cases {
+            let over = [format!("{key}={v:?}")];
+            let schema = settings_for("pointmaze", "doie", Profile::Paper, None, &over);
+            let mut c = super::doie_config(
+                &settings_for("pointmaze", "doie", Profile::Paper, None, &[]).unwrap(),
+            );
+            match key {
+                "explore.doie.d0" => c.d0 = v,
+                "explore.doie.epsilon" => c.epsilon = v,
+                "explore.alpha" => c.alpha = v,
+                _ => unreachable!(),
+            }
+            let engine = c.validate(2, 2);
+            assert_eq!(schema.is_ok(), engine.is_ok(), "{key} = {v}: {engine:?}");
+            if let Ok(s) = schema {
+                assert_eq!(super::doie_config(&s), c, "{key} = {v}");
+            }
         }
     }
 }

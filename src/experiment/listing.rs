@@ -110,7 +110,7 @@ mod tests {
         // The per-task table comes after the list of settings: its row is the last.
         let d0_row = |t: &str| {
             t.lines()
-                .rfind(|l| l.trim_start().starts_with("explore.d0 "))
+                .rfind(|l| l.trim_start().starts_with("explore.doie.d0 "))
                 .unwrap()
                 .to_string()
         };
@@ -131,7 +131,7 @@ mod tests {
         );
         let td3 = td3.unwrap();
         assert!(
-            td3.contains("# hopper / td3-rnd") && td3.contains("rnd_scaling = 0.003"),
+            td3.contains("# hopper / td3-rnd") && td3.contains("[explore.rnd]\nscaling = 0.003"),
             "{td3}"
         );
         assert!(presets(Some("nowhere".into()), "doie".into(), None, Profile::Paper).is_err());

@@ -82,8 +82,8 @@ pub fn task_preset(s: &mut UncheckedSettings, task: Task, profile: Profile) {
             explore.q_max = 1.0;
             // State then action dimensions (the release's bound scale for actions: 0.53).
             explore.bound_scale = PerDim::Each(vec![0.1, 0.1, 0.53, 0.53]);
-            explore.d0 = 0.1;
-            explore.epsilon = 0.001;
+            s.doie.d0 = 0.1;
+            s.doie.epsilon = 0.001;
             explore.alpha = 0.01;
             explore.scaling = ScalingMode::Fixed;
         }
@@ -99,8 +99,8 @@ pub fn task_preset(s: &mut UncheckedSettings, task: Task, profile: Profile) {
             explore.q_max = 100.0;
             // State then action dimensions (the release's bound scale for actions: 0.50).
             explore.bound_scale = PerDim::Each(vec![0.55, 7.14, 0.50]);
-            explore.d0 = if paper { 0.3 } else { 0.25 };
-            explore.epsilon = 0.0;
+            s.doie.d0 = if paper { 0.3 } else { 0.25 };
+            s.doie.epsilon = 0.0;
             explore.alpha = 1.0;
             explore.scaling = ScalingMode::Fixed;
         }
@@ -141,8 +141,8 @@ pub fn task_preset(s: &mut UncheckedSettings, task: Task, profile: Profile) {
             }
             explore.q_max = 100.0;
             explore.bound_scale = PerDim::All(1.0);
-            explore.d0 = d0;
-            explore.epsilon = if paper { ep } else { er };
+            s.doie.d0 = d0;
+            s.doie.epsilon = if paper { ep } else { er };
             explore.alpha = if paper { ap } else { ar };
             explore.scaling = if paper || adaptive_release {
                 ScalingMode::Adaptive
@@ -181,7 +181,7 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
         Method::Rnd => {
             e.kind = ExploreKind::Rnd;
             // The paper's table 3 (bold values; Pendulum's is the release's).
-            e.rnd_scaling = match s.run.task {
+            s.rnd.scaling = match s.run.task {
                 Task::Pendulum => 1.0,
                 Task::Acrobot => 0.03,
                 Task::BallInCup => 0.1,
@@ -193,7 +193,7 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
             // The paper's table 4; normalised on Hopper only. The release's commands
             // normalise on every control-suite task, with two other scalings.
             let release = profile == Profile::Release;
-            e.mpe_scaling = match s.run.task {
+            s.mpe.scaling = match s.run.task {
                 Task::Pendulum => 3000.0,
                 Task::Acrobot if release => 0.01,
                 Task::Acrobot => 3.0,
@@ -202,7 +202,7 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
                 Task::Hopper => 0.003,
                 _ => 0.01,
             };
-            e.mpe_normalize = s.run.task == Task::Hopper || (release && s.run.task.is_mujoco());
+            s.mpe.normalize = s.run.task == Task::Hopper || (release && s.run.task.is_mujoco());
         }
         Method::Opiq => {
             e.kind = ExploreKind::Opiq;
@@ -214,18 +214,19 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
                 Task::Pendulum | Task::Acrobot | Task::BallInCup => (0.3, 0.1, 0.01, 1.0),
                 Task::Hopper => (0.5, 0.001, 0.001, 0.5),
             };
-            (e.count_cell, e.count_beta, e.count_c, e.alpha) = (d0, beta, c, alpha);
+            let o = &mut s.opiq;
+            (o.cell, o.beta, o.c, e.alpha) = (d0, beta, c, alpha);
             if s.run.task.is_mujoco() {
                 e.scaling = ScalingMode::Adaptive;
             }
             if profile == Profile::Release {
                 // The release's exponent, and its bonus inside the bootstrap term.
-                e.count_exponent = 5.0;
-                e.count_bonus_in_bootstrap = true;
+                o.exponent = 5.0;
+                o.bonus_in_bootstrap = true;
                 // Its run commands: other cells and C, and longer runs at 1000 updates.
                 match s.run.task {
-                    Task::PointMaze => (e.count_cell, e.count_c) = (0.01, 0.01),
-                    Task::Hopper => e.count_c = 1e-4,
+                    Task::PointMaze => (o.cell, o.c) = (0.01, 0.01),
+                    Task::Hopper => o.c = 1e-4,
                     Task::Pendulum | Task::Acrobot | Task::BallInCup => {
                         s.run.episodes = if s.run.task == Task::BallInCup {
                             350
@@ -253,18 +254,19 @@ pub fn agent_preset(s: &mut UncheckedSettings, agent: AgentKind, profile: Profil
     s.agent.lr_actor = 1e-4;
     if s.run.task == Task::Hopper {
         let e = &mut s.explore;
+        let d = &mut s.doie;
         let release = profile == Profile::Release;
         match s.run.method {
             // DOIE, TD3 Hopper: d0 1.0, epsilon 0.5 (alpha not marked: Hopper's 2.0;
             // the release's hyper file 40: 1.0).
             Method::Doie => {
-                (e.d0, e.epsilon) = (1.0, 0.5);
+                (d.d0, d.epsilon) = (1.0, 0.5);
                 e.alpha = if release { 1.0 } else { 2.0 };
             }
-            Method::Rnd => e.rnd_scaling = if release { 0.01 } else { 0.003 },
-            Method::Mpe => e.mpe_scaling = 0.1,
+            Method::Rnd => s.rnd.scaling = if release { 0.01 } else { 0.003 },
+            Method::Mpe => s.mpe.scaling = 0.1,
             // The release's TD3 Hopper OPIQ command: cells of 0.3 (C as on RBFDQN).
-            Method::Opiq if release => e.count_cell = 0.3,
+            Method::Opiq if release => s.opiq.cell = 0.3,
             _ => {}
         }
     }

@@ -141,7 +141,7 @@ impl Plan {
             FIG5_EPSILONS
                 .iter()
                 .map(|e| Group {
-                    overrides: vec![format!("explore.epsilon={e}")],
+                    overrides: vec![format!("explore.doie.epsilon={e}")],
                     subdir: format!("fig5/eps-{e}"),
                     ..g(&["pointmaze"], &["doie"], None, 3, 500)
                 })
@@ -711,7 +711,7 @@ mod tests {
         assert_ne!(q.root(Path::new("r")), p.root(Path::new("r")));
         let f5 = Plan::new(Figure::F5, 1.0).unwrap();
         assert_eq!(f5.groups.len(), FIG5_EPSILONS.len());
-        assert_eq!(f5.groups[1].overrides, vec!["explore.epsilon=0.001"]);
+        assert_eq!(f5.groups[1].overrides, vec!["explore.doie.epsilon=0.001"]);
         let f8 = Plan::new(Figure::F8, 1.0).unwrap();
         assert!(f8.groups[0].agent.as_deref() == Some("td3"));
         assert!(!f8.groups[0].methods.contains(&"random".to_string()));

@@ -28,7 +28,7 @@ pub enum ConfigError {
     #[error("{0}")]
     Inconsistent(String),
     /// A `--set` argument that is not `key=value`.
-    #[error("--set '{0}' is not of the form key=value (e.g. --set explore.d0=0.3)")]
+    #[error("--set '{0}' is not of the form key=value (e.g. --set explore.doie.d0=0.3)")]
     BadOverride(String),
     /// A config file that cannot be read or parsed.
     #[error("config file {path}: {reason}")]

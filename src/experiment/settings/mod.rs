@@ -25,8 +25,9 @@ use toml::{Table, Value};
 use crate::env::{Task, TaskOptions};
 use schema::{edit_distance, show, KeySpec};
 pub use sections::{
-    AgentKind, AgentSettings, EnvSettings, ExploreKind, ExploreSettings, Method, NoiseKind,
-    NoiseSettings, OnDivergence, ReplaySettings, RunSettings,
+    AgentKind, AgentSettings, DoieSettings, EnvSettings, ExploreKind, ExploreSettings, Method,
+    MpeSettings, NoiseKind, NoiseSettings, OnDivergence, OpiqSettings, PredictorSettings,
+    ReplaySettings, RewardShapingSettings, RndSettings, RunSettings,
 };
 
 /// Keys that moved, `(old, new)`: accepted under the old name with a note.
@@ -37,14 +38,63 @@ pub const RENAMED: &[(&str, &str)] = &[
     ("agent.epsilon_decay", "noise.epsilon_decay"),
     ("agent.gaussian_std", "noise.gaussian_std"),
     ("agent.gaussian_clip", "noise.gaussian_clip"),
+    // Each method's keys moved from the flat `[explore]` into a section of its own.
+    ("explore.d0", "explore.doie.d0"),
+    ("explore.epsilon", "explore.doie.epsilon"),
+    ("explore.kernel", "explore.doie.kernel"),
+    ("explore.clip_targets", "explore.doie.clip_targets"),
+    (
+        "explore.state_only_knownness",
+        "explore.doie.state_only_knownness",
+    ),
+    ("explore.shaping_alpha", "explore.reward_shaping.alpha"),
+    (
+        "explore.shaping_potential",
+        "explore.reward_shaping.potential",
+    ),
+    ("explore.rnd_scaling", "explore.rnd.scaling"),
+    ("explore.mpe_scaling", "explore.mpe.scaling"),
+    ("explore.mpe_normalize", "explore.mpe.normalize"),
+    ("explore.bonus_hidden", "explore.predictor.hidden"),
+    ("explore.bonus_lr", "explore.predictor.lr"),
+    ("explore.count_cell", "explore.opiq.cell"),
+    ("explore.count_beta", "explore.opiq.beta"),
+    ("explore.count_c", "explore.opiq.c"),
+    ("explore.count_exponent", "explore.opiq.exponent"),
+    (
+        "explore.count_bonus_in_bootstrap",
+        "explore.opiq.bonus_in_bootstrap",
+    ),
 ];
+
+/// A key under its current name: the new name of a [`RENAMED`] key, else itself.
+pub fn current_name(key: &str) -> &str {
+    RENAMED
+        .iter()
+        .find(|(old, _)| *old == key)
+        .map_or(key, |(_, new)| new)
+}
 
 /// The most base steps (`env.max_episode_steps` times `env.frame_skip`) an episode may
 /// take.
 pub const MAX_BASE_STEPS: usize = 1_000_000;
 
-/// The section names, in file order.
-pub const SECTIONS: &[&str] = &["run", "env", "agent", "replay", "noise", "explore"];
+/// The section names, in file order (a method's section, `explore.doie`, is a table
+/// inside `[explore]` in files).
+pub const SECTIONS: &[&str] = &[
+    RunSettings::SECTION,
+    EnvSettings::SECTION,
+    AgentSettings::SECTION,
+    ReplaySettings::SECTION,
+    NoiseSettings::SECTION,
+    ExploreSettings::SECTION,
+    DoieSettings::SECTION,
+    RewardShapingSettings::SECTION,
+    RndSettings::SECTION,
+    MpeSettings::SECTION,
+    PredictorSettings::SECTION,
+    OpiqSettings::SECTION,
+];
 
 /// Every declared key, section by section.
 pub fn keys() -> impl Iterator<Item = &'static KeySpec> {
@@ -55,18 +105,26 @@ pub fn keys() -> impl Iterator<Item = &'static KeySpec> {
         ReplaySettings::KEYS,
         NoiseSettings::KEYS,
         ExploreSettings::KEYS,
+        DoieSettings::KEYS,
+        RewardShapingSettings::KEYS,
+        RndSettings::KEYS,
+        MpeSettings::KEYS,
+        PredictorSettings::KEYS,
+        OpiqSettings::KEYS,
     ]
     .into_iter()
     .flatten()
 }
 
+/// A key split into its section and its name within it (`explore.doie.d0`:
+/// `explore.doie` and `d0`).
+pub fn split_key(key: &str) -> Option<(&str, &str)> {
+    key.rsplit_once('.')
+}
+
 /// A key's declaration.
 pub fn spec_of(key: &str) -> Option<&'static KeySpec> {
     keys().find(|k| k.key == key)
-}
-
-fn all_keys() -> String {
-    keys().map(|k| k.key).collect::<Vec<_>>().join(", ")
 }
 
 fn hint_for(key: &str) -> String {
@@ -75,14 +133,20 @@ fn hint_for(key: &str) -> String {
     }
     // A bare name that exists in exactly one section.
     let bare: Vec<&str> = keys()
-        .filter(|k| k.key.split('.').nth(1) == Some(key))
+        .filter(|k| split_key(k.key).map(|p| p.1) == Some(key))
         .map(|k| k.key)
         .collect();
     if bare.len() == 1 {
         return format!(" (did you mean '{}'?)", bare[0]);
     }
+    // The nearest key, or the nearest old name's new key.
     let best = keys()
         .map(|k| (edit_distance(k.key, key), k.key))
+        .chain(
+            RENAMED
+                .iter()
+                .map(|(old, new)| (edit_distance(old, key), *new)),
+        )
         .min_by_key(|(d, _)| *d);
     match best {
         Some((d, k)) if d <= 3 => format!(" (did you mean '{k}'?)"),
@@ -91,9 +155,13 @@ fn hint_for(key: &str) -> String {
 }
 
 fn unknown(key: &str) -> ConfigError {
-    let section = key.split('.').next().unwrap_or("");
+    // The key's section if it is one, else its first part (`explore.x.y`: `[explore]`).
+    let section = match split_key(key) {
+        Some((s, _)) if SECTIONS.contains(&s) => s,
+        _ => key.split('.').next().unwrap_or(""),
+    };
     let in_section: Vec<&str> = keys()
-        .filter(|s| s.key.starts_with(&format!("{section}.")))
+        .filter(|s| split_key(s.key).map(|p| p.0) == Some(section))
         .map(|s| s.key)
         .collect();
     ConfigError::UnknownKey {
@@ -124,6 +192,18 @@ pub struct UncheckedSettings {
     pub noise: NoiseSettings,
     /// `[explore]`.
     pub explore: ExploreSettings,
+    /// `[explore.doie]`.
+    pub doie: DoieSettings,
+    /// `[explore.reward_shaping]`.
+    pub reward_shaping: RewardShapingSettings,
+    /// `[explore.rnd]`.
+    pub rnd: RndSettings,
+    /// `[explore.mpe]`.
+    pub mpe: MpeSettings,
+    /// `[explore.predictor]`.
+    pub predictor: PredictorSettings,
+    /// `[explore.opiq]`.
+    pub opiq: OpiqSettings,
     notes: Vec<String>,
 }
 
@@ -138,6 +218,12 @@ impl UncheckedSettings {
             replay: ReplaySettings::default(),
             noise: NoiseSettings::default(),
             explore: ExploreSettings::default(),
+            doie: DoieSettings::default(),
+            reward_shaping: RewardShapingSettings::default(),
+            rnd: RndSettings::default(),
+            mpe: MpeSettings::default(),
+            predictor: PredictorSettings::default(),
+            opiq: OpiqSettings::default(),
             notes: Vec::new(),
         };
         s.run.task = task;
@@ -158,16 +244,22 @@ impl UncheckedSettings {
             }
             None => key,
         };
-        let Some((section, name)) = key.split_once('.') else {
+        let Some((section, name)) = split_key(key) else {
             return Err(unknown(key));
         };
         let found = match section {
-            "run" => self.run.set(name, v)?,
-            "env" => self.env.set(name, v)?,
-            "agent" => self.agent.set(name, v)?,
-            "replay" => self.replay.set(name, v)?,
-            "noise" => self.noise.set(name, v)?,
-            "explore" => self.explore.set(name, v)?,
+            RunSettings::SECTION => self.run.set(name, v)?,
+            EnvSettings::SECTION => self.env.set(name, v)?,
+            AgentSettings::SECTION => self.agent.set(name, v)?,
+            ReplaySettings::SECTION => self.replay.set(name, v)?,
+            NoiseSettings::SECTION => self.noise.set(name, v)?,
+            ExploreSettings::SECTION => self.explore.set(name, v)?,
+            DoieSettings::SECTION => self.doie.set(name, v)?,
+            RewardShapingSettings::SECTION => self.reward_shaping.set(name, v)?,
+            RndSettings::SECTION => self.rnd.set(name, v)?,
+            MpeSettings::SECTION => self.mpe.set(name, v)?,
+            PredictorSettings::SECTION => self.predictor.set(name, v)?,
+            OpiqSettings::SECTION => self.opiq.set(name, v)?,
             _ => false,
         };
         if found {
@@ -179,14 +271,20 @@ impl UncheckedSettings {
 
     /// A key's current value.
     pub fn get(&self, key: &str) -> Option<Value> {
-        let (section, name) = key.split_once('.')?;
+        let (section, name) = split_key(key)?;
         match section {
-            "run" => self.run.get(name),
-            "env" => self.env.get(name),
-            "agent" => self.agent.get(name),
-            "replay" => self.replay.get(name),
-            "noise" => self.noise.get(name),
-            "explore" => self.explore.get(name),
+            RunSettings::SECTION => self.run.get(name),
+            EnvSettings::SECTION => self.env.get(name),
+            AgentSettings::SECTION => self.agent.get(name),
+            ReplaySettings::SECTION => self.replay.get(name),
+            NoiseSettings::SECTION => self.noise.get(name),
+            ExploreSettings::SECTION => self.explore.get(name),
+            DoieSettings::SECTION => self.doie.get(name),
+            RewardShapingSettings::SECTION => self.reward_shaping.get(name),
+            RndSettings::SECTION => self.rnd.get(name),
+            MpeSettings::SECTION => self.mpe.get(name),
+            PredictorSettings::SECTION => self.predictor.get(name),
+            OpiqSettings::SECTION => self.opiq.get(name),
             _ => None,
         }
     }
@@ -210,16 +308,13 @@ impl UncheckedSettings {
         &self.notes
     }
 
-    /// Every key with its value, as a TOML table (what `config.toml` holds).
+    /// Every key with its value, as a TOML table (what `config.toml` holds): a method's
+    /// section is a table inside `[explore]`.
     pub fn to_table(&self) -> Table {
         let mut t = Table::new();
         for k in keys() {
-            let (section, name) = k.key.split_once('.').expect("declared keys have a section");
-            let sec = t
-                .entry(section.to_string())
-                .or_insert_with(|| Value::Table(Table::new()));
-            if let (Value::Table(sec), Some(v)) = (sec, self.get(k.key)) {
-                sec.insert(name.to_string(), v);
+            if let Some(v) = self.get(k.key) {
+                insert_nested(&mut t, k.key, v);
             }
         }
         t
@@ -333,9 +428,9 @@ impl UncheckedSettings {
             ));
             s.run.checkpoint_every = 0;
         }
-        if e.state_only_knownness && e.kind != ExploreKind::Doie {
+        if s.doie.state_only_knownness && e.kind != ExploreKind::Doie {
             return Err(ConfigError::Inconsistent(format!(
-                "explore.state_only_knownness applies to DOIE's knownness only (explore.kind is \"{}\")",
+                "explore.doie.state_only_knownness applies to DOIE's knownness only (explore.kind is \"{}\")",
                 crate::choice::Choice::name(e.kind)
             )));
         }
@@ -410,6 +505,30 @@ impl Settings {
     /// `[explore]`.
     pub fn explore(&self) -> &ExploreSettings {
         &self.s.explore
+    }
+    /// `[explore.doie]`.
+    pub fn doie(&self) -> &DoieSettings {
+        &self.s.doie
+    }
+    /// `[explore.reward_shaping]`.
+    pub fn reward_shaping(&self) -> &RewardShapingSettings {
+        &self.s.reward_shaping
+    }
+    /// `[explore.rnd]`.
+    pub fn rnd(&self) -> &RndSettings {
+        &self.s.rnd
+    }
+    /// `[explore.mpe]`.
+    pub fn mpe(&self) -> &MpeSettings {
+        &self.s.mpe
+    }
+    /// `[explore.predictor]`.
+    pub fn predictor(&self) -> &PredictorSettings {
+        &self.s.predictor
+    }
+    /// `[explore.opiq]`.
+    pub fn opiq(&self) -> &OpiqSettings {
+        &self.s.opiq
     }
     /// The task.
     pub fn task(&self) -> Task {
@@ -488,10 +607,10 @@ impl Settings {
 /// buffer (`replay.buffer_size` transitions of `2 S + A + 2` floats), the networks'
 /// hidden layers (parameters, targets, gradients and optimiser state: four copies), the
 /// centroid heads and the `N x N` kernel scratch (`agent.centroids`), one batch's
-/// activations (`replay.batch_size`), RND's and MPE's networks (`explore.bonus_hidden`:
+/// activations (`replay.batch_size`), RND's and MPE's networks (`explore.predictor.hidden`:
 /// RND's frozen target and its predictor with gradients and Adam's moments, MPE's
 /// model likewise, and a batch of their activations), and DOIE's index at
-/// `explore.epsilon = 0`, which keeps every visited state-action (`run.episodes` times
+/// `explore.doie.epsilon = 0`, which keeps every visited state-action (`run.episodes` times
 /// the episode's steps); the networks twice with `run.evaluation_agent`.
 pub fn memory_estimate(
     s: &UncheckedSettings,
@@ -508,7 +627,7 @@ pub fn memory_estimate(
     let batch = s.replay.batch_size as f64;
     let copies = 4.0 * f;
     let bonus = {
-        let b = s.explore.bonus_hidden as f64;
+        let b = s.predictor.hidden as f64;
         // Two hidden layers of width b between the input and the output.
         let params =
             |input: f64, output: f64| (input + 1.0) * b + (b + 1.0) * b + (b + 1.0) * output;
@@ -519,10 +638,10 @@ pub fn memory_estimate(
             _ => 0.0,
         }
     };
-    let index = if s.explore.kind == ExploreKind::Doie && s.explore.epsilon == 0.0 {
+    let index = if s.explore.kind == ExploreKind::Doie && s.doie.epsilon == 0.0 {
         let points = s.run.episodes as f64 * (s.env.max_episode_steps as f64 + 1.0);
         // State-only knownness keeps the states alone.
-        let dim = if s.explore.state_only_knownness {
+        let dim = if s.doie.state_only_knownness {
             o
         } else {
             o + a
@@ -550,7 +669,7 @@ pub fn memory_estimate(
             "replay.batch_size",
             agents * batch * (3.0 * l * h + 3.0 * h) * f,
         ),
-        ("explore.bonus_hidden", bonus),
+        ("explore.predictor.hidden", bonus),
         ("run.episodes", index),
     ]
 }
@@ -571,7 +690,7 @@ fn memory_check(s: &UncheckedSettings, obs_dim: usize, act_dim: usize) -> Option
         .fold(("", 0.0), |b, p| if p.1 > b.1 { p } else { b });
     let value = s.get(key).map(|v| v.to_string()).unwrap_or_default();
     let why = if key == "run.episodes" {
-        " (explore.epsilon = 0 keeps every visited state-action in DOIE's index; a covering radius above 0 keeps far fewer)"
+        " (explore.doie.epsilon = 0 keeps every visited state-action in DOIE's index; a covering radius above 0 keeps far fewer)"
     } else {
         ""
     };
@@ -585,27 +704,64 @@ fn memory_check(s: &UncheckedSettings, obs_dim: usize, act_dim: usize) -> Option
     ))
 }
 
-/// The `(section.name, value)` pairs of a table nested one level.
+/// The `(section.name, value)` pairs of a settings table: `[section] name = value`,
+/// with a method's section a table inside its parent (`[explore.doie]`). A table that
+/// is no declared section is refused.
 pub fn flatten(table: &Table) -> Result<Vec<(String, Value)>, ConfigError> {
     let mut out = Vec::new();
     for (section, v) in table {
         match v {
-            Value::Table(t) => {
-                for (k, v) in t {
-                    if let Value::Table(_) = v {
-                        return Err(ConfigError::UnknownKey {
-                            key: format!("{section}.{k}"),
-                            hint: " (nested tables are not settings)".into(),
-                            allowed: all_keys(),
-                        });
-                    }
-                    out.push((format!("{section}.{k}"), v.clone()));
-                }
-            }
+            Value::Table(t) => flatten_section(section, t, &mut out)?,
             _ => return Err(unknown(section)),
         }
     }
     Ok(out)
+}
+
+fn flatten_section(
+    section: &str,
+    t: &Table,
+    out: &mut Vec<(String, Value)>,
+) -> Result<(), ConfigError> {
+    for (k, v) in t {
+        let key = format!("{section}.{k}");
+        match v {
+            Value::Table(inner) if SECTIONS.contains(&key.as_str()) => {
+                flatten_section(&key, inner, out)?
+            }
+            Value::Table(_) => {
+                return Err(ConfigError::UnknownKey {
+                    key,
+                    hint: " (a table that is no section is not a setting)".into(),
+                    allowed: format!("sections {}", section_list()),
+                })
+            }
+            _ => out.push((key, v.clone())),
+        }
+    }
+    Ok(())
+}
+
+fn section_list() -> String {
+    let s: Vec<String> = SECTIONS.iter().map(|s| format!("[{s}]")).collect();
+    s.join(", ")
+}
+
+/// Puts `value` at the dotted `key` of `t` (`explore.doie.d0`: `t.explore.doie.d0`).
+fn insert_nested(t: &mut Table, key: &str, value: Value) {
+    let mut parts: Vec<&str> = key.split('.').collect();
+    let last = parts.pop().expect("split yields a part");
+    let mut cur = t;
+    for p in parts {
+        let next = cur
+            .entry(p.to_string())
+            .or_insert_with(|| Value::Table(Table::new()));
+        if !next.is_table() {
+            *next = Value::Table(Table::new());
+        }
+        cur = next.as_table_mut().expect("made a table above");
+    }
+    cur.insert(last.to_string(), value);
 }
 
 /// Parses `key=value` (`--set`). The value is read as TOML (numbers, booleans,
@@ -656,8 +812,9 @@ pub fn identity_toml(s: &Settings) -> String {
     toml::to_string(&t).expect("settings serialise as TOML")
 }
 
-/// Whether two `config.toml` texts describe the same run: equal TOML apart from the
-/// [`NOT_RESULTS`] keys. Unparsable text is never the same run.
+/// Whether two `config.toml` texts describe the same run: equal settings under their
+/// current names ([`RENAMED`]) apart from the [`NOT_RESULTS`] keys. Unparsable text
+/// is never the same run.
 pub fn same_run(a: &str, b: &str) -> bool {
     same_apart_from(a, b, &[])
 }
@@ -674,31 +831,31 @@ pub fn same_run_but_episodes(a: &str, b: &str) -> bool {
 const LATER_KEYS: &[&str] = &[
     "run.reward_free",
     "run.evaluation_agent",
-    "explore.state_only_knownness",
+    "explore.doie.state_only_knownness",
 ];
 
-/// Equal TOML apart from the given keys of the `run` section, the [`NOT_RESULTS`]
-/// ones, and the [`LATER_KEYS`] at their neutral values.
+/// A settings text as `key -> value` under the keys' current names, without the given
+/// `run` keys, the [`NOT_RESULTS`] ones and the [`LATER_KEYS`] at their neutral values.
+fn comparable(text: &str, run_keys: &[&str]) -> Option<std::collections::BTreeMap<String, Value>> {
+    let table = text.parse::<Table>().ok()?;
+    let defaults = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+    let mut map = std::collections::BTreeMap::new();
+    for (k, v) in flatten(&table).ok()? {
+        map.insert(current_name(&k).to_string(), v);
+    }
+    for k in run_keys.iter().chain(NOT_RESULTS) {
+        map.remove(&format!("run.{k}"));
+    }
+    for full in LATER_KEYS {
+        if map.contains_key(*full) && map.get(*full) == defaults.get(full).as_ref() {
+            map.remove(*full);
+        }
+    }
+    Some(map)
+}
+
 fn same_apart_from(a: &str, b: &str, run_keys: &[&str]) -> bool {
-    let strip = |t: &str| {
-        let mut table = t.parse::<Table>().ok()?;
-        if let Some(run) = table.get_mut("run").and_then(|r| r.as_table_mut()) {
-            for k in run_keys.iter().chain(NOT_RESULTS) {
-                run.remove(*k);
-            }
-        }
-        let defaults = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
-        for full in LATER_KEYS {
-            let (section, key) = full.split_once('.').expect("section.key");
-            if let Some(sec) = table.get_mut(section).and_then(|r| r.as_table_mut()) {
-                if sec.get(key).is_some() && sec.get(key) == defaults.get(full).as_ref() {
-                    sec.remove(key);
-                }
-            }
-        }
-        Some(table)
-    };
-    match (strip(a), strip(b)) {
+    match (comparable(a, run_keys), comparable(b, run_keys)) {
         (Some(x), Some(y)) => x == y,
         _ => false,
     }
@@ -713,13 +870,98 @@ pub fn run_episodes(text: &str) -> Option<usize> {
 
 /// Reads a string key (e.g. `run.task`) of a config table, if present.
 pub fn table_str<'a>(table: &'a Table, key: &str) -> Option<&'a str> {
-    let (section, name) = key.split_once('.')?;
-    table.get(section)?.as_table()?.get(name)?.as_str()
+    let mut cur = table;
+    let mut parts = key.split('.').peekable();
+    while let Some(p) = parts.next() {
+        if parts.peek().is_none() {
+            return cur.get(p)?.as_str();
+        }
+        cur = cur.get(p)?.as_table()?;
+    }
+    None
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn section_mut<'a>(t: &'a mut Table, section: &str) -> &'a mut Table {
+        section.split('.').fold(t, |t, p| {
+            t.get_mut(p).and_then(|x| x.as_table_mut()).unwrap()
+        })
+    }
+
+    #[test]
+    fn a_config_with_the_old_flat_names_is_the_same_run_and_loads_with_notes() {
+        let mut s = UncheckedSettings::defaults(Task::PointMaze, Method::Opiq);
+        s.doie.d0 = 0.125;
+        s.opiq.c = 0.5;
+        s.predictor.hidden = 64;
+        let now = s.to_table();
+        // The same settings as a file of the flat `[explore]` wrote them.
+        let mut old = now.clone();
+        let mut flat = Table::new();
+        for (k, v) in flatten(&now).unwrap() {
+            let (section, name) = split_key(&k).unwrap();
+            if section.starts_with("explore") {
+                let old_name = RENAMED
+                    .iter()
+                    .find(|(_, new)| *new == k)
+                    .map_or(name, |(o, _)| o.strip_prefix("explore.").unwrap());
+                flat.insert(old_name.to_string(), v);
+            }
+        }
+        old.insert("explore".into(), Value::Table(flat));
+        let (old, now) = (
+            toml::to_string(&old).unwrap(),
+            toml::to_string(&now).unwrap(),
+        );
+        assert!(old.contains("count_c = 0.5") && !old.contains("[explore.opiq]"));
+        assert!(now.contains("[explore.opiq]") && now.contains("[explore.doie]"));
+        assert!(same_run(&old, &now) && same_run(&now, &old));
+        let mut other = s.clone();
+        other.opiq.c = 0.25;
+        assert!(!same_run(
+            &old,
+            &toml::to_string(&other.to_table()).unwrap()
+        ));
+        // Loaded, it gives the same settings, with a note naming each new key.
+        let mut back = UncheckedSettings::defaults(Task::PointMaze, Method::Opiq);
+        back.apply_table(&old.parse::<Table>().unwrap()).unwrap();
+        assert_eq!(back.to_table(), s.to_table());
+        let renamed_explore = RENAMED
+            .iter()
+            .filter(|(o, _)| o.starts_with("explore."))
+            .count();
+        assert_eq!(back.notes().len(), renamed_explore, "{:?}", back.notes());
+        assert!(back.notes().iter().any(|n| n.contains("'explore.opiq.c'")));
+    }
+
+    #[test]
+    fn unknown_keys_and_tables_in_method_sections_are_refused_by_name() {
+        let mut s = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        let e = s
+            .apply_override("explore.doie.radius=1")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("explore.doie.radius") && e.contains("explore.doie.d0"),
+            "{e}"
+        );
+        assert!(
+            !e.contains("explore.opiq.c"),
+            "lists its own section only: {e}"
+        );
+        let t: Table = "[explore.nope]\nx = 1\n".parse().unwrap();
+        let e = s.apply_table(&t).unwrap_err().to_string();
+        assert!(
+            e.contains("explore.nope") && e.contains("[explore.doie]"),
+            "{e}"
+        );
+        // A bare name of one section is hinted.
+        let e = s.apply_override("cell=0.1").unwrap_err().to_string();
+        assert!(e.contains("explore.opiq.cell"), "{e}");
+    }
 
     #[test]
     fn the_thread_count_does_not_make_another_run() {
@@ -743,18 +985,20 @@ mod tests {
         // A file written before the research modes existed lacks their keys.
         let mut old = s.to_table();
         for full in LATER_KEYS {
-            let (section, key) = full.split_once('.').unwrap();
-            let sec = old.get_mut(section).and_then(|t| t.as_table_mut()).unwrap();
-            assert!(sec.remove(key).is_some(), "{full} is declared");
+            let (section, key) = split_key(full).unwrap();
+            assert!(
+                section_mut(&mut old, section).remove(key).is_some(),
+                "{full}"
+            );
         }
         let old = toml::to_string(&old).unwrap();
         assert_ne!(old, now);
         assert!(same_run(&old, &now) && same_run(&now, &old));
         // Turned on, each is another run.
         for full in LATER_KEYS {
-            let (section, key) = full.split_once('.').unwrap();
+            let (section, key) = split_key(full).unwrap();
             let mut on = s.to_table();
-            let sec = on.get_mut(section).and_then(|t| t.as_table_mut()).unwrap();
+            let sec = section_mut(&mut on, section);
             sec.insert(key.to_string(), toml::Value::Boolean(true));
             assert!(!same_run(&old, &toml::to_string(&on).unwrap()), "{key}");
         }
@@ -834,18 +1078,18 @@ mod tests {
         };
         let mut s = UncheckedSettings::defaults(Task::PointMaze, Method::Rnd);
         s.explore.kind = ExploreKind::Rnd;
-        s.explore.bonus_hidden = 200_000;
+        s.predictor.hidden = 200_000;
         // Two 200,000-wide layers: 4e10 weights per copy, six copies of 4 bytes.
-        assert!(part(&s, "explore.bonus_hidden") > 5.0 * 4.0 * 4e10);
+        assert!(part(&s, "explore.predictor.hidden") > 5.0 * 4.0 * 4e10);
         s.explore.kind = ExploreKind::None;
-        assert_eq!(part(&s, "explore.bonus_hidden"), 0.0);
+        assert_eq!(part(&s, "explore.predictor.hidden"), 0.0);
         let mut d = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
         d.explore.kind = ExploreKind::Doie;
-        d.explore.epsilon = 0.0;
+        d.doie.epsilon = 0.0;
         let exact = part(&d, "run.episodes");
         d.run.episodes *= 10;
         assert!(exact > 0.0 && part(&d, "run.episodes") > 9.0 * exact);
-        d.explore.epsilon = 0.1;
+        d.doie.epsilon = 0.1;
         assert_eq!(part(&d, "run.episodes"), 0.0);
     }
 

@@ -1,9 +1,10 @@
 //! Every setting of a run, declared once: section, name, type, default, allowed range
 //! and description. The sections are `[run]` (the schedule), `[env]` (the task's
 //! wrappers), `[agent]` (the base agent's networks and update), `[replay]` (the buffer
-//! and its minibatches), `[noise]` (the training episodes' policy noise) and
-//! `[explore]` (the exploration method). Defaults apply before the task and method
-//! presets ([`crate::experiment::presets`]).
+//! and its minibatches), `[noise]` (the training episodes' policy noise), `[explore]`
+//! (the exploration method, `Q_max` and the state-action metric) and one section per
+//! method's own keys (`[explore.doie]`, `[explore.opiq]`, ...). Defaults apply before
+//! the task and method presets ([`crate::experiment::presets`]).
 //!
 //! The named choices of settings (agent kinds, explorer kinds, methods, and the names
 //! under which kernels, scalings, `Q_max` shapes and potentials are chosen) are here
@@ -267,56 +268,93 @@ super::schema::settings_section! {
 }
 
 super::schema::settings_section! {
-    /// `[explore]`: the exploration method (not every kind uses every key).
+    /// `[explore]`: the exploration method, its optimistic envelope, and the
+    /// state-action metric that DOIE's knownness and OPIQ's counts share.
     ExploreSettings, "explore" {
         /// exploration method
         kind: ExploreKind = ExploreKind::None, choice::<ExploreKind>();
-        /// optimistic envelope Q_max (goal reward, or r_max / (1 - gamma))
+        /// optimistic envelope Q_max of DOIE and OptBias (goal reward, or r_max / (1 - gamma))
         q_max: f64 = 100.0, real();
         /// constant Q_max, or MountainCar value shaping 100 gamma^m (shaped: the paper's m; shaped-strict: max(0, m-1), a sound bound) / anti-shaping 100 gamma^-m
         q_max_shape: QMaxKind = QMaxKind::Constant, choice::<QMaxKind>();
+        /// scale factors of the state-action metric per state then action dimension (action ones are multiplied by alpha; one number applies to all)
+        bound_scale: PerDim = PerDim::All(1.0), super::schema::Kind::PerDim;
+        /// action scaling alpha of the state-action metric
+        alpha: f64 = 1.0, pos();
+        /// scaling of the state-action metric: fixed (bound_scale, alpha) or adaptive (appendix 2)
+        scaling: ScalingMode = ScalingMode::Fixed, choice::<ScalingMode>();
+        /// warm-up: knownness (and OPIQ's counts) are 0 until this many covering-set points (epsilon > 0) or observed points (epsilon = 0) exist (release: 10)
+        min_points: usize = 10, int(0);
+    }
+}
+
+super::schema::settings_section! {
+    /// `[explore.doie]`: DOIE's knownness and blend.
+    DoieSettings, "explore.doie" {
         /// knownness lengthscale d0
         d0: f64 = 1.0, pos_f32();
         /// covering radius epsilon (0 keeps every distinct point: exact knownness)
         epsilon: f64 = 0.0, nonneg_f32();
-        /// action scaling alpha of the knownness metric
-        alpha: f64 = 1.0, pos();
         /// knownness kernel of the distance
         kernel: Kernel = Kernel::Polynomial, choice::<Kernel>();
-        /// knownness scaling: fixed (bound_scale, alpha) or adaptive (appendix 2)
-        scaling: ScalingMode = ScalingMode::Fixed, choice::<ScalingMode>();
-        /// scale factors of the knownness metric per state then action dimension (action ones are multiplied by alpha; one number applies to all)
-        bound_scale: PerDim = PerDim::All(1.0), super::schema::Kind::PerDim;
         /// clip Q to Q_max before the optimistic blend (the release always does)
         clip_targets: bool = true, bool_kind();
-        /// DOIE: knownness over the state alone (the release's --only_state_knownness, an ablation): every action of a state is as known as the state
+        /// knownness over the state alone (the release's --only_state_knownness, an ablation): every action of a state is as known as the state
         state_only_knownness: bool = false, bool_kind();
-        /// warm-up: knownness (and OPIQ's counts) are 0 until this many covering-set points (epsilon > 0) or observed points (epsilon = 0) exist (release: 10)
-        min_points: usize = 10, int(0);
-        /// reward shaping: weight of the potential-based term
-        shaping_alpha: f64 = 10.0, nonneg();
-        /// reward shaping potential: progress V=-|x-x_g| (rewards progress) or paper V=|x-x_g| (as printed)
-        shaping_potential: Potential = Potential::Progress, choice::<Potential>();
-        /// RND: multiplier of the normalised prediction error added in the bootstrap
-        rnd_scaling: f64 = 0.01, nonneg();
-        /// MPE: multiplier of the model's prediction error added in the bootstrap
-        mpe_scaling: f64 = 0.01, nonneg();
-        /// MPE: normalise the errors per dimension by running statistics (the paper: Hopper only)
-        mpe_normalize: bool = false, bool_kind();
-        /// RND and MPE: hidden width of their networks (release: 128)
-        bonus_hidden: usize = 128, int(1);
-        /// RND and MPE: Adam learning rate of their predictors (release: PyTorch's 1e-3)
-        bonus_lr: f64 = 1e-3, pos();
-        /// OPIQ: side of the hypercubes counts are kept in (the paper's d0 for OPIQ), in the normalised space of explore.bound_scale, explore.alpha and explore.scaling
-        count_cell: f64 = 0.1, pos();
-        /// OPIQ: weight beta of the count bonus beta / sqrt(N(s, a))
-        count_beta: f64 = 0.001, nonneg();
-        /// OPIQ: weight C of the optimism C / (N + 1)^M in bootstrapping and acting
-        count_c: f64 = 0.001, nonneg();
-        /// OPIQ: exponent M of the optimism (paper 2, release 5)
-        count_exponent: f64 = 2.0, pos();
-        /// OPIQ: add the count bonus inside the bootstrap term (release) instead of to the reward (paper)
-        count_bonus_in_bootstrap: bool = false, bool_kind();
+    }
+}
+
+super::schema::settings_section! {
+    /// `[explore.reward_shaping]`: potential-based reward shaping (MountainCar).
+    RewardShapingSettings, "explore.reward_shaping" {
+        /// weight of the potential-based term
+        alpha: f64 = 10.0, nonneg();
+        /// potential: progress V=-|x-x_g| (rewards progress) or paper V=|x-x_g| (as printed)
+        potential: Potential = Potential::Progress, choice::<Potential>();
+    }
+}
+
+super::schema::settings_section! {
+    /// `[explore.rnd]`: random network distillation.
+    RndSettings, "explore.rnd" {
+        /// multiplier of the normalised prediction error added in the bootstrap
+        scaling: f64 = 0.01, nonneg();
+    }
+}
+
+super::schema::settings_section! {
+    /// `[explore.mpe]`: model prediction error.
+    MpeSettings, "explore.mpe" {
+        /// multiplier of the model's prediction error added in the bootstrap
+        scaling: f64 = 0.01, nonneg();
+        /// normalise the errors per dimension by running statistics (the paper: Hopper only)
+        normalize: bool = false, bool_kind();
+    }
+}
+
+super::schema::settings_section! {
+    /// `[explore.predictor]`: the learned predictor that RND and MPE share.
+    PredictorSettings, "explore.predictor" {
+        /// hidden width of RND's and MPE's networks (release: 128)
+        hidden: usize = 128, int(1);
+        /// Adam learning rate of their predictors (release: PyTorch's 1e-3)
+        lr: f64 = 1e-3, pos();
+    }
+}
+
+super::schema::settings_section! {
+    /// `[explore.opiq]`: OPIQ's counts, bonus and optimism.
+    OpiqSettings, "explore.opiq" {
+        /// side of the hypercubes counts are kept in (the paper's d0 for OPIQ), in the normalised space of explore.bound_scale, explore.alpha and explore.scaling
+        cell: f64 = 0.1, pos();
+        /// weight beta of the count bonus beta / sqrt(N(s, a))
+        beta: f64 = 0.001, nonneg();
+        /// weight C of the optimism C / (N + 1)^M in bootstrapping and acting
+        c: f64 = 0.001, nonneg();
+        /// exponent M of the optimism (paper 2, release 5)
+        exponent: f64 = 2.0, pos();
+        /// add the count bonus inside the bootstrap term (release) instead of to the reward (paper)
+        bonus_in_bootstrap: bool = false, bool_kind();
     }
 }
 
