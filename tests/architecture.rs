@@ -178,7 +178,7 @@ fn no_file_imports_one_that_imports_it_back() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     check_crate(&root.join("src"), true);
     // The workspace's other crates keep the same rule among their own files.
-    for c in ["crates/base/src", "crates/knownness/src"] {
+    for c in ["crates/base/src", "crates/knownness/src", "crates/nn/src"] {
         check_crate(&root.join(c), false);
     }
 }

@@ -156,14 +156,14 @@ pub struct Adam {
 
 impl Adam {
     /// Writes the step count and both moments for a checkpoint.
-    pub fn save_state(&self, out: &mut crate::persist::Encoder) {
+    pub fn save_state(&self, out: &mut doie_base::persist::Encoder) {
         out.u64(self.t);
         out.f32s(&self.m);
         out.f32s(&self.v);
     }
 
     /// Restores what [`Adam::save_state`] wrote, for the same parameter count.
-    pub fn load_state(&mut self, inp: &mut crate::persist::Decoder<'_>) -> std::io::Result<()> {
+    pub fn load_state(&mut self, inp: &mut doie_base::persist::Decoder<'_>) -> std::io::Result<()> {
         let t = inp.u64()?;
         let m = inp.f32s_of("Adam's first moments", self.m.len())?;
         let v = inp.f32s_of("Adam's second moments", self.v.len())?;

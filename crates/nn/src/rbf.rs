@@ -225,15 +225,14 @@ pub fn centroid_values(
 /// Index and value of the largest entry of `row` (first one on ties).
 pub use doie_base::argmax;
 
-/// An independent f64 reference of the RBF head, shared by the tests of this module
-/// and of the agent.
-#[cfg(test)]
-pub(crate) mod reference {
+/// An independent f64 reference of the RBF head: the oracle of the tests of this
+/// module and of the agent.
+pub mod reference {
     /// `Q(s, a)` for one state: centroids `c` (`k * d`), values `v` (`k`), the value
     /// bias, the norm `sqrt(sum sq + smoothing)` (training: 1e-5; at the centroids: 0)
     /// and temperature `beta`.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn q_ref(
+    pub fn q_ref(
         smoothing: f64,
         beta: f64,
         c: &[f64],
@@ -259,18 +258,18 @@ pub(crate) mod reference {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::gradcheck::{assert_close, numeric_grad};
+    use crate::gradcheck::{assert_close, numeric_grad};
     use rand::Rng as _;
 
     use super::reference::q_ref;
 
-    fn random(rng: &mut crate::rng::Rng, n: usize, s: f32) -> Vec<f32> {
+    fn random(rng: &mut doie_base::rng::Rng, n: usize, s: f32) -> Vec<f32> {
         (0..n).map(|_| rng.gen_range(-s..s)).collect()
     }
 
     #[test]
     fn forward_and_backward_match_f64_reference() {
-        let mut rng = crate::rng::stream(2, "rbf-test");
+        let mut rng = doie_base::rng::stream(2, "rbf-test");
         let sh = RbfShape {
             n: 3,
             k: 4,
@@ -380,7 +379,7 @@ mod tests {
 
     #[test]
     fn centroid_values_have_the_bits_of_the_row_by_row_sums() {
-        let mut rng = crate::rng::stream(4, "rbf-bits");
+        let mut rng = doie_base::rng::stream(4, "rbf-bits");
         for (k, d) in [
             (1, 1),
             (2, 1),
@@ -412,7 +411,7 @@ mod tests {
 
     #[test]
     fn centroid_values_and_argmax_match_brute_force() {
-        let mut rng = crate::rng::stream(3, "rbf-test");
+        let mut rng = doie_base::rng::stream(3, "rbf-test");
         let sh = RbfShape {
             n: 5,
             k: 7,

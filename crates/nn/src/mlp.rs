@@ -6,7 +6,7 @@ use rand::RngCore as _;
 
 pub use super::activation::Activation;
 use super::linear::Linear;
-use crate::rng::Rng;
+use doie_base::rng::Rng;
 
 /// Inverted dropout: in training, each unit is zeroed with probability `p` and the
 /// survivors are scaled by `1 / (1 - p)` (PyTorch's `nn.Dropout`).
@@ -312,8 +312,8 @@ impl Mlp {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::gradcheck::{assert_close, numeric_grad};
-    use crate::nn::reference::RefMlp;
+    use crate::gradcheck::{assert_close, numeric_grad};
+    use crate::reference::RefMlp;
     use rand::Rng as _;
 
     /// The f64 reference forward of the same architecture, with a fixed dropout mask
@@ -331,7 +331,7 @@ mod tests {
     }
 
     fn check(net: &Mlp, dropout: bool, seed: u64) {
-        let mut rng = crate::rng::stream(seed, "mlp-test");
+        let mut rng = doie_base::rng::stream(seed, "mlp-test");
         let n = 4;
         let p: Vec<f32> = (0..net.n_params())
             .map(|_| rng.gen_range(-0.8..0.8))
@@ -343,7 +343,7 @@ mod tests {
             .map(|_| rng.gen_range(-1.0..1.0))
             .collect();
         let mut work = net.work(n + 3);
-        let mut drng = crate::rng::stream(seed, "mlp-dropout");
+        let mut drng = doie_base::rng::stream(seed, "mlp-dropout");
         let y = net
             .forward(
                 &p,
@@ -406,7 +406,7 @@ mod tests {
     #[test]
     fn dropout_mask_rate_and_scale() {
         let d = Dropout { p: 0.4 };
-        let mut rng = crate::rng::stream(9, "mask");
+        let mut rng = doie_base::rng::stream(9, "mask");
         let mut m = vec![0.0f32; 100_003];
         d.sample_mask(&mut rng, &mut m);
         let zeros = m.iter().filter(|&&v| v == 0.0).count() as f64 / m.len() as f64;

@@ -5,7 +5,7 @@
 use rand::Rng as _;
 
 use super::linear::Linear;
-use crate::rng::Rng;
+use doie_base::rng::Rng;
 
 /// Fills `x` with draws from `U(-bound, bound)`.
 pub fn uniform(rng: &mut Rng, x: &mut [f32], bound: f32) {
@@ -65,7 +65,7 @@ mod tests {
 
     #[test]
     fn bounds_and_spread() {
-        let mut rng = crate::rng::stream(0, "init-test");
+        let mut rng = doie_base::rng::stream(0, "init-test");
         let l = Linear::new(100, 50, 0);
         let mut p = vec![0.0f32; l.n_params()];
         torch_default(&mut rng, &l, &mut p);

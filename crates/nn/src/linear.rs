@@ -134,8 +134,8 @@ impl Linear {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nn::gradcheck::{assert_close, numeric_grad};
-    use crate::nn::reference::RefMlp;
+    use crate::gradcheck::{assert_close, numeric_grad};
+    use crate::reference::RefMlp;
     use rand::Rng as _;
 
     /// The layer as a one-layer reference MLP over the parameters from `off` on.
@@ -150,7 +150,7 @@ mod tests {
 
     #[test]
     fn forward_matches_reference_and_backward_matches_finite_differences() {
-        let mut rng = crate::rng::stream(1, "test");
+        let mut rng = doie_base::rng::stream(1, "test");
         let (inp, out, n, off) = (5, 4, 3, 2);
         let l = Linear::new(inp, out, off);
         let total = off + l.n_params() + 1;

@@ -1,5 +1,5 @@
-//! An independent f64 reference forward pass of a multilayer perceptron, shared by the
-//! tests of [`super::linear`], [`super::mlp`] and the RBFDQN agent (test builds only).
+//! An independent f64 reference forward pass of a multilayer perceptron: the oracle of
+//! the tests of [`super::linear`], [`super::mlp`] and the agents built on them.
 //!
 //! It lays the parameters out itself from the layer sizes (layer after layer, each
 //! layer's `inp x out` row-major weights then its `out` biases), so comparing against
@@ -10,26 +10,20 @@ use super::Activation;
 /// The architecture of a reference MLP `sizes[0] -> ... -> sizes[L]`: `hidden` after
 /// every layer but the last, `output` after the last.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct RefMlp<'a> {
+pub struct RefMlp<'a> {
     /// Layer widths, input first (at least two).
-    pub(crate) sizes: &'a [usize],
+    pub sizes: &'a [usize],
     /// Activation of the hidden layers.
-    pub(crate) hidden: Activation,
+    pub hidden: Activation,
     /// Activation of the last layer.
-    pub(crate) output: Activation,
+    pub output: Activation,
 }
 
 impl RefMlp<'_> {
     /// Forward of `n` rows `x` (`n * sizes[0]`) with parameters `p` (from offset 0);
     /// returns `n * sizes[L]` outputs. `mask0`, when given, multiplies the output of
     /// layer 0 after its activation (a fixed dropout mask of a hidden layer 0).
-    pub(crate) fn forward(
-        &self,
-        p: &[f64],
-        x: &[f64],
-        n: usize,
-        mask0: Option<&[f32]>,
-    ) -> Vec<f64> {
+    pub fn forward(&self, p: &[f64], x: &[f64], n: usize, mask0: Option<&[f32]>) -> Vec<f64> {
         let nl = self.sizes.len() - 1;
         assert!(nl >= 1, "a reference MLP needs at least one layer");
         assert!(

@@ -1,4 +1,5 @@
-//! Neural-network pieces written out by hand over the `gemm` crate's matrix kernels:
+//! Neural-network pieces written out by hand over the `gemm` crate's matrix kernels
+//! (`doie-nn`, re-exported by the application as `doie::nn`):
 //! [`linear::Linear`] layers, activations ([`activation::Activation`]), dropout, the
 //! [`mlp::Mlp`] multilayer perceptron with explicit forward and backward passes (the
 //! backward also yields the gradient with respect to the network input, for critics),
@@ -14,6 +15,8 @@
 //! forward and backward passes allocate nothing themselves (the `gemm` kernels may use
 //! small internal packing buffers).
 
+#![warn(missing_docs)]
+
 pub mod activation;
 pub mod gradcheck;
 pub mod init;
@@ -23,8 +26,7 @@ pub mod mlp;
 pub mod optim;
 pub use doie_base::parallel;
 pub mod rbf;
-#[cfg(test)]
-pub(crate) mod reference;
+pub mod reference;
 pub use doie_base::simd;
 
 pub use activation::Activation;

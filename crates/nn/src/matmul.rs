@@ -228,12 +228,12 @@ mod tests {
                     let want = naive(m, n, k, &a, ta, &b, tb);
                     let mut outs = Vec::new();
                     for threads in [1, 2] {
-                        crate::nn::parallel::set_threads(threads);
+                        crate::parallel::set_threads(threads);
                         let mut c = vec![0.25f32; m * n];
                         matmul(m, n, k, &mut c, true, &a, oa, &b, ob);
                         outs.push(c);
                     }
-                    crate::nn::parallel::set_threads(1);
+                    crate::parallel::set_threads(1);
                     for (x, y) in outs[0].iter().zip(&want) {
                         let tol = 1e-4 * (1.0 + y.abs());
                         assert!(
