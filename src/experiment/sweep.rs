@@ -27,11 +27,30 @@ pub struct PlannedRun {
     pub seed: u64,
 }
 
+/// A seed list that does not parse.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SeedsError {
+    /// A part that is no seed or range.
+    #[error("seed list '{list}': '{part}' is not a seed or a range a-b (e.g. 0-4,7)")]
+    BadPart {
+        /// The whole list.
+        list: String,
+        /// The part.
+        part: String,
+    },
+    /// No seed at all.
+    #[error("seed list '{0}' is empty")]
+    Empty(String),
+}
+
 /// Parses a seed list: `3`, `0-4` (inclusive), or comma-separated mixes `0-2,7`.
-pub fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
+pub fn parse_seeds(s: &str) -> Result<Vec<u64>, SeedsError> {
     let mut out = Vec::new();
     for part in s.split(',').map(str::trim).filter(|p| !p.is_empty()) {
-        let bad = || format!("seed list '{s}': '{part}' is not a seed or a range a-b (e.g. 0-4,7)");
+        let bad = || SeedsError::BadPart {
+            list: s.into(),
+            part: part.into(),
+        };
         if let Some((a, b)) = part.split_once('-') {
             let a: u64 = a.trim().parse().map_err(|_| bad())?;
             let b: u64 = b.trim().parse().map_err(|_| bad())?;
@@ -44,7 +63,7 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>, String> {
         }
     }
     if out.is_empty() {
-        return Err(format!("seed list '{s}' is empty"));
+        return Err(SeedsError::Empty(s.into()));
     }
     out.sort_unstable();
     out.dedup();
@@ -193,7 +212,7 @@ type ResolvedRuns = (Vec<PlannedRun>, Vec<RunConfig>, Vec<String>);
 /// checked before anything starts, each run folder once: methods that name the same
 /// runs (`doie,doie`, or a method and its alias) are merged, with a note each.
 fn resolve_runs(req: &SweepRequest) -> Result<ResolvedRuns, SweepError> {
-    let seeds = parse_seeds(&req.seeds).map_err(SweepError::Invalid)?;
+    let seeds = parse_seeds(&req.seeds).map_err(|e| SweepError::Invalid(e.to_string()))?;
     let runs = plan(&req.tasks, &req.methods, &seeds);
     let mut configs: Vec<RunConfig> = Vec::with_capacity(runs.len());
     let mut kept: Vec<PlannedRun> = Vec::with_capacity(runs.len());
@@ -732,7 +751,7 @@ mod tests {
         assert_eq!(parse_seeds("0-3").unwrap(), vec![0, 1, 2, 3]);
         assert_eq!(parse_seeds("5,1-2,5").unwrap(), vec![1, 2, 5]);
         assert!(parse_seeds("3-1").is_err());
-        assert!(parse_seeds("a").unwrap_err().contains("'a'"));
+        assert!(parse_seeds("a").unwrap_err().to_string().contains("'a'"));
         assert!(parse_seeds("").is_err());
     }
 
