@@ -33,6 +33,20 @@ pub fn requested() -> Option<i32> {
     }
 }
 
+/// Asks the training loop to stop at the end of the current episode as if `signal`
+/// had arrived (an embedding, such as the Python module on KeyboardInterrupt, that
+/// watches for signals itself).
+pub fn request(signal: i32) {
+    COUNT.fetch_add(1, Ordering::SeqCst);
+    SIGNAL.store(signal, Ordering::SeqCst);
+}
+
+/// Forgets a signal seen or requested, so the process can start another run.
+pub fn clear() {
+    COUNT.store(0, Ordering::SeqCst);
+    SIGNAL.store(0, Ordering::SeqCst);
+}
+
 /// How many signals arrived.
 pub fn count() -> i32 {
     COUNT.load(Ordering::SeqCst)

@@ -9,7 +9,7 @@ use crate::csv::{self, CsvError, ReadOptions};
 use crate::env::{check_action, make_task, EnvError, Task};
 
 use super::presets::{self, Profile};
-use super::settings::{ConfigError, Method};
+use super::settings::{ConfigError, Method, Settings};
 
 /// Errors of a rollout.
 #[derive(Debug, thiserror::Error)]
@@ -65,6 +65,24 @@ impl RolloutRequest {
     }
 }
 
+/// The settings a task is stepped under by hand (`doie rollout`, the Python
+/// environments): the task preset with `env.*` overrides; other keys are refused.
+pub fn task_settings(
+    task: Task,
+    overrides: &[(String, toml::Value)],
+) -> Result<Settings, ConfigError> {
+    let mut s = presets::resolve(task, Method::EGreedy, Profile::Paper);
+    for (k, v) in overrides {
+        if !k.starts_with("env.") {
+            return Err(ConfigError::Inconsistent(format!(
+                "rollout takes env.* settings only (got '{k}'); e.g. --set env.max_episode_steps=100"
+            )));
+        }
+        s.set(k, v)?;
+    }
+    s.check()
+}
+
 /// Rolls the task out, writing `step,obs_0..,reward,terminated,truncated` rows to
 /// `out` until the actions run out or the episode ends, and the start state's
 /// observation to `log`; returns that observation.
@@ -74,18 +92,11 @@ pub fn rollout(
     log: &mut dyn Write,
 ) -> Result<Vec<f64>, RolloutError> {
     let task: Task = req.task.parse()?;
-    let mut s = presets::resolve(task, Method::EGreedy, Profile::Paper);
+    let mut pairs = Vec::with_capacity(req.overrides.len());
     for o in &req.overrides {
-        let (k, v) = super::settings::parse_override(o)?;
-        if !k.starts_with("env.") {
-            return Err(ConfigError::Inconsistent(format!(
-                "rollout takes env.* settings only (got '{k}'); e.g. --set env.max_episode_steps=100"
-            ))
-            .into());
-        }
-        s.set(&k, &v)?;
+        pairs.push(super::settings::parse_override(o)?);
     }
-    let s = s.check()?;
+    let s = task_settings(task, &pairs)?;
     let mut env = make_task(task, &s.task_options())?;
     let spec = env.spec().clone();
     let actions = csv::read::<f64>(
