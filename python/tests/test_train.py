@@ -1,0 +1,125 @@
+"""doie.train and doie.presets: the CLI's files, errors, threads and Ctrl-C."""
+
+import os
+import signal
+import threading
+
+import pytest
+
+import doie
+from conftest import read_csv, run_cli
+
+# A tiny run: a few episodes of a small network, updates from the second episode.
+TINY = {
+    "run.checkpoint_every": 2,
+    "run.updates_per_episode": 4,
+    "run.eval_episodes": 1,
+    "agent.hidden": 16,
+    "replay.batch_size": 16,
+}
+
+
+def cli_set(settings):
+    out = []
+    for k, v in settings.items():
+        out += ["--set", f"{k}={v}"]
+    return out
+
+
+def untimed(path):
+    """metrics.csv without its `[s]` (seconds) columns."""
+    rows = read_csv(path)
+    keep = [i for i, name in enumerate(rows[0]) if not name.endswith("[s]")]
+    return [[r[i] for i in keep] for r in rows]
+
+
+def test_train_writes_the_files_of_the_cli(doie_bin, tmp_path):
+    doie.train("pointmaze", "doie", 2, out=tmp_path / "py", settings=TINY, episodes=5, progress=False)
+    run_cli(doie_bin, "train", "--task", "pointmaze", "--method", "doie", "--seed", 2, "--episodes", 5,
+            "--out", tmp_path / "cli", "--quiet", *cli_set(TINY))
+    a = tmp_path / "py" / "pointmaze" / "doie" / "seed2"
+    b = tmp_path / "cli" / "pointmaze" / "doie" / "seed2"
+    assert untimed(a / "metrics.csv") == untimed(b / "metrics.csv")
+    assert len(untimed(a / "metrics.csv")) == 6
+    for name in ["visited.csv", "covering_set.csv", "knownness.json", "checkpoint.bin", "config.toml"]:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+def test_callback_sees_every_episode_and_summary(tmp_path):
+    rows = []
+    r = doie.train("mountaincar", "doie", 0, out=tmp_path, settings={**TINY, "env.max_episode_steps": 30},
+                   episodes=3, callback=rows.append)
+    assert [row["episode"] for row in rows] == [1, 2, 3]
+    assert rows[-1]["episodes"] == 3 and rows[-1]["env_steps"] == 90
+    assert r.summary["episodes"] == 3 and r.path == tmp_path / "mountaincar" / "doie" / "seed0"
+
+
+def test_presets_and_bad_settings():
+    p = doie.presets("pointmaze", "doie")
+    assert p["run.task"] == "pointmaze" and p["env.max_episode_steps"] == 50
+    assert doie.presets("pointmaze", "doie", {"explore.d0": 0.25})["explore.d0"] == 0.25
+    with pytest.raises(ValueError, match=r"unknown setting 'run.episode' \(did you mean 'run.episodes'\?\)"):
+        doie.presets("pointmaze", "doie", {"run.episode": 3})
+    with pytest.raises(ValueError, match="run.episodes"):
+        doie.train("pointmaze", "doie", 0, settings={"run.episodes": -1}, progress=False)
+    with pytest.raises(TypeError, match="mapping"):
+        doie.presets("pointmaze", "doie", [("explore.d0", 1)])
+    with pytest.raises(TypeError, match="not a setting value"):
+        doie.presets("pointmaze", "doie", {"explore.d0": object()})
+
+
+def test_another_thread_runs_while_training(tmp_path):
+    # The counter can only move between two callbacks if the run lets go of the GIL.
+    count = [0]
+    stop = threading.Event()
+
+    def spin():
+        while not stop.is_set():
+            count[0] += 1
+
+    seen = []
+    t = threading.Thread(target=spin)
+    t.start()
+    try:
+        doie.train("pointmaze", "doie", 0, out=tmp_path, settings=TINY, episodes=6,
+                   callback=lambda row: seen.append(count[0]))
+    finally:
+        stop.set()
+        t.join()
+    moved = sum(b > a for a, b in zip(seen, seen[1:]))
+    assert moved == len(seen) - 1, f"the other thread stood still between episodes: {seen}"
+
+
+def test_keyboard_interrupt_stops_at_an_episode_end_with_a_checkpoint(doie_bin, tmp_path):
+    # SIGINT arrives from another thread while the run works; the run stops at the end
+    # of that episode, checkpointed, and the CLI finishes it as an uninterrupted run.
+    def cb(row):
+        if row["episode"] == 2:
+            threading.Timer(0.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+
+    with pytest.raises(KeyboardInterrupt):
+        doie.train("pointmaze", "doie", 1, out=tmp_path / "a", settings=TINY, episodes=40, callback=cb)
+    run = tmp_path / "a" / "pointmaze" / "doie" / "seed1"
+    assert (run / "checkpoint.bin").is_file()
+    done = len(read_csv(run / "metrics.csv")) - 1
+    assert 2 <= done < 40
+    run_cli(doie_bin, "train", "--resume", run, "--quiet")
+    doie.train("pointmaze", "doie", 1, out=tmp_path / "b", settings=TINY, episodes=40, progress=False)
+    b = tmp_path / "b" / "pointmaze" / "doie" / "seed1"
+    assert untimed(run / "metrics.csv") == untimed(b / "metrics.csv")
+    assert (run / "checkpoint.bin").read_bytes() == (b / "checkpoint.bin").read_bytes()
+    # A later run in the same process is not stopped by the old request.
+    r = doie.train("pointmaze", "doie", 5, out=tmp_path / "c", settings=TINY, episodes=3, progress=False)
+    assert r.summary["episodes"] == 3
+
+
+def test_a_callback_error_stops_the_run_with_a_checkpoint(tmp_path):
+    def cb(row):
+        if row["episode"] == 3:
+            raise RuntimeError("stop here")
+
+    with pytest.raises(RuntimeError, match="stop here"):
+        doie.train("pointmaze", "doie", 0, out=tmp_path, settings=TINY, episodes=10, callback=cb)
+    run = tmp_path / "pointmaze" / "doie" / "seed0"
+    assert (run / "checkpoint.bin").is_file()
+    assert len(read_csv(run / "metrics.csv")) - 1 == 3
