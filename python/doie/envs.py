@@ -46,8 +46,11 @@ class DoieEnv(gym.Env):
         spec = self._task.spec()
         self.spec_dict = spec
         obs_dim = spec["obs_dim"]
-        low = np.full(obs_dim, -np.inf) if spec["obs_low"] is None else np.asarray(spec["obs_low"])
-        high = np.full(obs_dim, np.inf) if spec["obs_high"] is None else np.asarray(spec["obs_high"])
+        # Without known bounds (the MuJoCo tasks): the range the agents read observations
+        # in (float32), finite so that Box.sample() works.
+        big = float(np.finfo(np.float32).max)
+        low = np.full(obs_dim, -big) if spec["obs_low"] is None else np.asarray(spec["obs_low"], dtype=np.float64)
+        high = np.full(obs_dim, big) if spec["obs_high"] is None else np.asarray(spec["obs_high"], dtype=np.float64)
         self.observation_space = spaces.Box(low=low, high=high, dtype=np.float64)
         self.action_space = spaces.Box(
             low=np.asarray(spec["action_low"], dtype=np.float64),

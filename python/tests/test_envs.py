@@ -1,5 +1,7 @@
 """The Gymnasium environments: Gymnasium's checker, and the dynamics of `doie rollout`."""
 
+import os
+import subprocess
 import warnings
 
 import numpy as np
@@ -54,8 +56,16 @@ def test_spaces_and_seeding():
         env.step(np.array([np.nan, 0.0]))
 
 
-@pytest.mark.parametrize("env_id,task,steps", [("doie/PointMaze-v0", "pointmaze", 60), ("doie/MountainCar-v0", "mountaincar", 90)])
+ROLLOUTS = [("doie/PointMaze-v0", "pointmaze", 60), ("doie/MountainCar-v0", "mountaincar", 90)]
+MUJOCO_ROLLOUTS = [("doie/Pendulum-v0", "pendulum", 40), ("doie/Hopper-v0", "hopper", 40)]
+
+
+@pytest.mark.parametrize("env_id,task,steps", ROLLOUTS + (MUJOCO_ROLLOUTS if doie.has_mujoco() else []))
 def test_rollout_matches_doie_rollout_bit_for_bit(doie_bin, tmp_path, env_id, task, steps):
+    if task in {t for _, t, _ in MUJOCO_ROLLOUTS} and os.environ.get("DOIE_REQUIRE_PYTHON") != "1":
+        probe = subprocess.run([str(doie_bin), "rollout", "--task", task, "--actions", os.devnull], capture_output=True, text=True)
+        if "is not available" in probe.stderr:
+            pytest.skip(f"{doie_bin} has no MuJoCo tasks: the {task} rollout comparison was skipped")
     env = gym.make(env_id)
     rng = np.random.default_rng(3)
     actions = rng.uniform(env.action_space.low, env.action_space.high, (steps, env.action_space.shape[0]))
