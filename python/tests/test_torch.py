@@ -3,6 +3,7 @@ Skipped, saying so, when torch is not installed."""
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -49,3 +50,15 @@ def test_knownness_on_tensors():
     k = dt.knownness(kn, s, a)
     assert k.dtype == torch.float32 and k.shape == (50,)
     np.testing.assert_array_equal(k.numpy(), kn.knownness(s.numpy(), a.numpy()))
+
+
+def test_example_agent_runs_a_few_episodes(tmp_path):
+    example = Path(__file__).resolve().parents[1] / "examples" / "td3_doie.py"
+    r = subprocess.run(
+        [sys.executable, str(example), "--episodes", "3", "--learning-starts", "50",
+         "--updates-per-episode", "2", "--batch-size", "16"],
+        capture_output=True, text=True, cwd=tmp_path, timeout=600,
+    )
+    assert r.returncode == 0, r.stderr
+    lines = [line for line in r.stdout.splitlines() if line.startswith("episode")]
+    assert len(lines) == 3 and "covering set" in lines[-1] and "updates 6" in lines[-1]
