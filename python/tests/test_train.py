@@ -69,25 +69,27 @@ def test_presets_and_bad_settings():
 
 
 def test_another_thread_runs_while_training(tmp_path):
-    # The counter can only move between two callbacks if the run lets go of the GIL.
-    count = [0]
+    # The callback is a builtin (list.append), so no Python code runs inside the run:
+    # the watcher can see a count strictly between 0 and the end only if the run lets
+    # go of the GIL while it works.
+    rows = []
+    seen = set()
     stop = threading.Event()
 
-    def spin():
+    def watch():
         while not stop.is_set():
-            count[0] += 1
+            seen.add(len(rows))
 
-    seen = []
-    t = threading.Thread(target=spin)
+    t = threading.Thread(target=watch)
     t.start()
     try:
-        doie.train("pointmaze", "doie", 0, out=tmp_path, settings=TINY, episodes=6,
-                   callback=lambda row: seen.append(count[0]))
+        doie.train("pointmaze", "doie", 0, out=tmp_path, settings=TINY, episodes=30, callback=rows.append)
     finally:
         stop.set()
         t.join()
-    moved = sum(b > a for a, b in zip(seen, seen[1:]))
-    assert moved == len(seen) - 1, f"the other thread stood still between episodes: {seen}"
+    assert len(rows) == 30
+    during = sorted(n for n in seen if 0 < n < 30)
+    assert during, f"the other thread never ran while the run worked (it saw {sorted(seen)})"
 
 
 def test_keyboard_interrupt_stops_at_an_episode_end_with_a_checkpoint(doie_bin, tmp_path):
