@@ -138,7 +138,7 @@ def _settings(settings: Optional[Mapping[str, Any]]) -> Optional[dict]:
 
 def _warn(notes) -> None:
     for note in notes:
-        warnings.warn(f"doie: {note}", DeprecationWarning, stacklevel=3)
+        warnings.warn(f"doie: {note}", FutureWarning, stacklevel=3)
 
 
 try:  # Gymnasium is optional: the environments are registered when it is installed.

@@ -75,7 +75,7 @@ def main():
     use_doie = not args.no_doie
     settings = doie.presets(task, "doie")  # DOIE: the paper's settings for this task
     kn = doie.Knownness(task, "doie") if use_doie else None  # DOIE
-    q_max = settings["explore.q_max"]  # DOIE (constant Q_max of PointMaze's preset)
+    q_max = next(v for k, v in settings.items() if k.endswith(".q_max"))  # DOIE: PointMaze's constant Q_max
 
     actor = Actor(obs_dim, act_dim, low, high)
     qf1, qf2 = QNetwork(obs_dim, act_dim), QNetwork(obs_dim, act_dim)

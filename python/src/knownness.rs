@@ -74,6 +74,7 @@ impl PyKnownness {
     #[new]
     #[pyo3(signature = (task, method = "doie", settings = None, profile = "paper"))]
     fn new(
+        py: Python<'_>,
         task: &str,
         method: &str,
         settings: Option<&Bound<'_, PyDict>>,
@@ -100,6 +101,7 @@ impl PyKnownness {
         }
         let kn =
             Knownness::new(&cfg, obs, act).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        crate::values::warn_notes(py, s.notes())?;
         Ok(PyKnownness {
             inner: Mutex::new(kn),
             notes: s.notes().to_vec(),

@@ -99,3 +99,14 @@ pub fn to_py<'py>(py: Python<'py>, v: &toml::Value) -> PyResult<Bound<'py, PyAny
 pub fn config_error(e: doie::experiment::ConfigError) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
+
+/// The settings' notes (old key names) as `FutureWarning`s.
+pub fn warn_notes(py: Python<'_>, notes: &[String]) -> PyResult<()> {
+    let category = py.get_type::<pyo3::exceptions::PyFutureWarning>();
+    for n in notes {
+        let msg = std::ffi::CString::new(format!("doie: {n}"))
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        PyErr::warn(py, &category, &msg, 1)?;
+    }
+    Ok(())
+}

@@ -118,9 +118,9 @@ def test_bad_input_is_refused_clearly():
     bad[4, 1] = np.nan
     with pytest.raises(ValueError, match="states holds NaN at row 4, column 1"):
         kn.observe(bad, a)
-    with pytest.raises(ValueError, match=r"unknown setting 'explore.dd0' \(did you mean 'explore.d0'\?\)"):
+    with pytest.raises(ValueError, match=r"unknown setting 'explore.dd0' \(did you mean 'explore\.(doie\.)?d0'\?\)"):
         doie.Knownness("pointmaze", settings={"explore.dd0": 1.0})
-    with pytest.raises(ValueError, match="explore.d0"):
+    with pytest.raises(ValueError, match=r"explore\.(doie\.)?d0"):
         doie.Knownness("pointmaze", settings={"explore.d0": -1.0})
     with pytest.raises(ValueError, match='"pointmase" is invalid: expected one of pointmaze'):
         doie.Knownness("pointmase")

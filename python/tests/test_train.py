@@ -57,7 +57,9 @@ def test_callback_sees_every_episode_and_summary(tmp_path):
 def test_presets_and_bad_settings():
     p = doie.presets("pointmaze", "doie")
     assert p["run.task"] == "pointmaze" and p["env.max_episode_steps"] == 50
-    assert doie.presets("pointmaze", "doie", {"explore.d0": 0.25})["explore.d0"] == 0.25
+    # Looked up by its last part: the key may move into a method's section.
+    d0 = [v for k, v in doie.presets("pointmaze", "doie", {"explore.d0": 0.25}).items() if k.endswith(".d0")]
+    assert d0 == [0.25]
     with pytest.raises(ValueError, match=r"unknown setting 'run.episode' \(did you mean 'run.episodes'\?\)"):
         doie.presets("pointmaze", "doie", {"run.episode": 3})
     with pytest.raises(ValueError, match="run.episodes"):
@@ -66,6 +68,14 @@ def test_presets_and_bad_settings():
         doie.presets("pointmaze", "doie", [("explore.d0", 1)])
     with pytest.raises(TypeError, match="not a setting value"):
         doie.presets("pointmaze", "doie", {"explore.d0": object()})
+
+
+def test_old_key_names_warn_with_the_new_name():
+    with pytest.warns(FutureWarning, match="'agent.batch_size' is now 'replay.batch_size'"):
+        p = doie.presets("pointmaze", "doie", {"agent.batch_size": 32})
+    assert p["replay.batch_size"] == 32
+    with pytest.warns(FutureWarning, match="is now 'replay.batch_size'"):
+        doie.Knownness("pointmaze", settings={"agent.batch_size": 32})
 
 
 def test_another_thread_runs_while_training(tmp_path):
