@@ -86,9 +86,10 @@ def train(
     ``episodes``, ``env_steps``, ``train_return``, ``eval_return``, ...). Without a
     callback, a tqdm bar shows progress when tqdm is installed and ``progress`` is on.
     The GIL is released while the run works, so other Python threads go on.
-    Ctrl-C (KeyboardInterrupt), or an exception raised by the callback, stops the run
-    at the end of the episode with a checkpoint (``doie train --resume DIR``
-    continues it) and is raised again.
+    Ctrl-C (KeyboardInterrupt, seen by a run in the main thread), or an exception raised
+    by the callback, stops the run at the end of the episode with a checkpoint (``doie
+    train --resume DIR`` continues it) and is raised again. The stop request is the
+    process's: runs in other threads of the process stop at their episode's end too.
     """
     bar = None
     if callback is None and progress:
@@ -97,7 +98,8 @@ def train(
         except ImportError:
             tqdm = None
         if tqdm is not None:
-            total = presets(task, method, settings, agent=agent, profile=profile)["run.episodes"]
+            values, _ = _doie.presets(task, method, _settings(settings), agent, profile)
+            total = values["run.episodes"]
             if episodes is not None:
                 total = episodes
             bar = tqdm(total=total, desc=f"{task} / {method} / seed {seed}", unit="ep")

@@ -53,9 +53,9 @@ fn query_shapes(
     let n = rows(s, "states", &[2], obs_dim)?[0];
     let lead = rows(a, "actions", &[2, 3], act_dim)?;
     let (an, k, cand) = match lead[..] {
-        [n] => (n, 1, false),
         [n, k] => (n, k, true),
-        _ => unreachable!("rows() returns one or two leading dimensions"),
+        [n] => (n, 1, false),
+        _ => (0, 0, false),
     };
     if an != n {
         return Err(PyValueError::new_err(format!(
