@@ -103,11 +103,20 @@ def test_another_thread_runs_while_training(tmp_path):
 
 
 def test_keyboard_interrupt_stops_at_an_episode_end_with_a_checkpoint(doie_bin, tmp_path):
-    # SIGINT arrives from another thread while the run works; the run stops at the end
-    # of that episode, checkpointed, and the CLI finishes it as an uninterrupted run.
+    # SIGINT comes from another thread after episode 2, while the run works; later
+    # callbacks wait until it is sent, so the run cannot end first. The run stops at the
+    # end of an episode, checkpointed, and the CLI finishes it as an uninterrupted run.
+    sent = threading.Event()
+
+    def kill():
+        os.kill(os.getpid(), signal.SIGINT)
+        sent.set()
+
     def cb(row):
         if row["episode"] == 2:
-            threading.Timer(0.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+            threading.Thread(target=kill).start()
+        elif row["episode"] > 2:
+            sent.wait()
 
     with pytest.raises(KeyboardInterrupt):
         doie.train("pointmaze", "doie", 1, out=tmp_path / "a", settings=TINY, episodes=40, callback=cb)
