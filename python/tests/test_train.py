@@ -118,8 +118,13 @@ def test_keyboard_interrupt_stops_at_an_episode_end_with_a_checkpoint(doie_bin, 
         elif row["episode"] > 2:
             sent.wait()
 
-    with pytest.raises(KeyboardInterrupt):
-        doie.train("pointmaze", "doie", 1, out=tmp_path / "a", settings=TINY, episodes=40, callback=cb)
+    # Python leaves SIGINT ignored when it starts with it ignored (a background job).
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            doie.train("pointmaze", "doie", 1, out=tmp_path / "a", settings=TINY, episodes=40, callback=cb)
+    finally:
+        signal.signal(signal.SIGINT, old)
     run = tmp_path / "a" / "pointmaze" / "doie" / "seed1"
     assert (run / "checkpoint.bin").is_file()
     done = len(read_csv(run / "metrics.csv")) - 1
