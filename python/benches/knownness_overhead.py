@@ -13,6 +13,7 @@ them: 256 visited states, each with 30 candidate actions (7,680 queries).
 
 import argparse
 import csv
+import json
 import platform
 import statistics
 import time
@@ -39,9 +40,9 @@ def visited_states(run: Path, n: int, obs_dim: int) -> np.ndarray:
 
 
 def bench(run: Path, points: int, states: int, cands: int, pairs: int) -> dict:
-    spec_task = Path(run).resolve().parts[-3]
-    task = doie.Task(spec_task)
-    spec = task.spec()
+    # The run's own spec.json: dimensions and action bounds, in any build.
+    spec = json.loads((run / "spec.json").read_text())
+    spec_task = spec["name"]
     o, a = spec["obs_dim"], spec["act_dim"]
     rng = np.random.default_rng(0)
     lo, hi = np.asarray(spec["action_low"]), np.asarray(spec["action_high"])
