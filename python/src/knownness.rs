@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::sync::{Mutex, MutexGuard};
 
-use doie::experiment::build::doie_config;
+use doie::experiment::build::knownness_module;
 use doie::experiment::presets::Profile;
 use doie::experiment::SettingsRequest;
 use doie::explore::doie::files;
@@ -89,18 +89,7 @@ impl PyKnownness {
         }
         .resolve()
         .map_err(config_error)?;
-        let (obs, act) = (s.task().obs_dim(), s.task().act_dim());
-        let act = if s.explore().state_only_knownness {
-            0
-        } else {
-            act
-        };
-        let mut cfg = doie_config(&s);
-        if act == 0 {
-            cfg.action_bound_scale = None;
-        }
-        let kn =
-            Knownness::new(&cfg, obs, act).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let kn = knownness_module(&s).map_err(|e| PyValueError::new_err(e.to_string()))?;
         crate::values::warn_notes(py, s.notes())?;
         Ok(PyKnownness {
             inner: Mutex::new(kn),

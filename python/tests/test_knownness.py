@@ -103,6 +103,15 @@ def test_warm_up_gives_zero():
     assert np.all(kn.distances(s, a) == 0), "the distances ignore the warm-up"
 
 
+def test_state_only_knownness_ignores_actions():
+    kn = doie.Knownness("pointmaze", settings={"explore.state_only_knownness": True, "explore.min_points": 0})
+    assert (kn.obs_dim, kn.act_dim) == (2, 0)
+    s, _ = data(50, 13)
+    none = np.zeros((50, 0))
+    kn.observe(s, none)
+    assert np.all(kn.knownness(s, none) == 1), "every observed state is known"
+
+
 def test_bad_input_is_refused_clearly():
     kn = make(0.0)
     s, a = data(10, 7)

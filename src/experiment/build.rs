@@ -5,7 +5,7 @@ use crate::agent::td3::{Td3, Td3Config};
 use crate::agent::{random::RandomAgent, Agent};
 use crate::env::{Env, EnvError, EnvSpec};
 use crate::explore::doie::DoieExplorer;
-use crate::explore::knownness::{DoieConfig, IndexKind};
+use crate::explore::knownness::{DoieConfig, DoieConfigError, IndexKind, Knownness};
 use crate::explore::mpe::Mpe;
 use crate::explore::opiq::{CountsConfig, Opiq};
 use crate::explore::opt_bias::OptBias;
@@ -136,6 +136,23 @@ pub fn doie_config(s: &Settings) -> DoieConfig {
         min_points: e.min_points as u64,
         delta: 1e-6,
         index: IndexKind::Auto,
+    }
+}
+
+/// The knownness module a DOIE run of these settings starts with (empty): over states
+/// and actions, or over states alone for the state-only ablation, as the explorer
+/// builds it (the Python package's `doie.Knownness`).
+pub fn knownness_module(s: &Settings) -> Result<Knownness, DoieConfigError> {
+    let (obs, act) = (s.task().obs_dim(), s.task().act_dim());
+    let cfg = doie_config(s);
+    if s.explore().state_only_knownness {
+        let cfg = DoieConfig {
+            action_bound_scale: None,
+            ..cfg
+        };
+        Knownness::new(&cfg, obs, 0)
+    } else {
+        Knownness::new(&cfg, obs, act)
     }
 }
 
