@@ -18,7 +18,7 @@ MUJOCO_IDS = ["doie/Pendulum-v0", "doie/Acrobot-v0", "doie/BallInCup-v0", "doie/
 
 
 def registered():
-    return IDS + ([i for i in MUJOCO_IDS] if doie.has_mujoco() else [])
+    return IDS + (MUJOCO_IDS if doie.has_mujoco() else [])
 
 
 @pytest.mark.parametrize("env_id", registered())

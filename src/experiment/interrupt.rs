@@ -10,7 +10,8 @@
 //! too and wait for its runs.
 //!
 //! Without [`install`] (a library user's process) nothing changes: the signals keep
-//! their default action and [`requested`] stays `None`.
+//! their default action and [`requested`] stays `None` unless the embedding asks for a
+//! stop with [`request`] (the Python module on KeyboardInterrupt).
 
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
