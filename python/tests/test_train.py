@@ -149,3 +149,10 @@ def test_a_callback_error_stops_the_run_with_a_checkpoint(tmp_path):
     run = tmp_path / "pointmaze" / "doie" / "seed0"
     assert (run / "checkpoint.bin").is_file()
     assert len(read_csv(run / "metrics.csv")) - 1 == 3
+
+
+def test_without_a_callback_a_tqdm_bar_shows_progress(tmp_path, capsys):
+    pytest.importorskip("tqdm", reason="tqdm is not installed: the progress bar test was skipped")
+    doie.train("pointmaze", "doie", 0, out=tmp_path, settings=TINY, episodes=3)
+    err = capsys.readouterr().err
+    assert "pointmaze / doie / seed 0" in err and "3/3" in err, err
