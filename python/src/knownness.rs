@@ -22,6 +22,13 @@ use crate::values::{config_error, overrides};
 pub struct PyKnownness {
     inner: Mutex<Knownness>,
     notes: Vec<String>,
+    // What never changes, read without the lock (which another thread's query holds).
+    obs_dim: usize,
+    act_dim: usize,
+    d0: f32,
+    epsilon: f32,
+    kernel: &'static str,
+    min_points: u64,
 }
 
 pub fn profile(name: &str) -> PyResult<Profile> {
@@ -37,8 +44,25 @@ impl PyKnownness {
     }
 
     fn dims(&self) -> PyResult<(usize, usize)> {
-        let kn = self.lock()?;
-        Ok((kn.obs_dim(), kn.act_dim()))
+        Ok((self.obs_dim, self.act_dim))
+    }
+
+    fn wrap(kn: Knownness, notes: Vec<String>) -> Self {
+        PyKnownness {
+            obs_dim: kn.obs_dim(),
+            act_dim: kn.act_dim(),
+            d0: kn.d0(),
+            epsilon: kn.cover().epsilon(),
+            kernel: kn.kernel().name(),
+            min_points: kn.min_points(),
+            inner: Mutex::new(kn),
+            notes,
+        }
+    }
+
+    /// `f` of the module, the GIL released while the lock is awaited and held.
+    fn read<T: Send>(&self, py: Python<'_>, f: impl FnOnce(&Knownness) -> T + Send) -> PyResult<T> {
+        py.detach(|| Ok(f(&*self.lock()?)))
     }
 }
 
@@ -91,10 +115,7 @@ impl PyKnownness {
         .map_err(config_error)?;
         let kn = knownness_module(&s).map_err(|e| PyValueError::new_err(e.to_string()))?;
         crate::values::warn_notes(py, s.notes())?;
-        Ok(PyKnownness {
-            inner: Mutex::new(kn),
-            notes: s.notes().to_vec(),
-        })
+        Ok(Self::wrap(kn, s.notes().to_vec()))
     }
 
     /// Loads the covering set a run saved (`covering_set.csv` and `knownness.json` in
@@ -113,10 +134,7 @@ impl PyKnownness {
                 files::KnownnessIoError::Io { .. } => PyOSError::new_err(e.to_string()),
                 other => PyValueError::new_err(other.to_string()),
             })?;
-        Ok(PyKnownness {
-            inner: Mutex::new(kn),
-            notes: Vec::new(),
-        })
+        Ok(Self::wrap(kn, Vec::new()))
     }
 
     /// Writes `covering_set.csv` and `knownness.json` into the folder `path`.
@@ -248,52 +266,50 @@ impl PyKnownness {
     /// Kernel lengthscale `d0`.
     #[getter]
     fn d0(&self) -> PyResult<f32> {
-        Ok(self.lock()?.d0())
+        Ok(self.d0)
     }
 
     /// Covering radius `epsilon`.
     #[getter]
     fn epsilon(&self) -> PyResult<f32> {
-        Ok(self.lock()?.cover().epsilon())
+        Ok(self.epsilon)
     }
 
     /// The kernel's name.
     #[getter]
     fn kernel(&self) -> PyResult<&'static str> {
-        Ok(self.lock()?.kernel().name())
+        Ok(self.kernel)
     }
 
     /// The warm-up threshold (`explore.min_points`).
     #[getter]
     fn min_points(&self) -> PyResult<u64> {
-        Ok(self.lock()?.min_points())
+        Ok(self.min_points)
     }
 
     /// Points in the covering set.
     #[getter]
-    fn covering_points(&self) -> PyResult<usize> {
-        Ok(self.lock()?.cover().len())
+    fn covering_points(&self, py: Python<'_>) -> PyResult<usize> {
+        self.read(py, |kn| kn.cover().len())
     }
 
     /// State-actions observed so far.
     #[getter]
-    fn observed(&self) -> PyResult<u64> {
-        Ok(self.lock()?.cover().observed())
+    fn observed(&self, py: Python<'_>) -> PyResult<u64> {
+        self.read(py, |kn| kn.cover().observed())
     }
 
     /// True while every knownness is 0 (too few points yet).
     #[getter]
-    fn warming_up(&self) -> PyResult<bool> {
-        Ok(self.lock()?.warming_up())
+    fn warming_up(&self, py: Python<'_>) -> PyResult<bool> {
+        self.read(py, |kn| kn.warming_up())
     }
 
     /// The covering points, unscaled, `(covering_points, obs_dim + act_dim)`.
     fn covering_set<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let kn = self.lock()?;
-        let c = kn.cover();
-        let dim = c.dim().max(kn.obs_dim() + kn.act_dim());
-        let v = c.points().to_vec();
-        let rows = v.len() / dim.max(1);
+        let dim = (self.obs_dim + self.act_dim).max(1);
+        let v = self.read(py, |kn| kn.cover().points().to_vec())?;
+        let rows = v.len() / dim;
         Ok(PyArray1::from_vec(py, v).reshape([rows, dim])?.into_any())
     }
 
@@ -303,16 +319,11 @@ impl PyKnownness {
         self.notes.clone()
     }
 
-    fn __repr__(&self) -> PyResult<String> {
-        let kn = self.lock()?;
+    fn __repr__(&self, py: Python<'_>) -> PyResult<String> {
+        let points = self.read(py, |kn| kn.cover().len())?;
         Ok(format!(
-            "Knownness(obs_dim={}, act_dim={}, kernel={}, d0={}, epsilon={}, covering_points={})",
-            kn.obs_dim(),
-            kn.act_dim(),
-            kn.kernel().name(),
-            kn.d0(),
-            kn.cover().epsilon(),
-            kn.cover().len()
+            "Knownness(obs_dim={}, act_dim={}, kernel={}, d0={}, epsilon={}, covering_points={points})",
+            self.obs_dim, self.act_dim, self.kernel, self.d0, self.epsilon
         ))
     }
 }
