@@ -251,6 +251,12 @@ impl PyKnownness {
         })
     }
 
+    /// Whether a call holds the module right now (another thread's query; for tests).
+    #[getter]
+    fn _busy(&self) -> bool {
+        self.inner.try_lock().is_err()
+    }
+
     /// State dimension.
     #[getter]
     fn obs_dim(&self) -> PyResult<usize> {

@@ -135,6 +135,24 @@ def test_bad_input_is_refused_clearly():
         doie.Knownness("pointmase")
 
 
+def test_queries_let_other_threads_run():
+    # The module is locked only inside a query's native call, which runs no Python
+    # code: another thread can see it locked only if the call released the GIL.
+    import threading
+
+    rng = np.random.default_rng(14)
+    kn = doie.Knownness("pointmaze", settings={"explore.epsilon": 0.0, "explore.min_points": 0})
+    kn.observe(rng.uniform(0, 10, (20_000, 2)), rng.uniform(-1, 1, (20_000, 2)))
+    qs, qa = rng.uniform(0, 10, (256, 2)), rng.uniform(-1, 1, (256, 30, 2))
+    worker = threading.Thread(target=lambda: [kn.knownness(qs, qa) for _ in range(200)])
+    seen = False
+    worker.start()
+    while worker.is_alive() and not seen:
+        seen = kn._busy
+    worker.join()
+    assert seen, "no query was seen in progress from another thread"
+
+
 def test_save_load_round_trip(tmp_path):
     s, a = data(300, 8)
     kn = doie.Knownness("pointmaze", settings={"explore.scaling": "adaptive", "explore.epsilon": 0.3})
