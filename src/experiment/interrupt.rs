@@ -10,7 +10,8 @@
 //! too and wait for its runs.
 //!
 //! Without [`install`] (a library user's process) nothing changes: the signals keep
-//! their default action and [`requested`] stays `None`.
+//! their default action and [`requested`] stays `None` unless the embedding asks for a
+//! stop with [`request`] (the Python module on KeyboardInterrupt).
 
 use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
 
@@ -31,6 +32,20 @@ pub fn requested() -> Option<i32> {
         0 => None,
         s => Some(s),
     }
+}
+
+/// Asks the training loop to stop at the end of the current episode as if `signal`
+/// had arrived (an embedding, such as the Python module on KeyboardInterrupt, that
+/// watches for signals itself).
+pub fn request(signal: i32) {
+    COUNT.fetch_add(1, Ordering::SeqCst);
+    SIGNAL.store(signal, Ordering::SeqCst);
+}
+
+/// Forgets a signal seen or requested, so the process can start another run.
+pub fn clear() {
+    COUNT.store(0, Ordering::SeqCst);
+    SIGNAL.store(0, Ordering::SeqCst);
 }
 
 /// How many signals arrived.
