@@ -5,6 +5,7 @@
 //! loop owns the environment, the replay buffer and the policy noise (e-greedy or
 //! Gaussian, see [`crate::experiment`]).
 
+pub mod ddpg;
 pub mod random;
 pub mod rbfdqn;
 pub mod td3;
@@ -51,6 +52,13 @@ pub trait Agent: Send {
     /// (value bias, reward shaping, bootstrap bonus, optimistic bootstrap values,
     /// explorer training).
     fn update(&mut self, batch: &Batch, explorer: &mut dyn Explorer) -> UpdateStats;
+
+    /// The values `Q(s, pi(s))` of `n` observations (`n * obs_dim`) into `out`, for
+    /// agents with a policy and a critic (DDPG: a goal-conditioned run scores candidate
+    /// goals with them). Returns false (the default) when the agent has none.
+    fn values(&mut self, _obs: &[f32], _n: usize, _out: &mut [f32]) -> bool {
+        false
+    }
 
     /// Whether [`Agent::update`] does anything (the random agent does not learn).
     fn learns(&self) -> bool {

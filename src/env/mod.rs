@@ -8,6 +8,7 @@
 
 use crate::persist::{Decoder, Encoder};
 
+pub mod goal;
 pub mod mountain_car;
 pub mod point_maze;
 pub mod wrappers;

@@ -1,5 +1,6 @@
 //! Factories: checked [`Settings`] -> environment, agent, explorer.
 
+use crate::agent::ddpg::{Ddpg, DdpgConfig};
 use crate::agent::rbfdqn::{Rbfdqn, RbfdqnConfig};
 use crate::agent::td3::{Td3, Td3Config};
 use crate::agent::{random::RandomAgent, Agent};
@@ -47,6 +48,38 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
             let agent = Rbfdqn::try_new(rbfdqn_config(s, spec)?)
                 .map_err(|err| BuildError::Invalid(err.to_string()))?;
             Ok(Box::new(agent))
+        }
+        AgentKind::Ddpg => {
+            let view = crate::env::goal::GoalView::of(s.task()).ok_or_else(|| {
+                BuildError::Invalid(format!(
+                    "agent.kind = \"ddpg\" is goal-conditioned; task '{}' has no goal view",
+                    s.task()
+                ))
+            })?;
+            let (a, o) = (s.agent(), s.omega());
+            let mut c = DdpgConfig::mrl(
+                spec.obs_dim + view.dim,
+                spec.act_dim,
+                symmetric_bounds(spec, "DDPG")?,
+                rng::splitmix(seed ^ 0xdd_96),
+            );
+            c.hidden = a.hidden;
+            c.layers = a.value_layers;
+            c.lr_actor = a.lr_actor as f32;
+            c.lr_critic = a.lr_value as f32;
+            c.gamma = a.gamma as f32;
+            c.tau = a.tau as f32;
+            c.target_every = o.target_every as u64;
+            c.action_l2 = o.action_l2 as f32;
+            c.grad_clip = o.grad_clip as f32;
+            c.obs_clip = o.obs_clip as f32;
+            c.target_clip = if o.clip_targets && a.gamma < 1.0 {
+                Some(((-1.0 / (1.0 - a.gamma)) as f32, 0.0))
+            } else {
+                None
+            };
+            c.batch_size = s.replay().batch_size;
+            Ok(Box::new(Ddpg::try_new(c).map_err(BuildError::Invalid)?))
         }
         AgentKind::Td3 => {
             let a = s.agent();
@@ -150,7 +183,9 @@ pub fn q_max_provider(s: &Settings) -> Box<dyn QMax> {
 pub fn build_explorer(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Explorer>, BuildError> {
     let e = s.explore();
     match e.kind {
-        ExploreKind::None => Ok(Box::new(NoExplorer)),
+        // MEGA's and OMEGA's goal side lives in the goal-conditioned episode loop
+        // (`train::goal`); the agent's hooks are neutral.
+        ExploreKind::None | ExploreKind::Mega | ExploreKind::Omega => Ok(Box::new(NoExplorer)),
         ExploreKind::Doie => {
             let x = if e.state_only_knownness {
                 DoieExplorer::state_only(&doie_config(s), spec.obs_dim, q_max_provider(s))

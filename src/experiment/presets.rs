@@ -47,8 +47,11 @@ pub enum Profile {
     Paper,
     /// The authors' released parameter files.
     Release,
+    /// The paper's tables, and for MEGA and OMEGA `mrl`'s `protoge_config` as the
+    /// OMEGA authors ran it (batch 2000, one update per step; see [`method_preset`]).
+    Mrl,
 }
-crate::choices!(Profile, "profile", { Paper = "paper", Release = "release" });
+crate::choices!(Profile, "profile", { Paper = "paper", Release = "release", Mrl = "mrl" });
 
 impl std::str::FromStr for Profile {
     type Err = crate::choice::UnknownChoice;
@@ -66,7 +69,7 @@ impl std::fmt::Display for Profile {
 /// Applies the task preset (the paper's Appendix 4, Table 1; the release's files under
 /// [`Profile::Release`]).
 pub fn task_preset(s: &mut UncheckedSettings, task: Task, profile: Profile) {
-    let paper = profile == Profile::Paper;
+    let paper = profile != Profile::Release;
     s.run.task = task;
     let (run, env, agent, explore) = (&mut s.run, &mut s.env, &mut s.agent, &mut s.explore);
     match task {
@@ -204,6 +207,14 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
             };
             e.mpe_normalize = s.run.task == Task::Hopper || (release && s.run.task.is_mujoco());
         }
+        Method::Mega | Method::Omega => {
+            e.kind = if method == Method::Omega {
+                ExploreKind::Omega
+            } else {
+                ExploreKind::Mega
+            };
+            omega_preset(s, profile);
+        }
         Method::Opiq => {
             e.kind = ExploreKind::Opiq;
             // The paper's table 2 (cell side d0, beta, C, action scaling alpha); adaptive
@@ -238,6 +249,42 @@ pub fn method_preset(s: &mut UncheckedSettings, method: Method, profile: Profile
                 }
             }
         }
+    }
+}
+
+/// MEGA's and OMEGA's agent: `mrl`'s `protoge_config` (DDPG, 3 LayerNorm-GELU layers
+/// of 512, Adam 1e-3, gamma 0.98, Polyak 0.05 every 40 updates), with the schedule of
+/// the profile:
+///
+/// | | ours (default) | `mrl` |
+/// |---|---|---|
+/// | batch | 256 | 2000 |
+/// | updates | 50 after each episode | one per environment step |
+/// | replay | 500,000 | 1,000,000 |
+///
+/// Ours keeps `mrl`'s networks and its one update per step of a full episode, with
+/// DOIE's batch, so an episode's updates cost about a DOIE episode's; `mrl`'s batch
+/// of 2000 costs several times more (docs/omega.md has both measured).
+fn omega_preset(s: &mut UncheckedSettings, profile: Profile) {
+    let (a, r) = (&mut s.agent, &mut s.replay);
+    a.kind = AgentKind::Ddpg;
+    a.hidden = 512;
+    a.value_layers = 3;
+    a.lr_value = 1e-3;
+    a.lr_actor = 1e-3;
+    a.gamma = 0.98;
+    a.tau = 0.05;
+    a.reward_clip = f64::INFINITY;
+    // The goal loop draws its own noise (omega.action_noise, omega.random_action).
+    s.noise.kind = NoiseKind::Greedy;
+    if profile == Profile::Mrl {
+        r.batch_size = 2000;
+        r.buffer_size = 1_000_000;
+        s.omega.updates_per_step = true;
+    } else {
+        r.batch_size = 256;
+        s.run.updates_per_episode = 50;
+        s.omega.updates_per_step = false;
     }
 }
 

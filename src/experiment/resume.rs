@@ -12,6 +12,7 @@
 //! | `explorer` | [`Explorer::save_state`]: models, statistics, covering sets, counts |
 //! | `replay` | the replay buffer and its write position |
 //! | `env`, `eval-env` | [`Env::save_state`]: the environments' random streams |
+//! | `goal` | MEGA and OMEGA: the goal choice's state (cutoff, alpha, history), the relabelling replay and its streams |
 //!
 //! The rows written so far stay in `metrics.csv` and `visited.csv` (synced before the
 //! checkpoint); the checkpoint counts them by its episode number, and a resumed run
@@ -74,6 +75,9 @@ impl Trainer {
         c.add("replay", section(|e| self.replay.save_state(e)));
         c.add("env", section(|e| self.env.save_state(e)));
         c.add("eval-env", section(|e| self.eval_env.save_state(e)));
+        if let Some(g) = &self.goal {
+            c.add("goal", section(|e| g.save_state(e)));
+        }
         c
     }
 
@@ -193,7 +197,13 @@ impl Trainer {
         d.finish()?;
         let mut d = Decoder::new(get("eval-env")?, "the eval-env section");
         self.eval_env.load_state(&mut d)?;
-        d.finish()
+        d.finish()?;
+        if let Some(g) = self.goal.as_mut() {
+            let mut d = Decoder::new(get("goal")?, "the goal section");
+            g.load_state(&mut d)?;
+            d.finish()?;
+        }
+        Ok(())
     }
 }
 

@@ -23,6 +23,7 @@ pub use doie_knownness::hints;
 pub mod mpe;
 pub mod none;
 pub mod normalizer;
+pub mod omega;
 pub mod opiq;
 pub mod opt_bias;
 pub use doie_knownness::best_candidate as optimistic;

@@ -54,6 +54,44 @@ pub fn uniform_layer(
     uniform(rng, &mut params[o + nw..o + nw + layer.out], b_bound);
 }
 
+/// Orthogonal weights times `scale` and a zero bias (`torch.nn.init.orthogonal_`, as
+/// `mrl`'s `layer_init`): Gram-Schmidt on Gaussian draws, so the `inp x out` matrix has
+/// orthonormal rows or columns, whichever are fewer.
+pub fn orthogonal_zero_bias(rng: &mut Rng, layer: &Linear, params: &mut [f32], scale: f32) {
+    let (inp, out) = (layer.inp, layer.out);
+    let (k, m) = (inp.min(out), inp.max(out));
+    let mut v: Vec<f64> = (0..k * m).map(|_| crate::rng::normal(rng)).collect();
+    for i in 0..k {
+        for j in 0..i {
+            let dot: f64 = (0..m).map(|c| v[i * m + c] * v[j * m + c]).sum();
+            for c in 0..m {
+                v[i * m + c] -= dot * v[j * m + c];
+            }
+        }
+        let norm = (0..m)
+            .map(|c| v[i * m + c].powi(2))
+            .sum::<f64>()
+            .sqrt()
+            .max(1e-12);
+        for c in 0..m {
+            v[i * m + c] /= norm;
+        }
+    }
+    let o = layer.offset;
+    for r in 0..inp {
+        for c in 0..out {
+            // Vector i runs along the longer side.
+            let x = if inp <= out {
+                v[r * m + c]
+            } else {
+                v[c * m + r]
+            };
+            params[o + r * out + c] = (x * f64::from(scale)) as f32;
+        }
+    }
+    params[o + inp * out..o + inp * out + out].fill(0.0);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -17,7 +17,9 @@
 pub mod activation;
 pub mod gradcheck;
 pub mod init;
+pub mod layer_norm;
 pub mod linear;
+pub mod ln_mlp;
 pub mod matmul;
 pub mod mlp;
 pub mod optim;
@@ -29,6 +31,7 @@ pub use doie_base::simd;
 
 pub use activation::Activation;
 pub use linear::Linear;
+pub use ln_mlp::{LnMlp, LnMlpWork};
 pub use mlp::{Mlp, MlpWork};
 pub use optim::{polyak, Adam, RmsProp};
 

@@ -30,7 +30,8 @@ pub fn run_path(out: &Path, task: &str, method: &str, seed: u64) -> PathBuf {
 /// The name runs of `agent` and `method` are filed and reported under: the method,
 /// prefixed by the agent when it is neither RBFDQN nor random (`td3-doie`).
 pub fn label(agent: &str, method: &str) -> String {
-    if agent == "rbfdqn" || agent == "random" {
+    // DDPG is MEGA's and OMEGA's own agent (the only one they run on).
+    if agent == "rbfdqn" || agent == "random" || agent == "ddpg" {
         method.to_string()
     } else {
         format!("{agent}-{method}")

@@ -26,7 +26,7 @@ use crate::env::{Task, TaskOptions};
 use schema::{edit_distance, show, KeySpec};
 pub use sections::{
     AgentKind, AgentSettings, EnvSettings, ExploreKind, ExploreSettings, Method, NoiseKind,
-    NoiseSettings, OnDivergence, ReplaySettings, RunSettings,
+    NoiseSettings, OmegaSettings, OnDivergence, ReplaySettings, RunSettings,
 };
 
 /// Keys that moved, `(old, new)`: accepted under the old name with a note.
@@ -44,7 +44,7 @@ pub const RENAMED: &[(&str, &str)] = &[
 pub const MAX_BASE_STEPS: usize = 1_000_000;
 
 /// The section names, in file order.
-pub const SECTIONS: &[&str] = &["run", "env", "agent", "replay", "noise", "explore"];
+pub const SECTIONS: &[&str] = &["run", "env", "agent", "replay", "noise", "explore", "omega"];
 
 /// Every declared key, section by section.
 pub fn keys() -> impl Iterator<Item = &'static KeySpec> {
@@ -55,6 +55,7 @@ pub fn keys() -> impl Iterator<Item = &'static KeySpec> {
         ReplaySettings::KEYS,
         NoiseSettings::KEYS,
         ExploreSettings::KEYS,
+        OmegaSettings::KEYS,
     ]
     .into_iter()
     .flatten()
@@ -124,6 +125,8 @@ pub struct UncheckedSettings {
     pub noise: NoiseSettings,
     /// `[explore]`.
     pub explore: ExploreSettings,
+    /// `[omega]`.
+    pub omega: OmegaSettings,
     notes: Vec<String>,
 }
 
@@ -138,6 +141,7 @@ impl UncheckedSettings {
             replay: ReplaySettings::default(),
             noise: NoiseSettings::default(),
             explore: ExploreSettings::default(),
+            omega: OmegaSettings::default(),
             notes: Vec::new(),
         };
         s.run.task = task;
@@ -168,6 +172,7 @@ impl UncheckedSettings {
             "replay" => self.replay.set(name, v)?,
             "noise" => self.noise.set(name, v)?,
             "explore" => self.explore.set(name, v)?,
+            "omega" => self.omega.set(name, v)?,
             _ => false,
         };
         if found {
@@ -187,6 +192,7 @@ impl UncheckedSettings {
             "replay" => self.replay.get(name),
             "noise" => self.noise.get(name),
             "explore" => self.explore.get(name),
+            "omega" => self.omega.get(name),
             _ => None,
         }
     }
@@ -344,6 +350,25 @@ impl UncheckedSettings {
                 "run.evaluation_agent trains a second agent from the replay buffer; agent.kind = \"random\" has none to train".into(),
             ));
         }
+        let goal_kind = matches!(e.kind, ExploreKind::Mega | ExploreKind::Omega);
+        if goal_kind != (a.kind == AgentKind::Ddpg) {
+            return Err(ConfigError::Inconsistent(format!(
+                "explore.kind = \"{}\" with agent.kind = \"{}\": MEGA and OMEGA (explore.kind \"mega\", \"omega\") run on the goal-conditioned agent \"ddpg\" and it on them only",
+                crate::choice::Choice::name(e.kind),
+                crate::choice::Choice::name(a.kind)
+            )));
+        }
+        if goal_kind && crate::env::goal::GoalView::of(task).is_none() {
+            return Err(ConfigError::Inconsistent(format!(
+                "explore.kind = \"{}\" needs a task with a goal position (pointmaze); task is '{task}'",
+                crate::choice::Choice::name(e.kind)
+            )));
+        }
+        if goal_kind && (s.run.reward_free || s.run.evaluation_agent) {
+            return Err(ConfigError::Inconsistent(
+                "run.reward_free and run.evaluation_agent do not apply to MEGA and OMEGA (their agent learns from relabelled goals)".into(),
+            ));
+        }
         if s.env.settle_steps > 0 && !task.is_mujoco() {
             return Err(ConfigError::Inconsistent(format!(
                 "env.settle_steps applies to MuJoCo tasks only; task '{task}' needs 0"
@@ -410,6 +435,10 @@ impl Settings {
     /// `[explore]`.
     pub fn explore(&self) -> &ExploreSettings {
         &self.s.explore
+    }
+    /// `[omega]`.
+    pub fn omega(&self) -> &OmegaSettings {
+        &self.s.omega
     }
     /// The task.
     pub fn task(&self) -> Task {

@@ -26,10 +26,12 @@ pub enum AgentKind {
     Rbfdqn,
     /// TD3 ([`crate::agent::td3`]).
     Td3,
+    /// DDPG of `mrl` ([`crate::agent::ddpg`]), goal-conditioned runs (MEGA, OMEGA).
+    Ddpg,
     /// Uniform random actions, no learning.
     Random,
 }
-choices!(AgentKind, "agent kind", { Rbfdqn = "rbfdqn", Td3 = "td3", Random = "random" });
+choices!(AgentKind, "agent kind", { Rbfdqn = "rbfdqn", Td3 = "td3", Ddpg = "ddpg", Random = "random" });
 
 /// The exploration method behind the agent's [`crate::explore::Explorer`] hooks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,6 +50,10 @@ pub enum ExploreKind {
     Mpe,
     /// OPIQ: count bonus and count-based optimism.
     Opiq,
+    /// MEGA's goal choice (goal-conditioned DDPG with relabelling; `[omega]`).
+    Mega,
+    /// OMEGA: MEGA's goal choice mixed with the task's goal (`[omega]`).
+    Omega,
 }
 choices!(ExploreKind, "explorer kind", {
     None = "none",
@@ -57,6 +63,8 @@ choices!(ExploreKind, "explorer kind", {
     Rnd = "rnd",
     Mpe = "mpe",
     Opiq = "opiq",
+    Mega = "mega",
+    Omega = "omega",
 });
 
 /// The policy noise of training episodes.
@@ -110,6 +118,10 @@ pub enum Method {
     Mpe,
     /// OPIQ.
     Opiq,
+    /// MEGA (Pitis et al. 2020) on goal-conditioned DDPG.
+    Mega,
+    /// OMEGA (Pitis et al. 2020): MEGA mixed with the task's goal.
+    Omega,
 }
 choices!(Method, "method", {
     EGreedy = "e-greedy",
@@ -122,6 +134,8 @@ choices!(Method, "method", {
     Rnd = "rnd",
     Mpe = "mpe",
     Opiq = "opiq",
+    Mega = "mega",
+    Omega = "omega",
 } aliases { EGreedy = "rbfdqn" });
 
 impl Method {
@@ -149,6 +163,12 @@ impl Method {
             Method::Mpe => "MPE: error of a learned residual dynamics model added in the bootstrap",
             Method::Opiq => {
                 "OPIQ: count bonus beta/sqrt(N) and optimism C/(N+1)^M on hypercube counts"
+            }
+            Method::Mega => {
+                "MEGA: goal-conditioned DDPG with relabelling pursuing the least dense achieved goal whose Q passes a cutoff (pointmaze)"
+            }
+            Method::Omega => {
+                "OMEGA: MEGA, keeping the task's goal with probability alpha = 1/max(b + log p_dg - log p_ag, 1) (pointmaze)"
             }
         }
     }
@@ -317,6 +337,59 @@ super::schema::settings_section! {
         count_exponent: f64 = 2.0, pos();
         /// OPIQ: add the count bonus inside the bootstrap term (release) instead of to the reward (paper)
         count_bonus_in_bootstrap: bool = false, bool_kind();
+    }
+}
+
+super::schema::settings_section! {
+    /// `[omega]`: MEGA's and OMEGA's goal-conditioned agent (`agent.kind = "ddpg"`), its
+    /// relabelling and goal choice (`mrl`'s `protoge_config` and `train_mega.py`).
+    OmegaSettings, "omega" {
+        /// achieved goals drawn from the replay as candidate behavioural goals at each episode start
+        candidates: usize = 100, int_to(1, 100_000);
+        /// achieved goals the Gaussian KDE is fitted to at each episode start
+        kde_samples: usize = 10_000, int_to(1, 10_000_000);
+        /// desired goals OMEGA's alpha is estimated on
+        alpha_samples: usize = 1_000, int_to(1, 10_000_000);
+        /// KDE bandwidth on standardised achieved goals
+        bandwidth: f64 = 0.1, pos();
+        /// OMEGA's b in alpha = 1 / max(b + mean log p_dg - mean log p_ag, 1)
+        beta: f64 = -3.0, real();
+        /// initial (and largest) Q cutoff of candidate goals
+        initial_cutoff: f64 = -3.0, real();
+        /// probability of a uniform random action in training episodes (eexplore)
+        random_action: f64 = 0.1, float(0.0, 1.0);
+        /// added to the random-action probability per step spent within the threshold of the behavioural goal (go_eexplore)
+        go_explore: f64 = 0.1, float(0.0, 1.0);
+        /// standard deviation of the Gaussian action noise, in units of the action bound
+        action_noise: f64 = 0.1, nonneg();
+        /// the first this many transitions act uniformly at random (initial_explore)
+        initial_random: usize = 5_000, int(0);
+        /// no update until the replay holds this many transitions (warm_up)
+        warm_up: usize = 2_500, int(0);
+        /// only future relabelling until this many transitions (future_warm_up)
+        future_warm_up: usize = 25_000, int(0);
+        /// updates after each episode: one per step of the episode (mrl: one per environment step) instead of run.updates_per_episode
+        updates_per_step: bool = false, bool_kind();
+        /// relabelling share of the transition's own behavioural goal
+        relabel_real: f64 = 1.0, nonneg();
+        /// relabelling share of a later achieved goal of the same trajectory
+        relabel_future: f64 = 4.0, nonneg();
+        /// relabelling share of a random transition's desired goal (mrl's "actual")
+        relabel_desired: f64 = 3.0, nonneg();
+        /// relabelling share of a random transition's achieved goal
+        relabel_achieved: f64 = 1.0, nonneg();
+        /// relabelling share of a random transition's behavioural goal
+        relabel_behavioural: f64 = 1.0, nonneg();
+        /// Polyak averaging of the targets (rate agent.tau) every this many updates
+        target_every: usize = 40, int(1);
+        /// weight of the actor's L2 penalty on actions / bound
+        action_l2: f64 = 0.1, nonneg();
+        /// gradient values clipped to +-grad_clip (0: none)
+        grad_clip: f64 = 5.0, nonneg();
+        /// normalised inputs clipped to +-obs_clip
+        obs_clip: f64 = 5.0, pos();
+        /// clip TD targets to (-1/(1-gamma), 0), the range of -1/0 rewards
+        clip_targets: bool = true, bool_kind();
     }
 }
 

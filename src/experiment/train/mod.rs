@@ -32,7 +32,9 @@ use super::settings::{OnDivergence, Policy, Settings};
 use crate::explore::none::NoExplorer;
 use crate::explore::reward_free::RewardFree;
 
+pub(crate) mod goal;
 pub mod state;
+use goal::GoalSide;
 use state::LoopState;
 
 /// Errors of a training run.
@@ -98,6 +100,9 @@ pub struct Trainer {
     pub(crate) env_seed: Option<u64>,
     pub(crate) eval_seed: Option<u64>,
     pub(crate) done: LoopState,
+    /// Goal-conditioned runs (MEGA, OMEGA): the behavioural goals, the relabelling
+    /// replay and their streams.
+    pub(crate) goal: Option<GoalSide>,
 }
 
 impl Trainer {
@@ -148,7 +153,9 @@ impl Trainer {
         } else {
             None
         };
+        let goal = GoalSide::new(&settings, &spec)?;
         Ok(Trainer {
+            goal,
             done,
             env,
             eval_env,
@@ -197,6 +204,9 @@ impl Trainer {
     /// The explorer's metrics columns, then the evaluation agent's.
     pub fn stat_names(&self) -> Vec<String> {
         let mut names = self.explorer.stat_names();
+        if self.goal.is_some() {
+            names.extend(GoalSide::stat_names());
+        }
         if self.eval_agent.is_some() {
             names.extend(EVALUATION_AGENT_COLUMNS.iter().map(|c| c.to_string()));
         }
@@ -308,6 +318,51 @@ impl Trainer {
         for episode in self.done.episode + 1..=run.episodes {
             // Training episode.
             let t0 = Instant::now();
+            if let Some(g) = self.goal.as_mut() {
+                let grid = &mut self.done.grid;
+                let (ep, ret, success) = g.episode(
+                    self.env.as_mut(),
+                    self.env_seed.take(),
+                    self.agent.as_mut(),
+                    self.explorer.as_mut(),
+                    &mut |s| visit(grid.as_mut(), s),
+                );
+                self.done.env_steps += ep.len();
+                if !ep.is_empty() {
+                    self.done.cover.offer(ep.state(0));
+                    self.done.cover.offer(&ep.next_states);
+                }
+                let time_interaction = t0.elapsed().as_secs_f64();
+                let t1 = Instant::now();
+                let (agent, explorer) = (&mut self.agent, &mut self.explorer);
+                let (mut loss, mut q, mut n_up) = (0.0, 0.0, 0);
+                crate::nn::parallel::on_pool(|| {
+                    (loss, q, n_up) = g.updates(
+                        agent.as_mut(),
+                        explorer.as_mut(),
+                        run.updates_per_episode,
+                        ep.len(),
+                    );
+                });
+                let stats = g.stats();
+                let time_updates = t1.elapsed().as_secs_f64();
+                self.finish_episode(
+                    &mut dir,
+                    sink,
+                    Finished {
+                        episode,
+                        ep,
+                        ret,
+                        success,
+                        sums: (loss, q, 0.0, n_up),
+                        eval_sums: (0.0, 0.0),
+                        extra: stats,
+                        time_interaction,
+                        time_updates,
+                    },
+                )?;
+                continue;
+            }
             let mut ep = Episode::new(obs_dim, act_dim);
             let obs = self.env.reset(self.env_seed.take());
             to_f32(&obs, &mut obs32);
@@ -381,74 +436,22 @@ impl Trainer {
                     }
                 });
             }
-            self.done.updates += n_up;
             let time_updates = t1.elapsed().as_secs_f64();
-
-            // Evaluation.
-            let t2 = Instant::now();
-            let (eval_return, eval_success) = self.evaluate(run.eval_episodes);
-            let time_eval = t2.elapsed().as_secs_f64();
-
-            let mean = |x: f64| if n_up > 0 { x / n_up as f64 } else { f64::NAN };
-            let mut stats: Vec<f64> = self.explorer.episode_stats().iter().map(|x| x.1).collect();
-            if self.eval_agent.is_some() {
-                stats.extend([mean(eval_q), mean(eval_loss)]);
-            }
-            let row = MetricsRow {
-                episode,
-                env_steps: self.done.env_steps,
-                train_return: ret,
-                train_success: success,
-                eval_return,
-                eval_success,
-                exploration: self.done.cover.len(),
-                coverage: self.done.grid.as_ref().map(CoverageGrid::count),
-                mean_q: mean(q),
-                loss: mean(loss),
-                explorer: stats,
-                time_interaction,
-                time_updates,
-                time_optimism: opt_time,
-                time_eval,
-            };
-            if let Some(d) = dir.as_deref_mut() {
-                d.episode(&row, &ep)?;
-            }
-            sink.episode(&row, &ep)?;
-            let diverged = n_up > 0 && !(row.loss.is_finite() && row.mean_q.is_finite());
-            self.done.episode = episode;
-            self.done.rows.push(row);
-            if diverged && self.done.diverged_at.is_none() {
-                let row = self.done.rows.last().expect("just pushed");
-                if run.on_divergence == OnDivergence::Stop {
-                    return Err(TrainError::Diverged {
-                        episode,
-                        loss: row.loss,
-                        q: row.mean_q,
-                    });
-                }
-                self.done.diverged_at = Some(episode);
-            }
-            if let Some(d) = dir.as_deref_mut() {
-                let last = episode == run.episodes;
-                let every = run.checkpoint_every;
-                if every > 0 && episode % every == 0 && !last {
-                    d.write_checkpoint(&self.checkpoint())?;
-                }
-                if let (Some(signal), false) = (interrupt::requested(), last) {
-                    let resume = if run.checkpoint {
-                        d.write_checkpoint(&self.checkpoint())?;
-                        Some(d.path().display().to_string())
-                    } else {
-                        None
-                    };
-                    return Err(TrainError::Interrupted {
-                        episode,
-                        signal,
-                        resume,
-                    });
-                }
-            }
+            self.finish_episode(
+                &mut dir,
+                sink,
+                Finished {
+                    episode,
+                    ep,
+                    ret,
+                    success,
+                    sums: (loss, q, opt_time, n_up),
+                    eval_sums: (eval_loss, eval_q),
+                    extra: Vec::new(),
+                    time_interaction,
+                    time_updates,
+                },
+            )?;
         }
 
         let facts = RunFacts {
@@ -465,6 +468,89 @@ impl Trainer {
         Ok(Summary::from_rows(facts, &self.done.rows))
     }
 
+    /// After an episode's training and updates: the evaluation, the metrics row (to
+    /// the folder and the sink), the divergence check, the periodic checkpoint and the
+    /// signal check.
+    fn finish_episode(
+        &mut self,
+        dir: &mut Option<&mut RunDir>,
+        sink: &mut dyn Sink,
+        f: Finished,
+    ) -> Result<(), TrainError> {
+        let run = self.settings.run().clone();
+        let (loss, q, opt_time, n_up) = f.sums;
+        let (eval_loss, eval_q) = f.eval_sums;
+        let episode = f.episode;
+        self.done.updates += n_up;
+        let t2 = Instant::now();
+        let (eval_return, eval_success) = self.evaluate(run.eval_episodes);
+        let time_eval = t2.elapsed().as_secs_f64();
+
+        let mean = |x: f64| if n_up > 0 { x / n_up as f64 } else { f64::NAN };
+        let mut stats: Vec<f64> = self.explorer.episode_stats().iter().map(|x| x.1).collect();
+        stats.extend(f.extra);
+        if self.eval_agent.is_some() {
+            stats.extend([mean(eval_q), mean(eval_loss)]);
+        }
+        let row = MetricsRow {
+            episode,
+            env_steps: self.done.env_steps,
+            train_return: f.ret,
+            train_success: f.success,
+            eval_return,
+            eval_success,
+            exploration: self.done.cover.len(),
+            coverage: self.done.grid.as_ref().map(CoverageGrid::count),
+            mean_q: mean(q),
+            loss: mean(loss),
+            explorer: stats,
+            time_interaction: f.time_interaction,
+            time_updates: f.time_updates,
+            time_optimism: opt_time,
+            time_eval,
+        };
+        let ep = &f.ep;
+        if let Some(d) = dir.as_deref_mut() {
+            d.episode(&row, ep)?;
+        }
+        sink.episode(&row, ep)?;
+        let diverged = n_up > 0 && !(row.loss.is_finite() && row.mean_q.is_finite());
+        self.done.episode = episode;
+        self.done.rows.push(row);
+        if diverged && self.done.diverged_at.is_none() {
+            let row = self.done.rows.last().expect("just pushed");
+            if run.on_divergence == OnDivergence::Stop {
+                return Err(TrainError::Diverged {
+                    episode,
+                    loss: row.loss,
+                    q: row.mean_q,
+                });
+            }
+            self.done.diverged_at = Some(episode);
+        }
+        if let Some(d) = dir.as_deref_mut() {
+            let last = episode == run.episodes;
+            let every = run.checkpoint_every;
+            if every > 0 && episode.is_multiple_of(every) && !last {
+                d.write_checkpoint(&self.checkpoint())?;
+            }
+            if let (Some(signal), false) = (interrupt::requested(), last) {
+                let resume = if run.checkpoint {
+                    d.write_checkpoint(&self.checkpoint())?;
+                    Some(d.path().display().to_string())
+                } else {
+                    None
+                };
+                return Err(TrainError::Interrupted {
+                    episode,
+                    signal,
+                    resume,
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// Runs `n` greedy episodes ([`Phase::Evaluate`]: no optimism, DOIE clips at `Q_max`);
     /// returns (mean return, success rate), NaN for both when `n = 0`. With an
     /// evaluation agent, that agent acts, without the explorer.
@@ -477,16 +563,24 @@ impl Trainer {
         let mut action = vec![0f32; spec.act_dim];
         let mut action64 = vec![0f64; spec.act_dim];
         let (mut total, mut successes) = (0.0, 0usize);
+        let mut input = Vec::new();
         for _ in 0..n {
             let obs = self.eval_env.reset(self.eval_seed.take());
             to_f32(&obs, &mut obs32);
             loop {
-                match self.eval_agent.as_mut() {
-                    Some(e) => e.act(&obs32, &mut NoExplorer, Phase::Evaluate, &mut action),
-                    None => {
-                        self.agent
-                            .act(&obs32, self.explorer.as_mut(), Phase::Evaluate, &mut action)
+                // Goal-conditioned runs pursue the task's goal.
+                let x: &[f32] = match &self.goal {
+                    Some(g) => {
+                        g.evaluation_input(&obs32, &mut input);
+                        &input
                     }
+                    None => &obs32,
+                };
+                match self.eval_agent.as_mut() {
+                    Some(e) => e.act(x, &mut NoExplorer, Phase::Evaluate, &mut action),
+                    None => self
+                        .agent
+                        .act(x, self.explorer.as_mut(), Phase::Evaluate, &mut action),
                 }
                 for i in 0..spec.act_dim {
                     action64[i] = f64::from(action[i]);
@@ -504,6 +598,22 @@ impl Trainer {
         }
         (total / n as f64, successes as f64 / n as f64)
     }
+}
+
+/// What an episode's training and updates leave for [`Trainer::finish_episode`].
+struct Finished {
+    episode: usize,
+    ep: Episode,
+    ret: f64,
+    success: bool,
+    /// Summed loss, summed mean Q, optimism seconds, updates.
+    sums: (f64, f64, f64, usize),
+    /// The evaluation agent's summed loss and mean Q.
+    eval_sums: (f64, f64),
+    /// Metrics after the explorer's (a goal-conditioned run's).
+    extra: Vec<f64>,
+    time_interaction: f64,
+    time_updates: f64,
 }
 
 /// Probability of a uniform random action in training episode `episode` (from 1):
