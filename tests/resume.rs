@@ -165,6 +165,38 @@ fn every_agent_and_method_resumes_to_the_uninterrupted_run() {
     }
 }
 
+/// MEGA and OMEGA: the goal choice, its cutoff and alpha, the relabelling replay and
+/// DDPG's normaliser carry over (updates from the first episode, relabelling past its
+/// future-only warm-up, and the mrl profile's updates per step).
+#[test]
+fn omega_and_mega_resume_to_the_uninterrupted_run() {
+    let root = tempfile::tempdir().unwrap();
+    let small = [
+        "omega.warm_up=0",
+        "omega.initial_random=60",
+        "omega.future_warm_up=120",
+        "omega.kde_samples=200",
+        "omega.alpha_samples=50",
+        "omega.candidates=10",
+    ];
+    let cases: [(&str, Vec<&str>); 3] = [
+        ("omega", small.to_vec()),
+        ("mega", small.to_vec()),
+        (
+            "omega",
+            [&small[..], &["omega.updates_per_step=true"]].concat(),
+        ),
+    ];
+    for (i, (method, extra)) in cases.iter().enumerate() {
+        let s = settings("pointmaze", method, None, extra);
+        let what = format!("pointmaze / {method} / {extra:?}");
+        let (a, b) = interrupted_and_not(&s, &root.path().join(i.to_string()));
+        assert_same_run(&a, &b, &what);
+        let m = std::fs::read_to_string(a.join("metrics.csv")).unwrap();
+        assert!(m.lines().next().unwrap().contains("omega_alpha"), "{what}");
+    }
+}
+
 #[test]
 fn bad_checkpoints_and_finished_runs_are_refused_by_name() {
     let root = tempfile::tempdir().unwrap();

@@ -23,8 +23,8 @@ use crate::persist::{Decoder, Encoder};
 use crate::replay::{Batch, Episode};
 use crate::rng::Rng;
 
-use super::super::build::BuildError;
-use super::super::settings::{ExploreKind, Settings};
+use crate::experiment::build::BuildError;
+use crate::experiment::settings::{ExploreKind, Settings};
 
 /// What a goal-conditioned run keeps between episodes.
 pub(crate) struct GoalSide {
