@@ -364,7 +364,7 @@ fn claims_match_hand_worked_numbers() {
     let solved = line("PointMaze: only DOIE");
     assert_eq!(
         solved.ours,
-        "solved: doie 1/2, rbfdqn 1/1 (needs OMEGA, not implemented: compared without it)"
+        "solved: doie 1/2, rbfdqn 1/1 (no OMEGA runs: compared without it; `doie reproduce fig2` makes them)"
     );
     assert_eq!(solved.budget, "4 episodes, 2 seeds");
     let first = line("PointMaze: DOIE first reaches");
@@ -391,6 +391,40 @@ fn claims_match_hand_worked_numbers() {
     assert!(line("MountainCar").ours.contains("doie reproduce claims"));
     assert!(line("acrobot").ours.starts_with("no runs"));
     assert!(line("Filter radius").ours.starts_with("no runs"));
+}
+
+#[test]
+fn claims_that_name_omega_compare_with_its_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    fixture(dir.path());
+    // The fixture's rbfdqn runs as OMEGA's (the finished seed succeeds at episode 3).
+    let c: Vec<Ep> = (1..=20)
+        .map(|e| (2.0, if e == 3 { 0.2 } else { 0.0 }, 1))
+        .collect();
+    write_run(dir.path(), "pointmaze", "omega", 0, &c, Some(1.0));
+    std::fs::remove_dir_all(dir.path().join("pointmaze/rbfdqn")).unwrap();
+    let runs = load_runs(dir.path()).unwrap();
+    let c = claims(&runs, &[]);
+    let line = |start: &str| {
+        c.iter()
+            .find(|c| c.paper.starts_with(start))
+            .unwrap_or_else(|| panic!("no claim starting {start}"))
+            .clone()
+    };
+    assert_eq!(
+        line("PointMaze: only DOIE").ours,
+        "solved: doie 1/2, omega 1/1; as the paper: DOIE and OMEGA only"
+    );
+    let first = line("PointMaze: DOIE first reaches").ours;
+    assert!(
+        first.contains("omega's at 3") && !first.contains("no OMEGA runs"),
+        "{first}"
+    );
+    let near = line("PointMaze: by episode 1000 DOIE has explored").ours;
+    assert!(
+        near.contains("baselines within: omega") && !near.contains("no OMEGA runs"),
+        "{near}"
+    );
 }
 
 /// A run of `n` episodes with coverage `cov(e)` and knownness seconds `k` per update.
@@ -589,7 +623,7 @@ fn the_near_goal_competitive_and_td3_claims_match_hand_worked_numbers() {
     };
     assert_eq!(
         line("PointMaze: by episode 1000 DOIE has explored").ours,
-        "closest approach to the goal by episode 1000 (visited states kept): doie 0.71 (2/2 seeds within 1), rbfdqn 3.00 (0/2 seeds within 1); no baseline within 1 (needs OMEGA, not implemented: compared without it)"
+        "closest approach to the goal by episode 1000 (visited states kept): doie 0.71 (2/2 seeds within 1), rbfdqn 3.00 (0/2 seeds within 1); no baseline within 1 (no OMEGA runs: compared without it; `doie reproduce fig2` makes them)"
     );
     assert_eq!(
         line("Control suite").ours,
@@ -602,7 +636,7 @@ fn the_near_goal_competitive_and_td3_claims_match_hand_worked_numbers() {
     // Claims that name OMEGA say it is missing.
     assert!(line("PointMaze: only DOIE and OMEGA")
         .ours
-        .ends_with("(needs OMEGA, not implemented: compared without it)"));
+        .ends_with("(no OMEGA runs: compared without it; `doie reproduce fig2` makes them)"));
 }
 
 #[cfg(unix)]
@@ -937,7 +971,7 @@ fn titles_fit_their_canvas() {
     let doc = roxmltree::Document::parse(&text).unwrap();
     let root = doc.root_element();
     let width: f64 = root.attribute("width").unwrap().parse().unwrap();
-    let main = "Figure 4: PointMaze state visitation, first 1000 episodes (OPIQ, RND, DOIE)";
+    let main = "Figure 4: PointMaze state visitation, first 1000 episodes (OPIQ, OMEGA, DOIE)";
     assert!(width >= text_width(main, 18.0) && width > 640.0, "{width}");
     let cell = root.children().find(|n| n.has_tag_name("svg")).unwrap();
     let x: f64 = cell.attribute("x").unwrap().parse().unwrap();

@@ -17,10 +17,15 @@ use super::SettingsRequest;
 
 pub use crate::plot::paper::Figure;
 
-/// The paper's comparison set on PointMaze and the control suite (OMEGA, which the
-/// paper also runs on PointMaze, is not implemented).
+/// The paper's comparison set on the control suite (and, with OMEGA, on PointMaze:
+/// [`POINTMAZE_METHODS`]).
 pub const ALL_METHODS: &[&str] = &[
     "doie", "e-greedy", "random", "opt-bias", "rnd", "mpe", "opiq",
+];
+/// The paper's comparison set on PointMaze (figures 2 to 4): [`ALL_METHODS`] and OMEGA,
+/// which is goal-conditioned and runs on PointMaze only.
+pub const POINTMAZE_METHODS: &[&str] = &[
+    "doie", "e-greedy", "random", "opt-bias", "rnd", "mpe", "opiq", "omega",
 ];
 /// Figure 5's filter radii (PointMaze's preset is 0.001).
 pub const FIG5_EPSILONS: &[f64] = &[0.0, 0.001, 0.003, 0.01, 0.03, 0.1];
@@ -136,7 +141,7 @@ impl Plan {
             overrides: Vec::new(),
             subdir: String::new(),
         };
-        let maze = || g(&["pointmaze"], ALL_METHODS, None, 5, 2000);
+        let maze = || g(&["pointmaze"], POINTMAZE_METHODS, None, 5, 2000);
         let fig5 = || {
             FIG5_EPSILONS
                 .iter()
@@ -368,6 +373,8 @@ impl Cost {
         let episodes = run.episodes as f64;
         let updates = if s.agent().kind == super::settings::AgentKind::Random {
             0.0
+        } else if s.omega().updates_per_step && s.agent().kind == super::settings::AgentKind::Ddpg {
+            s.env().max_episode_steps as f64
         } else {
             run.updates_per_episode as f64
         };
@@ -390,6 +397,13 @@ pub fn measure(s: &Settings) -> Result<Cost, ReproduceError> {
     let mut agent = super::build::build_agent(s, &spec)?;
     let mut explorer = super::build::build_explorer(s, &spec)?;
     let (o, a) = (spec.obs_dim, spec.act_dim);
+    // A goal-conditioned agent (MEGA, OMEGA) sees the state and a goal.
+    let g = match s.agent().kind {
+        super::settings::AgentKind::Ddpg => {
+            crate::env::goal::GoalView::of(s.task()).map_or(0, |v| v.dim)
+        }
+        _ => 0,
+    };
     let mut rng = crate::rng::stream(0, "reproduce-cost");
     let mut ep = Episode::new(o, a);
     for _ in 0..spec.max_episode_steps.min(1000) {
@@ -398,7 +412,7 @@ pub fn measure(s: &Settings) -> Result<Cost, ReproduceError> {
         ep.push(&st, &ac, 0.0, &st, false);
     }
     explorer.observe_episode(&ep);
-    let mut batch = Batch::new(s.replay().batch_size, o, a);
+    let mut batch = Batch::new(s.replay().batch_size, o + g, a);
     for x in batch.states.iter_mut().chain(batch.next_states.iter_mut()) {
         *x = rng.gen_range(-1.0..1.0);
     }
@@ -418,7 +432,12 @@ pub fn measure(s: &Settings) -> Result<Cost, ReproduceError> {
         update = t.elapsed().as_secs_f64() / n as f64;
     }
     let mut env = env;
-    let mut obs: Vec<f32> = env.reset(Some(0)).iter().map(|&x| x as f32).collect();
+    let widen = |x: Vec<f64>| -> Vec<f32> {
+        let mut v: Vec<f32> = x.iter().map(|&x| x as f32).collect();
+        v.resize(o + g, 0.0);
+        v
+    };
+    let mut obs: Vec<f32> = widen(env.reset(Some(0)));
     let mut act = vec![0f32; a];
     let n = 200;
     let t = std::time::Instant::now();
@@ -426,14 +445,11 @@ pub fn measure(s: &Settings) -> Result<Cost, ReproduceError> {
         agent.act(&obs, explorer.as_mut(), Phase::Act, &mut act);
         let act64: Vec<f64> = act.iter().map(|&x| f64::from(x)).collect();
         let r = env.step(&act64);
-        obs = if r.terminated || r.truncated {
+        obs = widen(if r.terminated || r.truncated {
             env.reset(None)
         } else {
             r.obs
-        }
-        .iter()
-        .map(|&x| x as f32)
-        .collect();
+        });
     }
     Ok(Cost {
         update,
@@ -703,7 +719,13 @@ mod tests {
         let p = Plan::new(Figure::F2, 1.0).unwrap();
         assert_eq!(p.groups.len(), 1);
         let g = &p.groups[0];
-        assert_eq!((g.seeds, g.episodes, g.methods.len()), (5, 2000, 7));
+        assert_eq!((g.seeds, g.episodes, g.methods.len()), (5, 2000, 8));
+        assert!(g.methods.iter().any(|m| m == "omega"), "figure 2 has OMEGA");
+        let f6 = Plan::new(Figure::F6, 1.0).unwrap();
+        assert!(
+            !f6.groups[0].methods.iter().any(|m| m == "omega"),
+            "PointMaze only"
+        );
         assert_eq!(p.caption(), None);
         let q = Plan::new(Figure::F2, 0.1).unwrap();
         assert_eq!((q.groups[0].seeds, q.groups[0].episodes), (2, 200));

@@ -47,9 +47,8 @@ pub const SMOOTH: usize = 10;
 const SUCCESS: &str = "evaluation success rate";
 /// The axis label of cumulative success.
 const CUMULATIVE: &str = "cumulative success (success rates summed)";
-/// Figure 4's methods (the paper's are OPIQ, OMEGA and DOIE; OMEGA is not implemented,
-/// RND, the strongest other baseline on PointMaze here, takes its place).
-pub const FIG4_METHODS: &[&str] = &["opiq", "rnd", "doie"];
+/// Figure 4's methods, the paper's: OPIQ, OMEGA and DOIE.
+pub const FIG4_METHODS: &[&str] = &["opiq", "omega", "doie"];
 pub use crate::report::claims::FIG5_EPISODE;
 
 /// How to draw a paper figure.
@@ -229,7 +228,7 @@ pub fn draw_with(
                 &maps,
                 3,
                 &title_of(
-                    "Figure 4: PointMaze state visitation, first 1000 episodes (OPIQ, RND, DOIE)",
+                    "Figure 4: PointMaze state visitation, first 1000 episodes (OPIQ, OMEGA, DOIE)",
                     caption,
                 ),
             )

@@ -128,10 +128,42 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
     if maze.is_empty() {
         out.push(missing(paper));
     } else {
+        let omega = find(&gs, "pointmaze", "omega");
+        let solvers: Vec<&str> = maze
+            .iter()
+            .filter(|g| g.solved > 0)
+            .map(|g| g.method.as_str())
+            .collect();
+        let verdict = match omega {
+            None => NEEDS_OMEGA.to_string(),
+            Some(_) => {
+                let others: Vec<&str> = solvers
+                    .iter()
+                    .copied()
+                    .filter(|m| *m != "doie" && *m != "omega")
+                    .collect();
+                let both = solvers.contains(&"doie") && solvers.contains(&"omega");
+                format!(
+                    "; {}",
+                    match (both, others.is_empty()) {
+                        (true, true) => "as the paper: DOIE and OMEGA only".to_string(),
+                        (_, false) => format!("other methods solve it too: {}", others.join(", ")),
+                        (false, true) => format!(
+                            "not both: {}",
+                            if solvers.is_empty() {
+                                "none solves it".to_string()
+                            } else {
+                                solvers.join(", ")
+                            }
+                        ),
+                    }
+                )
+            }
+        };
         out.push(Claim {
             paper: paper.into(),
             ours: format!(
-                "solved: {}{NEEDS_OMEGA}",
+                "solved: {}{verdict}",
                 maze.iter()
                     .map(|g| format!("{} {}", g.method, solved(g)))
                     .collect::<Vec<_>>()
@@ -146,15 +178,25 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
             .filter(|g| g.method != "doie")
             .filter_map(|g| first(g).map(|f| (g.method.clone(), f)))
             .min_by(|a, b| a.1.mean.total_cmp(&b.1.mean));
+        // With OMEGA's runs, the paper's comparison: DOIE against OMEGA.
+        let note = if omega.is_some() { "" } else { NEEDS_OMEGA };
+        let omega_first = omega.and_then(first);
         out.push(Claim {
             paper: "PointMaze: DOIE first reaches the goal about 300 episodes before the next method (OMEGA)".into(),
             ours: match (doie_runs, doie, others) {
                 (None, _, _) => "no DOIE runs".into(),
-                (_, Some(d), Some((m, o))) => format!(
-                    "DOIE's first success at episode {d}, {m}'s at {o}: {:.0} episodes earlier{NEEDS_OMEGA}",
-                    o.mean - d.mean
-                ),
-                (_, Some(d), None) => format!("DOIE's first success at episode {d}; no other method reaches the goal{NEEDS_OMEGA}"),
+                (_, Some(d), Some((m, o))) => {
+                    let vs_omega = match (omega, omega_first) {
+                        (Some(_), Some(w)) if m != "omega" => format!("; OMEGA's at {w}, {:.0} episodes after DOIE's", w.mean - d.mean),
+                        (Some(g), None) => format!("; OMEGA does not reach the goal ({} seeds)", g.seeds - g.unfinished),
+                        _ => String::new(),
+                    };
+                    format!(
+                        "DOIE's first success at episode {d}, {m}'s at {o}: {:.0} episodes earlier{vs_omega}{note}",
+                        o.mean - d.mean
+                    )
+                }
+                (_, Some(d), None) => format!("DOIE's first success at episode {d}; no other method reaches the goal{note}"),
                 (_, None, _) => "DOIE does not reach the goal in these runs".into(),
             },
             budget: budget(&maze),
@@ -322,8 +364,9 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
     out
 }
 
-/// What a claim that names OMEGA says of it: OMEGA is not implemented yet.
-pub const NEEDS_OMEGA: &str = " (needs OMEGA, not implemented: compared without it)";
+/// What a claim that names OMEGA says without OMEGA's runs.
+pub const NEEDS_OMEGA: &str =
+    " (no OMEGA runs: compared without it; `doie reproduce fig2` makes them)";
 
 /// Figure 4's episode: by then the paper's baselines have not explored near the goal.
 pub const NEAR_GOAL_EPISODE: usize = 1000;
@@ -380,8 +423,9 @@ fn near_goal(runs: &[RunData], maze: &[&GroupSummary]) -> Claim {
     Claim {
         paper,
         ours: format!(
-            "closest approach to the goal by episode {NEAR_GOAL_EPISODE} (visited states kept): {}; {verdict} {NEAR_GOAL}{NEEDS_OMEGA}",
-            parts.join(", ")
+            "closest approach to the goal by episode {NEAR_GOAL_EPISODE} (visited states kept): {}; {verdict} {NEAR_GOAL}{}",
+            parts.join(", "),
+            if maze.iter().any(|m| m.method == "omega") { "" } else { NEEDS_OMEGA }
         ),
         budget: budget(maze),
     }
