@@ -25,7 +25,7 @@ pub(crate) enum Command {
         /// Method for --task.
         #[arg(long, default_value = "doie", requires = "task")]
         method: String,
-        /// Numbers from the paper's tables or the authors' release files.
+        /// Numbers from the paper's tables (paper), the authors' release files (release), or for MEGA and OMEGA mrl's protoge_config (mrl).
         #[arg(long, default_value = "paper")]
         profile: Profile,
         /// Base agent for --task (rbfdqn or td3).
@@ -150,7 +150,7 @@ pub(crate) struct Common {
     /// Override a setting: --set section.key=value (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub(crate) set: Vec<String>,
-    /// Presets from the paper's tables (default) or the authors' release files.
+    /// Presets from the paper's tables (default), the authors' release files (release), or for MEGA and OMEGA mrl's protoge_config (mrl: batch 2000, one update per step).
     #[arg(long, default_value = "paper")]
     pub(crate) profile: Profile,
     /// Base agent: rbfdqn (default) or td3 (sets agent.kind and its presets).
@@ -224,7 +224,7 @@ pub(crate) struct ReproduceArgs {
     /// Output root (scaled runs go to OUT/scale-<s>).
     #[arg(long, default_value = "reproduce")]
     pub(crate) out: PathBuf,
-    /// Presets from the paper's tables (default) or the authors' release files.
+    /// Presets from the paper's tables (default), the authors' release files (release), or for MEGA and OMEGA mrl's protoge_config (mrl: batch 2000, one update per step).
     #[arg(long, default_value = "paper")]
     pub(crate) profile: Profile,
     /// Print the runs and the estimated cost, then stop.
