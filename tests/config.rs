@@ -21,7 +21,12 @@ fn every_preset_of_the_base_tasks_validates() {
         for m in canonical_names::<Method>() {
             let r = settings_for(task, m, Profile::Paper, None, &[]);
             let shaped = matches!(m, "doie-shaped" | "doie-antishaped" | "reward-shaping");
-            if task == "pointmaze" && shaped {
+            // MEGA and OMEGA need a goal position.
+            let goal = matches!(m, "omega" | "mega");
+            if task == "mountaincar" && goal {
+                let e = r.unwrap_err().to_string();
+                assert!(e.contains("needs a task with a goal position"), "{e}");
+            } else if task == "pointmaze" && shaped {
                 assert!(r.is_err(), "{task}/{m} should be rejected");
             } else {
                 r.unwrap_or_else(|e| panic!("{task}/{m}: {e}"));
@@ -401,4 +406,36 @@ fn config_files_are_validated_too() {
     assert_eq!(s.policy(), Policy::Greedy);
     assert!(s.notes().iter().any(|n| n.contains("replay.batch_size")));
     assert!(s.notes().iter().any(|n| n.contains("noise.kind")));
+}
+
+#[test]
+fn omega_profiles_and_refusals() {
+    let get = |s: &doie::experiment::settings::Settings, k: &str| s.get(k).unwrap().to_string();
+    let ours = settings_for("pointmaze", "omega", Profile::Paper, None, &[]).unwrap();
+    let mrl = settings_for("pointmaze", "omega", Profile::Mrl, None, &[]).unwrap();
+    assert_eq!(get(&ours, "agent.kind"), "\"ddpg\"");
+    assert_eq!(get(&ours, "replay.batch_size"), "256");
+    assert_eq!(get(&ours, "run.updates_per_episode"), "50");
+    assert_eq!(get(&mrl, "replay.batch_size"), "2000");
+    assert_eq!(get(&mrl, "omega.updates_per_step"), "true");
+    for (k, v) in [
+        ("agent.hidden", "512"),
+        ("agent.gamma", "0.98"),
+        ("agent.tau", "0.05"),
+    ] {
+        assert_eq!(
+            (get(&ours, k), get(&mrl, k)),
+            (v.to_string(), v.to_string()),
+            "{k}"
+        );
+    }
+    // MEGA and OMEGA run on DDPG only, and DDPG on them only.
+    for (m, set) in [
+        ("omega", "agent.kind=td3"),
+        ("doie", "agent.kind=ddpg"),
+        ("mega", "run.reward_free=true"),
+    ] {
+        let e = settings_for("pointmaze", m, Profile::Paper, None, &[set.to_string()]);
+        assert!(e.is_err(), "{m} with {set}");
+    }
 }
