@@ -377,6 +377,52 @@ impl Ddpg {
         w.q[..n].copy_from_slice(out);
     }
 
+    /// The actor's loss `-mean Q(x, mu(x)) + action_l2 mean((mu(x) / bound)^2)` at `n`
+    /// normalised inputs `x` and its gradient into `self.pi.g`.
+    fn actor_gradient(&mut self, x: &[f32], n: usize, w: &mut Work) -> f64 {
+        let (s, a) = (self.cfg.obs_dim, self.cfg.act_dim);
+        let sa_len = n * (s + a);
+        self.actions(Which::Online, x, n, w);
+        let mut sa = std::mem::take(&mut w.sa);
+        self.concat(x, &w.act, n, &mut sa);
+        w.sa = sa;
+        let q = self
+            .critic
+            .forward(&self.q.p, &w.sa[..sa_len], n, &mut w.critic);
+        let mut loss = -q.iter().map(|&v| f64::from(v)).sum::<f64>() / n as f64;
+        w.dq[..n].fill(-1.0 / n as f32);
+        self.critic.backward(
+            &self.q.p,
+            &w.sa[..sa_len],
+            n,
+            &mut w.critic,
+            &w.dq[..n],
+            &mut self.scratch,
+            Some(&mut w.d_sa[..sa_len]),
+        );
+        let l2 = 2.0 * self.cfg.action_l2 / (n * a) as f32;
+        for j in 0..n {
+            for i in 0..a {
+                let b = self.cfg.action_bound[i];
+                let act = w.act[j * a + i];
+                loss += f64::from(self.cfg.action_l2) * f64::from(act / b).powi(2) / (n * a) as f64;
+                // d/d(act) of the penalty l2 * mean((act / b)^2), then d act / d tanh = b.
+                let d = w.d_sa[j * (s + a) + s + i] + l2 * act / (b * b);
+                w.d_act[j * a + i] = d * b;
+            }
+        }
+        self.actor.backward(
+            &self.pi.p,
+            x,
+            n,
+            &mut w.actor,
+            &w.d_act[..n * a],
+            &mut self.pi.g,
+            None,
+        );
+        loss
+    }
+
     fn update_step(&mut self, batch: &Batch, explorer: &mut dyn Explorer) -> UpdateStats {
         let n = batch.size;
         if n == 0 {
@@ -431,41 +477,7 @@ impl Ddpg {
         clip_values(&mut self.q.g, self.cfg.grad_clip);
         self.q.opt.step(&mut self.q.p, &self.q.g);
         // 4. Actor, through the updated critic.
-        self.actions(Which::Online, &x[..n * s], n, &mut w);
-        let mut sa = std::mem::take(&mut w.sa);
-        self.concat(&x, &w.act, n, &mut sa);
-        w.sa = sa;
-        self.critic
-            .forward(&self.q.p, &w.sa[..sa_len], n, &mut w.critic);
-        w.dq[..n].fill(-1.0 / n as f32);
-        self.critic.backward(
-            &self.q.p,
-            &w.sa[..sa_len],
-            n,
-            &mut w.critic,
-            &w.dq[..n],
-            &mut self.scratch,
-            Some(&mut w.d_sa[..sa_len]),
-        );
-        let l2 = 2.0 * self.cfg.action_l2 / (n * a) as f32;
-        for j in 0..n {
-            for i in 0..a {
-                let b = self.cfg.action_bound[i];
-                let act = w.act[j * a + i];
-                // d/d(act) of the penalty l2 * mean((act / b)^2), then d act / d tanh = b.
-                let d = w.d_sa[j * (s + a) + s + i] + l2 * act / (b * b);
-                w.d_act[j * a + i] = d * b;
-            }
-        }
-        self.actor.backward(
-            &self.pi.p,
-            &x[..n * s],
-            n,
-            &mut w.actor,
-            &w.d_act[..n * a],
-            &mut self.pi.g,
-            None,
-        );
+        self.actor_gradient(&x[..n * s], n, &mut w);
         w.x = x;
         clip_values(&mut self.pi.g, self.cfg.grad_clip);
         self.pi.opt.step(&mut self.pi.p, &self.pi.g);
@@ -639,6 +651,40 @@ mod tests {
             q.iter().all(|v| v.is_finite() && *v > -60.0 && *v < 10.0),
             "{q:?}"
         );
+    }
+
+    #[test]
+    fn the_actor_gradient_matches_finite_differences_of_its_loss() {
+        let mut c = DdpgConfig::mrl(3, 2, vec![0.5, 2.0], 8);
+        (c.hidden, c.layers, c.batch_size, c.action_l2) = (6, 2, 4, 0.3);
+        let mut agent = Ddpg::try_new(c).unwrap();
+        let mut rng = crate::rng::stream(9, "actor-fd");
+        // Larger weights than the initialisation so that every term matters.
+        for v in agent.pi.p.iter_mut().chain(agent.q.p.iter_mut()) {
+            *v += rng.gen_range(-0.5..0.5);
+        }
+        let x: Vec<f32> = (0..4 * 3).map(|_| rng.gen_range(-1.5..1.5)).collect();
+        let mut w = agent.take_work(4);
+        agent.actor_gradient(&x, 4, &mut w);
+        let g = agent.pi.g.clone();
+        let h = 1e-2f32;
+        let mut checked = 0;
+        for i in (0..g.len()).step_by(3) {
+            let orig = agent.pi.p[i];
+            agent.pi.p[i] = orig + h;
+            let up = agent.actor_gradient(&x, 4, &mut w);
+            agent.pi.p[i] = orig - h;
+            let down = agent.actor_gradient(&x, 4, &mut w);
+            agent.pi.p[i] = orig;
+            let fd = (up - down) / (2.0 * f64::from(h));
+            let a = f64::from(g[i]);
+            assert!(
+                (a - fd).abs() <= 2e-3 + 0.05 * a.abs().max(fd.abs()),
+                "parameter {i}: analytic {a} vs differences {fd}"
+            );
+            checked += 1;
+        }
+        assert!(checked > 20);
     }
 
     #[test]

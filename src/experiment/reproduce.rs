@@ -873,4 +873,23 @@ mod tests {
             run.episodes as f64 * (run.updates_per_episode as f64 * c.update + steps * c.step);
         assert!((one - want).abs() <= 1e-9 * want, "{one} vs {want}");
     }
+
+    #[test]
+    fn omegas_cost_is_measured_on_its_wider_input_and_counts_its_updates() {
+        let small = [
+            "agent.hidden=16".to_string(),
+            "replay.batch_size=8".to_string(),
+        ];
+        for (profile, per_episode) in [(Profile::Paper, 50.0), (Profile::Mrl, 50.0)] {
+            let s = crate::experiment::settings_for("pointmaze", "omega", profile, None, &small)
+                .unwrap();
+            let c = measure(&s).unwrap();
+            assert!(c.update > 0.0 && c.step > 0.0, "{c:?}");
+            // 50 updates per episode either way: ours' updates_per_episode, mrl's one
+            // per step of a 50-step episode.
+            let steps = 50.0 * (1 + s.run().eval_episodes) as f64;
+            let want = s.run().episodes as f64 * (per_episode * c.update + steps * c.step);
+            assert!((c.run_seconds(&s) - want).abs() <= 1e-9 * want);
+        }
+    }
 }
