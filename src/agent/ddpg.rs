@@ -58,6 +58,9 @@ pub struct DdpgConfig {
     pub grad_clip: f32,
     /// Normalised inputs clipped to +-this (5).
     pub obs_clip: f32,
+    /// Scale of the critic head's orthogonal initialisation (`mrl`: 0.1; the actor's
+    /// head is always 0.1).
+    pub critic_head_scale: f32,
     /// Batch capacity the buffers are sized for.
     pub batch_size: usize,
     /// Seed of the initialisation.
@@ -82,6 +85,7 @@ impl DdpgConfig {
             target_clip: Some((-50.0, 0.0)),
             grad_clip: 5.0,
             obs_clip: 5.0,
+            critic_head_scale: 0.1,
             batch_size: 2000,
             seed,
         }
@@ -129,6 +133,7 @@ impl DdpgConfig {
             ("action_l2", self.action_l2),
             ("grad_clip", self.grad_clip),
             ("obs_clip", self.obs_clip),
+            ("critic_head_scale", self.critic_head_scale),
         ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(f, v.to_string(), "finite and >= 0");
@@ -295,7 +300,8 @@ fn clip_values(g: &mut [f32], c: f32) {
 }
 
 impl Ddpg {
-    /// Builds the networks (`mrl`'s orthogonal initialisation, the actor's head at 0.1).
+    /// Builds the networks (`mrl`'s orthogonal initialisation, the heads scaled: the
+    /// actor's by 0.1, the critic's by `critic_head_scale`).
     pub fn try_new(cfg: DdpgConfig) -> Result<Self, String> {
         cfg.validate()?;
         let (s, a, h) = (cfg.obs_dim, cfg.act_dim, cfg.hidden);
@@ -309,7 +315,7 @@ impl Ddpg {
         let actor = LnMlp::new(&actor_sizes, Activation::Tanh);
         let mut rng = crate::rng::stream(cfg.seed, "ddpg-init");
         let pi = Net::new(&actor, &mut rng, 0.1, cfg.lr_actor);
-        let q = Net::new(&critic, &mut rng, 1.0, cfg.lr_critic);
+        let q = Net::new(&critic, &mut rng, cfg.critic_head_scale, cfg.lr_critic);
         Ok(Ddpg {
             work: Some(Work::new(&critic, &actor, cfg.batch_size, s, a)),
             scratch: vec![0.0; q.p.len()],

@@ -73,6 +73,7 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
             c.action_l2 = o.action_l2 as f32;
             c.grad_clip = o.grad_clip as f32;
             c.obs_clip = o.obs_clip as f32;
+            c.critic_head_scale = o.critic_head_scale as f32;
             c.target_clip = if o.clip_targets && a.gamma < 1.0 {
                 Some(((-1.0 / (1.0 - a.gamma)) as f32, 0.0))
             } else {
