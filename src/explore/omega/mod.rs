@@ -305,9 +305,20 @@ impl Omega {
                     .collect();
                 let dg = kde::fit_standardised(z.clone(), g, self.cfg.bandwidth).expect("drawn");
                 let (mut p_dg, mut p_ag) = (0.0, 0.0);
+                // Equal desired goals (PointMaze has one) have equal densities: each
+                // distinct one is scored once, the sums taken in the same order.
+                let mut seen: std::collections::HashMap<Vec<u64>, (f64, f64)> =
+                    std::collections::HashMap::new();
                 for r in z.chunks_exact(g) {
-                    p_dg += dg.log_density_standardised(r);
-                    p_ag += ag.log_density_standardised(r);
+                    let key: Vec<u64> = r.iter().map(|v| v.to_bits()).collect();
+                    let (d, a) = *seen.entry(key).or_insert_with(|| {
+                        (
+                            dg.log_density_standardised(r),
+                            ag.log_density_standardised(r),
+                        )
+                    });
+                    p_dg += d;
+                    p_ag += a;
                 }
                 let n = (z.len() / g) as f64;
                 self.alpha = alpha(self.cfg.beta, p_dg / n, p_ag / n);
