@@ -196,7 +196,10 @@ pub fn claims(runs: &[RunData], fig5: &[(f64, Vec<RunData>)]) -> Vec<Claim> {
                         o.mean - d.mean
                     )
                 }
-                (_, Some(d), None) => format!("DOIE's first success at episode {d}; no other method reaches the goal{note}"),
+                (_, Some(d), None) => format!(
+                    "DOIE's first success at episode {d}; no other method reaches the goal{}{note}",
+                    omega.map_or(String::new(), |g| format!(" (OMEGA in none of {} seeds)", g.seeds - g.unfinished))
+                ),
                 (_, None, _) => "DOIE does not reach the goal in these runs".into(),
             },
             budget: budget(&maze),
