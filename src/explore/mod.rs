@@ -22,6 +22,7 @@ pub use doie_knownness as knownness;
 pub mod mpe;
 pub mod none;
 pub mod normalizer;
+pub mod omega;
 pub mod opiq;
 pub mod opt_bias;
 pub mod prediction;

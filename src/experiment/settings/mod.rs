@@ -26,8 +26,8 @@ use crate::env::{Task, TaskOptions};
 use schema::{edit_distance, show, KeySpec};
 pub use sections::{
     AgentKind, AgentSettings, DoieSettings, EnvSettings, ExploreKind, ExploreSettings, Method,
-    MpeSettings, NoiseKind, NoiseSettings, OnDivergence, OpiqSettings, PredictorSettings,
-    ReplaySettings, RewardShapingSettings, RndSettings, RunSettings,
+    MpeSettings, NoiseKind, NoiseSettings, OmegaSettings, OnDivergence, OpiqSettings,
+    PredictorSettings, ReplaySettings, RewardShapingSettings, RndSettings, RunSettings,
 };
 
 /// Keys that moved, `(old, new)`: accepted under the old name with a note.
@@ -94,6 +94,7 @@ pub const SECTIONS: &[&str] = &[
     MpeSettings::SECTION,
     PredictorSettings::SECTION,
     OpiqSettings::SECTION,
+    OmegaSettings::SECTION,
 ];
 
 /// Every declared key, section by section.
@@ -111,6 +112,7 @@ pub fn keys() -> impl Iterator<Item = &'static KeySpec> {
         MpeSettings::KEYS,
         PredictorSettings::KEYS,
         OpiqSettings::KEYS,
+        OmegaSettings::KEYS,
     ]
     .into_iter()
     .flatten()
@@ -204,6 +206,8 @@ pub struct UncheckedSettings {
     pub predictor: PredictorSettings,
     /// `[explore.opiq]`.
     pub opiq: OpiqSettings,
+    /// `[omega]`.
+    pub omega: OmegaSettings,
     notes: Vec<String>,
 }
 
@@ -224,6 +228,7 @@ impl UncheckedSettings {
             mpe: MpeSettings::default(),
             predictor: PredictorSettings::default(),
             opiq: OpiqSettings::default(),
+            omega: OmegaSettings::default(),
             notes: Vec::new(),
         };
         s.run.task = task;
@@ -260,6 +265,7 @@ impl UncheckedSettings {
             MpeSettings::SECTION => self.mpe.set(name, v)?,
             PredictorSettings::SECTION => self.predictor.set(name, v)?,
             OpiqSettings::SECTION => self.opiq.set(name, v)?,
+            OmegaSettings::SECTION => self.omega.set(name, v)?,
             _ => false,
         };
         if found {
@@ -285,6 +291,7 @@ impl UncheckedSettings {
             MpeSettings::SECTION => self.mpe.get(name),
             PredictorSettings::SECTION => self.predictor.get(name),
             OpiqSettings::SECTION => self.opiq.get(name),
+            OmegaSettings::SECTION => self.omega.get(name),
             _ => None,
         }
     }
@@ -439,6 +446,25 @@ impl UncheckedSettings {
                 "run.evaluation_agent trains a second agent from the replay buffer; agent.kind = \"random\" has none to train".into(),
             ));
         }
+        let goal_kind = matches!(e.kind, ExploreKind::Mega | ExploreKind::Omega);
+        if goal_kind != (a.kind == AgentKind::Ddpg) {
+            return Err(ConfigError::Inconsistent(format!(
+                "explore.kind = \"{}\" with agent.kind = \"{}\": MEGA and OMEGA (explore.kind \"mega\", \"omega\") run on the goal-conditioned agent \"ddpg\" and it on them only",
+                crate::choice::Choice::name(e.kind),
+                crate::choice::Choice::name(a.kind)
+            )));
+        }
+        if goal_kind && crate::env::goal::GoalView::of(task).is_none() {
+            return Err(ConfigError::Inconsistent(format!(
+                "explore.kind = \"{}\" needs a task with a goal position (pointmaze); task is '{task}'",
+                crate::choice::Choice::name(e.kind)
+            )));
+        }
+        if goal_kind && (s.run.reward_free || s.run.evaluation_agent) {
+            return Err(ConfigError::Inconsistent(
+                "run.reward_free and run.evaluation_agent do not apply to MEGA and OMEGA (their agent learns from relabelled goals)".into(),
+            ));
+        }
         if s.env.settle_steps > 0 && !task.is_mujoco() {
             return Err(ConfigError::Inconsistent(format!(
                 "env.settle_steps applies to MuJoCo tasks only; task '{task}' needs 0"
@@ -529,6 +555,10 @@ impl Settings {
     /// `[explore.opiq]`.
     pub fn opiq(&self) -> &OpiqSettings {
         &self.s.opiq
+    }
+    /// `[omega]`.
+    pub fn omega(&self) -> &OmegaSettings {
+        &self.s.omega
     }
     /// The task.
     pub fn task(&self) -> Task {
