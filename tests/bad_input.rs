@@ -14,6 +14,10 @@ const CASES: &[(&str, &str)] = &[
         "\"nowhere\" is invalid: expected one of pointmaze",
     ),
     ("train --task pointmaze --method magic", "magic"),
+    (
+        "train --task pointmaze --method omega --set omega.relabel_real=0 --set omega.relabel_future=0 --set omega.relabel_desired=0 --set omega.relabel_achieved=0 --set omega.relabel_behavioural=0",
+        "at least one share must be above 0",
+    ),
     ("train --task pointmaze", "--method is required"),
     ("train --method doie", "--task is required"),
     (

@@ -79,7 +79,8 @@ def blend(
     q_max: npt.NDArray[np.float32],
     clip: bool = True,
 ) -> npt.NDArray[np.float32]:
-    """``q_max + k (min(q, q_max) - q_max)`` (no ``min`` without ``clip``), elementwise."""
+    """``q_max + k (min(q, q_max) - q_max)`` (no ``min`` without ``clip``), elementwise
+    over finite arrays of one shape, the result's; ``ValueError`` otherwise."""
 
 def has_mujoco() -> bool: ...
 def tasks() -> list[tuple[str, bool]]: ...

@@ -350,7 +350,7 @@ fn shaped(
 }
 
 /// DOIE's blend `Q+ = q_max + k (min(q, q_max) - q_max)` (no `min` without `clip`), the
-/// agents' own function, elementwise over float32 arrays of one length.
+/// agents' own function, elementwise over finite arrays of one shape (the result's).
 #[pyfunction]
 #[pyo3(signature = (q, k, q_max, clip = true))]
 pub fn blend<'py>(
@@ -359,19 +359,24 @@ pub fn blend<'py>(
     k: &Bound<'py, PyAny>,
     q_max: &Bound<'py, PyAny>,
     clip: bool,
-) -> PyResult<Bound<'py, PyArray1<f32>>> {
+) -> PyResult<Bound<'py, PyAny>> {
     let (hq, hk, hm) = (hold(q, "q")?, hold(k, "k")?, hold(q_max, "q_max")?);
     let (q, k, m) = (hq.floats(), hk.floats(), hm.floats());
-    if k.values.len() != q.values.len() || m.values.len() != q.values.len() {
+    if k.shape != q.shape || m.shape != q.shape {
         return Err(PyValueError::new_err(format!(
-            "q, k and q_max must have one length, got {}, {} and {}",
-            q.values.len(),
-            k.values.len(),
-            m.values.len()
+            "q, k and q_max must have one shape, got {:?}, {:?} and {:?}",
+            q.shape, k.shape, m.shape
         )));
+    }
+    // NaN would vanish in `min` under the clip; refuse it as every other call does.
+    let width = q.shape.last().copied().unwrap_or(1);
+    for (f, what) in [(&q, "q"), (&k, "k"), (&m, "q_max")] {
+        finite(f, what, width)?;
     }
     let out: Vec<f32> = (0..q.values.len())
         .map(|i| doie::explore::knownness::blend(q.values[i], k.values[i], m.values[i], clip))
         .collect();
-    Ok(PyArray1::from_vec(py, out))
+    Ok(PyArray1::from_vec(py, out)
+        .reshape(q.shape.clone())?
+        .into_any())
 }

@@ -205,3 +205,16 @@ def test_blend_matches_hand_worked_numbers():
     m = np.float32([10, 10, 10, 10])
     np.testing.assert_array_equal(doie.blend(q, k, m), np.float32([4, 7, 10, 10]))
     np.testing.assert_array_equal(doie.blend(q, k, m, clip=False), np.float32([4, 7, 14, 14]))
+
+
+def test_blend_keeps_shapes_and_refuses_nan_and_other_shapes():
+    q = np.float32([[1, 2, 3], [4, 5, 6]])
+    out = doie.blend(q, np.ones_like(q), np.full_like(q, 10))
+    assert out.shape == (2, 3)
+    np.testing.assert_array_equal(out, q)
+    with pytest.raises(ValueError, match="one shape"):
+        doie.blend(q, np.ones((3, 2), np.float32), np.full_like(q, 10))
+    bad = q.copy()
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match="q holds NaN at row 1, column 2"):
+        doie.blend(bad, np.ones_like(q), np.full_like(q, 10))

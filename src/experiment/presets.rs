@@ -282,6 +282,8 @@ fn omega_preset(s: &mut UncheckedSettings, profile: Profile) {
         r.batch_size = 2000;
         r.buffer_size = 1_000_000;
         s.omega.updates_per_step = true;
+        // mrl's layer_init of the critic's output layer.
+        s.omega.critic_head_scale = 0.1;
     } else {
         r.batch_size = 256;
         s.run.updates_per_episode = 50;

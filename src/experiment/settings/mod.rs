@@ -454,6 +454,19 @@ impl UncheckedSettings {
                 crate::choice::Choice::name(a.kind)
             )));
         }
+        let o = &s.omega;
+        let shares = [
+            o.relabel_real,
+            o.relabel_future,
+            o.relabel_desired,
+            o.relabel_achieved,
+            o.relabel_behavioural,
+        ];
+        if goal_kind && shares.iter().sum::<f64>() <= 0.0 {
+            return Err(ConfigError::Inconsistent(
+                "omega.relabel_real, _future, _desired, _achieved and _behavioural are all 0: at least one share must be above 0 (mrl's: 1, 4, 3, 1, 1)".into(),
+            ));
+        }
         if goal_kind && crate::env::goal::GoalView::of(task).is_none() {
             return Err(ConfigError::Inconsistent(format!(
                 "explore.kind = \"{}\" needs a task with a goal position (pointmaze); task is '{task}'",
@@ -864,8 +877,14 @@ const LATER_KEYS: &[&str] = &[
     "explore.doie.state_only_knownness",
 ];
 
+/// Sections added after runs existed, whose defaults change nothing of the runs of
+/// other methods: a config that lacks one is the same run as one that holds it at its
+/// defaults.
+const LATER_SECTIONS: &[&str] = &[OmegaSettings::SECTION];
+
 /// A settings text as `key -> value` under the keys' current names, without the given
-/// `run` keys, the [`NOT_RESULTS`] ones and the [`LATER_KEYS`] at their neutral values.
+/// `run` keys, the [`NOT_RESULTS`] ones, and the [`LATER_KEYS`] and keys of the
+/// [`LATER_SECTIONS`] at their defaults.
 fn comparable(text: &str, run_keys: &[&str]) -> Option<std::collections::BTreeMap<String, Value>> {
     let table = text.parse::<Table>().ok()?;
     let defaults = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
@@ -876,11 +895,10 @@ fn comparable(text: &str, run_keys: &[&str]) -> Option<std::collections::BTreeMa
     for k in run_keys.iter().chain(NOT_RESULTS) {
         map.remove(&format!("run.{k}"));
     }
-    for full in LATER_KEYS {
-        if map.contains_key(*full) && map.get(*full) == defaults.get(full).as_ref() {
-            map.remove(*full);
-        }
-    }
+    let later = |k: &str| {
+        LATER_KEYS.contains(&k) || split_key(k).is_some_and(|(s, _)| LATER_SECTIONS.contains(&s))
+    };
+    map.retain(|k, v| !(later(k) && defaults.get(k).as_ref() == Some(v)));
     Some(map)
 }
 
@@ -1032,6 +1050,21 @@ mod tests {
             sec.insert(key.to_string(), toml::Value::Boolean(true));
             assert!(!same_run(&old, &toml::to_string(&on).unwrap()), "{key}");
         }
+    }
+
+    #[test]
+    fn a_config_from_before_the_omega_section_is_the_same_run() {
+        let s = UncheckedSettings::defaults(Task::PointMaze, Method::Doie);
+        let now = toml::to_string(&s.to_table()).unwrap();
+        let mut old = s.to_table();
+        assert!(old.remove(OmegaSettings::SECTION).is_some());
+        let old = toml::to_string(&old).unwrap();
+        assert!(now.contains("[omega]") && !old.contains("[omega]"));
+        assert!(same_run(&old, &now) && same_run(&now, &old));
+        // An omega key away from its default is another run.
+        let mut t = s.clone();
+        t.omega.candidates += 1;
+        assert!(!same_run(&old, &toml::to_string(&t.to_table()).unwrap()));
     }
 
     #[test]

@@ -428,8 +428,8 @@ super::schema::settings_section! {
         obs_clip: f64 = 5.0, pos();
         /// clip TD targets to (-1/(1-gamma), 0), the range of -1/0 rewards
         clip_targets: bool = true, bool_kind();
-        /// scale of the critic head's orthogonal initialisation (mrl's layer_init: 0.1; the evidence runs of commit 8b67cc4 had 1)
-        critic_head_scale: f64 = 0.1, nonneg();
+        /// scale of the critic head's orthogonal initialisation (ours: 1; --profile mrl: mrl's layer_init 0.1)
+        critic_head_scale: f64 = 1.0, nonneg();
     }
 }
 

@@ -162,7 +162,7 @@ impl GoalSide {
             ret += r.reward;
             success |= r.success;
             let over = r.terminated || r.truncated;
-            self.omega.observe_step(&next, over);
+            self.omega.observe_step(&next, over, r.terminated);
             s = next;
             if over {
                 break;

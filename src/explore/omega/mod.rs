@@ -218,6 +218,9 @@ pub struct Omega {
     goal: Vec<f32>,
     /// Steps of this episode spent at the behavioural goal.
     at_goal: usize,
+    /// Whether this episode reached its behavioural goal (not saved: set anew in each
+    /// episode, read at its end).
+    reached: bool,
     /// The previous episode's behavioural-goal success, recorded after the next choice
     /// (as `mrl` does).
     pending: Option<bool>,
@@ -249,6 +252,7 @@ impl Omega {
             rng: crate::rng::stream(seed, "omega-goals"),
             alpha: 0.0,
             at_goal: 0,
+            reached: false,
             pending: None,
             replaced: false,
             cands: Vec::new(),
@@ -360,13 +364,20 @@ impl Omega {
             self.cutoff.record(s);
         }
         self.at_goal = 0;
+        self.reached = false;
         &self.goal
     }
 
     /// Counts a step that reached `next` (an observation); `over`: the episode ends
-    /// with it (`mrl` counts only steps before the end).
-    pub fn observe_step(&mut self, next: &[f32], over: bool) {
-        if !over && self.view.reached(self.view.achieved(next), &self.goal) {
+    /// with it, `terminated`: by the task (its goal reached). As `mrl`, a step at the
+    /// time limit neither succeeds nor adds go-explore noise; unlike `mrl`'s tasks,
+    /// PointMaze ends at its goal, and reaching the behavioural goal there succeeds.
+    pub fn observe_step(&mut self, next: &[f32], over: bool, terminated: bool) {
+        if (over && !terminated) || !self.view.reached(self.view.achieved(next), &self.goal) {
+            return;
+        }
+        self.reached = true;
+        if !over {
             self.at_goal += 1;
         }
     }
@@ -378,7 +389,7 @@ impl Omega {
 
     /// Closes the episode: its behavioural-goal success is recorded at the next choice.
     pub fn end_episode(&mut self) {
-        self.pending = Some(self.at_goal > 0);
+        self.pending = Some(self.reached);
     }
 
     /// This episode's metrics, in the order of [`STAT_NAMES`].
@@ -386,7 +397,7 @@ impl Omega {
         vec![
             self.alpha,
             self.cutoff.value,
-            f64::from(u8::from(self.at_goal > 0)),
+            f64::from(u8::from(self.reached)),
             f64::from(u8::from(self.replaced)),
         ]
     }

@@ -280,12 +280,12 @@ fn goal_choice_and_go_explore_through_an_episode() {
     assert!((g[0] - 3.0).abs() <= 3.0, "{g:?} passes the cutoff -3");
     assert_ne!(g, vec![9.0, 9.0]);
     assert_eq!(o.random_action_probability(), 0.1);
-    o.observe_step(&g, false);
-    o.observe_step(&g, false);
-    o.observe_step(&[50.0, 50.0], false);
+    o.observe_step(&g, false, false);
+    o.observe_step(&g, false, false);
+    o.observe_step(&[50.0, 50.0], false, false);
     assert!((o.random_action_probability() - 0.3).abs() < 1e-12);
     // The last step is not counted (mrl's `not over`).
-    o.observe_step(&g, true);
+    o.observe_step(&g, true, false);
     assert!((o.random_action_probability() - 0.3).abs() < 1e-12);
     o.end_episode();
     assert_eq!(o.stats()[2], 1.0);
@@ -300,6 +300,18 @@ fn goal_choice_and_go_explore_through_an_episode() {
     let b = p.begin_episode(&[0.0, 0.0], &r, &mut q).to_vec();
     assert_eq!(a, b);
     assert_eq!(o.random_action_probability(), 0.1, "go-explore resets");
+    // Reached only at the time limit: no success (as mrl); reached where the task
+    // ends the episode (its goal): a success, without go-explore noise.
+    let g = o.begin_episode(&[0.0, 0.0], &r, &mut q).to_vec();
+    o.observe_step(&[50.0, 50.0], false, false);
+    o.observe_step(&g, true, false);
+    o.end_episode();
+    assert_eq!(o.stats()[2], 0.0, "reached at the time limit");
+    let g = o.begin_episode(&[0.0, 0.0], &r, &mut q).to_vec();
+    o.observe_step(&g, true, true);
+    assert_eq!(o.random_action_probability(), 0.1);
+    o.end_episode();
+    assert_eq!(o.stats()[2], 1.0, "reached at the task's end");
     // An empty replay keeps the desired goal.
     let mut fresh = Omega::new(cfg(), view(), 2);
     let empty = GoalReplay::new(10, 2, 2, 2);
