@@ -48,7 +48,7 @@ def bench(run: Path, points: int, states: int, cands: int, pairs: int) -> dict:
     lo, hi = np.asarray(spec["action_low"]), np.asarray(spec["action_high"])
     s = visited_states(run, points, o)
     acts = rng.uniform(lo, hi, (points, a)).astype(np.float32)
-    kn = doie.Knownness(spec_task, "doie", settings={"explore.epsilon": 0.0})
+    kn = doie.Knownness(spec_task, "doie", settings={"explore.doie.epsilon": 0.0})
     kn.observe(s, acts)
     qs = s[rng.choice(points, states, replace=False)]
     qa = rng.uniform(lo, hi, (states, cands, a)).astype(np.float32)
