@@ -92,9 +92,13 @@ impl DdpgConfig {
     }
 
     /// Checks every field; the error names it.
-    pub fn validate(&self) -> Result<(), String> {
-        let bad = |f: &str, v: String, allowed: &str| {
-            Err(format!("invalid DDPG setting {f} = {v}: allowed {allowed}"))
+    pub fn validate(&self) -> Result<(), DdpgConfigError> {
+        let bad = |field: &'static str, value: String, allowed: &'static str| {
+            Err(DdpgConfigError {
+                field,
+                value,
+                allowed,
+            })
         };
         for (f, n) in [
             ("obs_dim", self.obs_dim),
@@ -141,6 +145,18 @@ impl DdpgConfig {
         }
         Ok(())
     }
+}
+
+/// An invalid [`DdpgConfig`] field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("invalid DDPG setting {field} = {value}: allowed {allowed}")]
+pub struct DdpgConfigError {
+    /// Field name.
+    pub field: &'static str,
+    /// Offending value.
+    pub value: String,
+    /// What is allowed.
+    pub allowed: &'static str,
 }
 
 /// Running mean and variance of the inputs (`mrl`'s `RunningMeanStd`), in `f64`.
@@ -302,7 +318,7 @@ fn clip_values(g: &mut [f32], c: f32) {
 impl Ddpg {
     /// Builds the networks (`mrl`'s orthogonal initialisation, the heads scaled: the
     /// actor's by 0.1, the critic's by `critic_head_scale`).
-    pub fn try_new(cfg: DdpgConfig) -> Result<Self, String> {
+    pub fn try_new(cfg: DdpgConfig) -> Result<Self, DdpgConfigError> {
         cfg.validate()?;
         let (s, a, h) = (cfg.obs_dim, cfg.act_dim, cfg.hidden);
         let hidden = std::iter::repeat_n(h, cfg.layers);

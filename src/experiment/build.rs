@@ -80,7 +80,8 @@ pub fn build_agent(s: &Settings, spec: &EnvSpec) -> Result<Box<dyn Agent>, Build
                 None
             };
             c.batch_size = s.replay().batch_size;
-            Ok(Box::new(Ddpg::try_new(c).map_err(BuildError::Invalid)?))
+            let agent = Ddpg::try_new(c).map_err(|e| BuildError::Invalid(e.to_string()))?;
+            Ok(Box::new(agent))
         }
         AgentKind::Td3 => {
             let a = s.agent();
